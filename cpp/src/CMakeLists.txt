@@ -1,0 +1,15 @@
+find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
+find_package(pybind11 CONFIG REQUIRED)
+
+file(GLOB _nidmpc_binding_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+python_add_library(_core MODULE ${_nidmpc_binding_sources} WITH_SOABI)
+target_link_libraries(_core PRIVATE nidmpc::nidmpc pybind11::headers)
+target_compile_definitions(_core PRIVATE NIDMPC_VERSION_INFO="${PROJECT_VERSION}")
+target_compile_options(_core PRIVATE -Wall -Wextra)
+
+if(DEFINED SKBUILD)
+  install(TARGETS _core LIBRARY DESTINATION nidmpc COMPONENT python)
+else()
+  # Developer builds drop the module beside the sources so that PYTHONPATH=python works.
+  set_target_properties(_core PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_SOURCE_DIR}/python/nidmpc)
+endif()
