@@ -1,0 +1,42 @@
+"""Serial driver for GRITSbot X-family boards, the tracker client and the emulator launcher.
+
+The driver needs only pyserial; it does not import the solver (``nidmpc._core``).
+"""
+
+from __future__ import annotations
+
+from nidmpc.driver.board import GRITSBOT, GRITSBOT_X, Board, PortProvider, Profile, Transaction
+from nidmpc.driver.emulator import Emulator, find_emulator
+from nidmpc.driver.errors import (
+    DriverError,
+    EmulatorError,
+    LinkClosed,
+    LinkTimeout,
+    ProtocolError,
+    TrackerError,
+    UnsupportedIface,
+)
+from nidmpc.driver.protocol import Entry, Framer
+from nidmpc.driver.tracker import Frame, Tracker
+
+__all__ = [
+    "GRITSBOT",
+    "GRITSBOT_X",
+    "Board",
+    "DriverError",
+    "Emulator",
+    "EmulatorError",
+    "Entry",
+    "Frame",
+    "Framer",
+    "LinkClosed",
+    "LinkTimeout",
+    "PortProvider",
+    "Profile",
+    "ProtocolError",
+    "Tracker",
+    "TrackerError",
+    "Transaction",
+    "UnsupportedIface",
+    "find_emulator",
+]
