@@ -35,6 +35,15 @@ __all__ = ["GRITSBOT", "GRITSBOT_X", "Board", "PortProvider", "Profile", "Transa
 
 logger = logging.getLogger(__name__)
 
+# pyserial lets termios.error (not an OSError) escape from e.g. reset_input_buffer on a hung-up tty.
+_PORT_ERRORS: tuple[type[Exception], ...]
+try:
+    import termios
+
+    _PORT_ERRORS = (serial.SerialException, OSError, termios.error)
+except ImportError:  # pragma: no cover - not POSIX
+    _PORT_ERRORS = (serial.SerialException, OSError)
+
 #: A callable returning the port to (re)open, e.g. the emulator's current device for a robot.
 PortProvider = Callable[[], str]
 
@@ -226,7 +235,7 @@ class Board:
             return serial.serial_for_url(
                 port, baudrate=self.baudrate, timeout=self._timeout, write_timeout=self._timeout
             )
-        except (serial.SerialException, OSError, ValueError) as exc:
+        except (*_PORT_ERRORS, ValueError) as exc:
             raise LinkClosed(f"could not open {port}: {exc}") from exc
 
     def _close_port(self) -> None:
@@ -234,7 +243,7 @@ class Board:
         if port is not None:
             try:
                 port.close()
-            except (serial.SerialException, OSError) as exc:
+            except _PORT_ERRORS as exc:
                 logger.debug("closing %s failed: %s", self._port, exc)
 
     def _reopen(self, cause: LinkClosed) -> None:
@@ -354,7 +363,7 @@ class Board:
             raise LinkTimeout(
                 f"write to {self._port} did not complete within {timeout:g} s"
             ) from exc
-        except (serial.SerialException, OSError) as exc:
+        except _PORT_ERRORS as exc:
             raise LinkClosed(f"link {self._port} failed: {exc}") from exc
 
     def _run(self, entries: Sequence[Entry], timeout: float | None) -> list[object]:

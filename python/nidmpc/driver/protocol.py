@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import math
 import operator
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -80,16 +80,13 @@ class Entry:
 
 def check_finite(name: str, value: object) -> float:
     """Return ``value`` as a float; raise ValueError naming ``name`` unless it is a finite real."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        try:
-            # Accept NumPy scalars and other objects with a real __float__, but not strings.
-            if isinstance(value, (str, bytes)):
-                raise TypeError
-            number = float(value)  # type: ignore[arg-type]
-        except (TypeError, ValueError):
-            raise ValueError(f"{name} must be a finite real number, got {value!r}") from None
-    else:
-        number = float(value)
+    if isinstance(value, (bool, str, bytes)):
+        raise ValueError(f"{name} must be a finite real number, got {value!r}")
+    try:
+        # Accepts int, float and NumPy scalars (anything with a real __float__).
+        number = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a finite real number, got {value!r}") from None
     if not math.isfinite(number):
         raise ValueError(f"{name} must be a finite real number, got {value!r}")
     return number
@@ -97,10 +94,13 @@ def check_finite(name: str, value: object) -> float:
 
 def check_rgb(name: str, value: object) -> tuple[int, int, int]:
     """Return ``value`` as an (r, g, b) tuple of ints in 0..255, or raise ValueError naming it."""
-    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != 3:
+    if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Iterable):
+        raise ValueError(f"{name} must be a sequence of three integers 0..255, got {value!r}")
+    items = list(value)
+    if len(items) != 3:
         raise ValueError(f"{name} must be a sequence of three integers 0..255, got {value!r}")
     channels: list[int] = []
-    for channel in value:
+    for channel in items:
         if isinstance(channel, bool):
             raise ValueError(f"{name} must hold integers 0..255, got {value!r}")
         try:

@@ -1,0 +1,62 @@
+"""Shared pytest fixtures.
+
+``emulator`` is a factory that starts ``gritsbot-sim`` (found as nidmpc.driver.emulator finds it:
+``$NIDMPC_GRITSBOT_SIM``, beside the interpreter, or on PATH) and stops every process it started
+when the test ends. A test that needs the emulator is skipped only when the executable cannot be
+found and ``NIDMPC_REQUIRE_EMULATOR`` is unset or empty; with it set, a missing emulator fails.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator, Sequence
+from typing import TYPE_CHECKING, Any, Protocol
+
+import pytest
+
+if TYPE_CHECKING:
+    from nidmpc.driver.emulator import Emulator
+
+REQUIRE_EMULATOR_VAR = "NIDMPC_REQUIRE_EMULATOR"
+
+
+class EmulatorFactory(Protocol):
+    """Signature of the ``emulator`` fixture: start one emulator process and return it."""
+
+    def __call__(
+        self,
+        robots: int = 1,
+        time_scale: float = 1.0,
+        extra_args: Sequence[str] = (),
+        **kwargs: Any,
+    ) -> Emulator: ...
+
+
+@pytest.fixture
+def emulator() -> Iterator[EmulatorFactory]:
+    """Start ``gritsbot-sim`` with flags; every process started is stopped (and must exit 0)."""
+    from nidmpc.driver.emulator import Emulator, find_emulator
+
+    started: list[Emulator] = []
+
+    def start(
+        robots: int = 1,
+        time_scale: float = 1.0,
+        extra_args: Sequence[str] = (),
+        **kwargs: Any,
+    ) -> Emulator:
+        executable = find_emulator()
+        if executable is None:
+            if os.environ.get(REQUIRE_EMULATOR_VAR):
+                pytest.fail(f"gritsbot-sim not found and {REQUIRE_EMULATOR_VAR} is set")
+            pytest.skip("gritsbot-sim not found (set NIDMPC_GRITSBOT_SIM or install nidmpc)")
+        emu = Emulator(robots, time_scale, extra_args, executable=executable, **kwargs)
+        started.append(emu)
+        emu.start()
+        return emu
+
+    yield start
+    codes = [(emu.command, emu.stop()) for emu in reversed(started)]
+    bad = [(command, code) for command, code in codes if code != 0]
+    if bad:
+        pytest.fail(f"gritsbot-sim did not exit 0 on SIGTERM: {bad}")

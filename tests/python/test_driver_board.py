@@ -1,0 +1,404 @@
+"""Board against a scripted peer on a real pty: typed calls, vectors, errors, retries, reopening."""
+
+from __future__ import annotations
+
+import json
+import os
+import select
+import threading
+import time
+import tty
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any, Union
+
+import pytest
+
+from nidmpc.driver import Board, LinkClosed, LinkTimeout, ProtocolError, UnsupportedIface
+from nidmpc.driver.protocol import Framer
+
+VECTORS = json.loads(
+    (Path(__file__).resolve().parents[1] / "data" / "protocol_vectors.json").read_text("ascii")
+)["vectors"]
+DRIVER_VECTORS = [v for v in VECTORS if "driver" in v]
+
+Reply = Union[bytes, list[bytes], None]
+Responder = Callable[[bytes], Reply]
+
+VALUES: dict[str, object] = {
+    "batt_volt": 4.1,
+    "charge_status": False,
+    "bus_volt": 4100.0,
+    "bus_current": 150.0,
+    "power": 615.0,
+    "encoders": [10, 20],
+}
+
+
+WRITES = ("motor", "left_led", "right_led", "wheels")
+
+
+def firmware(extensions: bool = True) -> Responder:
+    """A responder that answers like the firmware (docs/protocol.md sections 4-6, simplified)."""
+
+    def respond(message: bytes) -> bytes:
+        request = json.loads(message)
+        status: list[int] = []
+        body: list[dict[str, object]] = []
+        for method, iface in zip(request["request"], request["iface"]):
+            known = extensions or iface not in ("wheels", "encoders")
+            if method == "read" and iface in VALUES and known:
+                status.append(1)
+                body.append({iface: VALUES[iface]})
+            elif method == "write" and iface in WRITES and known:
+                status.append(1)
+                body.append({})
+            else:
+                body.append({})
+        return json.dumps({"status": status, "body": body}, separators=(",", ":")).encode()
+
+    return respond
+
+
+class PtyPeer:
+    """A scripted board on the master side of a real pty; records every request it frames."""
+
+    def __init__(self, responder: Responder | None = None, chunk_gap: float = 0.0) -> None:
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)
+        self.path = os.ttyname(self.slave)
+        self.responder = responder or firmware()
+        self.chunk_gap = chunk_gap
+        self.requests: list[bytes] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        framer = Framer()
+        while not self._stop.is_set():
+            ready, _, _ = select.select([self.master], [], [], 0.01)
+            if not ready:
+                continue
+            try:
+                data = os.read(self.master, 4096)
+            except OSError:
+                return
+            for message in framer.feed(data):
+                self.requests.append(message)
+                reply = self.responder(message)
+                for chunk in [reply] if isinstance(reply, bytes) else reply or []:
+                    os.write(self.master, chunk)
+                    if self.chunk_gap:
+                        time.sleep(self.chunk_gap)
+
+    def inject(self, data: bytes) -> None:
+        """Write unsolicited bytes towards the host."""
+        os.write(self.master, data)
+
+    def close_link(self) -> None:
+        """Close the master: the host sees a hang-up (EIO), as when a board is unplugged."""
+        self._stop.set()
+        self._thread.join()
+        os.close(self.master)
+        self.master = -1
+
+    def close(self) -> None:
+        if self.master >= 0:
+            self.close_link()
+        os.close(self.slave)
+
+
+@pytest.fixture
+def peers() -> Iterator[Callable[..., PtyPeer]]:
+    made: list[PtyPeer] = []
+
+    def make(responder: Responder | None = None, chunk_gap: float = 0.0) -> PtyPeer:
+        peer = PtyPeer(responder, chunk_gap)
+        made.append(peer)
+        return peer
+
+    yield make
+    for peer in made:
+        peer.close()
+
+
+def fill_wildcards(value: Any) -> Any:
+    """Replace the vectors' "<float>", "<int>", "<bool>" wildcards with values of that type."""
+    if isinstance(value, dict):
+        return {k: fill_wildcards(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [fill_wildcards(v) for v in value]
+    return (
+        {"<float>": 4.0, "<int>": 0, "<bool>": False}.get(value, value)
+        if isinstance(value, str)
+        else value
+    )
+
+
+def call(board: Board, spec: dict[str, Any]) -> object:
+    """Run the vector's driver call (a typed call or a batch) on ``board``."""
+    if spec["call"] == "batch":
+        tx = board.transaction()
+        for item in spec["calls"]:
+            getattr(tx, item["call"])(**item["kwargs"])
+        return tx.send()
+    return getattr(board, spec["call"])(**spec["kwargs"])
+
+
+def test_the_shared_file_has_driver_vectors() -> None:
+    assert len(DRIVER_VECTORS) >= 20
+    kinds = {("reply_bytes" in v["driver"], v["driver"]["call"]) for v in DRIVER_VECTORS}
+    assert (False, "batch") in kinds and (True, "read_battery") in kinds
+
+
+@pytest.mark.timeout(10)
+@pytest.mark.parametrize("vector", DRIVER_VECTORS, ids=[v["name"] for v in DRIVER_VECTORS])
+def test_driver_vector(vector: dict[str, Any], peers: Callable[..., PtyPeer]) -> None:
+    spec = vector["driver"]
+    if "reply_bytes" in spec:
+        reply = spec["reply_bytes"].encode("ascii")
+    else:
+        reply = json.dumps(fill_wildcards(vector["reply"]), separators=(",", ":")).encode()
+    answers = [reply]
+    good = firmware()
+    peer = peers(lambda message: answers.pop() if answers else good(message))
+    with Board(peer.path, timeout=1.0, extensions=True) as board:
+        if spec.get("error"):
+            assert spec["error"] == "ProtocolError"
+            with pytest.raises(ProtocolError):
+                call(board, spec)
+        else:
+            result = call(board, spec)
+            if "result" in spec:
+                expected = spec["result"]
+                assert (list(result) if isinstance(result, tuple) else result) == expected
+        assert peer.requests[0] == vector["request"].encode("ascii")
+
+
+@pytest.mark.timeout(10)
+def test_every_typed_call_round_trips(peers: Callable[..., PtyPeer]) -> None:
+    peer = peers()
+    with Board(peer.path) as board:
+        assert board.read_battery() == 4.1
+        assert board.read_charge_status() is False
+        assert board.read_bus_voltage() == 4100.0
+        assert board.read_bus_current() == 150.0
+        assert board.read_power() == 615.0
+        assert board.read_encoders() == (10, 20)
+        assert board.supports_extensions() is True
+        board.set_motor(0.1, -0.5)
+        board.set_wheels(1.0, 2.0)
+        board.set_leds(left=[1, 2, 3], right=(4, 5, 6))
+        tx = board.transaction()
+        i_batt, i_motor, i_enc = tx.read_battery(), tx.set_motor(0, 0), tx.read_encoders()
+        values = tx.send()
+        assert (values[i_batt], values[i_motor], values[i_enc]) == (4.1, None, (10, 20))
+    assert json.loads(peer.requests[-1]) == {
+        "request": ["write"],
+        "iface": ["wheels"],
+        "body": [{"left": 0.0, "right": 0.0}],
+    }
+
+
+@pytest.mark.timeout(10)
+def test_reply_split_with_garbage_is_framed(peers: Callable[..., PtyPeer]) -> None:
+    reply = [b"\r\n\x00junk}", b'{"status":[1],"bo', b'dy":[{"batt_volt":3.9}]}', b"\n"]
+    peer = peers(lambda _m: reply, chunk_gap=0.01)
+    board = Board(peer.path, timeout=1.0)
+    assert board.read_battery() == 3.9
+    assert board.read_battery() == 3.9
+    board.close()
+
+
+@pytest.mark.timeout(10)
+def test_missing_reply_times_out_within_the_timeout(peers: Callable[..., PtyPeer]) -> None:
+    peer = peers(lambda _m: b'{"status":[1],')
+    board = Board(peer.path, timeout=0.05)
+    start = time.monotonic()
+    with pytest.raises(LinkTimeout, match=r"no complete reply within 0.05 s.*received 14 bytes"):
+        board.read_battery()
+    assert 0.05 <= time.monotonic() - start < 0.5
+    start = time.monotonic()
+    with pytest.raises(LinkTimeout, match=r"within 0.2 s"):
+        board.read_battery(timeout=0.2)
+    assert 0.2 <= time.monotonic() - start < 0.7
+    board.close()
+
+
+@pytest.mark.timeout(10)
+def test_lost_and_corrupt_replies_are_retried_then_recovered(
+    peers: Callable[..., PtyPeer],
+) -> None:
+    good = firmware()
+    script: list[Reply] = [None, b'{"status":[1],"body":[{"batt_volt":4.1}],}']
+
+    def respond(message: bytes) -> Reply:
+        return script.pop(0) if script else good(message)
+
+    peer = peers(respond)
+    board = Board(peer.path, timeout=0.05, retries=0)
+    with pytest.raises(LinkTimeout):
+        board.read_battery()
+    with pytest.raises(ProtocolError, match="not ASCII JSON"):
+        board.read_battery()
+    assert board.read_battery() == 4.1
+    script[:] = [None, b"{}"]
+    board.retries = 2
+    assert board.read_battery() == 4.1
+    assert len(peer.requests) == 6
+    board.close()
+
+
+@pytest.mark.timeout(10)
+def test_stale_bytes_are_not_taken_for_the_reply(peers: Callable[..., PtyPeer]) -> None:
+    peer = peers()
+    with Board(peer.path, timeout=0.5) as board:
+        peer.inject(b'{"status":[1],"body":[{"batt_volt":9.9}]}{"status":[1],')
+        time.sleep(0.05)  # let the stale bytes reach the host's input buffer
+        assert board.read_battery() == 4.1
+
+
+@pytest.mark.timeout(10)
+def test_oversized_reply_is_a_protocol_error(peers: Callable[..., PtyPeer]) -> None:
+    peer = peers(lambda _m: b'{"pad":"' + b"x" * 5000 + b'"}')
+    board = Board(peer.path, timeout=1.0)
+    with pytest.raises(ProtocolError, match="exceeded 4096 bytes"):
+        board.read_battery()
+    board.close()
+
+
+@pytest.mark.timeout(10)
+def test_unextended_board_is_driven_with_motor(peers: Callable[..., PtyPeer]) -> None:
+    peer = peers(firmware(extensions=False))
+    with Board(peer.path) as board:
+        assert board.supports_extensions() is False
+        assert board.supports_extensions() is False  # cached: probed once
+        assert peer.requests == [b'{"request":["read"],"iface":["encoders"],"body":[{}]}']
+        board.set_wheels(5.0, 3.0)
+        sent = json.loads(peer.requests[-1])
+        assert sent["iface"] == ["motor"]
+        assert sent["body"][0]["v"] == pytest.approx(0.016 * (5.0 + 3.0) / 2)
+        assert sent["body"][0]["w"] == pytest.approx(0.016 * (3.0 - 5.0) / 0.105)
+        with pytest.raises(UnsupportedIface, match="encoders"):
+            board.read_encoders()
+    stop = b'{"request":["write"],"iface":["motor"],"body":[{"v":0.0,"w":0.0}]}'
+    assert peer.requests[-1] == stop
+
+
+@pytest.mark.timeout(10)
+def test_context_manager_stops_and_closes_on_exception(peers: Callable[..., PtyPeer]) -> None:
+    peer = peers()
+    with pytest.raises(KeyError), Board(peer.path) as board:
+        board.set_motor(0.1, 0.0)
+        raise KeyError("boom")
+    assert json.loads(peer.requests[-1])["body"] == [{"v": 0.0, "w": 0.0}]
+    assert not board.is_open
+    with pytest.raises(LinkClosed, match="closed"):
+        board.read_battery()
+
+
+@pytest.mark.timeout(10)
+def test_bad_arguments_raise_before_anything_is_sent(peers: Callable[..., PtyPeer]) -> None:
+    peer = peers()
+    with pytest.raises(ValueError, match=r"timeout must be .*, got -0\.1"):
+        Board(peer.path, timeout=-0.1)
+    with pytest.raises(ValueError, match="retries must be a non-negative integer, got -1"):
+        Board(peer.path, retries=-1)
+    with pytest.raises(ValueError, match="baudrate must be a positive integer, got 0"):
+        Board(peer.path, baudrate=0)
+    board = Board(peer.path, extensions=True)
+    with pytest.raises(ValueError, match=r"^v must be a finite real number, got nan"):
+        board.set_motor(float("nan"), 0.0)
+    with pytest.raises(ValueError, match=r"^w must be a finite real number, got inf"):
+        board.set_motor(0.0, float("inf"))
+    with pytest.raises(ValueError, match=r"^left must be a finite real number, got '1'"):
+        board.set_wheels("1", 0.0)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"^right must hold integers 0..255, got \[0, 0, 256\]"):
+        board.set_leds(left=[0, 0, 0], right=[0, 0, 256])
+    with pytest.raises(ValueError, match="needs left or right"):
+        board.set_leds()
+    with pytest.raises(ValueError, match="timeout must be a positive number of seconds, got -1"):
+        board.read_battery(timeout=-1)
+    with pytest.raises(ValueError, match="timeout must be a positive number of seconds, got 0"):
+        board.set_motor(0.0, 0.0, timeout=0)
+    with pytest.raises(ValueError, match="timeout must be a positive"):
+        board.timeout = float("nan")
+    time.sleep(0.05)
+    assert peer.requests == []
+    board.close()
+
+
+@pytest.mark.timeout(10)
+def test_closed_link_is_reopened_through_the_port_provider(
+    peers: Callable[..., PtyPeer],
+) -> None:
+    first, second = peers(), peers(lambda m: firmware()(m).replace(b"4.1", b"3.5"))
+    board = Board(first.path, port_provider=lambda: second.path, timeout=0.5)
+    assert board.read_battery() == 4.1
+    first.close_link()
+    assert board.read_battery() == 3.5
+    assert (board.port, board.reopen_count) == (second.path, 1)
+    board.close()
+
+
+@pytest.mark.timeout(10)
+def test_reopening_is_bounded_with_exponential_backoff(peers: Callable[..., PtyPeer]) -> None:
+    peer = peers()
+    asked: list[float] = []
+
+    def provider() -> str:
+        asked.append(time.monotonic())
+        return "/nonexistent/tty-for-nidmpc-tests"
+
+    board = Board(peer.path, port_provider=provider, reopen_attempts=4, backoff=0.02)
+    peer.close_link()
+    with pytest.raises(LinkClosed, match="4 reopen attempts failed"):
+        board.read_battery()
+    gaps = [b - a for a, b in zip(asked, asked[1:])]
+    assert len(asked) == 4
+    assert [round(g, 2) >= d for g, d in zip(gaps, [0.02, 0.04, 0.08])] == [True] * 3
+    assert gaps[2] > gaps[0] * 2
+    board.close()
+
+
+@pytest.mark.timeout(10)
+def test_without_reopen_attempts_a_closed_link_raises(peers: Callable[..., PtyPeer]) -> None:
+    peer = peers()
+    board = Board(peer.path, reopen_attempts=0)
+    peer.close_link()
+    with pytest.raises(LinkClosed, match="failed"):
+        board.read_battery()
+    board.close()
+
+
+@pytest.mark.timeout(20)
+def test_concurrent_calls_are_serialised(peers: Callable[..., PtyPeer]) -> None:
+    peer = peers()
+    board = Board(peer.path, timeout=1.0)
+    calls = [board.read_battery, board.read_charge_status, board.read_encoders, board.read_power]
+    expected = [4.1, False, (10, 20), 615.0]
+    errors: list[BaseException] = []
+
+    def worker(index: int) -> None:
+        try:
+            for _ in range(40):
+                assert calls[index]() == expected[index]
+        except BaseException as exc:
+            errors.append(exc)
+
+    threads = [threading.Thread(target=worker, args=(i,)) for i in range(len(calls))]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert errors == []
+    assert len(peer.requests) == 160
+    board.close()
+
+
+def test_loop_url_is_accepted_and_an_echo_is_not_a_reply() -> None:
+    board = Board("loop://", timeout=0.05)
+    with pytest.raises(ProtocolError, match=r"missing \['status'\]"):
+        board.read_battery()
+    board.close()

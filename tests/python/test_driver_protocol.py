@@ -1,0 +1,188 @@
+"""The wire protocol without a board: encoding, framing and reply validation."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from nidmpc.driver.errors import ProtocolError, UnsupportedIface
+from nidmpc.driver.protocol import (
+    MAX_MESSAGE_BYTES,
+    Entry,
+    Framer,
+    decode_reply,
+    encode_request,
+    led_entry,
+    motor_entry,
+    read_entry,
+    wheels_entry,
+)
+
+BATTERY = [read_entry("batt_volt")]
+MOTOR = [motor_entry(0.1, 0.0)]
+
+
+def test_encoding_is_compact_with_keys_in_contract_order() -> None:
+    data = encode_request([read_entry("batt_volt"), motor_entry(0.1, 0)])
+    assert data == (
+        b'{"request":["read","write"],"iface":["batt_volt","motor"],"body":[{},{"v":0.1,"w":0.0}]}'
+    )
+
+
+def test_encoding_rejects_empty_and_oversized_requests() -> None:
+    with pytest.raises(ValueError, match="at least one entry"):
+        encode_request([])
+    too_many = [read_entry("batt_volt")] * 100
+    with pytest.raises(ValueError, match=rf"at most {MAX_MESSAGE_BYTES}"):
+        encode_request(too_many)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, "0.1", None, True, [0.1]])
+def test_motor_arguments_must_be_finite_reals(bad: object) -> None:
+    with pytest.raises(ValueError, match=r"^v must be a finite real number, got ") as info:
+        motor_entry(bad, 0.0)
+    assert repr(bad) in str(info.value)
+    with pytest.raises(ValueError, match=r"^right must be"):
+        wheels_entry(0.0, bad)
+
+
+def test_numpy_scalars_are_accepted_as_numbers() -> None:
+    np = pytest.importorskip("numpy")
+    entry = motor_entry(np.float32(0.5), np.int64(2))
+    assert entry.body == {"v": 0.5, "w": 2.0}
+    assert led_entry("left", np.array([1, 2, 3])).body == {"rgb": [1, 2, 3]}
+
+
+@pytest.mark.parametrize("bad", [[256, 0, 0], [-1, 0, 0], [1.5, 2, 3], [1, 2], "abc", [True, 0, 0]])
+def test_led_colours_must_be_three_bytes(bad: object) -> None:
+    with pytest.raises(ValueError, match=r"^left must .*0\.\.255, got ") as info:
+        led_entry("left", bad)
+    assert repr(bad) in str(info.value)
+
+
+def test_framer_frames_a_message_split_at_every_point() -> None:
+    message = b'{"status":[1],"body":[{"batt_volt":4.1}]}'
+    for cut in range(len(message) + 1):
+        framer = Framer()
+        assert framer.feed(message[:cut]) == ([] if cut < len(message) else [message])
+        if cut < len(message):
+            assert framer.feed(message[cut:]) == [message]
+        assert framer.pending == 0
+
+
+def test_framer_byte_by_byte_and_glued_messages() -> None:
+    first = b'{"status":[1],"body":[{}]}'
+    second = b'{"status":[],"body":[]}'
+    framer = Framer()
+    out: list[bytes] = []
+    for byte in first + second + first[:5]:
+        out += framer.feed(bytes([byte]))
+    assert out == [first, second]
+    assert framer.in_message and framer.pending == 5
+
+
+def test_framer_skips_garbage_and_stray_braces_before_a_message() -> None:
+    message = b'{"a":1}'
+    framer = Framer()
+    assert framer.feed(b"\x00\xff}}]\r\n xyz" + message + b"\n}") == [message]
+    assert framer.discarded == 13
+    assert not framer.in_message
+
+
+@pytest.mark.parametrize(
+    "message",
+    [
+        b'{"iface":["}{}"]}',
+        b'{"iface":["a\\"}"]}',
+        b'{"iface":["a\\\\"],"x":{}}',
+        b'{"s":"{{{{","t":"\\\\\\"}"}',
+        b'{"nested":{"deeper":{"x":[{},{}]}}}',
+    ],
+)
+def test_framer_respects_strings_escapes_and_nesting(message: bytes) -> None:
+    framer = Framer()
+    assert framer.feed(message + b'{"next":0}') == [message, b'{"next":0}']
+    json.loads(message)
+
+
+def test_framer_buffer_is_bounded_and_resynchronises() -> None:
+    framer = Framer(max_bytes=MAX_MESSAGE_BYTES)
+    huge = b'{"pad":"' + b"}{" * 5000 + b'","x":{"y":{}}}'
+    assert framer.feed(huge[:3000]) == []
+    assert framer.pending <= MAX_MESSAGE_BYTES
+    assert framer.overflows == 1
+    assert framer.feed(huge[3000:] + b'{"ok":1}') == [b'{"ok":1}']
+    assert framer.pending == 0
+    with pytest.raises(ValueError, match="max_bytes must be at least 2048, got 100"):
+        Framer(max_bytes=100)
+
+
+def test_framer_reset_forgets_a_partial_message() -> None:
+    framer = Framer()
+    framer.feed(b'{"status":[1],"bo')
+    framer.reset()
+    assert framer.feed(b'dy":[1]}{"a":"b"}') == [b'{"a":"b"}']
+
+
+def test_decode_returns_typed_values_in_order() -> None:
+    entries = [
+        read_entry("batt_volt"),
+        read_entry("charge_status"),
+        read_entry("bus_volt"),
+        read_entry("encoders"),
+        motor_entry(0.0, 0.0),
+    ]
+    reply = (
+        b'{"status":[1,1,1,1,1],"body":[{"batt_volt":4},{"charge_status":true},'
+        b'{"bus_volt":4187.5},{"encoders":[2810,-3]},{}]}'
+    )
+    values = decode_reply(reply, entries)
+    assert values == [4.0, True, 4187.5, (2810, -3), None]
+    assert isinstance(values[0], float)
+
+
+@pytest.mark.parametrize(
+    ("reply", "entries", "message"),
+    [
+        (b"{batt_volt:4.1}", BATTERY, "not ASCII JSON"),
+        (b'{"status":[1],"body":[{"batt_volt":4.1}]}\xff', BATTERY, "not ASCII JSON"),
+        (b'{"body":[{}]}', MOTOR, r"missing \['status'\]"),
+        (b'{"status":[1],"body":[{}],"x":1}', MOTOR, r"unexpected \['x'\]"),
+        (b'{"status":1,"body":{"bat_volt":4.3}}', BATTERY, "status is 1, expected an array"),
+        (b'{"status":[],"body":[]}', MOTOR, "could not parse the request"),
+        (b'{"status":[1,1],"body":[{},{}]}', MOTOR, "body has 2 entries for 1 requested"),
+        (b'{"status":[1,1],"body":[{}]}', MOTOR, "status has 2 entries for 1"),
+        (b'{"status":[0],"body":[{}]}', MOTOR, r"status\[0\] is 0, expected 1"),
+        (b'{"status":[true],"body":[{}]}', MOTOR, r"status\[0\] is True, expected 1"),
+        (b'{"status":[1],"body":[5]}', MOTOR, r"body\[0\] is 5, expected an object"),
+        (b'{"status":[1],"body":[{"x":1}]}', MOTOR, r"for write motor is \{'x': 1\}"),
+        (b'{"status":[1],"body":[{}]}', BATTERY, r"has keys \[\], expected \['batt_volt'\]"),
+        (b'{"status":[1],"body":[{"batt_volt":"4.1"}]}', BATTERY, "'4.1', expected a number"),
+        (b'{"status":[1],"body":[{"batt_volt":NaN}]}', BATTERY, "expected a finite number"),
+        (
+            b'{"status":[1],"body":[{"charge_status":1}]}',
+            [read_entry("charge_status")],
+            "expected true or false",
+        ),
+        (
+            b'{"status":[1],"body":[{"encoders":[1]}]}',
+            [read_entry("encoders")],
+            "expected two integer counts",
+        ),
+    ],
+)
+def test_decode_names_what_is_wrong(reply: bytes, entries: list[Entry], message: str) -> None:
+    with pytest.raises(ProtocolError, match=message):
+        decode_reply(reply, entries)
+
+
+def test_short_status_means_an_unsupported_iface() -> None:
+    with pytest.raises(UnsupportedIface, match=r"did not recognise 1 of them.*'encoders'"):
+        decode_reply(b'{"status":[],"body":[{}]}', [read_entry("encoders")])
+    with pytest.raises(UnsupportedIface):
+        decode_reply(
+            b'{"status":[1],"body":[{"batt_volt":4.1},{}]}',
+            [read_entry("batt_volt"), wheels_entry(1, 1)],
+        )
