@@ -33,9 +33,22 @@ class EmulatorFactory(Protocol):
 
 
 @pytest.fixture
-def emulator() -> Iterator[EmulatorFactory]:
+def gritsbot_sim() -> str:
+    """Path of the ``gritsbot-sim`` executable (skips, or fails if it is required, when absent)."""
+    from nidmpc.driver.emulator import find_emulator
+
+    executable = find_emulator()
+    if executable is None:
+        if os.environ.get(REQUIRE_EMULATOR_VAR):
+            pytest.fail(f"gritsbot-sim not found and {REQUIRE_EMULATOR_VAR} is set")
+        pytest.skip("gritsbot-sim not found (set NIDMPC_GRITSBOT_SIM or install nidmpc)")
+    return executable
+
+
+@pytest.fixture
+def emulator(gritsbot_sim: str) -> Iterator[EmulatorFactory]:
     """Start ``gritsbot-sim`` with flags; every process started is stopped (and must exit 0)."""
-    from nidmpc.driver.emulator import Emulator, find_emulator
+    from nidmpc.driver.emulator import Emulator
 
     started: list[Emulator] = []
 
@@ -45,12 +58,7 @@ def emulator() -> Iterator[EmulatorFactory]:
         extra_args: Sequence[str] = (),
         **kwargs: Any,
     ) -> Emulator:
-        executable = find_emulator()
-        if executable is None:
-            if os.environ.get(REQUIRE_EMULATOR_VAR):
-                pytest.fail(f"gritsbot-sim not found and {REQUIRE_EMULATOR_VAR} is set")
-            pytest.skip("gritsbot-sim not found (set NIDMPC_GRITSBOT_SIM or install nidmpc)")
-        emu = Emulator(robots, time_scale, extra_args, executable=executable, **kwargs)
+        emu = Emulator(robots, time_scale, extra_args, executable=gritsbot_sim, **kwargs)
         started.append(emu)
         emu.start()
         return emu

@@ -43,6 +43,7 @@ try:
     _PORT_ERRORS = (serial.SerialException, OSError, termios.error)
 except ImportError:  # pragma: no cover - not POSIX
     _PORT_ERRORS = (serial.SerialException, OSError)
+_OPEN_ERRORS: tuple[type[Exception], ...] = (*_PORT_ERRORS, ValueError)
 
 #: A callable returning the port to (re)open, e.g. the emulator's current device for a robot.
 PortProvider = Callable[[], str]
@@ -235,7 +236,7 @@ class Board:
             return serial.serial_for_url(
                 port, baudrate=self.baudrate, timeout=self._timeout, write_timeout=self._timeout
             )
-        except (*_PORT_ERRORS, ValueError) as exc:
+        except _OPEN_ERRORS as exc:
             raise LinkClosed(f"could not open {port}: {exc}") from exc
 
     def _close_port(self) -> None:
@@ -379,8 +380,6 @@ class Board:
                     if self._serial is None:
                         raise LinkClosed(f"{self._port} is not open")
                     return self._exchange(request, entries, limit)
-                except UnsupportedIface:
-                    raise
                 except LinkClosed as exc:
                     failures_closed += 1
                     if failures_closed > self.retries + 1:
