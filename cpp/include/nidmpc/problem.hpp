@@ -1,0 +1,59 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+
+#include <Eigen/Core>
+#include <type_traits>
+
+namespace nidmpc {
+
+/// Values and derivatives of a PMPC problem at one (x, p, t) (paper Sec. III).
+/// N and M are the state and parameter dimensions, or Eigen::Dynamic.
+template <int N, int M>
+struct Derivatives {
+  Eigen::Matrix<double, N, 1> f;      ///< ẋ = f(x, p, t), shape (n)
+  double running_cost = 0.0;          ///< L(x, p, t)
+  Eigen::Matrix<double, N, N> df_dx;  ///< ∂x f, shape (n, n)
+  Eigen::Matrix<double, N, M> df_dp;  ///< ∂p f, shape (n, m)
+  Eigen::Matrix<double, N, 1> df_dt;  ///< ∂t f, shape (n); needed by the exact RK4 adjoint only
+  Eigen::Matrix<double, N, 1> dcost_dx;  ///< ∂x L^T, shape (n)
+  Eigen::Matrix<double, M, 1> dcost_dp;  ///< ∂p L^T, shape (m)
+  double dcost_dt = 0.0;                 ///< ∂t L
+
+  /// Sizes every member for dimensions (n, m); a no-op for fixed sizes.
+  void resize(int n, int m) {
+    f.resize(n);
+    df_dx.resize(n, n);
+    df_dp.resize(n, m);
+    df_dt.resize(n);
+    dcost_dx.resize(n);
+    dcost_dp.resize(m);
+  }
+};
+
+/// Compile-time types of a problem with dimensions N (state) and M (parameters).
+template <int N, int M>
+struct ProblemTypes {
+  static constexpr int kStateDim = N;
+  static constexpr int kParamDim = M;
+  /// Dimension of the decision vector z = [p; dt].
+  static constexpr int kDecisionDim = M == Eigen::Dynamic ? Eigen::Dynamic : M + 1;
+  using State = Eigen::Matrix<double, N, 1>;
+  using Param = Eigen::Matrix<double, M, 1>;
+  using Decision = Eigen::Matrix<double, kDecisionDim, 1>;
+  using Derivs = Derivatives<N, M>;
+};
+
+// The Problem concept. A type P models it when it provides, with T = ProblemTypes<N, M>:
+//   static constexpr int kStateDim, kParamDim;            (N, M; Eigen::Dynamic allowed)
+//   int state_dim() const; int param_dim() const;
+//   void check_parameters(const Param& p) const;          throws std::invalid_argument
+//   void dynamics(const State& x, const Param& p, double t, State& f, double& running_cost) const;
+//   void derivatives(const State& x, const Param& p, double t, Derivs& d) const;
+//   double horizon_cost(double dt) const;                 C(Δt)
+//   double horizon_cost_derivative(double dt) const;      C'(Δt)
+// dynamics and derivatives must not allocate (write into the given objects), so that the RK4
+// backend stays allocation-free.
+template <class P>
+using ProblemTypesOf = ProblemTypes<P::kStateDim, P::kParamDim>;
+
+}  // namespace nidmpc

@@ -1,0 +1,144 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+
+#include <Eigen/Core>
+#include <vector>
+
+#include "nidmpc/detail/validate.hpp"
+#include "nidmpc/problem.hpp"
+#include "nidmpc/sweep.hpp"
+
+namespace nidmpc {
+
+/// Fixed-step RK4 over [t0, t0 + Δt] with the exact discrete adjoint of that scheme: the gradient
+/// is the derivative of the discrete J (the RK4 quadrature of L plus C(Δt)), to rounding. Δt
+/// enters through h = Δt / steps and the stage times t0 + (k + c_i) h, so ∂t f and ∂t L are used.
+/// All storage is sized in the constructor; evaluate() and evaluate_cost() never allocate.
+/// The problem is held by reference and must outlive the sweep.
+template <class Problem>
+class Rk4Sweep {
+ public:
+  using ProblemType = Problem;
+  using Types = ProblemTypesOf<Problem>;
+  using State = typename Types::State;
+  using Param = typename Types::Param;
+  using Derivs = typename Types::Derivs;
+  using Result = SweepResult<Types::kParamDim>;
+
+  /// steps >= 1: number of RK4 steps over the horizon.
+  Rk4Sweep(const Problem& problem, int steps) : problem_(problem), steps_(steps) {
+    if (steps < 1) detail::throw_invalid("steps", std::to_string(steps), "an integer >= 1");
+    const int n = problem.state_dim(), m = problem.param_dim();
+    stages_.resize(static_cast<std::size_t>(4 * steps));
+    for (auto& d : stages_) d.resize(n, m);
+    x_.resize(n);
+    stage_x_.resize(n);
+    f_.resize(n);
+    lambda_.resize(n);
+    bar_x_.resize(n);
+    bar_k_.resize(n);
+    for (auto& k : bar_stage_) k.resize(n);
+    result_.grad_p.resize(m);
+    p_work_.resize(m);
+  }
+
+  Rk4Sweep(const Rk4Sweep&) = delete;
+  Rk4Sweep& operator=(const Rk4Sweep&) = delete;
+
+  const Problem& problem() const { return problem_; }
+  int steps() const { return steps_; }
+
+  /// J only (no derivatives): one forward sweep. x0 shape (n), p shape (m), Δt > 0 (s).
+  double evaluate_cost(const State& x0, double t0, const Param& p, double dt) {
+    detail::check_sweep_inputs(problem_, x0, t0, p, dt);
+    const double h = dt / steps_;
+    double q = 0.0, cost = 0.0;
+    x_ = x0;
+    for (int k = 0; k < steps_; ++k) {
+      const double tk = t0 + k * h;
+      stage_x_ = x_;
+      for (int i = 0; i < 4; ++i) {
+        problem_.dynamics(stage_x_, p, tk + kC[i] * h, f_, cost);
+        q += kB[i] * cost;
+        bar_stage_[i] = f_;
+        if (i < 3) stage_x_ = x_ + (kC[i + 1] * h) * f_;
+      }
+      x_ += (h / 6.0) * (bar_stage_[0] + 2.0 * bar_stage_[1] + 2.0 * bar_stage_[2] + bar_stage_[3]);
+    }
+    const double j = (h / 6.0) * q + problem_.horizon_cost(dt);
+    if (!std::isfinite(j)) {
+      throw IntegrationError("RK4 sweep produced a non-finite cost",
+                             IntegrationError::kNonFiniteFlag);
+    }
+    return j;
+  }
+
+  /// J, ∂J/∂p and ∂J/∂Δt: forward sweep storing stage derivatives, then the discrete adjoint.
+  const Result& evaluate(const State& x0, double t0, const Param& p, double dt) {
+    detail::check_sweep_inputs(problem_, x0, t0, p, dt);
+    const double h = dt / steps_;
+    // Forward: stage i of step k is evaluated at X_i = x_k + c_i h k_{i-1}, T_i = t_k + c_i h.
+    double q = 0.0;
+    x_ = x0;
+    for (int k = 0; k < steps_; ++k) {
+      const double tk = t0 + k * h;
+      stage_x_ = x_;
+      Derivs* d = &stages_[static_cast<std::size_t>(4 * k)];
+      for (int i = 0; i < 4; ++i) {
+        problem_.derivatives(stage_x_, p, tk + kC[i] * h, d[i]);
+        q += kB[i] * d[i].running_cost;
+        if (i < 3) stage_x_ = x_ + (kC[i + 1] * h) * d[i].f;
+      }
+      x_ += (h / 6.0) * (d[0].f + 2.0 * d[1].f + 2.0 * d[2].f + d[3].f);
+    }
+    result_.cost = (h / 6.0) * q + problem_.horizon_cost(dt);
+
+    // Backward: λ_k = ∂J/∂x_k, accumulating ∂J/∂p and ∂J/∂h.
+    lambda_.setZero();
+    result_.grad_p.setZero();
+    double bar_h = 0.0;
+    for (int k = steps_ - 1; k >= 0; --k) {
+      const Derivs* d = &stages_[static_cast<std::size_t>(4 * k)];
+      // x_{k+1} = x_k + h/6 Σ b_i k_i and J += h/6 Σ b_i L_i.
+      for (int i = 0; i < 4; ++i) {
+        bar_stage_[i] = (h / 6.0 * kB[i]) * lambda_;
+        bar_h += kB[i] / 6.0 * (lambda_.dot(d[i].f) + d[i].running_cost);
+      }
+      bar_x_ = lambda_;
+      for (int i = 3; i >= 0; --i) {
+        const double bar_l = h / 6.0 * kB[i];
+        // X̄_i from k_i = f(X_i, p, T_i) and L_i = L(X_i, p, T_i).
+        bar_k_.noalias() = d[i].df_dx.transpose() * bar_stage_[i];
+        bar_k_ += bar_l * d[i].dcost_dx;
+        result_.grad_p.noalias() += d[i].df_dp.transpose() * bar_stage_[i];
+        result_.grad_p += bar_l * d[i].dcost_dp;
+        const double bar_t = d[i].df_dt.dot(bar_stage_[i]) + bar_l * d[i].dcost_dt;
+        bar_h += bar_t * (k + kC[i]);
+        bar_x_ += bar_k_;
+        if (i > 0) {
+          // X_i = x_k + c_i h k_{i-1}.
+          bar_stage_[i - 1] += (kC[i] * h) * bar_k_;
+          bar_h += kC[i] * d[i - 1].f.dot(bar_k_);
+        }
+      }
+      lambda_ = bar_x_;
+    }
+    result_.grad_dt = bar_h / steps_ + problem_.horizon_cost_derivative(dt);
+    detail::check_sweep_output(result_, "RK4");
+    return result_;
+  }
+
+ private:
+  static constexpr double kC[4] = {0.0, 0.5, 0.5, 1.0};
+  static constexpr double kB[4] = {1.0, 2.0, 2.0, 1.0};
+
+  const Problem& problem_;
+  int steps_;
+  std::vector<Derivs> stages_;
+  State x_, stage_x_, f_, lambda_, bar_x_, bar_k_;
+  State bar_stage_[4];
+  Param p_work_;
+  Result result_;
+};
+
+}  // namespace nidmpc

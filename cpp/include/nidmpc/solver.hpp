@@ -1,0 +1,368 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+#include "nidmpc/detail/validate.hpp"
+#include "nidmpc/problem.hpp"
+
+namespace nidmpc {
+
+/// How the solver moves (p, Δt).
+enum class SolverMethod {
+  kGradientDescent,  ///< the paper's Alg. 1: fixed steps γ1, γ2, projected onto the bounds
+  kProjectedBfgs,    ///< projected quasi-Newton with Armijo backtracking on the same gradients
+};
+
+/// Why the solver stopped.
+enum class SolverStatus {
+  kConverged,         ///< projected gradient norm ||∂pJ|| + |∂ΔtJ| <= tolerance
+  kMaxIterations,     ///< iteration limit reached first
+  kLineSearchFailed,  ///< no decrease along a fresh steepest-descent direction (BFGS only)
+};
+
+inline const char* to_string(SolverStatus s) {
+  switch (s) {
+    case SolverStatus::kConverged:
+      return "converged";
+    case SolverStatus::kMaxIterations:
+      return "max_iterations";
+    case SolverStatus::kLineSearchFailed:
+      return "line_search_failed";
+  }
+  return "unknown";
+}
+
+inline const char* to_string(SolverMethod m) {
+  return m == SolverMethod::kGradientDescent ? "gradient_descent" : "projected_bfgs";
+}
+
+/// Settings of the PMPC solver. Bounds: p_lower/p_upper empty means unbounded; Δt is always
+/// bounded below by dt_lower > 0.
+struct SolverSettings {
+  SolverMethod method = SolverMethod::kProjectedBfgs;
+  double gamma_p = 1e-3;     ///< γ1, Alg. 1 step on p; also BFGS's initial inverse curvature
+  double gamma_dt = 1e-2;    ///< γ2, Alg. 1 step on Δt; also BFGS's initial inverse curvature
+  double tolerance = 1e-6;   ///< ε of Alg. 1 on ||∂pJ|| + |∂ΔtJ| (projected at active bounds)
+  int max_iterations = 500;  ///< steps per solve()
+  Eigen::VectorXd p_lower;   ///< lower bounds on p, shape (m) or empty
+  Eigen::VectorXd p_upper;   ///< upper bounds on p, shape (m) or empty
+  double dt_lower = 1e-3;    ///< lower bound on Δt (s), > 0
+  double dt_upper = std::numeric_limits<double>::infinity();  ///< upper bound on Δt (s)
+  double armijo = 1e-4;     ///< sufficient-decrease constant of the line search
+  double backtrack = 0.5;   ///< step shrink factor of the line search
+  int max_backtracks = 40;  ///< line-search trials per iteration
+
+  /// Throws std::invalid_argument naming the first bad field; m is the parameter count.
+  void validate(int m) const {
+    detail::require_positive("gamma_p", gamma_p);
+    detail::require_positive("gamma_dt", gamma_dt);
+    detail::require_positive("tolerance", tolerance);
+    if (max_iterations < 0)
+      detail::throw_invalid("max_iterations", std::to_string(max_iterations), ">= 0");
+    for (const auto* b : {&p_lower, &p_upper}) {
+      const char* name = b == &p_lower ? "p_lower" : "p_upper";
+      if (b->size() != 0 && b->size() != m)
+        detail::throw_invalid(std::string("size of ") + name, std::to_string(b->size()),
+                              "0 (unbounded) or " + std::to_string(m));
+      if (b->hasNaN()) detail::throw_invalid(name, detail::format_vector(*b), "no NaN");
+    }
+    if (p_lower.size() && p_upper.size()) {
+      for (int i = 0; i < m; ++i) {
+        if (!(p_lower(i) < p_upper(i)))
+          detail::throw_invalid(
+              "p_lower, p_upper",
+              detail::format_vector(p_lower) + ", " + detail::format_vector(p_upper),
+              "p_lower < p_upper in every entry");
+      }
+    }
+    detail::require_positive("dt_lower", dt_lower);
+    if (std::isnan(dt_upper) || !(dt_lower < dt_upper))
+      detail::throw_invalid("dt_upper", detail::format_value(dt_upper),
+                            "greater than dt_lower = " + detail::format_value(dt_lower));
+    if (!(armijo > 0 && armijo < 1))
+      detail::throw_invalid("armijo", detail::format_value(armijo), "in (0, 1)");
+    if (!(backtrack > 0 && backtrack < 1))
+      detail::throw_invalid("backtrack", detail::format_value(backtrack), "in (0, 1)");
+    if (max_backtracks < 1)
+      detail::throw_invalid("max_backtracks", std::to_string(max_backtracks), ">= 1");
+  }
+};
+
+/// Result of solve() or step(). Invariant: lower <= [p; Δt] <= upper. cost and gradients are at
+/// the last point the solver evaluated: (p, Δt) itself when converged, the point before the last
+/// step otherwise (so one online step costs one sweep).
+template <int M>
+struct SolveResult {
+  static constexpr int kDecisionDim = M == Eigen::Dynamic ? Eigen::Dynamic : M + 1;
+  Eigen::Matrix<double, M, 1> p;       ///< parameters, shape (m)
+  double dt = 0.0;                     ///< horizon Δt (s)
+  double cost = 0.0;                   ///< J at the last evaluated point
+  Eigen::Matrix<double, M, 1> grad_p;  ///< ∂J/∂p at the last evaluated point
+  double grad_dt = 0.0;                ///< ∂J/∂Δt at the last evaluated point
+  double gradient_norm = 0.0;          ///< projected ||∂pJ|| + |∂ΔtJ| there
+  int iterations = 0;                  ///< steps taken
+  int sweeps = 0;                      ///< forward+backward sweeps (each gives J and gradient)
+  Eigen::Matrix<int, kDecisionDim, 1> active;  ///< per [p; Δt]: -1 at lower bound, +1 upper, 0 free
+  SolverStatus status = SolverStatus::kMaxIterations;
+};
+
+/// The PMPC solver (paper Sec. III, Alg. 1) over any sweep backend (Rk4Sweep, CvodesSweep).
+/// Owns its sweep; holds no allocation-requiring state on the hot path when dimensions are fixed.
+template <class Sweep>
+class Solver {
+ public:
+  using Problem = typename Sweep::ProblemType;
+  using Types = ProblemTypesOf<Problem>;
+  using State = typename Types::State;
+  using Param = typename Types::Param;
+  using Decision = typename Types::Decision;
+  using Result = SolveResult<Types::kParamDim>;
+  using InverseHessian = Eigen::Matrix<double, Types::kDecisionDim, Types::kDecisionDim>;
+
+  /// sweep_args are forwarded to the Sweep constructor, e.g. (problem, steps) for Rk4Sweep.
+  template <class... SweepArgs>
+  explicit Solver(const SolverSettings& settings, SweepArgs&&... sweep_args)
+      : sweep_(std::forward<SweepArgs>(sweep_args)...), settings_(settings) {
+    m_ = sweep_.problem().param_dim();
+    settings_.validate(m_);
+    const int nz = m_ + 1;
+    const double inf = std::numeric_limits<double>::infinity();
+    lower_.resize(nz);
+    upper_.resize(nz);
+    for (int i = 0; i < m_; ++i) {
+      lower_(i) = settings_.p_lower.size() ? settings_.p_lower(i) : -inf;
+      upper_(i) = settings_.p_upper.size() ? settings_.p_upper(i) : inf;
+    }
+    lower_(m_) = settings_.dt_lower;
+    upper_(m_) = settings_.dt_upper;
+    z_.resize(nz);
+    g_.resize(nz);
+    z_trial_.resize(nz);
+    g_trial_.resize(nz);
+    d_.resize(nz);
+    s_.resize(nz);
+    y_.resize(nz);
+    hy_.resize(nz);
+    step_scale_.resize(nz);
+    step_scale_.head(m_).setConstant(settings_.gamma_p);
+    step_scale_(m_) = settings_.gamma_dt;
+    h_.resize(nz, nz);
+    p_work_.resize(m_);
+    result_.p.resize(m_);
+    result_.grad_p.resize(m_);
+    result_.active.resize(nz);
+  }
+
+  Solver(const Solver&) = delete;
+  Solver& operator=(const Solver&) = delete;
+
+  Sweep& sweep() { return sweep_; }
+  const SolverSettings& settings() const { return settings_; }
+  bool has_solution() const { return has_solution_; }
+  const Result& result() const { return result_; }
+
+  /// Solves from the initial guess (p0, Δt0), projected onto the bounds, for pose/state x0 at
+  /// time t0, taking at most settings.max_iterations steps.
+  const Result& solve(const State& x0, double t0, const Param& p0, double dt0) {
+    detail::require_size("p0", p0, m_);
+    detail::require_finite("p0", p0);
+    detail::require_positive("dt0", dt0);
+    z_.head(m_) = p0;
+    z_(m_) = dt0;
+    project(z_);
+    reset_curvature();
+    return run(x0, t0, settings_.max_iterations);
+  }
+
+  /// Online mode: at most max_iterations steps from the previous solution (warm start) for the
+  /// new state x0 and time t0. Requires an earlier solve().
+  const Result& step(const State& x0, double t0, int max_iterations = 1) {
+    if (!has_solution_) {
+      throw std::logic_error("Solver::step: no previous solution to warm-start from; call solve()");
+    }
+    if (max_iterations < 0)
+      detail::throw_invalid("max_iterations", std::to_string(max_iterations), ">= 0");
+    return run(x0, t0, max_iterations);
+  }
+
+  /// Forgets the warm start.
+  void reset() { has_solution_ = false; }
+
+ private:
+  double evaluate(const State& x0, double t0, const Decision& z, Decision& g) {
+    p_work_ = z.head(m_);
+    const auto& r = sweep_.evaluate(x0, t0, p_work_, z(m_));
+    g.head(m_) = r.grad_p;
+    g(m_) = r.grad_dt;
+    ++result_.sweeps;
+    return r.cost;
+  }
+
+  void project(Decision& z) const { z = z.cwiseMax(lower_).cwiseMin(upper_); }
+
+  bool at_lower(const Decision& z, int i) const { return z(i) <= lower_(i); }
+  bool at_upper(const Decision& z, int i) const { return z(i) >= upper_(i); }
+
+  // A variable is held when it sits at a bound and the gradient pushes it outwards.
+  bool held(const Decision& z, const Decision& g, int i) const {
+    return (at_lower(z, i) && g(i) > 0) || (at_upper(z, i) && g(i) < 0);
+  }
+
+  double projected_norm(const Decision& z, const Decision& g) const {
+    double np = 0.0;
+    for (int i = 0; i < m_; ++i) {
+      if (!held(z, g, i)) np += g(i) * g(i);
+    }
+    return std::sqrt(np) + (held(z, g, m_) ? 0.0 : std::abs(g(m_)));
+  }
+
+  void reset_curvature() {
+    h_.setZero();
+    h_.diagonal() = step_scale_;
+    curvature_scaled_ = false;
+  }
+
+  void finish(double cost, SolverStatus status) {
+    result_.p = z_.head(m_);
+    result_.dt = z_(m_);
+    result_.cost = cost;
+    result_.grad_p = g_.head(m_);
+    result_.grad_dt = g_(m_);
+    result_.gradient_norm = last_norm_;
+    for (int i = 0; i <= m_; ++i) {
+      result_.active(i) = at_lower(z_, i) ? -1 : (at_upper(z_, i) ? 1 : 0);
+    }
+    result_.status = status;
+    has_solution_ = true;
+  }
+
+  const Result& run(const State& x0, double t0, int max_iterations) {
+    result_.iterations = 0;
+    result_.sweeps = 0;
+    if (settings_.method == SolverMethod::kGradientDescent)
+      return run_gradient_descent(x0, t0, max_iterations);
+    return run_bfgs(x0, t0, max_iterations);
+  }
+
+  // Alg. 1: p -= γ1 ∂pJ, Δt -= γ2 ∂ΔtJ, projected onto the bounds, while the norm exceeds ε.
+  const Result& run_gradient_descent(const State& x0, double t0, int max_iterations) {
+    while (true) {
+      const double cost = evaluate(x0, t0, z_, g_);
+      last_norm_ = projected_norm(z_, g_);
+      if (last_norm_ <= settings_.tolerance) {
+        finish(cost, SolverStatus::kConverged);
+        return result_;
+      }
+      z_ -= step_scale_.cwiseProduct(g_);
+      project(z_);
+      ++result_.iterations;
+      if (result_.iterations >= max_iterations) {
+        finish(cost, SolverStatus::kMaxIterations);
+        return result_;
+      }
+    }
+  }
+
+  // Projected BFGS: direction -H g on the free variables, projected Armijo backtracking, BFGS
+  // update of H with the first update scaled (diagonal γ shape kept) to the observed curvature.
+  const Result& run_bfgs(const State& x0, double t0, int max_iterations) {
+    double cost = evaluate(x0, t0, z_, g_);
+    while (true) {
+      last_norm_ = projected_norm(z_, g_);
+      if (last_norm_ <= settings_.tolerance) {
+        finish(cost, SolverStatus::kConverged);
+        return result_;
+      }
+      if (result_.iterations >= max_iterations) {
+        finish(cost, SolverStatus::kMaxIterations);
+        return result_;
+      }
+      bool fresh = false;
+      double trial_cost = 0.0;
+      bool accepted = false;
+      for (int attempt = 0; attempt < 2 && !accepted; ++attempt) {
+        direction();
+        if (d_.dot(g_) >= 0.0) {
+          reset_curvature();
+          fresh = true;
+          direction();
+        }
+        double alpha = 1.0;
+        for (int k = 0; k < settings_.max_backtracks; ++k) {
+          z_trial_ = z_ + alpha * d_;
+          project(z_trial_);
+          const double decrease = g_.dot(z_trial_ - z_);
+          if (decrease >= 0.0) break;  // the projected step no longer descends
+          trial_cost = evaluate(x0, t0, z_trial_, g_trial_);
+          if (trial_cost <= cost + settings_.armijo * decrease) {
+            accepted = true;
+            break;
+          }
+          alpha *= settings_.backtrack;
+        }
+        if (!accepted) {
+          if (fresh) break;
+          reset_curvature();
+          fresh = true;
+        }
+      }
+      if (!accepted) {
+        finish(cost, SolverStatus::kLineSearchFailed);
+        return result_;
+      }
+      s_ = z_trial_ - z_;
+      y_ = g_trial_ - g_;
+      update_curvature();
+      z_ = z_trial_;
+      g_ = g_trial_;
+      cost = trial_cost;
+      ++result_.iterations;
+    }
+  }
+
+  void direction() {
+    // d_F = -H_FF g_F on the free set F; held variables do not move.
+    for (int i = 0; i <= m_; ++i) s_(i) = held(z_, g_, i) ? 0.0 : g_(i);
+    d_.noalias() = -h_ * s_;
+    for (int i = 0; i <= m_; ++i) {
+      if (held(z_, g_, i)) d_(i) = 0.0;
+    }
+  }
+
+  void update_curvature() {
+    const double sy = s_.dot(y_);
+    if (!(sy > 1e-12 * s_.norm() * y_.norm())) return;  // keep H positive definite
+    if (!curvature_scaled_) {
+      hy_ = step_scale_.cwiseProduct(y_);
+      h_.setZero();
+      h_.diagonal() = step_scale_ * (sy / y_.dot(hy_));
+      curvature_scaled_ = true;
+    }
+    // H+ = (I - ρ s yᵀ) H (I - ρ y sᵀ) + ρ s sᵀ, written without temporaries of size n×n.
+    const double rho = 1.0 / sy;
+    hy_.noalias() = h_ * y_;
+    const double yhy = y_.dot(hy_);
+    h_.noalias() -= rho * (hy_ * s_.transpose() + s_ * hy_.transpose());
+    h_.noalias() += (rho * rho * yhy + rho) * (s_ * s_.transpose());
+  }
+
+  Sweep sweep_;
+  SolverSettings settings_;
+  int m_ = 0;
+  bool has_solution_ = false;
+  bool curvature_scaled_ = false;
+  double last_norm_ = 0.0;
+  Decision lower_, upper_, z_, g_, z_trial_, g_trial_, d_, s_, y_, hy_, step_scale_;
+  InverseHessian h_;
+  Param p_work_;
+  Result result_;
+};
+
+}  // namespace nidmpc

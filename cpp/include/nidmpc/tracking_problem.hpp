@@ -1,0 +1,122 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+
+#include <Eigen/Core>
+#include <cmath>
+#include <utility>
+
+#include "nidmpc/detail/validate.hpp"
+#include "nidmpc/problem.hpp"
+#include "nidmpc/reference.hpp"
+#include "nidmpc/robot.hpp"
+
+namespace nidmpc {
+
+/// Weights of the paper's PMPC program (Sec. V, with the typo (β - 1) read as (1 - β)).
+struct TrackingSettings {
+  double beta = 0.01;           ///< β in (0, 1): weight of precision l² against (ω_r - ω_l)²
+  double horizon_weight = 1.0;  ///< c in C(Δt) = c / Δt (the paper: 1)
+  double gain = 1.0;            ///< k in u_si = k (r - x_si) + ṙ (the paper: 1)
+};
+
+/// The paper's problem (Sec. V): a unicycle whose NID point tracks r(t) with
+/// u_si = k (r - x_si) + ṙ, parameter p = [l], running cost
+/// L = (1 - β) ((l_w / r_w) w)² + β l² and horizon cost C(Δt) = c / Δt, where
+/// [v, w] = R_l(θ)^{-1} u_si. f and L depend on l through R_l^{-1} and through x_si.
+/// State [x, y, θ] (m, m, rad). Models the Problem concept with n = 3, m = 1.
+template <class Reference = EllipseReference>
+class TrackingProblem {
+ public:
+  static constexpr int kStateDim = 3;
+  static constexpr int kParamDim = 1;
+  using Types = ProblemTypes<3, 1>;
+  using State = Types::State;
+  using Param = Types::Param;
+  using Derivs = Types::Derivs;
+
+  TrackingProblem(const RobotProfile& robot, const TrackingSettings& settings,
+                  Reference reference = Reference())
+      : robot_(robot), settings_(settings), reference_(std::move(reference)) {
+    robot_.validate();
+    detail::require_in_open_unit("beta", settings_.beta);
+    detail::require_positive("horizon_weight", settings_.horizon_weight);
+    detail::require_positive("gain", settings_.gain);
+    const double k = robot_.base_length / robot_.wheel_radius;
+    wheel_weight_ = (1.0 - settings_.beta) * k * k;
+  }
+
+  int state_dim() const { return 3; }
+  int param_dim() const { return 1; }
+  const RobotProfile& robot() const { return robot_; }
+  const TrackingSettings& settings() const { return settings_; }
+  const Reference& reference() const { return reference_; }
+
+  void check_parameters(const Param& p) const { detail::require_positive("l", p(0)); }
+
+  /// Unicycle input [v, w] (m/s, rad/s) of the NID tracking controller at pose x, time t.
+  Eigen::Vector2d control(const State& x, double l, double t) const {
+    Terms q;
+    terms(x, l, t, q);
+    return {q.v, q.w};
+  }
+
+  void dynamics(const State& x, const Param& p, double t, State& f, double& cost) const {
+    Terms q;
+    terms(x, p(0), t, q);
+    f << q.v * q.c, q.v * q.s, q.w;
+    cost = wheel_weight_ * q.w * q.w + settings_.beta * p(0) * p(0);
+  }
+
+  void derivatives(const State& x, const Param& p, double t, Derivs& d) const {
+    const double l = p(0), k = settings_.gain;
+    Terms q;
+    terms(x, l, t, q);
+    const double c = q.c, s = q.s, v = q.v, w = q.w;
+    d.f << v * c, v * s, w;
+    d.running_cost = wheel_weight_ * w * w + settings_.beta * l * l;
+    // v = ρ - k l and w = σ / l with ρ = c e1 + s e2, σ = -s e1 + c e2, e = k (r - x̄) + ṙ.
+    const double dv_dx1 = -k * c, dv_dx2 = -k * s, dv_dth = q.sigma;
+    const double dw_dx1 = k * s / l, dw_dx2 = -k * c / l, dw_dth = -q.rho / l;
+    const double dw_dl = -q.sigma / (l * l);
+    d.df_dx << dv_dx1 * c, dv_dx2 * c, dv_dth * c - v * s,  //
+        dv_dx1 * s, dv_dx2 * s, dv_dth * s + v * c,         //
+        dw_dx1, dw_dx2, dw_dth;
+    d.df_dp << -k * c, -k * s, dw_dl;
+    d.df_dt << q.rho_t * c, q.rho_t * s, q.sigma_t / l;
+    const double g = 2.0 * wheel_weight_ * w;
+    d.dcost_dx << g * dw_dx1, g * dw_dx2, g * dw_dth;
+    d.dcost_dp << g * dw_dl + 2.0 * settings_.beta * l;
+    d.dcost_dt = g * q.sigma_t / l;
+  }
+
+  double horizon_cost(double dt) const { return settings_.horizon_weight / dt; }
+  double horizon_cost_derivative(double dt) const { return -settings_.horizon_weight / (dt * dt); }
+
+ private:
+  struct Terms {
+    double c, s, rho, sigma, rho_t, sigma_t, v, w;
+  };
+
+  void terms(const State& x, double l, double t, Terms& q) const {
+    Eigen::Vector2d r, rdot, rddot;
+    reference_.evaluate(t, r, rdot, rddot);
+    const double k = settings_.gain;
+    q.c = std::cos(x(2));
+    q.s = std::sin(x(2));
+    const double e1 = k * (r(0) - x(0)) + rdot(0), e2 = k * (r(1) - x(1)) + rdot(1);
+    const double e1_t = k * rdot(0) + rddot(0), e2_t = k * rdot(1) + rddot(1);
+    q.rho = q.c * e1 + q.s * e2;
+    q.sigma = -q.s * e1 + q.c * e2;
+    q.rho_t = q.c * e1_t + q.s * e2_t;
+    q.sigma_t = -q.s * e1_t + q.c * e2_t;
+    q.v = q.rho - k * l;
+    q.w = q.sigma / l;
+  }
+
+  RobotProfile robot_;
+  TrackingSettings settings_;
+  Reference reference_;
+  double wheel_weight_ = 0.0;
+};
+
+}  // namespace nidmpc

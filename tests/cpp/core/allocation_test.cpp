@@ -1,0 +1,64 @@
+// SPDX-License-Identifier: MIT
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
+#include "nidmpc/nidmpc.hpp"
+#include "test_problems.hpp"
+
+namespace {
+std::atomic<long> g_allocations{0};
+}  // namespace
+
+void* operator new(std::size_t size) {
+  ++g_allocations;
+  if (void* p = std::malloc(size ? size : 1)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
+namespace {
+
+using nidmpc::Rk4Sweep;
+using Paper = nidmpc::TrackingProblem<>;
+using nidmpc::testing::param;
+
+TEST(Rk4Sweep, MakesNoHeapAllocationPerCall) {
+  const Paper problem(nidmpc::RobotProfile::gritsbot(), {});
+  Rk4Sweep<Paper> sweep(problem, 50);
+  sweep.evaluate(nidmpc::testing::kPoseA, 0.0, param(0.1), 1.0);  // warm-up
+  const long before = g_allocations.load();
+  double sink = 0.0;
+  for (int i = 0; i < 100; ++i) {
+    sink += sweep.evaluate(nidmpc::testing::kPoseB, 0.01 * i, param(0.1 + 0.001 * i), 1.0).cost;
+    sink += sweep.evaluate_cost(nidmpc::testing::kPoseA, 0.0, param(0.2), 2.0);
+  }
+  EXPECT_EQ(g_allocations.load() - before, 0);
+  EXPECT_GT(sink, 0.0);
+}
+
+TEST(Solver, OnlineStepWithRk4MakesNoHeapAllocation) {
+  const Paper problem(nidmpc::RobotProfile::gritsbot(), {});
+  for (auto method :
+       {nidmpc::SolverMethod::kGradientDescent, nidmpc::SolverMethod::kProjectedBfgs}) {
+    nidmpc::Solver<Rk4Sweep<Paper>> solver(nidmpc::testing::paper_bounds(method), problem, 50);
+    solver.solve(nidmpc::testing::kPoseA, 0.0, param(0.078), 1.0);
+    const long before = g_allocations.load();
+    for (int i = 0; i < 50; ++i) {
+      solver.step(Eigen::Vector3d(0.4, 0.001 * i, M_PI / 2), 0.033 * i, 3);
+    }
+    EXPECT_EQ(g_allocations.load() - before, 0);
+  }
+}
+
+TEST(AllocationCounter, CountsAnAllocation) {
+  const long before = g_allocations.load();
+  auto* p = new int(3);
+  EXPECT_EQ(g_allocations.load() - before, 1);
+  delete p;
+}
+
+}  // namespace

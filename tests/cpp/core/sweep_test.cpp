@@ -1,0 +1,205 @@
+// SPDX-License-Identifier: MIT
+#include <gtest/gtest.h>
+
+#include "nidmpc/nidmpc.hpp"
+#include "test_problems.hpp"
+
+namespace {
+
+using nidmpc::CvodesSettings;
+using nidmpc::CvodesSweep;
+using nidmpc::Rk4Sweep;
+using nidmpc::TrackingProblem;
+using nidmpc::testing::kPoseA;
+using nidmpc::testing::kPoseB;
+using nidmpc::testing::param;
+using Paper = TrackingProblem<>;
+
+Paper paper_problem() { return Paper(nidmpc::RobotProfile::gritsbot(), {}); }
+
+CvodesSettings tight() {
+  CvodesSettings s;
+  s.rtol = 1e-11;
+  s.atol = 1e-13;
+  return s;
+}
+
+// Fourth-order central differences of J in every decision variable z = [p; Δt]:
+// (-J(z+2h) + 8 J(z+h) - 8 J(z-h) + J(z-2h)) / 12h, truncation O(h^4).
+template <class Sweep, class State, class Param>
+Eigen::VectorXd central_differences(Sweep& sweep, const State& x0, double t0, const Param& p,
+                                    double dt, double h) {
+  const int m = static_cast<int>(p.size());
+  auto cost = [&](int j, double delta) {
+    Param q = p;
+    double horizon = dt;
+    (j < m ? q(j) : horizon) += delta;
+    return sweep.evaluate_cost(x0, t0, q, horizon);
+  };
+  Eigen::VectorXd g(m + 1);
+  for (int j = 0; j <= m; ++j) {
+    g(j) = (-cost(j, 2 * h) + 8 * cost(j, h) - 8 * cost(j, -h) + cost(j, -2 * h)) / (12 * h);
+  }
+  return g;
+}
+
+template <class Result>
+Eigen::VectorXd gradient_of(const Result& r) {
+  Eigen::VectorXd g(r.grad_p.size() + 1);
+  g.head(r.grad_p.size()) = r.grad_p;
+  g(r.grad_p.size()) = r.grad_dt;
+  return g;
+}
+
+double relative_error(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+  return ((a - b).cwiseAbs().array() / b.cwiseAbs().array().max(1e-3)).maxCoeff();
+}
+
+struct Case {
+  Eigen::Vector3d x0;
+  double l, dt, grad_l, grad_dt;
+};
+
+// Golden values from an independent implementation (issue 2): GRITSbot, β = 0.01, ellipse, t0 = 0.
+const Case kGolden[] = {
+    {kPoseA, 0.1, 1.0, -0.424798, -0.932008},
+    {kPoseA, 0.5, 4.0, -0.147119, -0.028233},
+    {kPoseB, 0.1, 1.0, -3.114080, -0.728539},
+    {kPoseB, 0.5, 4.0, -0.818730, +0.003460},
+};
+
+TEST(CvodesSweep, GradientMatchesGoldenValues) {
+  const Paper problem = paper_problem();
+  CvodesSweep<Paper> sweep(problem, tight());
+  for (const auto& c : kGolden) {
+    const auto& r = sweep.evaluate(c.x0, 0.0, param(c.l), c.dt);
+    EXPECT_NEAR(r.grad_p(0), c.grad_l, 1e-6) << "l = " << c.l << ", dt = " << c.dt;
+    EXPECT_NEAR(r.grad_dt, c.grad_dt, 1e-6) << "l = " << c.l << ", dt = " << c.dt;
+  }
+}
+
+TEST(Rk4Sweep, GradientMatchesGoldenValuesWithFineSteps) {
+  const Paper problem = paper_problem();
+  Rk4Sweep<Paper> sweep(problem, 2000);
+  for (const auto& c : kGolden) {
+    const auto& r = sweep.evaluate(c.x0, 0.0, param(c.l), c.dt);
+    EXPECT_NEAR(r.grad_p(0), c.grad_l, 1e-6);
+    EXPECT_NEAR(r.grad_dt, c.grad_dt, 1e-6);
+  }
+}
+
+TEST(CvodesSweep, GradientMatchesCentralDifferencesOnThePaperProblem) {
+  const Paper problem = paper_problem();
+  CvodesSweep<Paper> sweep(problem, tight());
+  for (const auto& c : kGolden) {
+    for (double t0 : {0.0, 7.3}) {
+      const auto p = param(c.l);
+      const Eigen::VectorXd adjoint = gradient_of(sweep.evaluate(c.x0, t0, p, c.dt));
+      const Eigen::VectorXd fd = central_differences(sweep, c.x0, t0, p, c.dt, 1e-5);
+      EXPECT_LT(relative_error(adjoint, fd), 1e-5)
+          << adjoint.transpose() << " vs " << fd.transpose();
+    }
+  }
+}
+
+TEST(Rk4Sweep, DiscreteAdjointMatchesDifferencesOfItsOwnCost) {
+  const Paper problem = paper_problem();
+  for (int steps : {1, 7, 50}) {
+    Rk4Sweep<Paper> sweep(problem, steps);
+    for (const auto& c : kGolden) {
+      const auto p = param(c.l);
+      const Eigen::VectorXd adjoint = gradient_of(sweep.evaluate(c.x0, 3.0, p, c.dt));
+      const Eigen::VectorXd fd = central_differences(sweep, c.x0, 3.0, p, c.dt, 1e-5);
+      EXPECT_LT(relative_error(adjoint, fd), 1e-8) << "steps " << steps;
+    }
+  }
+}
+
+TEST(Rk4Sweep, CostConvergesToTheCvodesCostAtFourthOrder) {
+  const Paper problem = paper_problem();
+  CvodesSweep<Paper> reference(problem, tight());
+  const double exact = reference.evaluate_cost(kPoseA, 0.0, param(0.1), 1.0);
+  Rk4Sweep<Paper> coarse(problem, 20), fine(problem, 40);
+  const double e1 = std::abs(coarse.evaluate_cost(kPoseA, 0.0, param(0.1), 1.0) - exact);
+  const double e2 = std::abs(fine.evaluate_cost(kPoseA, 0.0, param(0.1), 1.0) - exact);
+  EXPECT_GT(e1 / e2, 12.0);  // 2^4 = 16 for a fourth-order method
+  EXPECT_LT(e1 / e2, 20.0);
+}
+
+TEST(AutoDiffProblem, DerivativesEqualTheHandWrittenPaperDerivatives) {
+  const Paper hand = paper_problem();
+  const nidmpc::AutoDiffProblem<nidmpc::testing::TrackingModel> automatic;
+  Paper::Derivs a, b;
+  // Mixed tolerance: relative where values are large, absolute where they vanish (w = 0).
+  const auto near = [](const auto& u, const auto& v) {
+    return (u - v).norm() <= 1e-10 * (1.0 + v.norm());
+  };
+  for (double t : {0.0, 2.5, 40.0}) {
+    for (const Eigen::Vector3d& x : {kPoseA, kPoseB, Eigen::Vector3d(0.3, -0.1, 2.0)}) {
+      hand.derivatives(x, param(0.07), t, a);
+      automatic.derivatives(x, param(0.07), t, b);
+      EXPECT_TRUE(near(a.f, b.f));
+      EXPECT_NEAR(a.running_cost, b.running_cost, 1e-9 * std::abs(b.running_cost));
+      EXPECT_TRUE(near(a.df_dx, b.df_dx));
+      EXPECT_TRUE(near(a.df_dp, b.df_dp));
+      EXPECT_TRUE(near(a.df_dt, b.df_dt));
+      EXPECT_TRUE(near(a.dcost_dx, b.dcost_dx));
+      EXPECT_TRUE(near(a.dcost_dp, b.dcost_dp));
+      EXPECT_NEAR(a.dcost_dt, b.dcost_dt, 1e-9 * (1 + std::abs(b.dcost_dt)));
+    }
+  }
+  EXPECT_DOUBLE_EQ(automatic.horizon_cost_derivative(2.0), hand.horizon_cost_derivative(2.0));
+}
+
+using Oscillator = nidmpc::AutoDiffProblem<nidmpc::testing::OscillatorModel>;
+using DynamicOscillator = nidmpc::AutoDiffProblem<nidmpc::testing::DynamicOscillatorModel>;
+
+TEST(SecondSystem, BothBackendsMatchDifferencesWithTwoStatesAndTwoParameters) {
+  const Oscillator problem;
+  const Eigen::Vector2d x0(1.0, -0.5);
+  const Eigen::Vector2d p(2.0, 0.3);
+  CvodesSweep<Oscillator> cvodes(problem, tight());
+  const Eigen::VectorXd g_cv = gradient_of(cvodes.evaluate(x0, 0.4, p, 2.5));
+  EXPECT_LT(relative_error(g_cv, central_differences(cvodes, x0, 0.4, p, 2.5, 1e-5)), 1e-5);
+  Rk4Sweep<Oscillator> rk4(problem, 40);
+  const Eigen::VectorXd g_rk = gradient_of(rk4.evaluate(x0, 0.4, p, 2.5));
+  EXPECT_LT(relative_error(g_rk, central_differences(rk4, x0, 0.4, p, 2.5, 1e-5)), 1e-8);
+  EXPECT_LT(relative_error(g_rk, g_cv), 1e-4);  // RK4-40 is close to the continuous gradient
+}
+
+TEST(SecondSystem, DynamicSizesGiveTheSameGradientAsFixedSizes) {
+  const Oscillator fixed;
+  const DynamicOscillator dynamic;
+  Rk4Sweep<Oscillator> a(fixed, 30);
+  Rk4Sweep<DynamicOscillator> b(dynamic, 30);
+  const Eigen::VectorXd x0 = Eigen::Vector2d(1.0, -0.5);
+  const Eigen::VectorXd p = Eigen::Vector2d(2.0, 0.3);
+  const auto& ra = a.evaluate(Eigen::Vector2d(1.0, -0.5), 0.0, Eigen::Vector2d(2.0, 0.3), 1.5);
+  const auto& rb = b.evaluate(x0, 0.0, p, 1.5);
+  EXPECT_NEAR(ra.cost, rb.cost, 1e-14);
+  EXPECT_TRUE(ra.grad_p.isApprox(rb.grad_p, 1e-14));
+  EXPECT_NEAR(ra.grad_dt, rb.grad_dt, 1e-14);
+}
+
+TEST(CvodesSweep, RepeatedCallsReinitialiseAndGiveIdenticalResults) {
+  const Paper problem = paper_problem();
+  CvodesSweep<Paper> sweep(problem);
+  const auto first = sweep.evaluate(kPoseA, 0.0, param(0.1), 1.0);
+  sweep.evaluate(kPoseB, 5.0, param(0.3), 3.0);
+  const auto again = sweep.evaluate(kPoseA, 0.0, param(0.1), 1.0);
+  EXPECT_DOUBLE_EQ(first.cost, again.cost);
+  EXPECT_DOUBLE_EQ(first.grad_p(0), again.grad_p(0));
+  EXPECT_DOUBLE_EQ(first.grad_dt, again.grad_dt);
+}
+
+TEST(CvodesSweep, DefaultToleranceGradientIsCloseToTight) {
+  const Paper problem = paper_problem();
+  CvodesSweep<Paper> sweep(problem);  // rtol 1e-6
+  for (const auto& c : kGolden) {
+    const auto& r = sweep.evaluate(c.x0, 0.0, param(c.l), c.dt);
+    EXPECT_NEAR(r.grad_p(0), c.grad_l, 1e-4 * (1 + std::abs(c.grad_l)));
+    EXPECT_NEAR(r.grad_dt, c.grad_dt, 1e-4 * (1 + std::abs(c.grad_dt)));
+  }
+}
+
+}  // namespace
