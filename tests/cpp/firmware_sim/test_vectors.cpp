@@ -1,0 +1,108 @@
+// SPDX-License-Identifier: MIT
+// Every vector of tests/data/protocol_vectors.json: whole, as its recorded chunks, byte by byte,
+// and glued to a neighbour.
+#include <gtest/gtest.h>
+
+#include <string>
+#include <vector>
+
+#include "vectors.hpp"
+
+namespace gritsbot_sim::test {
+namespace {
+
+void expect_replies(const std::vector<std::string>& actual,
+                    const std::vector<JsonValue>& expected) {
+  ASSERT_EQ(actual.size(), expected.size()) << "number of replies";
+  for (std::size_t i = 0; i < actual.size(); ++i) {
+    EXPECT_EQ(actual[i].find_first_of(" \n\r\t"), std::string::npos)
+        << "reply is not compact: " << actual[i];
+    const std::optional<JsonValue> parsed = parse_json(actual[i]);
+    ASSERT_TRUE(parsed.has_value()) << "reply is not JSON: " << actual[i];
+    std::string why;
+    EXPECT_TRUE(json_matches(*parsed, expected[i], why)) << actual[i] << ": " << why;
+  }
+}
+
+std::vector<Vector> select(bool (*keep)(const Vector&)) {
+  std::vector<Vector> out;
+  for (const Vector& v : protocol_vectors()) {
+    if (keep(v)) out.push_back(v);
+  }
+  return out;
+}
+
+class ProtocolVector : public ::testing::TestWithParam<Vector> {};
+class ChunkedVector : public ::testing::TestWithParam<Vector> {};
+class GlueableVector : public ::testing::TestWithParam<Vector> {};
+class SingleReplyVector : public ::testing::TestWithParam<Vector> {};
+
+TEST_P(ProtocolVector, AnsweredWhenSentWhole) {
+  const Vector& v = GetParam();
+  expect_replies(run_board({v.bytes}, v.extensions, v.reply_after_idle), v.replies);
+}
+
+TEST_P(ChunkedVector, AnsweredWhenSentInItsChunks) {
+  const Vector& v = GetParam();
+  expect_replies(run_board(v.chunks, v.extensions, v.reply_after_idle), v.replies);
+}
+
+TEST_P(ProtocolVector, AnsweredWhenSplitByteByByte) {
+  const Vector& v = GetParam();
+  std::vector<std::string> bytes;
+  for (const char c : v.bytes) bytes.emplace_back(1, c);
+  expect_replies(run_board(bytes, v.extensions, v.reply_after_idle), v.replies);
+}
+
+TEST_P(GlueableVector, AnsweredWhenGluedToNeighbours) {
+  const Vector& v = GetParam();
+  const Vector& other = vector_named("read_charge_status");
+  std::vector<JsonValue> expected = other.replies;
+  expected.insert(expected.end(), v.replies.begin(), v.replies.end());
+  expected.insert(expected.end(), other.replies.begin(), other.replies.end());
+  expect_replies(run_board({other.bytes + v.bytes + other.bytes}, v.extensions, false), expected);
+  // The same bytes, with the glue points falling inside single reads of 7 bytes.
+  const std::string all = other.bytes + v.bytes + other.bytes;
+  std::vector<std::string> chunks;
+  for (std::size_t i = 0; i < all.size(); i += 7) chunks.push_back(all.substr(i, 7));
+  expect_replies(run_board(chunks, v.extensions, false), expected);
+}
+
+TEST_P(SingleReplyVector, RepliesOnlyOnceTheMessageIsComplete) {
+  const Vector& v = GetParam();
+  const std::size_t last = v.bytes.find_last_of('}');
+  ASSERT_NE(last, std::string::npos);
+  EXPECT_TRUE(run_board({v.bytes.substr(0, last)}, v.extensions, false).empty());
+}
+
+std::string vector_name(const ::testing::TestParamInfo<Vector>& info) { return info.param.name; }
+
+INSTANTIATE_TEST_SUITE_P(Vectors, ProtocolVector, ::testing::ValuesIn(protocol_vectors()),
+                         vector_name);
+INSTANTIATE_TEST_SUITE_P(Vectors, ChunkedVector, ::testing::ValuesIn(select([](const Vector& v) {
+                           return !v.chunks.empty();
+                         })),
+                         vector_name);
+// An unfinished message swallows whatever follows it, so those vectors are not glued.
+INSTANTIATE_TEST_SUITE_P(Vectors, GlueableVector, ::testing::ValuesIn(select([](const Vector& v) {
+                           return !v.reply_after_idle;
+                         })),
+                         vector_name);
+INSTANTIATE_TEST_SUITE_P(Vectors, SingleReplyVector,
+                         ::testing::ValuesIn(select([](const Vector& v) {
+                           return v.replies.size() == 1 && !v.reply_after_idle;
+                         })),
+                         vector_name);
+
+TEST(ProtocolVectorFile, HasAtLeastTwentyFiveUniquelyNamedVectors) {
+  const auto& vectors = protocol_vectors();
+  EXPECT_GE(vectors.size(), 25u);
+  for (std::size_t i = 0; i < vectors.size(); ++i) {
+    for (std::size_t j = i + 1; j < vectors.size(); ++j) {
+      EXPECT_NE(vectors[i].name, vectors[j].name);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace gritsbot_sim::test

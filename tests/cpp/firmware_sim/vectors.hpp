@@ -1,0 +1,34 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "gritsbot_sim/board.hpp"
+#include "gritsbot_sim/json.hpp"
+
+namespace gritsbot_sim::test {
+
+/// One entry of tests/data/protocol_vectors.json (docs/protocol.md §9).
+struct Vector {
+  std::string name;
+  std::string bytes;                ///< request, or request_hex decoded
+  std::vector<std::string> chunks;  ///< empty: one write
+  std::vector<JsonValue> replies;
+  bool reply_after_idle = false;
+  bool extensions = true;
+};
+
+/// All vectors of the file named by NIDMPC_PROTOCOL_VECTORS; throws std::runtime_error.
+const std::vector<Vector>& protocol_vectors();
+const Vector& vector_named(const std::string& name);
+
+/// True when actual matches expected with the "<float>", "<int>", "<bool>" wildcards; else why.
+bool json_matches(const JsonValue& actual, const JsonValue& expected, std::string& why);
+
+/// Feeds chunks into a fresh board (after 1 s of idle running) and returns its replies; idles
+/// 1.5 s more when after_idle.
+std::vector<std::string> run_board(const std::vector<std::string>& chunks, bool extensions,
+                                   bool after_idle);
+
+}  // namespace gritsbot_sim::test
