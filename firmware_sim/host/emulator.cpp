@@ -231,7 +231,10 @@ void Emulator::publish_tracker(double t) {
 }
 
 double Emulator::next_deadline(double t) const {
-  double d = next_frame_t_;
+  // Tracker frames wake the loop at most once per kMinFrameGap of real time; at a large time
+  // scale the frames in between are skipped rather than spinning the CPU.
+  constexpr double kMinFrameGap = 0.001;
+  double d = std::max(next_frame_t_, t + kMinFrameGap * options_.time_scale);
   if (options_.duration) d = std::min(d, *options_.duration);
   for (const Robot& r : robots_) {
     if (!r.delayed.empty()) d = std::min(d, r.delayed.front().first);

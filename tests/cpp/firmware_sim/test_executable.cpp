@@ -241,7 +241,9 @@ TEST(Executable, TrackerFeedShowsTheRobotMovingThenStoppedByTheWatchdog) {
   ASSERT_TRUE(last.has_value()) << "no tracker frames";
   EXPECT_GT(max_speed, 5.0) << "motor v=0.1 drives each wheel at 6.25 rad/s";
   const auto& pose = last->find("poses")->as_array()[0].as_array();
-  EXPECT_NEAR(pose[0].as_number(), 0.5 + 0.05, 0.01) << "0.5 s at 0.1 m/s before the watchdog";
+  // One write: 0.5 s of emulated time at 0.1 m/s less the lag and ramp (~57 ms), whatever the
+  // host's scheduling, because the watchdog counts emulated time from the write.
+  EXPECT_NEAR(pose[0].as_number(), 0.5 + 0.1 * (0.5 - 0.057), 0.003);
   EXPECT_NEAR(pose[1].as_number(), 0.25, 1e-6);
   EXPECT_EQ(last->find("wheels")->as_array()[0].as_array()[0].as_number(), 0.0);
 
