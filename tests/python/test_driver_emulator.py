@@ -24,15 +24,15 @@ R_W, L_W = 0.016, 0.105
 SCALE = 8.0  # emulated time runs this many times faster than real time in these tests
 
 
-def drive(board: Board, tracker: Tracker, command: Callable[[], None], seconds: float) -> Frame:
-    """Send ``command`` about every 20 ms emulated for ``seconds`` emulated; return the start."""
+def drive(board: Board, tracker: Tracker, command: Callable[[], None], seconds: float) -> None:
+    """Send ``command`` about every 20 ms (emulated) for about ``seconds`` (emulated)."""
     start, _ = tracker.wait_for_frame(2.0)
     while True:
         command()
         newest = tracker.newest()
         assert newest is not None
         if newest[0].t >= start.t + seconds:
-            return start
+            return
         time.sleep(0.02 / SCALE)
 
 
@@ -46,6 +46,47 @@ def settle(board: Board, tracker: Tracker) -> Frame:
         if all(abs(w) < 1e-6 for pair in frame.wheels for w in pair):
             return frame
     raise AssertionError("the robot did not come to rest")
+
+
+def speed(frame: Frame) -> float:
+    assert frame.wheels is not None
+    return abs(frame.wheels[0][0]) + abs(frame.wheels[0][1])
+
+
+def command_interval(frames: list[Frame]) -> tuple[float, float]:
+    """Bounds of how long the wheel command was in effect, from the emulator's true wheel speeds.
+
+    The command starts between the last frame at rest and the first moving one, and ends between
+    the last frame before the speed first falls and that frame. Timing it on the emulator's clock,
+    not the host's, keeps the kinematics checks exact on a loaded machine.
+    """
+    first = next(i for i, f in enumerate(frames) if speed(f) > 0)
+    fall = next(i for i in range(first + 1, len(frames)) if speed(frames[i]) < speed(frames[i - 1]))
+    start_lo, start_hi = frames[first - 1].t, frames[first].t
+    end_lo, end_hi = frames[fall - 1].t, frames[fall].t
+    return end_lo - start_hi, end_hi - start_lo
+
+
+def run(board: Board, tracker: Tracker, command: Callable[[], None], seconds: float) -> Any:
+    """Drive, stop; return (pose at rest before, pose at rest after, interval bounds, frames)."""
+    before, _ = tracker.wait_for_frame(2.0)
+    assert speed(before) == 0
+    drive(board, tracker, command, seconds)
+    after = settle(board, tracker)
+    frames = [f for f, _ in tracker.frames() if before.t <= f.t <= after.t]
+    lo, hi = command_interval(frames)
+    assert 0.9 * seconds <= lo <= hi <= seconds + 2.0
+    return before.poses[0], after.poses[0], (lo, hi), frames
+
+
+def emulated_clock(history: list[tuple[Frame, float]]) -> Callable[[float], float]:
+    """Map host ``time.monotonic()`` to emulated time, from frames' receive times.
+
+    A frame arrives no earlier than it is published, so the smallest ``receive - t/scale`` is
+    the clock offset plus the smallest delivery delay: the map never runs ahead of the emulator.
+    """
+    offset = min(received - frame.t / SCALE for frame, received in history)
+    return lambda host: (host - offset) * SCALE
 
 
 def matches(expected: Any, actual: Any) -> bool:
@@ -145,15 +186,16 @@ def test_every_iface_round_trips(emulator: EmulatorFactory) -> None:
 @pytest.mark.timeout(20)
 def test_wheels_move_the_robot_as_the_kinematics_predict(emulator: EmulatorFactory) -> None:
     emu = emulator(time_scale=SCALE)
-    with emu.board() as board, emu.tracker() as tracker:
-        start = drive(board, tracker, lambda: board.set_wheels(5.0, 5.0), 1.0)
-        end = settle(board, tracker)
+    with emu.board() as board, emu.tracker(history=5000) as tracker:
+        start, end, (lo, hi), frames = run(board, tracker, lambda: board.set_wheels(5.0, 5.0), 1.0)
         counts = board.read_encoders()
-    distance = end.poses[0][0] - start.poses[0][0]
-    # The lag delays the start and the stop alike, so the distance is that of 1 s at 5 rad/s;
-    # the slack covers the command loop's granularity (one 20 ms step and a tracker frame).
-    assert distance == pytest.approx(5.0 * R_W * 1.0, abs=0.035 * 5.0 * R_W)
-    assert abs(end.poses[0][1]) < 1e-9 and abs(end.poses[0][2]) < 1e-9
+    assert max(speed(f) for f in frames) == pytest.approx(10.0, abs=1e-5)
+    # The first-order lag delays the start and the stop alike, so the distance is that of the
+    # command's duration at 5 rad/s; 1e-4 m covers the tracker's 6-decimal rounding.
+    distance = end[0] - start[0]
+    assert 5.0 * R_W * lo - 1e-4 <= distance <= 5.0 * R_W * hi + 1e-4
+    assert distance == pytest.approx(5.0 * R_W * 1.0, rel=0.5)
+    assert abs(end[1] - start[1]) < 1e-9 and abs(end[2] - start[2]) < 1e-9
     expected_counts = distance / R_W * COUNTS_PER_REVOLUTION / (2 * math.pi)
     assert counts[0] == counts[1] == pytest.approx(expected_counts, abs=2)
 
@@ -162,17 +204,16 @@ def test_wheels_move_the_robot_as_the_kinematics_predict(emulator: EmulatorFacto
 def test_motor_moves_and_turns_as_the_kinematics_predict(emulator: EmulatorFactory) -> None:
     emu = emulator(time_scale=SCALE)
     v, w = 0.05, 0.5
-    with emu.board() as board, emu.tracker() as tracker:
-        start = drive(board, tracker, lambda: board.set_motor(v, w), 1.0)
-        steady, _ = tracker.wait_for_frame(1.0)
-        end = settle(board, tracker)
+    with emu.board() as board, emu.tracker(history=5000) as tracker:
+        start, end, (lo, hi), frames = run(board, tracker, lambda: board.set_motor(v, w), 1.0)
+    steady = max(frames, key=speed)
     assert steady.wheels is not None
     left, right = steady.wheels[0]
-    assert right == pytest.approx((v + w * L_W / 2) / R_W, rel=1e-3)
-    assert left == pytest.approx((v - w * L_W / 2) / R_W, rel=1e-3)
-    turned = end.poses[0][2] - start.poses[0][2]
-    assert turned == pytest.approx(w * 1.0, rel=0.035)
-    chord = math.dist(end.poses[0][:2], start.poses[0][:2])
+    assert right == pytest.approx((v + w * L_W / 2) / R_W, rel=1e-5)
+    assert left == pytest.approx((v - w * L_W / 2) / R_W, rel=1e-5)
+    turned = end[2] - start[2]
+    assert w * lo - 1e-5 <= turned <= w * hi + 1e-5
+    chord = math.dist(end[:2], start[:2])
     assert chord == pytest.approx(2 * (v / w) * math.sin(turned / 2), abs=1e-5)
 
 
@@ -181,38 +222,43 @@ def test_watchdog_stops_the_robot_and_reads_do_not_keep_it_alive(
     emulator: EmulatorFactory,
 ) -> None:
     emu = emulator(time_scale=SCALE)
-    with emu.board() as board, emu.tracker(history=2000) as tracker:
+    with emu.board() as board, emu.tracker(history=5000) as tracker:
         drive(board, tracker, lambda: board.set_wheels(5.0, 5.0), 0.3)
-        before, _ = tracker.wait_for_frame(1.0)
+        sent = time.monotonic()
         board.set_wheels(5.0, 5.0)
-        after, _ = tracker.wait_for_frame(1.0)
-        while tracker.wait_for_frame(1.0)[0].t < after.t + 1.0:
-            assert board.read_battery() > 3.0  # reads keep coming, the watchdog must still fire
-        frames = [f for f, _ in tracker.frames() if f.t > after.t]
-    assert frames[0].wheels is not None
-    assert frames[0].wheels[0] == pytest.approx((5.0, 5.0), rel=0.01)
-    moving = [f for f in frames if f.wheels is not None and f.wheels[0][0] > 4.9]
-    stopped = [f for f in frames if f.wheels is not None and f.wheels[0] == (0.0, 0.0)]
-    assert stopped, "the watchdog did not stop the robot"
-    # At rest exactly 500 ms (emulated) after the last write: not earlier, not later.
-    assert stopped[0].t <= before.t + 0.5 + 0.02
-    assert moving[-1].t >= after.t + 0.5 - 0.03
-    assert all(f.t > moving[-1].t for f in stopped)
+        replied = time.monotonic()
+        reads = 0
+        newest = tracker.newest()
+        assert newest is not None
+        until = newest[0].t + 1.0
+        while tracker.wait_for_frame(1.0)[0].t < until:
+            assert board.read_battery() > 3.0  # reads keep coming; the watchdog must still fire
+            reads += 1
+        history = tracker.frames()
+    clock = emulated_clock(history)
+    # The last write was served between these emulated times (5 ms for the delivery delay).
+    write_lo, write_hi = clock(sent), clock(replied) + 0.005
+    frames = [f for f, _ in history if f.t >= write_lo]
+    stopped = next(f for f in frames if f.wheels is not None and f.wheels[0] == (0.0, 0.0))
+    assert all(speed(f) > 5.0 for f in frames if f.t < stopped.t)
+    # At rest 500 ms (emulated) after the last write; frames come every 10 ms.
+    assert write_lo + 0.5 <= stopped.t <= write_hi + 0.5 + 0.011
+    assert reads >= 5
 
 
 @pytest.mark.timeout(20)
 def test_unextended_board_is_driven_with_motor_only(emulator: EmulatorFactory) -> None:
     emu = emulator(time_scale=SCALE, extra_args=["--no-extensions"])
     assert emu.extensions is False
-    with emu.board() as board, emu.tracker() as tracker:
+    with emu.board() as board, emu.tracker(history=5000) as tracker:
         assert board.supports_extensions() is False
         with pytest.raises(UnsupportedIface):
             board.read_encoders()
-        start = drive(board, tracker, lambda: board.set_wheels(5.0, 3.0), 1.0)
-        steady, _ = tracker.wait_for_frame(1.0)
-        end = settle(board, tracker)
-    assert steady.wheels is not None and steady.wheels[0] == pytest.approx((5.0, 3.0), rel=1e-6)
-    assert end.poses[0][2] - start.poses[0][2] == pytest.approx(R_W * (3.0 - 5.0) / L_W, rel=0.035)
+        start, end, (lo, hi), frames = run(board, tracker, lambda: board.set_wheels(5.0, 3.0), 1.0)
+    steady = max(frames, key=speed)
+    assert steady.wheels is not None and steady.wheels[0] == pytest.approx((5.0, 3.0), rel=1e-5)
+    w = R_W * (3.0 - 5.0) / L_W
+    assert w * hi - 1e-5 <= end[2] - start[2] <= w * lo + 1e-5
 
 
 def _fault_run(board: Board, count: int) -> tuple[int, list[type[BaseException]]]:
@@ -278,7 +324,7 @@ def test_closed_link_is_reopened(emulator: EmulatorFactory) -> None:
         time_scale=SCALE, extra_args=["--close-link-after", "1.0", "--reopen-after", "0.2"]
     )
     first = emu.devices[0]
-    with emu.board(timeout=0.2) as board, emu.tracker() as tracker:
+    with emu.board(timeout=0.2) as board, emu.tracker(history=5000) as tracker:
         deadline = time.monotonic() + 5.0
         while board.reopen_count == 0 and time.monotonic() < deadline:
             assert board.read_charge_status() is False
@@ -286,25 +332,23 @@ def test_closed_link_is_reopened(emulator: EmulatorFactory) -> None:
         assert board.reopen_count == 1
         assert board.port == emu.devices[0]
         assert emu.events == [{"event": "reopened", "robot": 0, "device": emu.devices[0]}]
-        start = drive(board, tracker, lambda: board.set_wheels(5.0, 5.0), 0.5)
-        end = settle(board, tracker)
-        assert end.poses[0][0] - start.poses[0][0] > 0.03
+        start, end, (lo, _), _ = run(board, tracker, lambda: board.set_wheels(5.0, 5.0), 0.5)
+        assert end[0] - start[0] >= 5.0 * R_W * lo - 1e-4
     assert first  # the old device was valid at start
 
 
 @pytest.mark.timeout(20)
 def test_tracker_reports_failure_when_the_feed_ends(emulator: EmulatorFactory) -> None:
     emu = emulator(time_scale=SCALE, extra_args=["--pose", "0.1,0.2,0.3"])
-    tracker = emu.tracker()
-    frame, received = tracker.wait_for_frame(2.0)
-    assert frame.poses[0] == pytest.approx((0.1, 0.2, 0.3))
-    assert received <= time.monotonic()
-    later, _ = tracker.wait_for_frame(2.0, min_t=frame.t + 0.5)
-    assert later.t >= frame.t + 0.5 and later.seq > frame.seq
-    emu.stop()
-    deadline = time.monotonic() + 3.0
-    with pytest.raises(DriverError, match="tracker"):
-        while time.monotonic() < deadline:
-            tracker.newest()
-            time.sleep(0.01)
-    tracker.close()
+    with emu.tracker() as tracker:
+        frame, received = tracker.wait_for_frame(2.0)
+        assert frame.poses[0] == pytest.approx((0.1, 0.2, 0.3))
+        assert received <= time.monotonic()
+        later, _ = tracker.wait_for_frame(2.0, min_t=frame.t + 0.5)
+        assert later.t >= frame.t + 0.5 and later.seq > frame.seq
+        emu.stop()
+        deadline = time.monotonic() + 3.0
+        with pytest.raises(DriverError, match="tracker"):
+            while time.monotonic() < deadline:
+                tracker.newest()
+                time.sleep(0.01)

@@ -188,9 +188,11 @@ class Tracker:
 
     def frames(self) -> list[tuple[Frame, float]]:
         """The kept recent frames (oldest first) with their receive times; needs ``history`` > 0."""
+        if not self._keep_history:
+            raise ValueError("frames() needs a Tracker made with history > 0")
         with self._cond:
             self._raise_if_failed()
-            return list(self._history) if self._keep_history else []
+            return list(self._history)
 
     def wait_for_frame(self, timeout: float, *, min_t: float | None = None) -> tuple[Frame, float]:
         """Wait for a frame that arrives after this call (or, with ``min_t``, whose ``t >= min_t``).
