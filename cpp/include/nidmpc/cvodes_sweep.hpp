@@ -8,8 +8,10 @@
 
 #include <Eigen/Core>
 #include <cstring>
+#include <exception>
 #include <memory>
 #include <string>
+#include <utility>
 
 #include "nidmpc/detail/validate.hpp"
 #include "nidmpc/errors.hpp"
@@ -201,6 +203,13 @@ class CvodesSweep {
   }
 
   void check(int flag, const char* function) {
+    if (pending_) {
+      // An exception thrown inside a callback (for example by a Python-defined problem) was
+      // held back from the C frames of CVODES; it is the real error.
+      std::exception_ptr e = std::exchange(pending_, nullptr);
+      last_error_.clear();
+      std::rethrow_exception(e);
+    }
     if (flag < 0) {
       std::string message = std::string(function) + " failed with CVODES flag " +
                             std::to_string(flag) + " (" + CVodeGetReturnFlagName(flag) + ")";
@@ -251,49 +260,69 @@ class CvodesSweep {
 
   static int rhs(double t, N_Vector y, N_Vector ydot, void* user_data) {
     auto* self = static_cast<CvodesSweep*>(user_data);
-    self->copy_state(y);
-    self->cache_valid_ = false;
-    double cost = 0.0;
-    self->problem_.dynamics(self->x_, self->p_, t, self->f_, cost);
-    double* out = N_VGetArrayPointer(ydot);
-    for (int i = 0; i < self->n_; ++i) out[i] = self->f_(i);
-    return self->f_.allFinite() ? 0 : 1;  // a recoverable error makes CVODES retry smaller
+    try {
+      self->copy_state(y);
+      self->cache_valid_ = false;
+      double cost = 0.0;
+      self->problem_.dynamics(self->x_, self->p_, t, self->f_, cost);
+      double* out = N_VGetArrayPointer(ydot);
+      for (int i = 0; i < self->n_; ++i) out[i] = self->f_(i);
+      return self->f_.allFinite() ? 0 : 1;  // a recoverable error makes CVODES retry smaller
+    } catch (...) {
+      self->pending_ = std::current_exception();
+      return -1;
+    }
   }
 
   static int quad_rhs(double t, N_Vector y, N_Vector qdot, void* user_data) {
     auto* self = static_cast<CvodesSweep*>(user_data);
-    self->copy_state(y);
-    self->cache_valid_ = false;
-    double cost = 0.0;
-    self->problem_.dynamics(self->x_, self->p_, t, self->f_, cost);
-    N_VGetArrayPointer(qdot)[0] = cost;
-    return std::isfinite(cost) ? 0 : 1;
+    try {
+      self->copy_state(y);
+      self->cache_valid_ = false;
+      double cost = 0.0;
+      self->problem_.dynamics(self->x_, self->p_, t, self->f_, cost);
+      N_VGetArrayPointer(qdot)[0] = cost;
+      return std::isfinite(cost) ? 0 : 1;
+    } catch (...) {
+      self->pending_ = std::current_exception();
+      return -1;
+    }
   }
 
   // λ̇ = -∂x L^T - ∂x f^T λ.
   static int rhs_b(double t, N_Vector y, N_Vector yb, N_Vector ybdot, void* user_data) {
     auto* self = static_cast<CvodesSweep*>(user_data);
-    const Derivs& d = self->derivatives_at(t, y);
-    const double* lb = N_VGetArrayPointer(yb);
-    for (int i = 0; i < self->n_; ++i) self->lambda_(i) = lb[i];
-    double* out = N_VGetArrayPointer(ybdot);
-    for (int i = 0; i < self->n_; ++i) {
-      out[i] = -d.dcost_dx(i) - d.df_dx.col(i).dot(self->lambda_);
+    try {
+      const Derivs& d = self->derivatives_at(t, y);
+      const double* lb = N_VGetArrayPointer(yb);
+      for (int i = 0; i < self->n_; ++i) self->lambda_(i) = lb[i];
+      double* out = N_VGetArrayPointer(ybdot);
+      for (int i = 0; i < self->n_; ++i) {
+        out[i] = -d.dcost_dx(i) - d.df_dx.col(i).dot(self->lambda_);
+      }
+      return 0;
+    } catch (...) {
+      self->pending_ = std::current_exception();
+      return -1;
     }
-    return 0;
   }
 
   // ξ̇ = -∂p L^T - ∂p f^T λ, integrated by CVODES from t0 + Δt back to t0, giving ξ(t0).
   static int quad_rhs_b(double t, N_Vector y, N_Vector yb, N_Vector qbdot, void* user_data) {
     auto* self = static_cast<CvodesSweep*>(user_data);
-    const Derivs& d = self->derivatives_at(t, y);
-    const double* lb = N_VGetArrayPointer(yb);
-    for (int i = 0; i < self->n_; ++i) self->lambda_(i) = lb[i];
-    double* out = N_VGetArrayPointer(qbdot);
-    for (int j = 0; j < self->m_; ++j) {
-      out[j] = -d.dcost_dp(j) - d.df_dp.col(j).dot(self->lambda_);
+    try {
+      const Derivs& d = self->derivatives_at(t, y);
+      const double* lb = N_VGetArrayPointer(yb);
+      for (int i = 0; i < self->n_; ++i) self->lambda_(i) = lb[i];
+      double* out = N_VGetArrayPointer(qbdot);
+      for (int j = 0; j < self->m_; ++j) {
+        out[j] = -d.dcost_dp(j) - d.df_dp.col(j).dot(self->lambda_);
+      }
+      return 0;
+    } catch (...) {
+      self->pending_ = std::current_exception();
+      return -1;
     }
-    return 0;
   }
 
   static void record_error(int /*code*/, const char* module, const char* function, char* msg,
@@ -318,6 +347,7 @@ class CvodesSweep {
   Derivs derivs_;
   Result result_;
   std::string last_error_;
+  std::exception_ptr pending_;
 };
 
 }  // namespace nidmpc

@@ -1,0 +1,409 @@
+// SPDX-License-Identifier: MIT
+#include <limits>
+#include <sstream>
+#include <vector>
+
+#include "bindings.hpp"
+#include "nidmpc/detail/validate.hpp"
+#include "python_problems.hpp"
+
+namespace nidmpc::python {
+
+namespace {
+
+Eigen::VectorXd as_vector(const py::handle& value, const char* name) {
+  if (py::isinstance<py::float_>(value) || py::isinstance<py::int_>(value)) {
+    return Eigen::VectorXd::Constant(1, value.cast<double>());
+  }
+  auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(value);
+  if (!a || a.ndim() > 1) {
+    PyErr_Clear();
+    throw std::invalid_argument(std::string(name) + ": expected a float or a 1-D array");
+  }
+  Eigen::VectorXd v(a.size());
+  std::copy(a.data(), a.data() + a.size(), v.data());
+  return v;
+}
+
+Eigen::VectorXd optional_bounds(const py::object& value, const char* name) {
+  return value.is_none() ? Eigen::VectorXd() : as_vector(value, name);
+}
+
+std::string format(const Eigen::VectorXd& v) { return detail::format_vector(v); }
+
+std::string repr(const SolverSettings& s) {
+  std::ostringstream o;
+  o << "SolverSettings(method=" << to_string(s.method) << ", gamma_p=" << s.gamma_p
+    << ", gamma_dt=" << s.gamma_dt << ", tolerance=" << s.tolerance
+    << ", max_iterations=" << s.max_iterations << ", p_lower=" << format(s.p_lower)
+    << ", p_upper=" << format(s.p_upper) << ", dt_lower=" << s.dt_lower
+    << ", dt_upper=" << s.dt_upper << ")";
+  return o.str();
+}
+
+std::string repr(const SolveOutput& r) {
+  std::ostringstream o;
+  o.precision(10);
+  o << "SolveResult(p=" << format(r.p) << ", dt=" << r.dt << ", cost=" << r.cost
+    << ", gradient_norm=" << r.gradient_norm << ", iterations=" << r.iterations
+    << ", sweeps=" << r.sweeps << ", status=" << to_string(r.status) << ")";
+  return o.str();
+}
+
+BackendOptions backend_options(const std::string& backend, int rk4_steps, double rtol, double atol,
+                               CvodesMethod method, long max_steps) {
+  BackendOptions o;
+  o.backend = backend;
+  o.rk4_steps = rk4_steps;
+  o.cvodes.rtol = rtol;
+  o.cvodes.atol = atol;
+  o.cvodes.method = method;
+  o.cvodes.max_steps = max_steps;
+  o.cvodes.validate();
+  return o;
+}
+
+/// The Python Solver: one problem, one backend.
+class PySolver {
+ public:
+  PySolver(py::object problem, const SolverSettings& settings, const BackendOptions& options)
+      : problem_(std::move(problem)), settings_(settings), options_(options) {
+    if (py::isinstance<TrackingSpec>(problem_)) {
+      impl_ = make_tracking_solver(problem_.cast<const TrackingSpec&>(), settings, options);
+    } else if (py::isinstance<CallbackProblem>(problem_)) {
+      impl_ = make_callback_solver(problem_.cast<const CallbackProblem&>(), settings, options);
+    } else {
+      throw std::invalid_argument("problem: expected a TrackingProblem or a Problem");
+    }
+  }
+  AnySolver& impl() { return *impl_; }
+  const SolverSettings& settings() const { return settings_; }
+  const BackendOptions& options() const { return options_; }
+  const py::object& problem() const { return problem_; }
+
+ private:
+  py::object problem_;
+  SolverSettings settings_;
+  BackendOptions options_;
+  std::unique_ptr<AnySolver> impl_;
+};
+
+/// Per-robot arrays returned by a fleet call.
+struct FleetOutput {
+  py::array_t<double> l, dt, cost, grad_l, grad_dt, v, w;
+  py::array_t<int> iterations, sweeps, status;
+  py::array_t<bool> updated;
+};
+
+/// N tracking solvers advanced by one call.
+class FleetSolver {
+ public:
+  FleetSolver(const py::object& problems, const SolverSettings& settings,
+              const BackendOptions& options, const py::object& count) {
+    std::vector<py::object> list;
+    if (py::isinstance<TrackingSpec>(problems)) {
+      if (count.is_none())
+        throw std::invalid_argument("count: required when one TrackingProblem is given");
+      const int n = count.cast<int>();
+      if (n < 1) detail::throw_invalid("count", std::to_string(n), ">= 1");
+      list.assign(static_cast<std::size_t>(n), problems);
+    } else {
+      for (const py::handle item : problems)
+        list.push_back(py::reinterpret_borrow<py::object>(item));
+      if (list.empty()) throw std::invalid_argument("problems: expected at least one problem");
+      if (!count.is_none() && count.cast<std::size_t>() != list.size())
+        throw std::invalid_argument("count = " + std::to_string(count.cast<int>()) +
+                                    " differs from the " + std::to_string(list.size()) +
+                                    " problems given");
+    }
+    for (const auto& p : list) {
+      if (!py::isinstance<TrackingSpec>(p))
+        throw std::invalid_argument("problems: every entry must be a TrackingProblem");
+      solvers_.push_back(make_tracking_solver(p.cast<const TrackingSpec&>(), settings, options));
+    }
+    problems_ = std::move(list);
+    last_.resize(solvers_.size());
+    for (auto& t : last_)
+      t = {std::numeric_limits<double>::quiet_NaN(),      0, 0, 0, 0, 0, 0, 0, 0,
+           static_cast<int>(SolverStatus::kMaxIterations)};
+  }
+
+  std::size_t size() const { return solvers_.size(); }
+  const py::object& problem(std::size_t i) const { return problems_.at(i); }
+
+  FleetOutput solve(const py::handle& poses, double t0, const py::handle& l0,
+                    const py::handle& dt0) {
+    const Rows x = rows(poses);
+    detail::require_finite("t0", t0);
+    const Eigen::VectorXd l = broadcast(l0, "l0"), dt = broadcast(dt0, "dt0");
+    {
+      py::gil_scoped_release release;
+      for (std::size_t i = 0; i < solvers_.size(); ++i) {
+        solvers_[i]->solve_tick(x.row(static_cast<py::ssize_t>(i)), t0, l(i), dt(i), last_[i]);
+      }
+    }
+    return output(std::vector<bool>(solvers_.size(), true));
+  }
+
+  FleetOutput step(const py::handle& poses, double t0, int max_iterations,
+                   const py::object& active) {
+    const Rows x = rows(poses);
+    detail::require_finite("t0", t0);
+    if (max_iterations < 0)
+      detail::throw_invalid("max_iterations", std::to_string(max_iterations), ">= 0");
+    std::vector<bool> mask(solvers_.size(), true);
+    if (!active.is_none()) {
+      const auto a = py::array_t<bool, py::array::c_style | py::array::forcecast>::ensure(active);
+      if (!a || a.ndim() != 1 || static_cast<std::size_t>(a.size()) != solvers_.size())
+        throw std::invalid_argument("active: expected a boolean array of shape (" +
+                                    std::to_string(solvers_.size()) + ",)");
+      for (std::size_t i = 0; i < mask.size(); ++i) mask[i] = a.data()[i];
+    }
+    for (std::size_t i = 0; i < solvers_.size(); ++i) {
+      if (mask[i] && !solvers_[i]->has_solution())
+        throw std::runtime_error("robot " + std::to_string(i) +
+                                 " has no previous solution to warm-start from; call solve()");
+    }
+    {
+      py::gil_scoped_release release;
+      for (std::size_t i = 0; i < solvers_.size(); ++i) {
+        if (mask[i])
+          solvers_[i]->step_tick(x.row(static_cast<py::ssize_t>(i)), t0, max_iterations, last_[i]);
+      }
+    }
+    return output(mask);
+  }
+
+ private:
+  Rows rows(const py::handle& poses) const {
+    Rows x = as_rows(poses, 3, "poses");
+    if (static_cast<std::size_t>(x.count) != solvers_.size() ||
+        x.single != (solvers_.size() == 1 && x.single)) {
+      throw std::invalid_argument("poses has " + std::to_string(x.count) + " rows: expected (" +
+                                  std::to_string(solvers_.size()) + ", 3)");
+    }
+    return x;
+  }
+
+  Eigen::VectorXd broadcast(const py::handle& value, const char* name) const {
+    Eigen::VectorXd v = as_vector(value, name);
+    if (v.size() == 1) v = Eigen::VectorXd::Constant(static_cast<Eigen::Index>(size()), v(0));
+    if (static_cast<std::size_t>(v.size()) != size())
+      throw std::invalid_argument(std::string(name) + " has " + std::to_string(v.size()) +
+                                  " entries: expected 1 or " + std::to_string(size()));
+    return v;
+  }
+
+  FleetOutput output(const std::vector<bool>& mask) const {
+    const auto n = static_cast<py::ssize_t>(solvers_.size());
+    FleetOutput o{py::array_t<double>(n), py::array_t<double>(n), py::array_t<double>(n),
+                  py::array_t<double>(n), py::array_t<double>(n), py::array_t<double>(n),
+                  py::array_t<double>(n), py::array_t<int>(n),    py::array_t<int>(n),
+                  py::array_t<int>(n),    py::array_t<bool>(n)};
+    for (py::ssize_t i = 0; i < n; ++i) {
+      const auto& t = last_[static_cast<std::size_t>(i)];
+      o.l.mutable_at(i) = t.l;
+      o.dt.mutable_at(i) = t.dt;
+      o.cost.mutable_at(i) = t.cost;
+      o.grad_l.mutable_at(i) = t.grad_l;
+      o.grad_dt.mutable_at(i) = t.grad_dt;
+      o.v.mutable_at(i) = t.v;
+      o.w.mutable_at(i) = t.w;
+      o.iterations.mutable_at(i) = t.iterations;
+      o.sweeps.mutable_at(i) = t.sweeps;
+      o.status.mutable_at(i) = t.status;
+      o.updated.mutable_at(i) = mask[static_cast<std::size_t>(i)];
+    }
+    return o;
+  }
+
+  std::vector<py::object> problems_;
+  std::vector<std::unique_ptr<AnySolver>> solvers_;
+  std::vector<AnySolver::TickOutput> last_;
+};
+
+}  // namespace
+
+void bind_solvers(py::module_& m) {
+  py::enum_<SolverMethod>(m, "SolverMethod", "How the solver moves (p, Δt).")
+      .value("gradient_descent", SolverMethod::kGradientDescent,
+             "the paper's Alg. 1: fixed steps gamma_p, gamma_dt, projected onto the bounds")
+      .value("projected_bfgs", SolverMethod::kProjectedBfgs,
+             "projected quasi-Newton with Armijo backtracking on the same gradients");
+  py::enum_<SolverStatus>(m, "SolverStatus", "Why the solver stopped.")
+      .value("converged", SolverStatus::kConverged)
+      .value("max_iterations", SolverStatus::kMaxIterations)
+      .value("line_search_failed", SolverStatus::kLineSearchFailed);
+  py::enum_<CvodesMethod>(m, "CvodesMethod", "CVODES linear multistep family.")
+      .value("adams", CvodesMethod::kAdams)
+      .value("bdf", CvodesMethod::kBdf);
+
+  py::class_<SolverSettings>(m, "SolverSettings", "Settings of the PMPC solver.")
+      .def(py::init([](SolverMethod method, double gamma_p, double gamma_dt, double tolerance,
+                       int max_iterations, const py::object& p_lower, const py::object& p_upper,
+                       double dt_lower, double dt_upper) {
+             SolverSettings s;
+             s.method = method;
+             s.gamma_p = gamma_p;
+             s.gamma_dt = gamma_dt;
+             s.tolerance = tolerance;
+             s.max_iterations = max_iterations;
+             s.p_lower = optional_bounds(p_lower, "p_lower");
+             s.p_upper = optional_bounds(p_upper, "p_upper");
+             s.dt_lower = dt_lower;
+             s.dt_upper = dt_upper;
+             const int m = static_cast<int>(std::max(s.p_lower.size(), s.p_upper.size()));
+             s.validate(m == 0 ? 1 : m);
+             return s;
+           }),
+           py::kw_only(), py::arg("method") = SolverMethod::kProjectedBfgs,
+           py::arg("gamma_p") = 1e-3, py::arg("gamma_dt") = 1e-2, py::arg("tolerance") = 1e-6,
+           py::arg("max_iterations") = 500, py::arg("p_lower") = py::none(),
+           py::arg("p_upper") = py::none(), py::arg("dt_lower") = 1e-3,
+           py::arg("dt_upper") = std::numeric_limits<double>::infinity(),
+           "gamma_p, gamma_dt: Alg. 1's γ1, γ2; tolerance: ε on ||∂pJ|| + |∂ΔtJ|; bounds on p "
+           "(None: unbounded) and Δt (s).")
+      .def_readonly("method", &SolverSettings::method)
+      .def_readonly("gamma_p", &SolverSettings::gamma_p)
+      .def_readonly("gamma_dt", &SolverSettings::gamma_dt)
+      .def_readonly("tolerance", &SolverSettings::tolerance)
+      .def_readonly("max_iterations", &SolverSettings::max_iterations)
+      .def_readonly("p_lower", &SolverSettings::p_lower)
+      .def_readonly("p_upper", &SolverSettings::p_upper)
+      .def_readonly("dt_lower", &SolverSettings::dt_lower)
+      .def_readonly("dt_upper", &SolverSettings::dt_upper)
+      .def("__repr__", [](const SolverSettings& s) { return repr(s); });
+
+  py::class_<SweepOutput>(m, "SweepResult", "J and its gradient from one forward/backward sweep.")
+      .def_readonly("cost", &SweepOutput::cost, "J")
+      .def_readonly("grad_p", &SweepOutput::grad_p, "∂J/∂p, shape (m,)")
+      .def_readonly("grad_dt", &SweepOutput::grad_dt, "∂J/∂Δt")
+      .def("__repr__", [](const SweepOutput& r) {
+        std::ostringstream o;
+        o.precision(12);
+        o << "SweepResult(cost=" << r.cost << ", grad_p=" << format(r.grad_p)
+          << ", grad_dt=" << r.grad_dt << ")";
+        return o.str();
+      });
+
+  py::class_<SolveOutput>(m, "SolveResult",
+                          "Result of solve() or step(); cost and gradients are at the last "
+                          "evaluated point ((p, dt) itself when converged).")
+      .def_readonly("p", &SolveOutput::p, "parameters, shape (m,)")
+      .def_readonly("dt", &SolveOutput::dt, "horizon Δt (s)")
+      .def_readonly("cost", &SolveOutput::cost)
+      .def_readonly("grad_p", &SolveOutput::grad_p)
+      .def_readonly("grad_dt", &SolveOutput::grad_dt)
+      .def_readonly("gradient_norm", &SolveOutput::gradient_norm,
+                    "projected ||∂pJ|| + |∂ΔtJ| at the last evaluated point")
+      .def_readonly("iterations", &SolveOutput::iterations)
+      .def_readonly("sweeps", &SolveOutput::sweeps)
+      .def_readonly("active", &SolveOutput::active,
+                    "per [p..., dt]: -1 at the lower bound, +1 at the upper, 0 free")
+      .def_readonly("status", &SolveOutput::status)
+      .def_property_readonly(
+          "converged", [](const SolveOutput& r) { return r.status == SolverStatus::kConverged; })
+      .def("__repr__", [](const SolveOutput& r) { return repr(r); });
+
+  py::class_<PySolver>(m, "Solver", "PMPC solver: one problem, one sweep backend.")
+      .def(py::init([](py::object problem, const SolverSettings& settings,
+                       const std::string& backend, int rk4_steps, double rtol, double atol,
+                       CvodesMethod cvodes_method, long max_steps) {
+             return std::make_unique<PySolver>(
+                 std::move(problem), settings,
+                 backend_options(backend, rk4_steps, rtol, atol, cvodes_method, max_steps));
+           }),
+           py::arg("problem"), py::arg("settings") = SolverSettings(), py::kw_only(),
+           py::arg("backend") = "cvodes", py::arg("rk4_steps") = 50, py::arg("rtol") = 1e-6,
+           py::arg("atol") = 1e-9, py::arg("cvodes_method") = CvodesMethod::kAdams,
+           py::arg("max_steps") = 20000,
+           "backend 'cvodes' (adaptive, tolerances rtol/atol) or 'rk4' (rk4_steps fixed steps, "
+           "exact discrete adjoint, allocation-free).")
+      .def(
+          "evaluate",
+          [](PySolver& s, const Eigen::VectorXd& x0, double t0, const py::handle& p, double dt) {
+            const Eigen::VectorXd pv = as_vector(p, "p");
+            py::gil_scoped_release release;
+            return s.impl().evaluate(x0, t0, pv, dt);
+          },
+          py::arg("x0"), py::arg("t0"), py::arg("p"), py::arg("dt"),
+          "J, ∂J/∂p, ∂J/∂Δt (paper Prop. 1) at state x0 (n,), time t0 (s), parameters p, "
+          "horizon dt (s).")
+      .def(
+          "evaluate_cost",
+          [](PySolver& s, const Eigen::VectorXd& x0, double t0, const py::handle& p, double dt) {
+            const Eigen::VectorXd pv = as_vector(p, "p");
+            py::gil_scoped_release release;
+            return s.impl().evaluate_cost(x0, t0, pv, dt);
+          },
+          py::arg("x0"), py::arg("t0"), py::arg("p"), py::arg("dt"), "J only (forward sweep).")
+      .def(
+          "solve",
+          [](PySolver& s, const Eigen::VectorXd& x0, double t0, const py::handle& p0, double dt0) {
+            const Eigen::VectorXd pv = as_vector(p0, "p0");
+            py::gil_scoped_release release;
+            return s.impl().solve(x0, t0, pv, dt0);
+          },
+          py::arg("x0"), py::arg("t0"), py::arg("p0"), py::arg("dt0"),
+          "Solve from the initial guess (p0, dt0), at most settings.max_iterations steps.")
+      .def(
+          "step",
+          [](PySolver& s, const Eigen::VectorXd& x0, double t0, int max_iterations) {
+            py::gil_scoped_release release;
+            return s.impl().step(x0, t0, max_iterations);
+          },
+          py::arg("x0"), py::arg("t0"), py::arg("max_iterations") = 1,
+          "Online mode: at most max_iterations steps warm-started from the previous solution "
+          "for the new state and time (raises RuntimeError before any solve()).")
+      .def_property_readonly("has_solution", [](PySolver& s) { return s.impl().has_solution(); })
+      .def(
+          "reset", [](PySolver& s) { s.impl().reset(); }, "Forget the warm start.")
+      .def_property_readonly("settings", &PySolver::settings)
+      .def_property_readonly("backend", [](const PySolver& s) { return s.options().backend; })
+      .def_property_readonly("problem", &PySolver::problem)
+      .def("__repr__", [](const PySolver& s) {
+        return "Solver(backend='" + s.options().backend + "', " + repr(s.settings()) + ")";
+      });
+
+  py::class_<FleetOutput>(m, "FleetResult", "Per-robot arrays of one fleet call, shape (N,).")
+      .def_readonly("l", &FleetOutput::l, "NID distance l (m)")
+      .def_readonly("dt", &FleetOutput::dt, "horizon Δt (s)")
+      .def_readonly("cost", &FleetOutput::cost)
+      .def_readonly("grad_l", &FleetOutput::grad_l)
+      .def_readonly("grad_dt", &FleetOutput::grad_dt)
+      .def_readonly("v", &FleetOutput::v, "linear velocity of the tracking controller (m/s)")
+      .def_readonly("w", &FleetOutput::w, "angular velocity of the tracking controller (rad/s)")
+      .def_readonly("iterations", &FleetOutput::iterations)
+      .def_readonly("sweeps", &FleetOutput::sweeps)
+      .def_readonly("status", &FleetOutput::status, "SolverStatus values as int")
+      .def_readonly("updated", &FleetOutput::updated, "False where the robot was skipped")
+      .def("__repr__", [](const FleetOutput& o) {
+        return "FleetResult(N=" + std::to_string(o.l.size()) + ")";
+      });
+
+  py::class_<FleetSolver>(m, "FleetSolver",
+                          "Online PMPC of N robots (tracking problems) advanced in one call.")
+      .def(py::init([](const py::object& problems, const SolverSettings& settings,
+                       const py::object& count, const std::string& backend, int rk4_steps,
+                       double rtol, double atol) {
+             return std::make_unique<FleetSolver>(
+                 problems, settings,
+                 backend_options(backend, rk4_steps, rtol, atol, CvodesMethod::kAdams, 20000),
+                 count);
+           }),
+           py::arg("problems"), py::arg("settings") = SolverSettings(), py::kw_only(),
+           py::arg("count") = py::none(), py::arg("backend") = "rk4", py::arg("rk4_steps") = 50,
+           py::arg("rtol") = 1e-6, py::arg("atol") = 1e-9,
+           "problems: one TrackingProblem (with count) or a list, one per robot.")
+      .def("__len__", &FleetSolver::size)
+      .def("problem", &FleetSolver::problem, py::arg("index"), "The problem of robot index.")
+      .def("solve", &FleetSolver::solve, py::arg("poses"), py::arg("t0"), py::arg("l0") = 0.078,
+           py::arg("dt0") = 1.0,
+           "Solve every robot from (l0, dt0) (scalars or (N,)) at poses (N, 3) and time t0.")
+      .def("step", &FleetSolver::step, py::arg("poses"), py::arg("t0"),
+           py::arg("max_iterations") = 1, py::arg("active") = py::none(),
+           "Online tick for every robot whose `active` entry is True (default all): at most "
+           "max_iterations warm-started steps; skipped robots keep their last values.");
+}
+
+}  // namespace nidmpc::python
