@@ -275,7 +275,7 @@ def _add_sweep_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--betas",
         type=_floats,
-        default=[0.01, 0.5, 0.9, 0.99, 0.999, 0.9999],
+        default=[0.01, 0.5, 0.9, 0.95, 0.97, 0.99, 0.999],
         help="comma-separated beta values",
     )
     parser.add_argument(

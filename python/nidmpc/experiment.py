@@ -651,16 +651,20 @@ SWEEP_COLUMNS = (
 )
 """Columns of the sweep table. ``tradeoff`` is 1 when the run shows the trade-off the paper
 describes: ``l`` inside its bounds most of the time (at the upper bound on < 10 % of ticks),
-smaller on the flat parts than on the sharp sides, smaller than the static ``l*`` on the flat
-parts, and ``dt`` shorter on the sharp sides."""
+at least 5 % larger on the sharp sides than on the flat parts, smaller than the static ``l*`` on
+the flat parts, and ``dt`` at least 5 % shorter on the sharp sides (the margins keep a difference
+of rounding, e.g. both horizons pinned at their upper bound, from counting)."""
+
+TRADEOFF_MARGIN = 0.05
+"""Relative difference the sweep asks of ``l`` and ``dt`` between sharp sides and flat parts."""
 
 
 def _tradeoff(row: Mapping[str, float], static_l: float) -> bool:
     return bool(
         row["l_at_upper_fraction"] < 0.10
-        and row["l_flat_mean"] < row["l_sharp_mean"]
+        and row["l_sharp_mean"] >= (1.0 + TRADEOFF_MARGIN) * row["l_flat_mean"]
         and row["l_flat_mean"] < static_l
-        and row["dt_sharp_mean"] < row["dt_flat_mean"]
+        and row["dt_sharp_mean"] <= (1.0 - TRADEOFF_MARGIN) * row["dt_flat_mean"]
     )
 
 

@@ -217,3 +217,39 @@ def test_sweep_flags_the_tradeoff_only_when_all_conditions_hold() -> None:
     assert not experiment._tradeoff({**good, "l_at_upper_fraction": 0.5}, static_l=0.078)
     assert not experiment._tradeoff({**good, "l_flat_mean": 0.08}, static_l=0.078)
     assert not experiment._tradeoff({**good, "dt_sharp_mean": 3.0}, static_l=0.078)
+    # Both horizons pinned at the same bound is no trade-off, nor is a rounding difference.
+    assert not experiment._tradeoff({**good, "dt_sharp_mean": 1.99}, static_l=0.078)
+    assert not experiment._tradeoff({**good, "l_sharp_mean": 0.051}, static_l=0.078)
+
+
+@needs_solver
+def test_controller_law_and_wheel_map_agree_with_the_library() -> None:
+    import nidmpc
+
+    profile = nidmpc.RobotProfile.gritsbot()
+    pose = np.array([0.3, -0.1, 2.0])
+    r, rdot = np.array([0.1, 0.2]), np.array([-0.03, 0.01])
+    v, w, x_si = nid_control(pose, 0.07, r, rdot)
+    np.testing.assert_allclose(nidmpc.nid_point(pose[None, :], 0.07)[0], x_si, atol=1e-15)
+    u_x = nidmpc.si_to_unicycle(pose[None, :], (r - x_si + rdot)[None, :], 0.07)[0]
+    np.testing.assert_allclose(u_x, [v, w], rtol=1e-12)
+    from nidmpc.sim import wheels_from_unicycle
+
+    np.testing.assert_allclose(
+        nidmpc.unicycle_to_wheels(np.array([[v, w]]), profile)[0],
+        wheels_from_unicycle(v, w, profile),
+        rtol=1e-12,
+    )
+    assert nidmpc.optimal_static_l(0.99, profile) == pytest.approx(optimal_static_l(0.99, profile))
+
+
+@needs_solver
+def test_sweep_runs_every_pair_and_finds_the_bound_at_the_papers_beta() -> None:
+    base = ExperimentSettings(duration=3.0)
+    rows = experiment.run_sweep(base, [0.01, 0.95], [0.5, 0.2])
+    assert [(row["beta"], row["l_upper"]) for row in rows] == [
+        (0.01, 0.5), (0.95, 0.5), (0.01, 0.2), (0.95, 0.2)
+    ]  # fmt: skip
+    # With the corrected cost and beta = 0.01 the optimum sits on the upper bound of l.
+    assert rows[0]["l_at_upper_fraction"] > 0.9 and rows[2]["l_at_upper_fraction"] > 0.9
+    assert rows[1]["l_mean"] < 0.2
