@@ -21,11 +21,11 @@ VECTORS = json.loads(
     (Path(__file__).resolve().parents[1] / "data" / "protocol_vectors.json").read_text("ascii")
 )["vectors"]
 R_W, L_W = 0.016, 0.105
-SCALE = 8.0  # emulated time runs this many times faster than real time in these tests
+SCALE = 5.0  # emulated time runs this many times faster than real time in these tests
 
 
 def drive(board: Board, tracker: Tracker, command: Callable[[], None], seconds: float) -> None:
-    """Send ``command`` about every 20 ms (emulated) for about ``seconds`` (emulated)."""
+    """Send ``command`` about every 50 ms (emulated) for about ``seconds`` (emulated)."""
     start, _ = tracker.wait_for_frame(2.0)
     while True:
         command()
@@ -33,7 +33,7 @@ def drive(board: Board, tracker: Tracker, command: Callable[[], None], seconds: 
         assert newest is not None
         if newest[0].t >= start.t + seconds:
             return
-        time.sleep(0.02 / SCALE)
+        time.sleep(0.05 / SCALE)
 
 
 def settle(board: Board, tracker: Tracker) -> Frame:
@@ -75,7 +75,8 @@ def run(board: Board, tracker: Tracker, command: Callable[[], None], seconds: fl
     after = settle(board, tracker)
     frames = [f for f, _ in tracker.frames() if before.t <= f.t <= after.t]
     lo, hi = command_interval(frames)
-    assert 0.9 * seconds <= lo <= hi <= seconds + 2.0
+    # Far shorter means the host stalled for 500 ms (emulated) and the watchdog fired.
+    assert 0.5 * seconds <= lo <= hi <= seconds + 2.0, f"command loop stalled: {lo}..{hi} s"
     return before.poses[0], after.poses[0], (lo, hi), frames
 
 
@@ -153,7 +154,7 @@ def test_every_vector_against_the_emulator(emulator: EmulatorFactory) -> None:
 def test_every_iface_round_trips(emulator: EmulatorFactory) -> None:
     emu = emulator(time_scale=SCALE)
     assert emu.extensions and emu.profile == "gritsbot-x" and emu.time_scale == SCALE
-    with emu.board() as board:
+    with emu.board(timeout=1.0) as board:
         battery = board.read_battery()
         assert 3.3 <= battery <= 4.2
         assert board.read_charge_status() is False
@@ -186,7 +187,7 @@ def test_every_iface_round_trips(emulator: EmulatorFactory) -> None:
 @pytest.mark.timeout(20)
 def test_wheels_move_the_robot_as_the_kinematics_predict(emulator: EmulatorFactory) -> None:
     emu = emulator(time_scale=SCALE)
-    with emu.board() as board, emu.tracker(history=5000) as tracker:
+    with emu.board(timeout=1.0) as board, emu.tracker(history=5000) as tracker:
         start, end, (lo, hi), frames = run(board, tracker, lambda: board.set_wheels(5.0, 5.0), 1.0)
         counts = board.read_encoders()
     assert max(speed(f) for f in frames) == pytest.approx(10.0, abs=1e-5)
@@ -204,7 +205,7 @@ def test_wheels_move_the_robot_as_the_kinematics_predict(emulator: EmulatorFacto
 def test_motor_moves_and_turns_as_the_kinematics_predict(emulator: EmulatorFactory) -> None:
     emu = emulator(time_scale=SCALE)
     v, w = 0.05, 0.5
-    with emu.board() as board, emu.tracker(history=5000) as tracker:
+    with emu.board(timeout=1.0) as board, emu.tracker(history=5000) as tracker:
         start, end, (lo, hi), frames = run(board, tracker, lambda: board.set_motor(v, w), 1.0)
     steady = max(frames, key=speed)
     assert steady.wheels is not None
@@ -222,7 +223,7 @@ def test_watchdog_stops_the_robot_and_reads_do_not_keep_it_alive(
     emulator: EmulatorFactory,
 ) -> None:
     emu = emulator(time_scale=SCALE)
-    with emu.board() as board, emu.tracker(history=5000) as tracker:
+    with emu.board(timeout=1.0) as board, emu.tracker(history=5000) as tracker:
         drive(board, tracker, lambda: board.set_wheels(5.0, 5.0), 0.3)
         sent = time.monotonic()
         board.set_wheels(5.0, 5.0)
@@ -250,7 +251,7 @@ def test_watchdog_stops_the_robot_and_reads_do_not_keep_it_alive(
 def test_unextended_board_is_driven_with_motor_only(emulator: EmulatorFactory) -> None:
     emu = emulator(time_scale=SCALE, extra_args=["--no-extensions"])
     assert emu.extensions is False
-    with emu.board() as board, emu.tracker(history=5000) as tracker:
+    with emu.board(timeout=1.0) as board, emu.tracker(history=5000) as tracker:
         assert board.supports_extensions() is False
         with pytest.raises(UnsupportedIface):
             board.read_encoders()

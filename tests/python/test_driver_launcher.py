@@ -120,6 +120,9 @@ def test_find_emulator_honours_the_environment(
     with pytest.raises(EmulatorError, match="is not an executable file"):
         find_emulator()
     monkeypatch.delenv(ENV_VAR)
+    monkeypatch.setenv("PATH", "/nonexistent")
+    monkeypatch.setattr(sys, "executable", str(tmp_path / "python"))
+    assert find_emulator() == script  # beside the interpreter, where pip install puts it
     monkeypatch.setenv("PATH", str(tmp_path))
     monkeypatch.setattr(sys, "executable", "/nonexistent/python")
     assert find_emulator() == script

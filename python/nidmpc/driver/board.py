@@ -342,6 +342,11 @@ class Board:
             while True:
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
+                    # Bytes that arrived while this process was not scheduled still count.
+                    late = port.in_waiting
+                    messages = framer.feed(port.read(late)) if late > 0 else []
+                    if messages:
+                        return decode_reply(messages[0], entries)
                     raise LinkTimeout(
                         f"no complete reply within {timeout:g} s on {self._port} to "
                         f"{request[:120]!r} (received {len(received)} bytes: "
