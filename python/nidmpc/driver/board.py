@@ -186,6 +186,10 @@ class Board:
     given, up to ``reopen_attempts`` times with exponential backoff from ``backoff`` seconds
     (capped at ``max_backoff``), then resends. All methods are thread-safe (one lock per board).
     Used as a context manager, the board stops the robot and closes the port on exit.
+
+    The protocol has no sequence numbers: pending input is flushed before each request, but a
+    reply that arrives after its transaction timed out and after the next request was written is
+    indistinguishable from that request's reply when the two have the same shape.
     """
 
     def __init__(
