@@ -1,0 +1,375 @@
+// SPDX-License-Identifier: MIT
+// nidmpc's own benchmarks on the paper's problem (Sec. V, corrected forms): one value-and-gradient
+// sweep per backend, cold solves to the optimum, online ticks, and how the cost grows with the
+// horizon, the state dimension (general interface) and the fleet size. Before benchmarking it
+// prints (stderr) what each solve reaches against the reference optimum, so the figures can be
+// read against the accuracy they buy.
+
+#include <benchmark/benchmark.h>
+
+#include <Eigen/Core>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <nidmpc/nidmpc.hpp>
+#include <string>
+#include <vector>
+
+namespace {
+
+using Problem = nidmpc::TrackingProblem<>;
+using State = Problem::State;
+using Param = Problem::Param;
+using Rk4 = nidmpc::Rk4Sweep<Problem>;
+using Cvodes = nidmpc::CvodesSweep<Problem>;
+using Rk4Solver = nidmpc::Solver<Rk4>;
+using CvodesSolver = nidmpc::Solver<Cvodes>;
+
+constexpr double kHalfPi = 1.5707963267948966;
+constexpr double kTick = 0.033;
+constexpr int kRk4Steps = 50;
+constexpr double kRtol = 1e-6;
+constexpr double kAtol = 1e-9;
+// Continuous optimum over l in [0.01, 0.5], dt in [0.05, 5] at t0 = 0 (l = 0.5 active), from
+// bench/casadi_peers.py: CasADi CVODES at rtol 1e-11 and ipopt at tol 1e-12. State A agrees with
+// the independent reference (dt ~ 4.769, J ~ 0.29959).
+constexpr double kOptimumA = 0.2995887969;
+constexpr double kOptimumB = 0.5168410823;
+constexpr double kColdL = 0.1;
+constexpr double kColdDt = 1.0;
+
+const Problem& problem() {
+  static const Problem p(nidmpc::RobotProfile::gritsbot(), nidmpc::TrackingSettings{0.01});
+  return p;
+}
+
+State state_a() { return State(0.4, 0.0, kHalfPi); }
+State state_b() { return State(0.0, 0.0, 0.0); }
+State state_of(int which) { return which == 0 ? state_a() : state_b(); }
+double optimum_of(int which) { return which == 0 ? kOptimumA : kOptimumB; }
+Param param(double l) { return Param::Constant(l); }
+
+nidmpc::CvodesSettings cvodes_settings(double rtol = kRtol, double atol = kAtol) {
+  nidmpc::CvodesSettings s;
+  s.rtol = rtol;
+  s.atol = atol;
+  return s;
+}
+
+// Bounds of the issue; tolerance on the projected gradient norm. Near the optimum the cost error
+// is about g^2 / (2 d2J/ddt2) with d2J/ddt2 ~ 0.02, so 1e-6 keeps it far below 1e-7 relative.
+nidmpc::SolverSettings solver_settings(double tolerance = 1e-6) {
+  nidmpc::SolverSettings s;
+  s.method = nidmpc::SolverMethod::kProjectedBfgs;
+  s.tolerance = tolerance;
+  s.max_iterations = 500;
+  s.p_lower = Eigen::VectorXd::Constant(1, 0.01);
+  s.p_upper = Eigen::VectorXd::Constant(1, 0.5);
+  s.dt_lower = 0.05;
+  s.dt_upper = 5.0;
+  return s;
+}
+
+// J at (l, dt) by CVODES at tight tolerances: the cost a solve reached, free of its own
+// discretisation error.
+double accurate_cost(const State& x0, double t0, double l, double dt) {
+  static Cvodes tight(problem(), cvodes_settings(1e-11, 1e-14));
+  return tight.evaluate_cost(x0, t0, param(l), dt);
+}
+
+// Closed-loop poses one tick apart: the robot follows the NID controller with the l the online
+// solver picks (held over each tick, integrated by RK4 substeps). Replaying them reproduces the
+// sequence of warm starts of a real run.
+template <class SolverT>
+std::vector<State> closed_loop(SolverT& solver, int which, int ticks, int max_iterations) {
+  std::vector<State> poses;
+  State x = state_of(which);
+  solver.solve(x, 0.0, param(kColdL), kColdDt);
+  poses.push_back(x);
+  for (int k = 1; k < ticks; ++k) {
+    const double l = solver.result().p(0), t = (k - 1) * kTick;
+    constexpr int kSub = 10;
+    const double h = kTick / kSub;
+    State f1, f2, f3, f4;
+    double cost;
+    for (int i = 0; i < kSub; ++i) {
+      const double ti = t + i * h;
+      problem().dynamics(x, param(l), ti, f1, cost);
+      problem().dynamics(x + h / 2 * f1, param(l), ti + h / 2, f2, cost);
+      problem().dynamics(x + h / 2 * f2, param(l), ti + h / 2, f3, cost);
+      problem().dynamics(x + h * f3, param(l), ti + h, f4, cost);
+      x += h / 6 * (f1 + 2 * f2 + 2 * f3 + f4);
+    }
+    poses.push_back(x);
+    solver.step(x, k * kTick, max_iterations);
+  }
+  return poses;
+}
+
+template <class SolverT>
+void report_solve(const char* name, SolverT& solver, int which) {
+  const State x0 = state_of(which);
+  const auto& r = solver.solve(x0, 0.0, param(kColdL), kColdDt);
+  const double j = accurate_cost(x0, 0.0, r.p(0), r.dt);
+  std::fprintf(stderr,
+               "nidmpc %-22s x0=%c cold: %s in %3d iterations, %3d sweeps: l=%.9f dt=%.9f "
+               "J(own)=%.10f J(accurate)=%.10f rel err vs optimum %.1e\n",
+               name, which == 0 ? 'A' : 'B', nidmpc::to_string(r.status), r.iterations, r.sweeps,
+               r.p(0), r.dt, r.cost, j, std::abs(j - optimum_of(which)) / optimum_of(which));
+}
+
+void verify() {
+  {
+    Rk4 rk4(problem(), kRk4Steps);
+    Cvodes cv(problem(), cvodes_settings());
+    for (int which = 0; which < 2; ++which) {
+      for (double dt : {1.0, 4.0}) {
+        const double l = dt == 1.0 ? 0.1 : 0.5;
+        const auto a = rk4.evaluate(state_of(which), 0.0, param(l), dt);
+        const auto b = cv.evaluate(state_of(which), 0.0, param(l), dt);
+        std::fprintf(stderr,
+                     "nidmpc sweeps x0=%c l=%.1f dt=%.1f: rk4-50 J=%.9f dJ/dl=%.9f dJ/ddt=%.9f | "
+                     "cvodes J=%.9f dJ/dl=%.9f dJ/ddt=%.9f\n",
+                     which == 0 ? 'A' : 'B', l, dt, a.cost, a.grad_p(0), a.grad_dt, b.cost,
+                     b.grad_p(0), b.grad_dt);
+      }
+    }
+  }
+  for (int which = 0; which < 2; ++which) {
+    for (int steps : {kRk4Steps, 100}) {
+      Rk4Solver s(solver_settings(), problem(), steps);
+      report_solve(("rk4-" + std::to_string(steps)).c_str(), s, which);
+    }
+    for (double rtol : {1e-6, 1e-8}) {
+      CvodesSolver s(solver_settings(), problem(), cvodes_settings(rtol, rtol * 1e-3));
+      char name[32];
+      std::snprintf(name, sizeof name, "cvodes-rtol%.0e", rtol);
+      report_solve(name, s, which);
+    }
+  }
+}
+
+// ---- value and gradient -------------------------------------------------------------------
+
+void BM_Rk4Sweep(benchmark::State& st) {
+  Rk4 sweep(problem(), static_cast<int>(st.range(0)));
+  const State x0 = state_of(static_cast<int>(st.range(1)));
+  const Param p = param(0.1);
+  for (auto _ : st) {
+    const auto& r = sweep.evaluate(x0, 0.0, p, 1.0);
+    benchmark::DoNotOptimize(r.cost);
+  }
+}
+BENCHMARK(BM_Rk4Sweep)->ArgNames({"steps", "x0"})->Args({kRk4Steps, 0})->Args({kRk4Steps, 1});
+
+void BM_CvodesSweep(benchmark::State& st) {
+  Cvodes sweep(problem(), cvodes_settings());
+  const State x0 = state_of(static_cast<int>(st.range(0)));
+  const Param p = param(0.1);
+  for (auto _ : st) {
+    const auto& r = sweep.evaluate(x0, 0.0, p, 1.0);
+    benchmark::DoNotOptimize(r.cost);
+  }
+}
+BENCHMARK(BM_CvodesSweep)->ArgNames({"x0"})->Arg(0)->Arg(1);
+
+// Cost growth against the horizon dt (ms in the argument): value and gradient at l = 0.1.
+void BM_Rk4SweepVsDt(benchmark::State& st) {
+  Rk4 sweep(problem(), kRk4Steps);
+  const double dt = st.range(0) * 1e-3;
+  for (auto _ : st) benchmark::DoNotOptimize(sweep.evaluate(state_a(), 0.0, param(0.1), dt).cost);
+}
+void BM_CvodesSweepVsDt(benchmark::State& st) {
+  Cvodes sweep(problem(), cvodes_settings());
+  const double dt = st.range(0) * 1e-3;
+  for (auto _ : st) benchmark::DoNotOptimize(sweep.evaluate(state_a(), 0.0, param(0.1), dt).cost);
+}
+void horizons(benchmark::internal::Benchmark* b) {
+  b->ArgNames({"dt_ms"});
+  for (int ms : {100, 200, 500, 1000, 2000, 5000, 10000}) b->Arg(ms);
+}
+BENCHMARK(BM_Rk4SweepVsDt)->Apply(horizons);
+BENCHMARK(BM_CvodesSweepVsDt)->Apply(horizons);
+
+// ---- solves ---------------------------------------------------------------------------------
+
+template <class SolverT>
+void cold_solve(benchmark::State& st, SolverT& solver) {
+  const int which = static_cast<int>(st.range(0));
+  const State x0 = state_of(which);
+  const Param p0 = param(kColdL);
+  for (auto _ : st) benchmark::DoNotOptimize(solver.solve(x0, 0.0, p0, kColdDt).cost);
+  const auto& r = solver.result();
+  st.counters["iterations"] = r.iterations;
+  st.counters["sweeps"] = r.sweeps;
+  st.counters["rel_err"] =
+      std::abs(accurate_cost(x0, 0.0, r.p(0), r.dt) - optimum_of(which)) / optimum_of(which);
+}
+
+void BM_ColdSolveRk4(benchmark::State& st) {
+  Rk4Solver solver(solver_settings(), problem(), static_cast<int>(st.range(1)));
+  cold_solve(st, solver);
+}
+BENCHMARK(BM_ColdSolveRk4)
+    ->ArgNames({"x0", "steps"})
+    ->Args({0, kRk4Steps})
+    ->Args({1, kRk4Steps})
+    ->Args({0, 100})
+    ->Args({1, 100});
+
+void BM_ColdSolveCvodes(benchmark::State& st) {
+  CvodesSolver solver(solver_settings(), problem(), cvodes_settings());
+  cold_solve(st, solver);
+}
+BENCHMARK(BM_ColdSolveCvodes)->ArgNames({"x0"})->Arg(0)->Arg(1);
+
+// One online tick: warm-started steps until converged, replaying a recorded closed loop.
+template <class SolverT>
+void online_tick(benchmark::State& st, SolverT& solver, int max_iterations) {
+  const int which = static_cast<int>(st.range(0));
+  constexpr int kTicks = 300;
+  const std::vector<State> poses = closed_loop(solver, which, kTicks, max_iterations);
+  int k = 0;
+  long iterations = 0, sweeps = 0, ticks = 0, converged = 0;
+  solver.solve(poses[0], 0.0, param(kColdL), kColdDt);
+  for (auto _ : st) {
+    if (++k == kTicks) {
+      st.PauseTiming();
+      solver.solve(poses[0], 0.0, param(kColdL), kColdDt);
+      k = 1;
+      st.ResumeTiming();
+    }
+    const auto& r = solver.step(poses[k], k * kTick, max_iterations);
+    benchmark::DoNotOptimize(r.cost);
+    iterations += r.iterations;
+    sweeps += r.sweeps;
+    converged += r.status == nidmpc::SolverStatus::kConverged;
+    ++ticks;
+  }
+  st.counters["iterations"] = static_cast<double>(iterations) / ticks;
+  st.counters["sweeps"] = static_cast<double>(sweeps) / ticks;
+  st.counters["converged"] = static_cast<double>(converged) / ticks;
+}
+
+void BM_OnlineTickRk4(benchmark::State& st) {
+  Rk4Solver solver(solver_settings(), problem(), kRk4Steps);
+  online_tick(st, solver, 50);
+}
+BENCHMARK(BM_OnlineTickRk4)->ArgNames({"x0"})->Arg(0)->Arg(1);
+
+void BM_OnlineTickCvodes(benchmark::State& st) {
+  CvodesSolver solver(solver_settings(), problem(), cvodes_settings());
+  online_tick(st, solver, 50);
+}
+BENCHMARK(BM_OnlineTickCvodes)->ArgNames({"x0"})->Arg(0)->Arg(1);
+
+// The paper's online mode: one fixed-step iteration (one sweep) per tick.
+void BM_OnlineTickRk4OneStep(benchmark::State& st) {
+  Rk4Solver solver(solver_settings(), problem(), kRk4Steps);
+  online_tick(st, solver, 1);
+}
+BENCHMARK(BM_OnlineTickRk4OneStep)->ArgNames({"x0"})->Arg(0);
+
+// ---- fleet ----------------------------------------------------------------------------------
+
+// N robots spread around the ellipse, each one value-and-gradient sweep per iteration.
+template <class Sweep, class... Args>
+void fleet(benchmark::State& st, Args&&... args) {
+  const int n = static_cast<int>(st.range(0));
+  std::vector<std::unique_ptr<Sweep>> sweeps;
+  std::vector<State> poses;
+  for (int i = 0; i < n; ++i) {
+    sweeps.push_back(std::make_unique<Sweep>(problem(), args...));
+    const double a = 2 * M_PI * i / n;
+    poses.emplace_back(0.4 * std::cos(a) + 0.05, 0.2 * std::sin(a), a + kHalfPi);
+  }
+  const Param p = param(0.1);
+  for (auto _ : st) {
+    for (int i = 0; i < n; ++i)
+      benchmark::DoNotOptimize(sweeps[i]->evaluate(poses[i], 0.0, p, 1.0));
+  }
+  st.counters["per_robot"] =
+      benchmark::Counter(static_cast<double>(n) * st.iterations(),
+                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+void BM_FleetRk4(benchmark::State& st) { fleet<Rk4>(st, kRk4Steps); }
+void BM_FleetCvodes(benchmark::State& st) { fleet<Cvodes>(st, cvodes_settings()); }
+BENCHMARK(BM_FleetRk4)->ArgNames({"robots"})->RangeMultiplier(10)->Range(1, 10000);
+BENCHMARK(BM_FleetCvodes)->ArgNames({"robots"})->RangeMultiplier(10)->Range(1, 1000);
+
+// ---- state dimension, general interface -----------------------------------------------------
+
+// A chain of n = 3k states: x' = A x + B p with A = -I + 0.5 (shift), B = 1/sqrt(n) ones, running
+// cost |x|^2 / n + |p|^2, one parameter; dynamic sizes through the Problem concept.
+class LinearChain {
+ public:
+  static constexpr int kStateDim = Eigen::Dynamic;
+  static constexpr int kParamDim = 1;
+  using Types = nidmpc::ProblemTypes<Eigen::Dynamic, 1>;
+  using State = Types::State;
+  using Param = Types::Param;
+  using Derivs = Types::Derivs;
+
+  explicit LinearChain(int n) : n_(n), a_(Eigen::MatrixXd::Zero(n, n)), b_(n) {
+    a_.diagonal().setConstant(-1.0);
+    for (int i = 0; i + 1 < n; ++i) a_(i + 1, i) = 0.5;
+    b_.setConstant(1.0 / std::sqrt(n));
+  }
+  int state_dim() const { return n_; }
+  int param_dim() const { return 1; }
+  void check_parameters(const Param&) const {}
+  void dynamics(const State& x, const Param& p, double t, State& f, double& cost) const {
+    f.noalias() = a_ * x;
+    f += b_ * (p(0) * std::cos(t));
+    cost = x.squaredNorm() / n_ + p(0) * p(0);
+  }
+  void derivatives(const State& x, const Param& p, double t, Derivs& d) const {
+    dynamics(x, p, t, d.f, d.running_cost);
+    d.df_dx = a_;
+    d.df_dp = b_ * std::cos(t);
+    d.df_dt = b_ * (-p(0) * std::sin(t));
+    d.dcost_dx = (2.0 / n_) * x;
+    d.dcost_dp(0) = 2 * p(0);
+    d.dcost_dt = 0.0;
+  }
+  double horizon_cost(double dt) const { return 1.0 / dt; }
+  double horizon_cost_derivative(double dt) const { return -1.0 / (dt * dt); }
+
+ private:
+  int n_;
+  Eigen::MatrixXd a_;
+  Eigen::VectorXd b_;
+};
+
+template <class Sweep, class... Args>
+void state_dim(benchmark::State& st, Args&&... args) {
+  const int n = static_cast<int>(st.range(0));
+  const LinearChain chain(n);
+  Sweep sweep(chain, args...);
+  const Eigen::VectorXd x0 = Eigen::VectorXd::Ones(n);
+  const Eigen::Matrix<double, 1, 1> p = Eigen::Matrix<double, 1, 1>::Constant(0.3);
+  for (auto _ : st) benchmark::DoNotOptimize(sweep.evaluate(x0, 0.0, p, 1.0).cost);
+}
+void BM_StateDimRk4(benchmark::State& st) {
+  state_dim<nidmpc::Rk4Sweep<LinearChain>>(st, kRk4Steps);
+}
+void BM_StateDimCvodes(benchmark::State& st) {
+  state_dim<nidmpc::CvodesSweep<LinearChain>>(st, cvodes_settings());
+}
+void dims(benchmark::internal::Benchmark* b) {
+  b->ArgNames({"n"});
+  for (int n : {3, 10, 30, 100}) b->Arg(n);
+}
+BENCHMARK(BM_StateDimRk4)->Apply(dims);
+BENCHMARK(BM_StateDimCvodes)->Apply(dims);
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  verify();
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
