@@ -6,6 +6,7 @@ python_add_library(_core MODULE ${_nidmpc_binding_sources} WITH_SOABI)
 target_link_libraries(_core PRIVATE nidmpc::nidmpc pybind11::headers)
 target_compile_definitions(_core PRIVATE NIDMPC_VERSION_INFO="${PROJECT_VERSION}")
 target_compile_options(_core PRIVATE -Wall -Wextra)
+set_target_properties(_core PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 
 if(DEFINED SKBUILD)
   install(TARGETS _core LIBRARY DESTINATION nidmpc COMPONENT python)

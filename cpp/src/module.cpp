@@ -56,7 +56,11 @@ PYBIND11_MODULE(_core, m) {
   namespace py = pybind11;
   m.doc() = "nidmpc._core: compiled core of nidmpc (PMPC for the near-identity diffeomorphism)";
   m.attr("__version__") = NIDMPC_VERSION_INFO;
-  py::register_exception<nidmpc::IntegrationError>(m, "IntegrationError", PyExc_RuntimeError);
+  auto& error =
+      py::register_exception<nidmpc::IntegrationError>(m, "IntegrationError", PyExc_RuntimeError);
+  error.attr("__doc__") =
+      "An integration failed: CVODES returned an error flag (named in the message), or a sweep "
+      "produced a non-finite value.";
   nidmpc::python::bind_models(m);
   nidmpc::python::bind_problems(m);
   nidmpc::python::bind_solvers(m);

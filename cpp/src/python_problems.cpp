@@ -71,14 +71,12 @@ FunctionReference TrackingSpec::function_reference() const {
   py::object callable = reference;
   auto call = [callable](double t, Eigen::Vector2d& r, Eigen::Vector2d& rdot) -> py::tuple {
     py::object value = callable(t);
-    py::tuple items;
-    try {
-      items = value.cast<py::tuple>();
-    } catch (const py::cast_error&) {
-      throw std::invalid_argument(
-          "reference(t) returned a non-tuple: expected (r, rdot) or "
-          "(r, rdot, rddot)");
+    if (!py::isinstance<py::tuple>(value) && !py::isinstance<py::list>(value)) {
+      throw std::invalid_argument("reference(t) returned " +
+                                  std::string(py::str(py::type::handle_of(value))) +
+                                  ": expected (r, rdot) or (r, rdot, rddot)");
     }
+    const py::tuple items = py::tuple(value);
     if (items.size() != 2 && items.size() != 3) {
       throw std::invalid_argument("reference(t) returned " + std::to_string(items.size()) +
                                   " items: expected (r, rdot) or (r, rdot, rddot)");

@@ -1,0 +1,580 @@
+"""
+nidmpc._core: compiled core of nidmpc (PMPC for the near-identity diffeomorphism)
+"""
+from __future__ import annotations
+import numpy
+import numpy.typing
+import typing
+__all__: list[str] = ['CvodesMethod', 'EllipseReference', 'FleetResult', 'FleetSolver', 'IntegrationError', 'Problem', 'RobotProfile', 'SolveResult', 'Solver', 'SolverMethod', 'SolverSettings', 'SolverStatus', 'SweepResult', 'TrackingProblem', 'abstraction_cost', 'maneuverability_cost', 'nid_point', 'optimal_static_l', 'precision_cost', 'rotation_l', 'rotation_l_inverse', 'saturate_clipped', 'saturate_scaled', 'si_to_unicycle', 'unicycle_to_si', 'unicycle_to_wheels', 'wheels_to_unicycle']
+class IntegrationError(RuntimeError):
+    """
+    An integration failed: CVODES returned an error flag (named in the message), or a sweep produced a non-finite value.
+    """
+class RobotProfile:
+    """
+    Physical profile of a differential-drive robot (SI units).
+    """
+    @staticmethod
+    def gritsbot() -> RobotProfile:
+        """
+        The paper's GRITSbot: r_w 0.005 m, l_w 0.03 m, v̄ 0.1 m/s, 20 rad/s.
+        """
+    @staticmethod
+    def gritsbot_x() -> RobotProfile:
+        """
+        The GRITSbot X: r_w 0.016 m, l_w 0.105 m, 0.2 m/s, 12.5 rad/s.
+        """
+    def __init__(self, *, wheel_radius: typing.SupportsFloat | typing.SupportsIndex, base_length: typing.SupportsFloat | typing.SupportsIndex, max_speed: typing.SupportsFloat | typing.SupportsIndex, wheel_speed_limit: typing.SupportsFloat | typing.SupportsIndex, period: typing.SupportsFloat | typing.SupportsIndex = 0.033) -> None:
+        """
+        Profile from r_w (m), l_w (m), v̄ (m/s), wheel limit (rad/s) and control period (s); every value must be finite and > 0.
+        """
+    def __repr__(self) -> str:
+        ...
+    def validate(self) -> None:
+        """
+        Raise ValueError naming a non-positive field.
+        """
+    @property
+    def base_length(self) -> float:
+        """
+        l_w (m)
+        """
+    @base_length.setter
+    def base_length(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def max_speed(self) -> float:
+        """
+        v̄ (m/s)
+        """
+    @max_speed.setter
+    def max_speed(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def period(self) -> float:
+        """
+        control period (s)
+        """
+    @period.setter
+    def period(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def wheel_radius(self) -> float:
+        """
+        r_w (m)
+        """
+    @wheel_radius.setter
+    def wheel_radius(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def wheel_speed_limit(self) -> float:
+        """
+        per-wheel speed limit (rad/s)
+        """
+    @wheel_speed_limit.setter
+    def wheel_speed_limit(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+class EllipseReference:
+    """
+    r(t) = c + [a cos(ω t + φ), b sin(ω t + φ)] (m); the defaults are the paper's ellipse [0.4 cos(t/10), 0.2 sin(t/10)].
+    """
+    def __call__(self, t: typing.SupportsFloat | typing.SupportsIndex) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[2, 1]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[2, 1]"]]:
+        """
+        (r(t), ṙ(t)), each shape (2,).
+        """
+    def __init__(self, *, a: typing.SupportsFloat | typing.SupportsIndex = 0.4, b: typing.SupportsFloat | typing.SupportsIndex = 0.2, omega: typing.SupportsFloat | typing.SupportsIndex = 0.1, phase: typing.SupportsFloat | typing.SupportsIndex = 0.0, center_x: typing.SupportsFloat | typing.SupportsIndex = 0.0, center_y: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> None:
+        """
+        Ellipse with semi-axes a, b (m), rate omega (rad/s), phase (rad) and centre (m).
+        """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def a(self) -> float:
+        ...
+    @property
+    def b(self) -> float:
+        ...
+    @property
+    def center_x(self) -> float:
+        ...
+    @property
+    def center_y(self) -> float:
+        ...
+    @property
+    def omega(self) -> float:
+        ...
+    @property
+    def phase(self) -> float:
+        ...
+class TrackingProblem:
+    """
+    The paper's PMPC problem (Sec. V): the NID point tracks r(t) with u_si = k (r - x_si) + ṙ; p = [l]; L = (1 - β) ((l_w/r_w) w)² + β l²; C(Δt) = c / Δt. State [x, y, θ].
+    """
+    def __init__(self, robot: RobotProfile = ..., *, beta: typing.SupportsFloat | typing.SupportsIndex = 0.01, horizon_weight: typing.SupportsFloat | typing.SupportsIndex = 1.0, gain: typing.SupportsFloat | typing.SupportsIndex = 1.0, reference: typing.Any = None) -> None:
+        """
+        reference: None for the paper's ellipse, an EllipseReference, or a Python callable t -> (r, rdot) or (r, rdot, rddot) with arrays of shape (2,) (slower: it takes the GIL at every evaluation).
+        """
+    def __repr__(self) -> str:
+        ...
+    def control(self, poses: typing.Any, l: typing.SupportsFloat | typing.SupportsIndex, t: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Unicycle inputs [v, w] = R_l(θ)^{-1} (k (r(t) - x_si) + ṙ(t)) for poses (N, 3) or (3,); returns (N, 2) or (2,).
+        """
+    def dynamics(self, x: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"], l: typing.SupportsFloat | typing.SupportsIndex, t: typing.SupportsFloat | typing.SupportsIndex) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"], float]:
+        """
+        (f(x, l, t) shape (3,), L(x, l, t)) of the closed loop.
+        """
+    def reference_at(self, t: typing.SupportsFloat | typing.SupportsIndex) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[2, 1]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[2, 1]"]]:
+        """
+        (r(t), ṙ(t)) of the reference, each shape (2,).
+        """
+    @property
+    def beta(self) -> float:
+        ...
+    @property
+    def gain(self) -> float:
+        ...
+    @property
+    def horizon_weight(self) -> float:
+        ...
+    @property
+    def reference(self) -> typing.Any:
+        """
+        The EllipseReference or the callable.
+        """
+    @property
+    def robot(self) -> RobotProfile:
+        ...
+class Problem:
+    """
+    A PMPC problem defined by Python callables (any state_dim n and param_dim m). Each callable takes (x (n,), p (m,), t) and returns: dynamics (n,), running_cost float, df_dx (n, n), df_dp (n, m), dcost_dx (n,), dcost_dp (m,); horizon_cost(dt) and horizon_cost_derivative(dt) return floats. df_dt and dcost_dt (used only by the exact RK4 adjoint) default to central differences in t.
+    """
+    def __init__(self, state_dim: typing.SupportsInt | typing.SupportsIndex, param_dim: typing.SupportsInt | typing.SupportsIndex, *, dynamics: typing.Any, running_cost: typing.Any, horizon_cost: typing.Any, df_dx: typing.Any, df_dp: typing.Any, dcost_dx: typing.Any, dcost_dp: typing.Any, horizon_cost_derivative: typing.Any, df_dt: typing.Any = None, dcost_dt: typing.Any = None, check_parameters: typing.Any = None) -> None:
+        """
+        Problem from callables; check_parameters(p) may raise ValueError for invalid p.
+        """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def param_dim(self) -> int:
+        ...
+    @property
+    def state_dim(self) -> int:
+        ...
+class SolverMethod:
+    """
+    How the solver moves (p, Δt).
+    
+    Members:
+    
+      gradient_descent : the paper's Alg. 1: fixed steps gamma_p, gamma_dt, projected onto the bounds
+    
+      projected_bfgs : projected quasi-Newton with Armijo backtracking on the same gradients
+    """
+    __members__: typing.ClassVar[dict[str, SolverMethod]]
+    gradient_descent: typing.ClassVar[SolverMethod]
+    projected_bfgs: typing.ClassVar[SolverMethod]
+    @typing.overload
+    def __eq__(self, other: SolverMethod) -> bool:
+        ...
+    @typing.overload
+    def __eq__(self, other: typing.Any) -> bool:
+        ...
+    def __getstate__(self) -> int:
+        ...
+    def __hash__(self) -> int:
+        ...
+    def __index__(self) -> int:
+        ...
+    def __init__(self, value: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    def __int__(self) -> int:
+        ...
+    @typing.overload
+    def __ne__(self, other: SolverMethod) -> bool:
+        ...
+    @typing.overload
+    def __ne__(self, other: typing.Any) -> bool:
+        ...
+    def __repr__(self) -> str:
+        ...
+    def __setstate__(self, state: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    def __str__(self) -> str:
+        ...
+    @property
+    def name(self) -> str:
+        ...
+    @property
+    def value(self) -> int:
+        ...
+class SolverStatus:
+    """
+    Why the solver stopped.
+    
+    Members:
+    
+      converged
+    
+      max_iterations
+    
+      line_search_failed
+    """
+    __members__: typing.ClassVar[dict[str, SolverStatus]]
+    converged: typing.ClassVar[SolverStatus]
+    line_search_failed: typing.ClassVar[SolverStatus]
+    max_iterations: typing.ClassVar[SolverStatus]
+    @typing.overload
+    def __eq__(self, other: SolverStatus) -> bool:
+        ...
+    @typing.overload
+    def __eq__(self, other: typing.Any) -> bool:
+        ...
+    def __getstate__(self) -> int:
+        ...
+    def __hash__(self) -> int:
+        ...
+    def __index__(self) -> int:
+        ...
+    def __init__(self, value: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    def __int__(self) -> int:
+        ...
+    @typing.overload
+    def __ne__(self, other: SolverStatus) -> bool:
+        ...
+    @typing.overload
+    def __ne__(self, other: typing.Any) -> bool:
+        ...
+    def __repr__(self) -> str:
+        ...
+    def __setstate__(self, state: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    def __str__(self) -> str:
+        ...
+    @property
+    def name(self) -> str:
+        ...
+    @property
+    def value(self) -> int:
+        ...
+class CvodesMethod:
+    """
+    CVODES linear multistep family.
+    
+    Members:
+    
+      adams
+    
+      bdf
+    """
+    __members__: typing.ClassVar[dict[str, CvodesMethod]]
+    adams: typing.ClassVar[CvodesMethod]
+    bdf: typing.ClassVar[CvodesMethod]
+    @typing.overload
+    def __eq__(self, other: CvodesMethod) -> bool:
+        ...
+    @typing.overload
+    def __eq__(self, other: typing.Any) -> bool:
+        ...
+    def __getstate__(self) -> int:
+        ...
+    def __hash__(self) -> int:
+        ...
+    def __index__(self) -> int:
+        ...
+    def __init__(self, value: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    def __int__(self) -> int:
+        ...
+    @typing.overload
+    def __ne__(self, other: CvodesMethod) -> bool:
+        ...
+    @typing.overload
+    def __ne__(self, other: typing.Any) -> bool:
+        ...
+    def __repr__(self) -> str:
+        ...
+    def __setstate__(self, state: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    def __str__(self) -> str:
+        ...
+    @property
+    def name(self) -> str:
+        ...
+    @property
+    def value(self) -> int:
+        ...
+class SolverSettings:
+    """
+    Settings of the PMPC solver.
+    """
+    def __init__(self, *, method: SolverMethod = SolverMethod.projected_bfgs, gamma_p: typing.SupportsFloat | typing.SupportsIndex = 0.001, gamma_dt: typing.SupportsFloat | typing.SupportsIndex = 0.01, tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-06, max_iterations: typing.SupportsInt | typing.SupportsIndex = 500, p_lower: typing.Any = None, p_upper: typing.Any = None, dt_lower: typing.SupportsFloat | typing.SupportsIndex = 0.001, dt_upper: typing.SupportsFloat | typing.SupportsIndex = ...) -> None:
+        """
+        gamma_p, gamma_dt: Alg. 1's γ1, γ2; tolerance: ε on ||∂pJ|| + |∂ΔtJ|; bounds on p (None: unbounded) and Δt (s).
+        """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def dt_lower(self) -> float:
+        ...
+    @property
+    def dt_upper(self) -> float:
+        ...
+    @property
+    def gamma_dt(self) -> float:
+        ...
+    @property
+    def gamma_p(self) -> float:
+        ...
+    @property
+    def max_iterations(self) -> int:
+        ...
+    @property
+    def method(self) -> SolverMethod:
+        ...
+    @property
+    def p_lower(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        ...
+    @property
+    def p_upper(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        ...
+    @property
+    def tolerance(self) -> float:
+        ...
+class SweepResult:
+    """
+    J and its gradient from one forward/backward sweep.
+    """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def cost(self) -> float:
+        """
+        J
+        """
+    @property
+    def grad_dt(self) -> float:
+        """
+        ∂J/∂Δt
+        """
+    @property
+    def grad_p(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        ∂J/∂p, shape (m,)
+        """
+class SolveResult:
+    """
+    Result of solve() or step(); cost and gradients are at the last evaluated point ((p, dt) itself when converged).
+    """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def active(self) -> typing.Annotated[numpy.typing.NDArray[numpy.int32], "[m, 1]"]:
+        """
+        per [p..., dt]: -1 at the lower bound, +1 at the upper, 0 free
+        """
+    @property
+    def converged(self) -> bool:
+        ...
+    @property
+    def cost(self) -> float:
+        ...
+    @property
+    def dt(self) -> float:
+        """
+        horizon Δt (s)
+        """
+    @property
+    def grad_dt(self) -> float:
+        ...
+    @property
+    def grad_p(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        ...
+    @property
+    def gradient_norm(self) -> float:
+        """
+        projected ||∂pJ|| + |∂ΔtJ| at the last evaluated point
+        """
+    @property
+    def iterations(self) -> int:
+        ...
+    @property
+    def p(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        parameters, shape (m,)
+        """
+    @property
+    def status(self) -> SolverStatus:
+        ...
+    @property
+    def sweeps(self) -> int:
+        ...
+class Solver:
+    """
+    PMPC solver: one problem, one sweep backend.
+    """
+    def __init__(self, problem: typing.Any, settings: SolverSettings = ..., *, backend: str = 'cvodes', rk4_steps: typing.SupportsInt | typing.SupportsIndex = 50, rtol: typing.SupportsFloat | typing.SupportsIndex = 1e-06, atol: typing.SupportsFloat | typing.SupportsIndex = 1e-09, cvodes_method: CvodesMethod = CvodesMethod.adams, max_steps: typing.SupportsInt | typing.SupportsIndex = 20000) -> None:
+        """
+        backend 'cvodes' (adaptive, tolerances rtol/atol) or 'rk4' (rk4_steps fixed steps, exact discrete adjoint, allocation-free).
+        """
+    def __repr__(self) -> str:
+        ...
+    def evaluate(self, x0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], t0: typing.SupportsFloat | typing.SupportsIndex, p: typing.Any, dt: typing.SupportsFloat | typing.SupportsIndex) -> SweepResult:
+        """
+        J, ∂J/∂p, ∂J/∂Δt (paper Prop. 1) at state x0 (n,), time t0 (s), parameters p, horizon dt (s).
+        """
+    def evaluate_cost(self, x0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], t0: typing.SupportsFloat | typing.SupportsIndex, p: typing.Any, dt: typing.SupportsFloat | typing.SupportsIndex) -> float:
+        """
+        J only (forward sweep).
+        """
+    def reset(self) -> None:
+        """
+        Forget the warm start.
+        """
+    def solve(self, x0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], t0: typing.SupportsFloat | typing.SupportsIndex, p0: typing.Any, dt0: typing.SupportsFloat | typing.SupportsIndex) -> SolveResult:
+        """
+        Solve from the initial guess (p0, dt0), at most settings.max_iterations steps.
+        """
+    def step(self, x0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], t0: typing.SupportsFloat | typing.SupportsIndex, max_iterations: typing.SupportsInt | typing.SupportsIndex = 1) -> SolveResult:
+        """
+        Online mode: at most max_iterations steps warm-started from the previous solution for the new state and time (raises RuntimeError before any solve()).
+        """
+    @property
+    def backend(self) -> str:
+        ...
+    @property
+    def has_solution(self) -> bool:
+        ...
+    @property
+    def problem(self) -> typing.Any:
+        ...
+    @property
+    def settings(self) -> SolverSettings:
+        ...
+class FleetResult:
+    """
+    Per-robot arrays of one fleet call, shape (N,).
+    """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def cost(self) -> numpy.typing.NDArray[numpy.float64]:
+        ...
+    @property
+    def dt(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        horizon Δt (s)
+        """
+    @property
+    def grad_dt(self) -> numpy.typing.NDArray[numpy.float64]:
+        ...
+    @property
+    def grad_l(self) -> numpy.typing.NDArray[numpy.float64]:
+        ...
+    @property
+    def iterations(self) -> numpy.typing.NDArray[numpy.int32]:
+        ...
+    @property
+    def l(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        NID distance l (m)
+        """
+    @property
+    def status(self) -> numpy.typing.NDArray[numpy.int32]:
+        """
+        SolverStatus values as int
+        """
+    @property
+    def sweeps(self) -> numpy.typing.NDArray[numpy.int32]:
+        ...
+    @property
+    def updated(self) -> numpy.typing.NDArray[numpy.bool]:
+        """
+        False where the robot was skipped
+        """
+    @property
+    def v(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        linear velocity of the tracking controller (m/s)
+        """
+    @property
+    def w(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        angular velocity of the tracking controller (rad/s)
+        """
+class FleetSolver:
+    """
+    Online PMPC of N robots (tracking problems) advanced in one call.
+    """
+    def __init__(self, problems: typing.Any, settings: SolverSettings = ..., *, count: typing.Any = None, backend: str = 'rk4', rk4_steps: typing.SupportsInt | typing.SupportsIndex = 50, rtol: typing.SupportsFloat | typing.SupportsIndex = 1e-06, atol: typing.SupportsFloat | typing.SupportsIndex = 1e-09) -> None:
+        """
+        problems: one TrackingProblem (with count) or a list, one per robot.
+        """
+    def __len__(self) -> int:
+        ...
+    def problem(self, index: typing.SupportsInt | typing.SupportsIndex) -> typing.Any:
+        """
+        The problem of robot index.
+        """
+    def solve(self, poses: typing.Any, t0: typing.SupportsFloat | typing.SupportsIndex, l0: typing.Any = 0.078, dt0: typing.Any = 1.0) -> FleetResult:
+        """
+        Solve every robot from (l0, dt0) (scalars or (N,)) at poses (N, 3) and time t0.
+        """
+    def step(self, poses: typing.Any, t0: typing.SupportsFloat | typing.SupportsIndex, max_iterations: typing.SupportsInt | typing.SupportsIndex = 1, active: typing.Any = None) -> FleetResult:
+        """
+        Online tick for every robot whose `active` entry is True (default all): at most max_iterations warm-started steps; skipped robots keep their last values.
+        """
+def abstraction_cost(l: typing.SupportsFloat | typing.SupportsIndex, alpha: typing.SupportsFloat | typing.SupportsIndex, robot: RobotProfile) -> float:
+    """
+    D(l) = α D1(l) + (1 - α) D2(l) (paper Eq. (28)).
+    """
+def maneuverability_cost(l: typing.SupportsFloat | typing.SupportsIndex, robot: RobotProfile) -> float:
+    """
+    D2(l) = l_w v̄ / (r_w l) (paper Eq. (27)).
+    """
+def nid_point(poses: typing.Any, l: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    NID points x_si = x̄ + l R(θ) e1 (paper Eq. (4)) of poses (N, 3) or (3,); returns (N, 2).
+    """
+def optimal_static_l(alpha: typing.SupportsFloat | typing.SupportsIndex, robot: RobotProfile) -> float:
+    """
+    l* = sqrt((1 - α)/α · l_w v̄ / r_w) (paper Prop. 4); 0.0778 m for the GRITSbot at α = 0.99.
+    """
+def precision_cost(l: typing.SupportsFloat | typing.SupportsIndex) -> float:
+    """
+    D1(l) = l (paper Eq. (20)).
+    """
+def rotation_l(theta: typing.SupportsFloat | typing.SupportsIndex, l: typing.SupportsFloat | typing.SupportsIndex) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[2, 2]"]:
+    """
+    R_l(θ) = [[cos θ, -l sin θ], [sin θ, l cos θ]] (paper Eq. (6)), shape (2, 2).
+    """
+def rotation_l_inverse(theta: typing.SupportsFloat | typing.SupportsIndex, l: typing.SupportsFloat | typing.SupportsIndex) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[2, 2]"]:
+    """
+    R_l(θ)^{-1}, shape (2, 2); l > 0.
+    """
+def saturate_clipped(wheels: typing.Any, limit: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Per-wheel clipping to [-limit, limit], as the Robotarium simulator does.
+    """
+def saturate_scaled(wheels: typing.Any, limit: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Direction-preserving saturation: scales each row's wheels by one factor so that max |ω| <= limit (keeps the curvature).
+    """
+def si_to_unicycle(poses: typing.Any, u_si: typing.Any, l: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Unicycle inputs [v, w] = R_l(θ)^{-1} u_si (paper Eq. (9)) for poses (N, 3) and single-integrator velocities (N, 2); returns (N, 2) (m/s, rad/s).
+    """
+def unicycle_to_si(poses: typing.Any, u_x: typing.Any, l: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    NID-point velocities u_si = R_l(θ) [v, w] for poses (N, 3) and inputs (N, 2).
+    """
+def unicycle_to_wheels(u_x: typing.Any, robot: RobotProfile) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Wheel speeds [left, right] (rad/s) from [v, w] (N, 2) for a robot profile.
+    """
+def wheels_to_unicycle(wheels: typing.Any, robot: RobotProfile) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    [v, w] (m/s, rad/s) from wheel speeds [left, right] (N, 2) (paper Eq. (10)).
+    """
+__version__: str = '0.1.0'

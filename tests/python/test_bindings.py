@@ -1,0 +1,367 @@
+"""The compiled core seen from Python: results equal the C++ golden values, every binding works."""
+
+from __future__ import annotations
+
+import math
+import re
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import nidmpc
+
+POSE_A = np.array([0.4, 0.0, math.pi / 2])
+POSE_B = np.zeros(3)
+# Golden values of the core issue (independent implementation): (pose, l, dt, dJ/dl, dJ/ddt).
+GOLDEN = [
+    (POSE_A, 0.1, 1.0, -0.424798, -0.932008),
+    (POSE_A, 0.5, 4.0, -0.147119, -0.028233),
+    (POSE_B, 0.1, 1.0, -3.114080, -0.728539),
+    (POSE_B, 0.5, 4.0, -0.818730, +0.003460),
+]
+
+
+def paper_settings(**kwargs: object) -> nidmpc.SolverSettings:
+    options: dict[str, object] = {
+        "p_lower": [0.01],
+        "p_upper": [0.5],
+        "dt_lower": 0.05,
+        "dt_upper": 5.0,
+    }
+    options.update(kwargs)
+    return nidmpc.SolverSettings(**options)  # type: ignore[arg-type]
+
+
+@pytest.fixture
+def problem() -> nidmpc.TrackingProblem:
+    return nidmpc.TrackingProblem(nidmpc.RobotProfile.gritsbot(), beta=0.01)
+
+
+@pytest.mark.parametrize(
+    ("backend", "options"),
+    [("cvodes", {"rtol": 1e-11, "atol": 1e-13}), ("rk4", {"rk4_steps": 2000})],
+)
+@pytest.mark.parametrize(("pose", "l", "dt", "grad_l", "grad_dt"), GOLDEN)
+def test_gradients_equal_the_golden_values(
+    problem: nidmpc.TrackingProblem,
+    backend: str,
+    options: dict[str, float],
+    pose: np.ndarray,
+    l: float,
+    dt: float,
+    grad_l: float,
+    grad_dt: float,
+) -> None:
+    solver = nidmpc.Solver(problem, backend=backend, **options)  # type: ignore[arg-type]
+    result = solver.evaluate(pose, 0.0, l, dt)
+    assert result.grad_p.shape == (1,)
+    assert result.grad_p[0] == pytest.approx(grad_l, abs=1e-6)
+    assert result.grad_dt == pytest.approx(grad_dt, abs=1e-6)
+    assert solver.evaluate_cost(pose, 0.0, l, dt) == pytest.approx(result.cost, rel=1e-9)
+
+
+def test_solver_finds_the_bounded_optimum(problem: nidmpc.TrackingProblem) -> None:
+    solver = nidmpc.Solver(problem, paper_settings(tolerance=1e-8))
+    result = solver.solve(POSE_A, 0.0, 0.078, 1.0)
+    assert result.status == nidmpc.SolverStatus.converged
+    assert result.converged
+    assert result.p[0] == 0.5
+    assert list(result.active) == [1, 0]
+    assert result.dt == pytest.approx(4.769, abs=1e-3)
+    assert result.cost == pytest.approx(0.29959, abs=1e-5)
+
+
+def test_algorithm_one_needs_far_more_sweeps_than_bfgs(problem: nidmpc.TrackingProblem) -> None:
+    gd = nidmpc.Solver(
+        problem,
+        paper_settings(
+            method=nidmpc.SolverMethod.gradient_descent, tolerance=1e-4, max_iterations=100000
+        ),
+        backend="rk4",
+    )
+    bfgs = nidmpc.Solver(problem, paper_settings(tolerance=1e-4), backend="rk4")
+    a = gd.solve(POSE_A, 0.0, 0.078, 1.0)
+    b = bfgs.solve(POSE_A, 0.0, 0.078, 1.0)
+    assert a.converged and b.converged
+    assert a.cost == pytest.approx(b.cost, abs=1e-6)
+    assert a.sweeps > 50 * b.sweeps
+
+
+def test_online_step_warm_starts_and_takes_one_sweep(problem: nidmpc.TrackingProblem) -> None:
+    solver = nidmpc.Solver(
+        problem, paper_settings(method=nidmpc.SolverMethod.gradient_descent), backend="rk4"
+    )
+    assert not solver.has_solution
+    with pytest.raises(RuntimeError, match="previous solution"):
+        solver.step(POSE_A, 0.0)
+    first = solver.solve(POSE_A, 0.0, 0.078, 1.0)
+    tick = solver.step(POSE_A + np.array([0.0, 0.001, 0.0]), 0.033, max_iterations=1)
+    assert tick.sweeps == 1
+    assert tick.iterations == 1
+    assert abs(tick.p[0] - first.p[0]) < 0.01
+    solver.reset()
+    assert not solver.has_solution
+
+
+def numpy_tracking_problem(beta: float = 0.01) -> nidmpc.Problem:
+    """The paper's problem written in NumPy with hand derivatives: an independent Python copy."""
+    k2 = (1 - beta) * (0.03 / 0.005) ** 2
+
+    def parts(x: np.ndarray, p: np.ndarray, t: float) -> tuple[float, ...]:
+        c, s = math.cos(x[2]), math.sin(x[2])
+        e1 = 0.4 * math.cos(t / 10) - 0.04 * math.sin(t / 10) - x[0]
+        e2 = 0.2 * math.sin(t / 10) + 0.02 * math.cos(t / 10) - x[1]
+        rho, sigma = c * e1 + s * e2, -s * e1 + c * e2
+        return c, s, rho, sigma, rho - p[0], sigma / p[0]
+
+    def dynamics(x: np.ndarray, p: np.ndarray, t: float) -> np.ndarray:
+        c, s, _, _, v, w = parts(x, p, t)
+        return np.array([v * c, v * s, w])
+
+    def running_cost(x: np.ndarray, p: np.ndarray, t: float) -> float:
+        w = parts(x, p, t)[5]
+        return k2 * w * w + beta * p[0] ** 2
+
+    def dw(x: np.ndarray, p: np.ndarray, t: float) -> tuple[np.ndarray, float]:
+        c, s, rho, sigma, _, _ = parts(x, p, t)
+        return np.array([s, -c, -rho]) / p[0], -sigma / p[0] ** 2
+
+    def df_dx(x: np.ndarray, p: np.ndarray, t: float) -> np.ndarray:
+        c, s, _, sigma, v, _ = parts(x, p, t)
+        dv = np.array([-c, -s, sigma])
+        return np.array([dv * c + [0, 0, -v * s], dv * s + [0, 0, v * c], dw(x, p, t)[0]])
+
+    def df_dp(x: np.ndarray, p: np.ndarray, t: float) -> np.ndarray:
+        c, s = parts(x, p, t)[:2]
+        return np.array([[-c], [-s], [dw(x, p, t)[1]]])
+
+    def dcost_dx(x: np.ndarray, p: np.ndarray, t: float) -> np.ndarray:
+        return 2 * k2 * parts(x, p, t)[5] * dw(x, p, t)[0]
+
+    def dcost_dp(x: np.ndarray, p: np.ndarray, t: float) -> np.ndarray:
+        return np.array([2 * k2 * parts(x, p, t)[5] * dw(x, p, t)[1] + 2 * beta * p[0]])
+
+    def check(p: np.ndarray) -> None:
+        if not p[0] > 0:
+            raise ValueError(f"l = {p[0]}: expected > 0")
+
+    return nidmpc.Problem(
+        3,
+        1,
+        dynamics=dynamics,
+        running_cost=running_cost,
+        horizon_cost=lambda dt: 1.0 / dt,
+        df_dx=df_dx,
+        df_dp=df_dp,
+        dcost_dx=dcost_dx,
+        dcost_dp=dcost_dp,
+        horizon_cost_derivative=lambda dt: -1.0 / dt**2,
+        check_parameters=check,
+    )
+
+
+@pytest.mark.parametrize("backend", ["cvodes", "rk4"])
+def test_python_defined_problem_gives_the_built_in_gradient(
+    problem: nidmpc.TrackingProblem, backend: str
+) -> None:
+    built_in = nidmpc.Solver(problem, backend=backend, rtol=1e-10, atol=1e-12, rk4_steps=40)
+    scripted = nidmpc.Solver(
+        numpy_tracking_problem(), backend=backend, rtol=1e-10, atol=1e-12, rk4_steps=40
+    )
+    for pose, l, dt, _, _ in GOLDEN[:3]:
+        a = built_in.evaluate(pose, 0.0, l, dt)
+        b = scripted.evaluate(pose, 0.0, [l], dt)
+        assert b.cost == pytest.approx(a.cost, rel=1e-8)
+        assert b.grad_p[0] == pytest.approx(a.grad_p[0], rel=1e-6)
+        # RK4's exact dt gradient uses ∂t f, taken by differences for the Python problem.
+        assert b.grad_dt == pytest.approx(a.grad_dt, rel=1e-5)
+    solved = nidmpc.Solver(
+        numpy_tracking_problem(), paper_settings(tolerance=1e-6), backend=backend
+    ).solve(POSE_A, 0.0, [0.078], 1.0)
+    assert solved.converged
+    assert solved.p[0] == 0.5
+    assert solved.dt == pytest.approx(4.769, abs=2e-2)
+
+
+def test_callable_reference_equals_the_built_in_ellipse() -> None:
+    ellipse = nidmpc.EllipseReference(a=0.3, b=0.25, omega=0.2, phase=0.5, center_x=0.1)
+
+    def reference(t: float) -> tuple[np.ndarray, np.ndarray]:
+        return ellipse(t)
+
+    robot = nidmpc.RobotProfile.gritsbot_x()
+    a = nidmpc.Solver(nidmpc.TrackingProblem(robot, reference=ellipse), backend="rk4")
+    b = nidmpc.Solver(nidmpc.TrackingProblem(robot, reference=reference), backend="rk4")
+    ra, rb = a.evaluate(POSE_B, 1.0, 0.1, 2.0), b.evaluate(POSE_B, 1.0, 0.1, 2.0)
+    assert rb.cost == pytest.approx(ra.cost, rel=1e-12)
+    assert rb.grad_p[0] == pytest.approx(ra.grad_p[0], rel=1e-10)
+    assert rb.grad_dt == pytest.approx(ra.grad_dt, rel=1e-6)  # r̈ by differences
+    r, rdot = nidmpc.TrackingProblem(robot, reference=ellipse).reference_at(2.0)
+    np.testing.assert_allclose(r, ellipse(2.0)[0])
+    np.testing.assert_allclose(rdot, ellipse(2.0)[1])
+
+
+def test_fleet_batch_equals_single_calls(problem: nidmpc.TrackingProblem) -> None:
+    rng = np.random.default_rng(7)
+    n = 100
+    poses = np.column_stack(
+        [rng.uniform(-0.5, 0.5, n), rng.uniform(-0.3, 0.3, n), rng.uniform(-3, 3, n)]
+    )
+    settings = paper_settings(method=nidmpc.SolverMethod.gradient_descent, max_iterations=200)
+    fleet = nidmpc.FleetSolver(problem, settings, count=n, backend="rk4")
+    assert len(fleet) == n
+    first = fleet.solve(poses, 0.0, l0=0.078, dt0=1.0)
+    moved = poses + np.array([0.001, 0.0, 0.01])
+    tick = fleet.step(moved, 0.033, max_iterations=1)
+    for i in range(n):
+        single = nidmpc.Solver(problem, settings, backend="rk4")
+        s0 = single.solve(poses[i], 0.0, 0.078, 1.0)
+        s1 = single.step(moved[i], 0.033, 1)
+        assert first.l[i] == s0.p[0] and first.dt[i] == s0.dt
+        assert tick.l[i] == s1.p[0] and tick.dt[i] == s1.dt
+        assert tick.cost[i] == s1.cost and tick.sweeps[i] == s1.sweeps
+        v, w = problem.control(moved[i], s1.p[0], 0.033)
+        assert tick.v[i] == pytest.approx(v, rel=1e-14, abs=1e-15)
+        assert tick.w[i] == pytest.approx(w, rel=1e-14, abs=1e-15)
+    assert tick.updated.all()
+
+
+def test_fleet_skips_inactive_robots(problem: nidmpc.TrackingProblem) -> None:
+    fleet = nidmpc.FleetSolver(
+        [problem, nidmpc.TrackingProblem(reference=nidmpc.EllipseReference(phase=1.0))],
+        paper_settings(),
+    )
+    poses = np.array([POSE_A, POSE_B])
+    first = fleet.solve(poses, 0.0)
+    tick = fleet.step(poses + 0.01, 0.033, max_iterations=1, active=np.array([False, True]))
+    assert list(tick.updated) == [False, True]
+    assert tick.l[0] == first.l[0] and tick.dt[0] == first.dt[0]
+    with pytest.raises(ValueError, match="poses"):
+        fleet.step(np.zeros((3, 3)), 0.0)
+    with pytest.raises(ValueError, match="active"):
+        fleet.step(poses, 0.0, active=np.array([True]))
+
+
+def test_vectorised_maps_equal_the_nid_formula() -> None:
+    rng = np.random.default_rng(1)
+    poses = rng.uniform(-1, 1, (50, 3))
+    u = rng.uniform(-0.2, 0.2, (50, 2))
+    l = 0.07
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    xsi = nidmpc.nid_point(poses, l)
+    np.testing.assert_allclose(xsi, poses[:, :2] + l * np.column_stack([c, s]), rtol=1e-14)
+    ux = nidmpc.si_to_unicycle(poses, u, l)
+    np.testing.assert_allclose(ux[:, 0], c * u[:, 0] + s * u[:, 1], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(ux[:, 1], (-s * u[:, 0] + c * u[:, 1]) / l, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(nidmpc.unicycle_to_si(poses, ux, l), u, rtol=1e-12, atol=1e-15)
+    robot = nidmpc.RobotProfile.gritsbot_x()
+    wheels = nidmpc.unicycle_to_wheels(ux, robot)
+    np.testing.assert_allclose(
+        wheels[:, 1] - wheels[:, 0], ux[:, 1] * robot.base_length / robot.wheel_radius, rtol=1e-12
+    )
+    np.testing.assert_allclose(nidmpc.wheels_to_unicycle(wheels, robot), ux, rtol=1e-12)
+    # One pose in, one row out.
+    assert nidmpc.nid_point(POSE_A, l).shape == (2,)
+    assert nidmpc.si_to_unicycle(POSE_A, u[0], l).shape == (2,)
+    np.testing.assert_allclose(
+        nidmpc.rotation_l(0.3, l) @ nidmpc.rotation_l_inverse(0.3, l), np.eye(2), atol=1e-14
+    )
+
+
+def test_saturations_meet_the_limit() -> None:
+    wheels = np.array([[30.0, -10.0], [3.0, 4.0]])
+    scaled = nidmpc.saturate_scaled(wheels, 12.5)
+    assert np.abs(scaled[0]).max() == pytest.approx(12.5)
+    assert scaled[0, 0] / scaled[0, 1] == pytest.approx(-3.0)
+    np.testing.assert_array_equal(scaled[1], wheels[1])
+    np.testing.assert_array_equal(nidmpc.saturate_clipped(wheels, 12.5)[0], [12.5, -10.0])
+
+
+def test_static_selection_matches_the_paper() -> None:
+    robot = nidmpc.RobotProfile.gritsbot()
+    l_star = nidmpc.optimal_static_l(0.99, robot)
+    assert l_star == pytest.approx(0.0778, abs=5e-5)
+    assert nidmpc.precision_cost(l_star) == l_star
+    assert nidmpc.maneuverability_cost(0.1, robot) == pytest.approx(0.03 * 0.1 / (0.005 * 0.1))
+    assert nidmpc.abstraction_cost(l_star, 0.99, robot) < nidmpc.abstraction_cost(
+        1.1 * l_star, 0.99, robot
+    )
+
+
+def test_profiles_and_reprs() -> None:
+    x = nidmpc.RobotProfile.gritsbot_x()
+    assert (x.wheel_radius, x.base_length, x.max_speed, x.wheel_speed_limit, x.period) == (
+        0.016,
+        0.105,
+        0.2,
+        12.5,
+        0.033,
+    )
+    custom = nidmpc.RobotProfile(
+        wheel_radius=0.02, base_length=0.1, max_speed=0.3, wheel_speed_limit=15.0
+    )
+    assert "wheel_radius=0.02" in repr(custom)
+    problem = nidmpc.TrackingProblem(custom, beta=0.2)
+    solver = nidmpc.Solver(problem, paper_settings())
+    result = solver.solve(POSE_B, 0.0, 0.1, 1.0)
+    for obj, text in [
+        (problem, "TrackingProblem(beta=0.2"),
+        (nidmpc.EllipseReference(), "EllipseReference(a=0.4"),
+        (paper_settings(), "SolverSettings(method=projected_bfgs"),
+        (solver, "Solver(backend='cvodes'"),
+        (result, "SolveResult(p=["),
+        (solver.evaluate(POSE_B, 0.0, 0.1, 1.0), "SweepResult(cost="),
+        (nidmpc.FleetSolver(problem, count=2).solve(np.zeros((2, 3)), 0.0), "FleetResult(N=2)"),
+        (numpy_tracking_problem(), "Problem(state_dim=3, param_dim=1)"),
+    ]:
+        assert repr(obj).startswith(text), repr(obj)
+    assert problem.robot.wheel_radius == 0.02 and problem.beta == 0.2
+
+
+def test_every_public_callable_has_a_docstring() -> None:
+    for name in nidmpc.__all__:
+        obj = getattr(nidmpc, name)
+        if callable(obj):
+            assert obj.__doc__, name
+    for cls in (nidmpc.Solver, nidmpc.FleetSolver, nidmpc.TrackingProblem, nidmpc.RobotProfile):
+        for attr in dir(cls):
+            if not attr.startswith("_") and callable(getattr(cls, attr)):
+                assert getattr(cls, attr).__doc__, f"{cls.__name__}.{attr}"
+
+
+@pytest.mark.timeout(60)
+def test_solves_release_the_gil(problem: nidmpc.TrackingProblem) -> None:
+    solver = nidmpc.Solver(
+        problem,
+        paper_settings(
+            method=nidmpc.SolverMethod.gradient_descent, tolerance=1e-9, max_iterations=40000
+        ),
+        backend="rk4",
+    )
+    done = threading.Event()
+
+    def work() -> None:
+        solver.solve(POSE_A, 0.0, 0.078, 1.0)
+        done.set()
+
+    thread = threading.Thread(target=work)
+    started = time.perf_counter()
+    thread.start()
+    ticks = 0
+    while not done.is_set():
+        ticks += 1
+        time.sleep(0.001)
+    thread.join()
+    elapsed = time.perf_counter() - started
+    assert elapsed > 0.1  # the solve is long enough to measure
+    assert ticks > 0.3 * elapsed / 0.001 * 0.1  # this thread kept running during the solve
+
+
+def test_version_is_the_one_in_pyproject() -> None:
+    text = (Path(__file__).resolve().parents[2] / "pyproject.toml").read_text(encoding="utf-8")
+    match = re.search(r'^version = "([0-9.]+)"$', text, re.MULTILINE)
+    assert match is not None
+    assert nidmpc.__version__ == match.group(1)
