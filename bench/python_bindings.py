@@ -1,0 +1,150 @@
+"""Python-side benchmarks of nidmpc's bindings on the paper's problem.
+
+* one FleetSolver.step call advancing 1000 robots one online tick each (the paper's one step per
+  tick, and steps until converged), against the 0.033 s control period;
+* the same call for N = 1 to 10000 robots;
+* single-robot call overhead: Solver.evaluate and Solver.step from Python, to be set against the
+  C++ figures of the same run (bench/run.py takes the difference).
+
+Run: PYTHONPATH=python python bench/python_bindings.py [--out bench/out/python_bindings.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+TICK = 0.033
+
+
+def median_ns(call: Callable[[], Any], reps: int, batch: int = 1, warmup: int = 5) -> float:
+    """Median wall time of one call in ns, over reps batches of batch calls, after warm-up."""
+    for _ in range(warmup):
+        call()
+    samples = []
+    for _ in range(reps):
+        start = time.perf_counter_ns()
+        for _ in range(batch):
+            call()
+        samples.append((time.perf_counter_ns() - start) / batch)
+    return statistics.median(samples)
+
+
+def settings(nidmpc: Any) -> Any:
+    return nidmpc.SolverSettings(
+        method=nidmpc.SolverMethod.projected_bfgs,
+        tolerance=1e-6,
+        max_iterations=500,
+        p_lower=[0.01],
+        p_upper=[0.5],
+        dt_lower=0.05,
+        dt_upper=5.0,
+    )
+
+
+def fleet_poses(n: int) -> np.ndarray:
+    """N poses spread around the reference ellipse, heading along it."""
+    a = 2 * np.pi * np.arange(n) / n
+    return np.column_stack([0.4 * np.cos(a) + 0.05, 0.2 * np.sin(a), a + np.pi / 2])
+
+
+def advance(poses: np.ndarray, v: np.ndarray, w: np.ndarray, span: float) -> np.ndarray:
+    """Exact unicycle motion over span with (v, w) held (arcs; straight where w ~ 0)."""
+    th = poses[:, 2]
+    dth = w * span
+    small = np.abs(dth) < 1e-9
+    safe_w = np.where(small, 1.0, w)
+    dx = np.where(small, v * span * np.cos(th), v / safe_w * (np.sin(th + dth) - np.sin(th)))
+    dy = np.where(small, v * span * np.sin(th), -v / safe_w * (np.cos(th + dth) - np.cos(th)))
+    return np.column_stack([poses[:, 0] + dx, poses[:, 1] + dy, th + dth])
+
+
+def fleet_tick_ns(nidmpc: Any, n: int, max_iterations: int, ticks: int) -> dict[str, float]:
+    """Median time of one FleetSolver.step over a closed loop of `ticks` ticks."""
+    problem = nidmpc.TrackingProblem(nidmpc.RobotProfile.gritsbot(), beta=0.01)
+    fleet = nidmpc.FleetSolver(problem, settings(nidmpc), count=n, backend="rk4", rk4_steps=50)
+    poses = fleet_poses(n)
+    res = fleet.solve(poses, 0.0, l0=0.1, dt0=1.0)
+    samples, iters, conv = [], [], []
+    for k in range(1, ticks + 1):
+        poses = advance(poses, np.asarray(res.v), np.asarray(res.w), TICK)
+        start = time.perf_counter_ns()
+        res = fleet.step(poses, k * TICK, max_iterations=max_iterations)
+        samples.append(time.perf_counter_ns() - start)
+        iters.append(float(np.mean(res.iterations)))
+        conv.append(float(np.mean(np.asarray(res.status) == 0)))
+    return {
+        "median_ns": statistics.median(samples[2:] if len(samples) > 4 else samples),
+        "mean_iterations": statistics.mean(iters),
+        "converged_fraction": statistics.mean(conv),
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=HERE / "out" / "python_bindings.json")
+    parser.add_argument("--quick", action="store_true")
+    args = parser.parse_args()
+    import nidmpc
+
+    reps = 50 if args.quick else 200
+    out: dict[str, Any] = {"nidmpc_version": nidmpc.__version__, "module": nidmpc._core.__file__}
+    problem = nidmpc.TrackingProblem(nidmpc.RobotProfile.gritsbot(), beta=0.01)
+    x_a = np.array([0.4, 0.0, math.pi / 2])
+    single: dict[str, float] = {}
+    for backend in ("rk4", "cvodes"):
+        solver = nidmpc.Solver(
+            problem, settings(nidmpc), backend=backend, rk4_steps=50, rtol=1e-6, atol=1e-9
+        )
+        batch = 20 if backend == "rk4" else 2
+        single[f"{backend}_evaluate"] = median_ns(
+            lambda s=solver: s.evaluate(x_a, 0.0, 0.1, 1.0), reps, batch
+        )
+        solver.solve(x_a, 0.0, 0.1, 1.0)
+        # max_iterations=0: the warm step evaluates once at the last solution and returns.
+        single[f"{backend}_step0"] = median_ns(
+            lambda s=solver: s.step(x_a, 0.0, max_iterations=0), reps, batch
+        )
+        cold_reps = max(10, reps // 10)
+        single[f"{backend}_cold_solve"] = median_ns(
+            lambda s=solver: s.solve(x_a, 0.0, 0.1, 1.0), cold_reps, 1
+        )
+    out["single_ns"] = single
+    print("single robot from Python (median):", {k: f"{v / 1e3:.2f} us" for k, v in single.items()})
+
+    ticks = 10 if args.quick else 30
+    fleet = {
+        "1000_one_step": fleet_tick_ns(nidmpc, 1000, 1, ticks),
+        "1000_converged": fleet_tick_ns(nidmpc, 1000, 50, ticks),
+    }
+    print(
+        f"fleet of 1000, one tick: one step {fleet['1000_one_step']['median_ns'] / 1e6:.2f} ms,"
+        f" converged {fleet['1000_converged']['median_ns'] / 1e6:.2f} ms "
+        f"({fleet['1000_converged']['mean_iterations']:.1f} iterations on average)"
+    )
+    growth = {}
+    for n in (1, 10, 100, 1000, 10000):
+        growth[str(n)] = fleet_tick_ns(nidmpc, n, 1, max(5, ticks // (1 + n // 1000)))
+    out["fleet"] = fleet
+    out["fleet_vs_n_one_step"] = growth
+    print(
+        "fleet one-step tick vs N:",
+        {k: f"{v['median_ns'] / 1e6:.3f} ms" for k, v in growth.items()},
+    )
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(out, indent=2))
+    print("wrote", args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,768 @@
+"""Run every nidmpc benchmark and its peers in one go; print one table; write docs/benchmarks.md.
+
+Steps: configure and build the C++ benchmarks (build/bench), run the floor and nidmpc's own
+benchmarks (Google Benchmark, JSON, medians of repetitions), the CasADi peers
+(bench/casadi_peers.py), and the Python-side benchmarks of the bindings when they import
+(bench/python_bindings.py); then take every ratio from figures of this same run against the
+targets of issue 7, profile the CVODES sweep with perf when its target is missed, and write the
+table, the machine and the library versions to docs/benchmarks.md (growth plots beside it).
+
+Run: python bench/run.py [--quick] [--no-build] [--skip-casadi] [--skip-python]
+These are benchmarks: they print figures and assert nothing about speed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+OUT = HERE / "out"
+BUILD = ROOT / "build" / "bench"
+DOC = ROOT / "docs" / "benchmarks.md"
+PLOT = ROOT / "docs" / "benchmarks_growth.png"
+PERIOD = 0.033
+REL_TOL = 1e-7  # a solve counts when its cost is within this of the reference optimum
+INTRO = (
+    "Every ratio is taken from figures of that one run. The machines are shared and noisy:"
+    " each figure is a median (Google Benchmark: median of repetitions of wall time; Python:"
+    " median of `time.perf_counter_ns` samples after warm-up), and the load average is given"
+    " so that a reader can judge the noise. Benchmarks print figures; they assert nothing"
+    " about speed."
+)
+
+
+def sh(cmd: list[str], **kw: Any) -> subprocess.CompletedProcess[str]:
+    print("$", " ".join(cmd), flush=True)
+    return subprocess.run(cmd, text=True, check=True, **kw)
+
+
+def out_of(cmd: list[str]) -> str:
+    try:
+        return subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return ""
+
+
+def build() -> None:
+    sh(
+        [
+            "cmake",
+            "-S",
+            str(ROOT),
+            "-B",
+            str(BUILD),
+            "-G",
+            "Ninja",
+            "-DNIDMPC_BUILD_BENCH=ON",
+            "-DNIDMPC_BUILD_TESTS=OFF",
+            "-DNIDMPC_BUILD_PYTHON=OFF",
+            "-DNIDMPC_BUILD_EMULATOR=OFF",
+            "-DCMAKE_BUILD_TYPE=Release",
+        ],
+        stdout=subprocess.DEVNULL,
+    )
+    targets = ["bench_floor_rk4"]
+    if (ROOT / "cpp" / "include" / "nidmpc" / "nidmpc.hpp").exists():
+        targets.append("bench_nidmpc")
+    sh(["cmake", "--build", str(BUILD), "--target", *targets])
+
+
+def google_benchmark(exe: Path, reps: int, min_time: float, name: str) -> dict[str, Any]:
+    """Run a Google Benchmark executable; return run_name -> median real/cpu ns and counters."""
+    json_file = OUT / f"{name}.json"
+    run = sh(
+        [
+            str(exe),
+            f"--benchmark_repetitions={reps}",
+            "--benchmark_report_aggregates_only",
+            f"--benchmark_min_time={min_time}",
+            "--benchmark_format=json",
+            f"--benchmark_out={json_file}",
+            "--benchmark_out_format=json",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
+    checks = [ln for ln in run.stderr.splitlines() if ln.startswith(("floor", "nidmpc"))]
+    for ln in checks:
+        print("  " + ln)
+    data = json.loads(json_file.read_text())
+    scale = {"ns": 1.0, "us": 1e3, "ms": 1e6, "s": 1e9}
+    rows: dict[str, Any] = {}
+    for b in data["benchmarks"]:
+        if b.get("aggregate_name", "median") != "median":
+            continue
+        unit = scale[b.get("time_unit", "ns")]
+        keys = ("real_time", "cpu_time", "iterations", "repetitions", "repetition_index", "threads")
+        rows[b["run_name"]] = {
+            "real_ns": b["real_time"] * unit,
+            "cpu_ns": b["cpu_time"] * unit,
+            "counters": {
+                k: v
+                for k, v in b.items()
+                if isinstance(v, (int, float)) and k not in keys and not k.startswith("per_family")
+            },
+        }
+    return {"rows": rows, "checks": checks, "context": data.get("context", {})}
+
+
+def machine() -> dict[str, str]:
+    lscpu = out_of(["lscpu"])
+    model = re.search(r"Model name:\s*(.+)", lscpu)
+    cores = re.search(r"^CPU\(s\):\s*(\d+)", lscpu, re.M)
+    threads = re.search(r"Thread\(s\) per core:\s*(\d+)", lscpu)
+    mhz = re.search(r"CPU max MHz:\s*([\d.]+)", lscpu)
+
+    def header_version(path: str, pattern: str) -> str:
+        try:
+            text = Path(path).read_text()
+        except OSError:
+            return "?"
+        m = re.search(pattern, text, re.S)
+        return ".".join(m.groups()) if m else "?"
+
+    eigen = header_version(
+        "/usr/include/eigen3/Eigen/src/Core/util/Macros.h",
+        r"EIGEN_WORLD_VERSION (\d+).*EIGEN_MAJOR_VERSION (\d+).*EIGEN_MINOR_VERSION (\d+)",
+    )
+    sundials = header_version(
+        "/usr/include/sundials/sundials_config.h", r'SUNDIALS_VERSION "([\d.]+)"'
+    )
+    bench_ver = out_of(["dpkg-query", "-W", "-f=${Version}", "libbenchmark-dev"]) or "?"
+    try:
+        import casadi
+
+        casadi_ver = casadi.__version__
+    except ImportError:
+        casadi_ver = "not installed"
+    return {
+        "cpu": model.group(1).strip() if model else platform.processor(),
+        "cpus": cores.group(1) if cores else str(os.cpu_count()),
+        "threads_per_core": threads.group(1) if threads else "?",
+        "max_mhz": mhz.group(1) if mhz else "?",
+        "kernel": platform.release(),
+        "compiler": out_of(["c++", "--version"]).splitlines()[0]
+        if out_of(["c++", "--version"])
+        else "?",
+        "sundials": sundials,
+        "eigen": eigen,
+        "google_benchmark": bench_ver,
+        "casadi": casadi_ver,
+        "python": platform.python_version(),
+        "load": " ".join(f"{x:.2f}" for x in os.getloadavg()),
+    }
+
+
+def fmt_t(ns: float | None) -> str:
+    if ns is None:
+        return "n/a"
+    if ns >= 1e6:
+        return f"{ns / 1e6:.2f} ms"
+    return f"{ns / 1e3:.1f} µs"
+
+
+def profile_cvodes(exe: Path) -> str:
+    """perf profile of one CVODES sweep: share of time per library and top symbols."""
+    if shutil.which("perf") is None:
+        return "perf not available"
+    data = OUT / "perf_cvodes.data"
+    try:
+        subprocess.run(
+            [
+                "perf",
+                "record",
+                "-q",
+                "-o",
+                str(data),
+                str(exe),
+                "--benchmark_filter=^BM_CvodesSweep/x0:0$",
+                "--benchmark_min_time=1",
+            ],
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=120,
+        )
+        by_dso = out_of(
+            [
+                "perf",
+                "report",
+                "-i",
+                str(data),
+                "--stdio",
+                "--no-children",
+                "--sort",
+                "dso",
+                "--percent-limit",
+                "1",
+            ]
+        )
+        by_sym = out_of(
+            [
+                "perf",
+                "report",
+                "-i",
+                str(data),
+                "--stdio",
+                "--no-children",
+                "--sort",
+                "sym",
+                "--percent-limit",
+                "2.5",
+            ]
+        )
+    except (OSError, subprocess.SubprocessError) as err:
+        return f"perf failed: {err}"
+
+    def lines(text: str, n: int) -> list[str]:
+        return [ln.strip() for ln in text.splitlines() if ln.strip() and not ln.startswith("#")][:n]
+
+    return "\n".join(["by library:", *lines(by_dso, 6), "top symbols:", *lines(by_sym, 10)])
+
+
+class Table:
+    def __init__(self) -> None:
+        self.rows: list[list[str]] = []
+        self.misses: list[str] = []
+
+    def add(self, what: str, ours: str, peer: str, ratio: str, target: str, verdict: str) -> None:
+        self.rows.append([what, ours, peer, ratio, target, verdict])
+
+    def markdown(self) -> str:
+        head = ["measure", "nidmpc", "peer / reference", "ratio", "target", "met?"]
+        out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        out += ["| " + " | ".join(r) + " |" for r in self.rows]
+        return "\n".join(out)
+
+    def text(self) -> str:
+        head = ["measure", "nidmpc", "peer / reference", "ratio", "target", "met?"]
+        widths = [max(len(r[i]) for r in [head, *self.rows]) for i in range(len(head))]
+        line = "  ".join("-" * w for w in widths)
+        out = [line, "  ".join(h.ljust(w) for h, w in zip(head, widths)), line]
+        out += ["  ".join(c.ljust(w) for c, w in zip(r, widths)) for r in self.rows]
+        return "\n".join([*out, line])
+
+
+def verdict(ok: bool, miss: str) -> str:
+    return "yes" if ok else f"**no**: {miss}"
+
+
+def build_table(
+    nid: dict[str, Any] | None,
+    floor: dict[str, Any],
+    cas: dict[str, Any] | None,
+    py: dict[str, Any] | None,
+) -> Table:
+    t = Table()
+    fr = floor["rows"]
+    floor_ns = fr["BM_FloorRk4ValueGrad/A/50"]["real_ns"]
+    nr = nid["rows"] if nid else {}
+
+    def ns(name: str) -> float | None:
+        return nr[name]["real_ns"] if name in nr else None
+
+    ev = cas["eval_ns"] if cas else {}
+    # 1. CVODES value and gradient.
+    ours = ns("BM_CvodesSweep/x0:0")
+    peer = ev.get("cvodes_value_grad")
+    if ours and peer:
+        r = peer / ours
+        ok = r >= 15 and ours <= 30e3
+        t.add(
+            "CVODES value+gradient, rtol 1e-6, dt = 1, x0 = A",
+            fmt_t(ours),
+            f"CasADi CVODES adjoint {fmt_t(peer)}",
+            f"{r:.1f}x faster",
+            "≥ 15x and ≤ 30 µs",
+            verdict(
+                ok,
+                f"{r:.1f}x, {ours / 30e3:.1f}x over 30 µs; needs {ours / (peer / 15):.1f}"
+                "x less time",
+            ),
+        )
+    # 2. RK4-50 value and gradient.
+    ours = ns("BM_Rk4Sweep/steps:50/x0:0")
+    gen_c, gen_py = ev.get("rk4_value_grad_generated_c_loop"), ev.get("rk4_value_grad_generated")
+    if ours and gen_c:
+        r = gen_c / ours
+        t.add(
+            "RK4-50 value+gradient, dt = 1, x0 = A",
+            fmt_t(ours),
+            f"CasADi generated C -O3 {fmt_t(gen_c)} (C loop)",
+            f"{r:.2f}x faster",
+            "≥ 2x",
+            verdict(r >= 2, f"{r:.2f}x; needs {2 / r:.2f}x less time"),
+        )
+    if ours and gen_py:
+        r = gen_py / ours
+        t.add(
+            "  same, CasADi called from Python",
+            fmt_t(ours),
+            f"CasADi external() {fmt_t(gen_py)}",
+            f"{r:.2f}x faster",
+            "≥ 2x",
+            verdict(r >= 2, f"{r:.2f}x"),
+        )
+    if ours:
+        r = ours / floor_ns
+        t.add(
+            "RK4-50 value+gradient against the floor",
+            fmt_t(ours),
+            f"hand-written floor {fmt_t(floor_ns)}",
+            f"{r:.2f}x the floor",
+            "≤ 1.5x",
+            verdict(r <= 1.5, f"{r:.2f}x; needs {r / 1.5:.2f}x less time"),
+        )
+    # 3. Cold solve, per state, fastest that reaches the optimum.
+    solves = cas["solves"] if cas else {}
+    for i, state in enumerate(("A", "B")):
+        cands = []
+        for name, row in nr.items():
+            if name.startswith("BM_ColdSolve") and f"x0:{i}" in name:
+                if row["counters"].get("rel_err", 1.0) < REL_TOL:
+                    cands.append((row["real_ns"], name))
+        peers = [
+            (v[state]["cold_ns"], k)
+            for k, v in solves.items()
+            if v[state]["cost_rel_err_vs_reference"] < REL_TOL and v[state]["cold_success"]
+        ]
+        if cands and peers:
+            (o_ns, o_name), (p_ns, p_name) = min(cands), min(peers)
+            r = p_ns / o_ns
+            t.add(
+                f"cold solve to the optimum, x0 = {state}",
+                f"{fmt_t(o_ns)} ({o_name.split('/')[0].removeprefix('BM_ColdSolve')})",
+                f"CasADi fastest: {fmt_t(p_ns)} ({p_name})",
+                f"{r:.1f}x faster",
+                "≥ 10x",
+                verdict(r >= 10, f"{r:.1f}x; needs {10 / r:.2f}x less time"),
+            )
+    # 4. Online tick (warm start, converged).
+    for i, state in enumerate(("A", "B")):
+        cands = [
+            (row["real_ns"], name)
+            for name, row in nr.items()
+            if name.startswith("BM_OnlineTick")
+            and "OneStep" not in name
+            and f"x0:{i}" in name
+            and row["counters"].get("converged", 0) >= 0.999
+        ]
+        peers = [(v[state]["warm_ns"], k) for k, v in solves.items() if v[state]["warm_success"]]
+        if cands and peers:
+            (o_ns, o_name), (p_ns, p_name) = min(cands), min(peers)
+            r = p_ns / o_ns
+            t.add(
+                f"online tick (warm, converged), x0 = {state}",
+                f"{fmt_t(o_ns)} ({o_name.split('/')[0].removeprefix('BM_OnlineTick')})",
+                f"CasADi fastest warm: {fmt_t(p_ns)} ({p_name})",
+                f"{r:.1f}x faster",
+                "≥ 20x",
+                verdict(r >= 20, f"{r:.1f}x; needs {20 / r:.2f}x less time"),
+            )
+    # 5. Python.
+    if py:
+        for key, label in (
+            ("1000_one_step", "one step each"),
+            ("1000_converged", "converged each"),
+        ):
+            f = py["fleet"][key]["median_ns"]
+            t.add(
+                f"Python: 1000 robots, one tick ({label}), one call",
+                fmt_t(f),
+                f"period {PERIOD * 1e3:.0f} ms",
+                f"{f / (PERIOD * 1e9):.2f} of a period",
+                "≤ 1 period",
+                verdict(f <= PERIOD * 1e9, f"{f / (PERIOD * 1e9):.2f} periods"),
+            )
+        ours = ns("BM_Rk4Sweep/steps:50/x0:0")
+        p_ns = py["single_ns"]["rk4_evaluate"]
+        if ours:
+            d = p_ns - ours
+            t.add(
+                "Python single-robot call overhead (RK4-50 evaluate)",
+                fmt_t(p_ns),
+                f"C++ Rk4Sweep::evaluate {fmt_t(ours)}",
+                f"+{d / 1e3:.1f} µs",
+                "≤ +5 µs",
+                verdict(d <= 5e3, f"+{d / 1e3:.1f} µs"),
+            )
+        ours = ns("BM_CvodesSweep/x0:0")
+        p_ns = py["single_ns"]["cvodes_evaluate"]
+        if ours:
+            d = p_ns - ours
+            t.add(
+                "  same, CVODES evaluate",
+                fmt_t(p_ns),
+                f"C++ CvodesSweep {fmt_t(ours)}",
+                f"{d / 1e3:+.1f} µs",
+                "≤ +5 µs",
+                verdict(d <= 5e3, f"{d / 1e3:+.1f} µs"),
+            )
+    return t
+
+
+def growth_section(
+    nid: dict[str, Any] | None, cas: dict[str, Any] | None, py: dict[str, Any] | None
+) -> tuple[str, dict[str, Any]]:
+    """Markdown tables of cost growth, and the series for the plot."""
+    nr = nid["rows"] if nid else {}
+    series: dict[str, Any] = {}
+    md = []
+    dts = [100, 200, 500, 1000, 2000, 5000, 10000]
+    rows = [
+        "| dt (s) | nidmpc RK4-50 | nidmpc CVODES | CasADi CVODES | CasADi RK4-50 gen. C |",
+        "|---|---|---|---|---|",
+    ]
+    cvg = cas.get("eval_vs_dt_ns", {}) if cas else {}
+    for ms in dts:
+        rk = nr.get(f"BM_Rk4SweepVsDt/dt_ms:{ms}", {}).get("real_ns")
+        cv = nr.get(f"BM_CvodesSweepVsDt/dt_ms:{ms}", {}).get("real_ns")
+        key = str(ms / 1000)
+        c1 = cvg.get(key, {}).get("cvodes_value_grad")
+        c2 = cvg.get(key, {}).get("rk4_value_grad_generated")
+        rows.append(f"| {ms / 1000:g} | {fmt_t(rk)} | {fmt_t(cv)} | {fmt_t(c1)} | {fmt_t(c2)} |")
+    series["dt"] = {
+        "x": [m / 1000 for m in dts],
+        "nidmpc RK4-50": [nr.get(f"BM_Rk4SweepVsDt/dt_ms:{m}", {}).get("real_ns") for m in dts],
+        "nidmpc CVODES": [nr.get(f"BM_CvodesSweepVsDt/dt_ms:{m}", {}).get("real_ns") for m in dts],
+        "CasADi CVODES": [cvg.get(str(m / 1000), {}).get("cvodes_value_grad") for m in dts],
+        "CasADi RK4-50 gen. C": [
+            cvg.get(str(m / 1000), {}).get("rk4_value_grad_generated") for m in dts
+        ],
+    }
+    md += ["### Value and gradient against the horizon (x0 = A, l = 0.1)", "", *rows, ""]
+    ns_ = [3, 10, 30, 100]
+    rows = ["| n | RK4-50 | CVODES |", "|---|---|---|"]
+    for n in ns_:
+        rows.append(
+            f"| {n} | {fmt_t(nr.get(f'BM_StateDimRk4/n:{n}', {}).get('real_ns'))} | "
+            f"{fmt_t(nr.get(f'BM_StateDimCvodes/n:{n}', {}).get('real_ns'))} |"
+        )
+    series["n"] = {
+        "x": ns_,
+        "nidmpc RK4-50": [nr.get(f"BM_StateDimRk4/n:{n}", {}).get("real_ns") for n in ns_],
+        "nidmpc CVODES": [nr.get(f"BM_StateDimCvodes/n:{n}", {}).get("real_ns") for n in ns_],
+    }
+    md += [
+        "### Value and gradient against the state dimension (general interface: a linear "
+        "chain x' = A x + B p cos t, dynamic sizes, dt = 1)",
+        "",
+        *rows,
+        "",
+    ]
+    fleet = [1, 10, 100, 1000, 10000]
+    rows = [
+        "| robots N | C++ RK4-50 sweeps, per robot | C++ CVODES sweeps, per robot | "
+        "Python FleetSolver.step (one step each), whole call |",
+        "|---|---|---|---|",
+    ]
+    pyf = py.get("fleet_vs_n_one_step", {}) if py else {}
+
+    def per_robot(name: str, n: int) -> float | None:
+        row = nr.get(name)
+        return row["real_ns"] / n if row else None
+
+    for n in fleet:
+        rows.append(
+            f"| {n} | {fmt_t(per_robot(f'BM_FleetRk4/robots:{n}', n))} | "
+            f"{fmt_t(per_robot(f'BM_FleetCvodes/robots:{n}', n))} | "
+            f"{fmt_t(pyf.get(str(n), {}).get('median_ns'))} |"
+        )
+    series["N"] = {
+        "x": fleet,
+        "C++ RK4-50, per robot": [per_robot(f"BM_FleetRk4/robots:{n}", n) for n in fleet],
+        "C++ CVODES, per robot": [per_robot(f"BM_FleetCvodes/robots:{n}", n) for n in fleet],
+        "Python fleet tick / N": [
+            pyf[str(n)]["median_ns"] / n if str(n) in pyf else None for n in fleet
+        ],
+    }
+    md += [
+        "### Against the fleet size (value and gradient per robot; Python: one online tick of "
+        "the whole fleet)",
+        "",
+        *rows,
+        "",
+    ]
+    return "\n".join(md), series
+
+
+def plot(series: dict[str, Any]) -> bool:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return False
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    titles = {
+        "dt": ("horizon dt (s)", "value+gradient vs horizon"),
+        "n": ("state dimension n", "value+gradient vs state dimension"),
+        "N": ("robots N", "per robot vs fleet size"),
+    }
+    for ax, (key, (xlabel, title)) in zip(axes, titles.items()):
+        data = series.get(key, {})
+        for label, ys in data.items():
+            if label == "x":
+                continue
+            pts = [(x, y / 1e3) for x, y in zip(data["x"], ys) if y]
+            if pts:
+                ax.loglog(*zip(*pts), marker="o", label=label)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("time (µs)")
+        ax.set_title(title)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(PLOT, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
+    parser.add_argument("--no-build", action="store_true")
+    parser.add_argument("--skip-casadi", action="store_true")
+    parser.add_argument("--skip-python", action="store_true")
+    parser.add_argument("--no-doc", action="store_true", help="do not write docs/benchmarks.md")
+    args = parser.parse_args()
+    OUT.mkdir(parents=True, exist_ok=True)
+    start = time.time()
+    info = machine()
+    print("machine:", info)
+    if not args.no_build:
+        build()
+    reps, min_time = (3, 0.05) if args.quick else (7, 0.2)
+    floor = google_benchmark(BUILD / "bench" / "bench_floor_rk4", reps, min_time, "floor_rk4")
+    nid_exe = BUILD / "bench" / "bench_nidmpc"
+    nid = google_benchmark(nid_exe, reps, min_time, "nidmpc") if nid_exe.exists() else None
+
+    cas = None
+    if not args.skip_casadi:
+        try:
+            import casadi  # noqa: F401
+
+            cmd = [
+                sys.executable,
+                str(HERE / "casadi_peers.py"),
+                "--out",
+                str(OUT / "casadi_peers.json"),
+            ]
+            sh(cmd + (["--quick"] if args.quick else []))
+            cas = json.loads((OUT / "casadi_peers.json").read_text())
+        except ImportError:
+            print("casadi is not installed (pip install '.[bench]'): peers skipped")
+    py = None
+    if not args.skip_python:
+        env = dict(os.environ, PYTHONPATH=str(ROOT / "python"))
+        probe = subprocess.run(
+            [sys.executable, "-c", "import nidmpc; nidmpc.FleetSolver"],
+            env=env,
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        if probe.returncode == 0:
+            sh(
+                [
+                    sys.executable,
+                    str(HERE / "python_bindings.py"),
+                    "--out",
+                    str(OUT / "python_bindings.json"),
+                    *(["--quick"] if args.quick else []),
+                ],
+                env=env,
+            )
+            py = json.loads((OUT / "python_bindings.json").read_text())
+        else:
+            print("nidmpc bindings do not import: Python benchmarks skipped\n" + probe.stderr)
+
+    table = build_table(nid, floor, cas, py)
+    print()
+    print(table.text())
+    growth_md, series = growth_section(nid, cas, py)
+    cvodes_missed = any(r[0].startswith("CVODES") and r[5] != "yes" for r in table.rows)
+    profile = profile_cvodes(nid_exe) if (cvodes_missed and nid_exe.exists()) else ""
+    if profile:
+        print("\nperf profile of one CVODES sweep:\n" + profile)
+    elapsed = time.time() - start
+    info["load_end"] = " ".join(f"{x:.2f}" for x in os.getloadavg())
+    print(f"\ntotal {elapsed:.0f} s")
+    if not args.no_doc:
+        plotted = plot(series)
+        DOC.write_text(
+            render_doc(
+                info, table, growth_md, floor, nid, cas, py, profile, plotted, args.quick, elapsed
+            )
+        )
+        print("wrote", DOC, "and" if plotted else "", PLOT if plotted else "")
+    return 0
+
+
+def render_doc(
+    info: dict[str, str],
+    table: Table,
+    growth_md: str,
+    floor: dict[str, Any],
+    nid: dict[str, Any] | None,
+    cas: dict[str, Any] | None,
+    py: dict[str, Any] | None,
+    profile: str,
+    plotted: bool,
+    quick: bool,
+    elapsed: float,
+) -> str:
+    nr = nid["rows"] if nid else {}
+    lines = [
+        "# Benchmarks",
+        "",
+        "Generated by `python bench/run.py`"
+        + (" --quick (a smoke run: few repetitions)" if quick else "")
+        + f" in {elapsed:.0f} s. "
+        + INTRO,
+        "",
+        "## Machine and libraries",
+        "",
+        f"- CPU: {info['cpu']}, {info['cpus']} logical CPUs ({info['threads_per_core']} thread(s)"
+        f" per core), kernel {info['kernel']}",
+        f"- load average (1, 5, 15 min) at start: {info['load']}; at end: {info['load_end']}",
+        f"- compiler: {info['compiler']}, C++ benchmarks built Release (-O3)",
+        f"- SUNDIALS {info['sundials']} (CVODES), Eigen {info['eigen']}, Google Benchmark"
+        f" {info['google_benchmark']} (Debian), CasADi {info['casadi']} (PyPI),"
+        f" Python {info['python']}",
+        "",
+        "## The problem",
+        "",
+        "The paper's program (Sec. V, corrected forms): GRITSbot (r_w = 0.005, l_w = 0.03),"
+        " β = 0.01, reference r(t) = [0.4 cos(t/10), 0.2 sin(t/10)], J = ∫ L + 1/dt over"
+        " p = l and the horizon dt, states A = (0.4, 0, π/2) and B = (0, 0, 0) at t0 = 0,"
+        " bounds l ∈ [0.01, 0.5], dt ∈ [0.05, 5]. Value and gradient at l = 0.1, dt = 1"
+        " unless stated. Cold solves start from (l, dt) = (0.1, 1) and count only when the cost"
+        " (re-evaluated accurately) is within 1e-7 relative of the reference optimum"
+        " (l = 0.5 active; A: dt ≈ 4.769, J ≈ 0.2995888; B: dt ≈ 3.896, J ≈ 0.5168411)."
+        " Warm solves are one tick (0.033 s) later, warm-started from the last solution;"
+        " nidmpc's online-tick figure is the median over 300 ticks of a recorded closed loop,"
+        " each converged to the same tolerance as the cold solve.",
+        "",
+        "CasADi, same formulation: (a) `integrator('cvodes')` with the horizon made free by time"
+        " scaling (s ∈ [0, 1], x' = dt f(x, l, t0 + s dt), cost a quadrature), rtol 1e-6,"
+        " atol 1e-9, gradient by reverse mode (CVODES adjoint); (b) RK4 single shooting with 50"
+        " steps in SX, as interpreted Functions and as generated C compiled with `gcc -O3` and"
+        " loaded back with `casadi.external` (the same C is also timed in a C loop, without"
+        " Python call overhead). Solves: `ipopt` and `sqpmethod` (qrqp) with the exact Hessian on"
+        " RK4-50 (interpreted and generated C, `generate_dependencies`), and L-BFGS on CVODES.",
+        "",
+        "## Targets (issue 7)",
+        "",
+        table.markdown(),
+        "",
+    ]
+    misses = [r for r in table.rows if r[5] != "yes"]
+    if misses:
+        lines += ["### Where a target is missed", ""]
+        for r in misses:
+            lines.append(f"- **{r[0].strip()}**: {r[5].removeprefix('**no**: ')}.")
+        lines.append("")
+    lines += notes(nr, floor, profile)
+    lines += ["## How the cost grows", "", growth_md]
+    if plotted:
+        lines += [f"![growth]({PLOT.name})", ""]
+    if cas:
+        lines += ["## CasADi figures of this run", "", "| measure | time |", "|---|---|"]
+        for k, v in cas["eval_ns"].items():
+            lines.append(f"| {k} (x0 = A, l = 0.1, dt = 1) | {fmt_t(v)} |")
+        for k, v in cas["solves"].items():
+            for s in ("A", "B"):
+                r = v[s]
+                lines.append(
+                    f"| {k}, x0 = {s}: cold ({r['cold_iterations']} it, rel err"
+                    f" {r['cost_rel_err_vs_reference']:.0e}) / warm ({r['warm_iterations']} it)"
+                    f" | {fmt_t(r['cold_ns'])} / {fmt_t(r['warm_ns'])} |"
+                )
+        lines.append("")
+        bad = [
+            c
+            for key in ("check_cvodes", "check_cvodes_tight", "check_rk4", "check_rk4_generated")
+            for c in cas.get(key, [])
+            if not c["ok"]
+        ]
+        lines += [
+            "CasADi's values and gradients were checked against the reference values: "
+            + ("all agree" if not bad else f"{len(bad)} disagree (see bench/out)")
+            + " (CVODES at rtol 1e-6 within 1e-4 relative, at rtol 1e-10 within 1e-6; RK4-50"
+            " within 1e-5).",
+            "",
+        ]
+    lines += [
+        "## nidmpc figures of this run",
+        "",
+        "| benchmark | wall | CPU | counters |",
+        "|---|---|---|---|",
+    ]
+    for name, row in {**floor["rows"], **nr}.items():
+        counters = ", ".join(f"{k}={v:.3g}" for k, v in row["counters"].items())
+        lines.append(f"| {name} | {fmt_t(row['real_ns'])} | {fmt_t(row['cpu_ns'])} | {counters} |")
+    lines.append("")
+    if py:
+        lines += ["Python (bindings, `nidmpc._core`):", ""]
+        lines += [f"- {k}: {fmt_t(v)}" for k, v in py["single_ns"].items()]
+        for k, v in py["fleet"].items():
+            lines.append(
+                f"- fleet {k}: {fmt_t(v['median_ns'])} per call, "
+                f"{v['mean_iterations']:.2f} iterations per robot on average, "
+                f"{100 * v['converged_fraction']:.0f} % converged"
+            )
+        lines.append("")
+    checks = floor["checks"] + (nid["checks"] if nid else [])
+    lines += ["## Correctness checks printed by the benchmarks", "", "```", *checks, "```", ""]
+    lines += ["Raw JSON of every run is left in `bench/out/` (not committed).", ""]
+    return "\n".join(lines)
+
+
+def notes(nr: dict[str, Any], floor: dict[str, Any], profile: str) -> list[str]:
+    out = ["## Notes on what limits each figure", ""]
+    if profile:
+        out += [
+            "- **CVODES sweep.** The perf profile of one value-and-gradient sweep (below) puts"
+            " nearly all the time inside SUNDIALS: N_Vector operations on 3-element serial"
+            " vectors called through function pointers, error-weight norms, the Hermite"
+            " interpolation of the checkpointed forward solution during the backward sweep, and"
+            " CVODES' step and order selection; the problem's own right-hand sides and Jacobians"
+            " are a few per cent. The per-step overhead of a general adaptive integrator on a"
+            " 3-state problem, not the problem, bounds this backend; reaching 30 µs would need"
+            " far fewer steps (looser tolerances or a higher order) or a backend without"
+            " CVODES' per-step machinery (the RK4 sweep is that backend).",
+            "",
+            "```",
+            profile,
+            "```",
+            "",
+        ]
+    rk = nr.get("BM_Rk4Sweep/steps:50/x0:0")
+    fl = floor["rows"].get("BM_FloorRk4ValueGrad/A/50")
+    if rk and fl:
+        out += [
+            f"- **RK4 sweep.** nidmpc's Rk4Sweep takes {fmt_t(rk['real_ns'])} against the"
+            f" hand-written floor's {fmt_t(fl['real_ns'])} (200 stage evaluations, each with a"
+            " sine and a cosine of θ and of the reference phase): the generic sweep stores full"
+            " Jacobians per stage and forms ∂f/∂x^T λ as small matrix products where the floor"
+            " back-propagates through the few scalar operations of f.",
+            "",
+        ]
+    return out
+
+
+if __name__ == "__main__":
+    sys.exit(main())
