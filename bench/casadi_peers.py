@@ -27,7 +27,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -201,17 +201,23 @@ def generated_nlp_libraries(nlp: dict[str, Any], gen_dir: Path) -> dict[str, str
     return libraries
 
 
-def median_ns(call: Callable[[], Any], reps: int, batch: int = 1, warmup: int = 5) -> float:
-    """Median wall time of one call in ns, over reps batches of batch calls, after warm-up."""
+class Timing(NamedTuple):
+    cpu: float  # median thread CPU time of one call (ns): robust to time-slicing on shared hosts
+    wall: float  # median wall time of one call (ns)
+
+
+def median_ns(call: Callable[[], Any], reps: int, batch: int = 1, warmup: int = 5) -> Timing:
+    """Median CPU and wall time of one call, over reps batches of batch calls, after warm-up."""
     for _ in range(warmup):
         call()
-    samples = []
+    cpu, wall = [], []
     for _ in range(reps):
-        start = time.perf_counter_ns()
+        c0, w0 = time.thread_time_ns(), time.perf_counter_ns()
         for _ in range(batch):
             call()
-        samples.append((time.perf_counter_ns() - start) / batch)
-    return statistics.median(samples)
+        wall.append((time.perf_counter_ns() - w0) / batch)
+        cpu.append((time.thread_time_ns() - c0) / batch)
+    return Timing(statistics.median(cpu), statistics.median(wall))
 
 
 C_LOOP = r"""
@@ -221,8 +227,9 @@ C_LOOP = r"""
 #include <time.h>
 typedef long long int casadi_int;
 int rk4_vg(const double** arg, double** res, casadi_int* iw, double* w, int mem);
-static double now(void) {
-  struct timespec ts; clock_gettime(CLOCK_MONOTONIC, &ts); return ts.tv_sec + 1e-9 * ts.tv_nsec;
+int rk4_vg_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw, casadi_int* sz_w);
+static double now(clockid_t id) {
+  struct timespec ts; clock_gettime(id, &ts); return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 static int cmp(const void* a, const void* b) {
   double x = *(const double*)a, y = *(const double*)b; return (x > y) - (x < y);
@@ -230,18 +237,30 @@ static int cmp(const void* a, const void* b) {
 int main(int argc, char** argv) {
   int reps = argc > 1 ? atoi(argv[1]) : 200, batch = argc > 2 ? atoi(argv[2]) : 200;
   double x0[3] = {0.4, 0.0, 1.5707963267948966}, t0 = 0.0, l = 0.1, dt = 1.0, j, g[2];
-  const double* arg[4] = {x0, &t0, &l, &dt};
-  double* res[2] = {&j, g};
-  static casadi_int iw[1024]; static double w[1 << 16];
-  double* samples = malloc(sizeof(double) * reps), sink = 0.0;
+  casadi_int sz_arg, sz_res, sz_iw, sz_w;
+  rk4_vg_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  const double** arg = calloc(sz_arg + 4, sizeof(double*));
+  double** res = calloc(sz_res + 2, sizeof(double*));
+  arg[0] = x0; arg[1] = &t0; arg[2] = &l; arg[3] = &dt;
+  res[0] = &j; res[1] = g;
+  casadi_int* iw = malloc(sizeof(casadi_int) * (sz_iw + 1));
+  double* w = malloc(sizeof(double) * (sz_w + 1));
+  double* cpu = malloc(sizeof(double) * reps);
+  double* wall = malloc(sizeof(double) * reps);
+  double sink = 0.0;
   for (int i = 0; i < 1000; ++i) rk4_vg(arg, res, iw, w, 0);
   for (int r = 0; r < reps; ++r) {
-    double start = now();
+    double c0 = now(CLOCK_THREAD_CPUTIME_ID), w0 = now(CLOCK_MONOTONIC);
     for (int i = 0; i < batch; ++i) { l = 0.1 + 1e-12 * i; rk4_vg(arg, res, iw, w, 0); sink += j; }
-    samples[r] = (now() - start) / batch;
+    wall[r] = (now(CLOCK_MONOTONIC) - w0) / batch;
+    cpu[r] = (now(CLOCK_THREAD_CPUTIME_ID) - c0) / batch;
   }
-  qsort(samples, reps, sizeof(double), cmp);
-  printf("%.6e %.10f %.8f %.8f %g\n", samples[reps / 2], j, g[0], g[1], sink * 0.0);
+  qsort(cpu, reps, sizeof(double), cmp);
+  qsort(wall, reps, sizeof(double), cmp);
+  l = 0.1;
+  rk4_vg(arg, res, iw, w, 0);
+  printf("%.6e %.6e %.10f %.8f %.8f %g\n", cpu[reps / 2], wall[reps / 2], j, g[0], g[1],
+         sink * 0.0);
   return 0;
 }
 """
@@ -299,9 +318,17 @@ def advance(x0: list[float], t0: float, ell: float, span: float, steps: int = 20
 
 
 def solve_figures(
-    name: str, make_solver: Callable[[bool], ca.Function], reps: int, j_star: dict[str, float]
+    name: str,
+    make_solver: Callable[[bool], ca.Function],
+    reps: int,
+    j_star: dict[str, float],
+    accurate: ca.Function,
 ) -> dict[str, Any]:
-    """Time cold solves from both states and a warm solve one tick later."""
+    """Time cold solves from both states and a warm solve one tick later.
+
+    The cost a solve reached is re-evaluated by `accurate` (CVODES at tight tolerances) at the
+    (l, dt) it returned, so that RK4's discretisation error is not counted against it.
+    """
     cold_solver = make_solver(False)
     warm_solver = make_solver(True)
     lbx, ubx = [L_BOUNDS[0], DT_BOUNDS[0]], [L_BOUNDS[1], DT_BOUNDS[1]]
@@ -312,7 +339,8 @@ def solve_figures(
         stats = cold_solver.stats()
         z = [float(v) for v in sol["x"].full().ravel()]
         cost = float(sol["f"])
-        cold_ns = median_ns(
+        cost_accurate = float(accurate(x0, 0.0, z[0], z[1]))
+        cold = median_ns(
             lambda s=cold_solver, p=par: s(x0=list(COLD_START), p=p, lbx=lbx, ubx=ubx),
             reps,
             warmup=2,
@@ -323,16 +351,20 @@ def solve_figures(
         warm_args = {"x0": sol["x"], "lam_x0": sol["lam_x"], "p": par1, "lbx": lbx, "ubx": ubx}
         wsol = warm_solver(**warm_args)
         wstats = warm_solver.stats()
-        warm_ns = median_ns(lambda s=warm_solver, a=warm_args: s(**a), reps, warmup=2)
+        warm = median_ns(lambda s=warm_solver, a=warm_args: s(**a), reps, warmup=2)
+        cold_ns, warm_ns = cold.cpu, warm.cpu
         out[state] = {
             "cold_ns": cold_ns,
+            "cold_wall_ns": cold.wall,
             "cold_iterations": int(stats.get("iter_count", -1)),
             "cold_success": bool(stats.get("success", False)),
             "l": z[0],
             "dt": z[1],
             "cost": cost,
-            "cost_rel_err_vs_reference": abs(cost - j_star[state]) / j_star[state],
+            "cost_accurate": cost_accurate,
+            "cost_rel_err_vs_reference": abs(cost_accurate - j_star[state]) / j_star[state],
             "warm_ns": warm_ns,
+            "warm_wall_ns": warm.wall,
             "warm_iterations": int(wstats.get("iter_count", -1)),
             "warm_success": bool(wstats.get("success", False)),
             "warm_l": float(wsol["x"][0]),
@@ -342,15 +374,16 @@ def solve_figures(
         print(
             f"  {name:28s} x0={state}: cold {cold_ns / 1e6:8.3f} ms "
             f"({out[state]['cold_iterations']} it) l={z[0]:.6f} dt={z[1]:.6f} J={cost:.9f} "
-            f"(rel err "
+            f"(accurate {cost_accurate:.9f}, rel err "
             f"{out[state]['cost_rel_err_vs_reference']:.1e}); warm {warm_ns / 1e6:8.3f} ms "
             f"({out[state]['warm_iterations']} it)"
         )
     return out
 
 
-def reference_optimum() -> dict[str, float]:
-    """Return the continuous optimum cost from each state (CVODES at rtol 1e-11, tight ipopt)."""
+def reference_optimum() -> tuple[dict[str, float], ca.Function]:
+    """Return the continuous optimum cost from each state (CVODES at rtol 1e-11, tight ipopt)
+    and that tight CVODES value Function."""
     value, _ = cvodes_functions(1e-11, 1e-13)
     solver = ca.nlpsol(
         "ref",
@@ -374,7 +407,7 @@ def reference_optimum() -> dict[str, float]:
         z = sol["x"].full().ravel()
         out[state] = float(sol["f"])
         print(f"  reference optimum x0={state}: l={z[0]:.9f} dt={z[1]:.9f} J={out[state]:.10f}")
-    return out
+    return out, value
 
 
 def main() -> int:
@@ -442,36 +475,42 @@ def main() -> int:
         "rk4_value_grad_generated": (rk_vg_ext, reps_fast, 50),
     }
     t_eval: dict[str, float] = {}
+    t_wall: dict[str, float] = {}
     for key, (fn, reps, batch) in evals.items():
         args_in = (ca.DM(x0a), 0.0, 0.1, 1.0)
-        t_eval[key] = median_ns(lambda f=fn, a=args_in: f(*a), reps, batch)
-        print(f"  {key:34s} {t_eval[key] / 1e3:10.2f} us")
+        timing = median_ns(lambda f=fn, a=args_in: f(*a), reps, batch)
+        t_eval[key], t_wall[key] = timing
+        print(f"  {key:34s} {timing.cpu / 1e3:10.2f} us CPU, {timing.wall / 1e3:10.2f} us wall")
     run = subprocess.run(
         [str(loop_exe), str(reps_fast), "500"], capture_output=True, text=True, check=True
     )
-    sec, j_c, gl_c, gdt_c = (float(v) for v in run.stdout.split()[:4])
+    sec, sec_wall, j_c, gl_c, gdt_c = (float(v) for v in run.stdout.split()[:5])
     t_eval["rk4_value_grad_generated_c_loop"] = sec * 1e9
+    t_wall["rk4_value_grad_generated_c_loop"] = sec_wall * 1e9
     print(
-        f"  {'rk4_value_grad_generated_c_loop':34s} {sec * 1e6:10.2f} us "
-        f"(J={j_c:.7f}, dJ/dl={gl_c:.6f}, dJ/ddt={gdt_c:.6f})"
+        f"  {'rk4_value_grad_generated_c_loop':34s} {sec * 1e6:10.2f} us CPU, "
+        f"{sec_wall * 1e6:10.2f} us wall (J={j_c:.7f}, dJ/dl={gl_c:.6f}, dJ/ddt={gdt_c:.6f})"
     )
     figures["eval_ns"] = t_eval
+    figures["eval_wall_ns"] = t_wall
 
     # Cost of the CVODES adjoint against the horizon.
     growth = {}
-    for dt in (0.1, 0.3, 1.0, 3.0, 10.0):
+    for dt in (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0):
         growth[str(dt)] = {
-            "cvodes_value_grad": median_ns(lambda d=dt: cv_vg(x0a, 0.0, 0.1, d), reps_slow // 2, 2),
+            "cvodes_value_grad": median_ns(
+                lambda d=dt: cv_vg(x0a, 0.0, 0.1, d), reps_slow // 2, 2
+            ).cpu,
             "rk4_value_grad_generated": median_ns(
                 lambda d=dt: rk_vg_ext(x0a, 0.0, 0.1, d), reps_fast // 2, 20
-            ),
+            ).cpu,
         }
     figures["eval_vs_dt_ns"] = growth
     us = {k: round(v["cvodes_value_grad"] / 1e3, 1) for k, v in growth.items()}
     print("  cvodes value and gradient vs horizon dt (us):", us)
 
     print("Reference optimum (continuous, tight tolerances):")
-    j_star = reference_optimum()
+    j_star, accurate = reference_optimum()
     figures["reference_optimum"] = j_star
     figures["reference_optimum_A_given"] = REFERENCE_OPTIMUM_A
 
@@ -502,7 +541,7 @@ def main() -> int:
     solves = {}
     for key, make in configs.items():
         reps = reps_solve if "cvodes" not in key else max(5, reps_solve // 3)
-        solves[key] = solve_figures(key, make, reps, j_star)
+        solves[key] = solve_figures(key, make, reps, j_star, accurate)
     figures["solves"] = solves
 
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -18,7 +18,7 @@ import statistics
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
@@ -26,17 +26,23 @@ HERE = Path(__file__).resolve().parent
 TICK = 0.033
 
 
-def median_ns(call: Callable[[], Any], reps: int, batch: int = 1, warmup: int = 5) -> float:
-    """Median wall time of one call in ns, over reps batches of batch calls, after warm-up."""
+class Timing(NamedTuple):
+    cpu: float  # median thread CPU time of one call (ns): robust to time-slicing on shared hosts
+    wall: float  # median wall time of one call (ns)
+
+
+def median_ns(call: Callable[[], Any], reps: int, batch: int = 1, warmup: int = 5) -> Timing:
+    """Median CPU and wall time of one call, over reps batches of batch calls, after warm-up."""
     for _ in range(warmup):
         call()
-    samples = []
+    cpu, wall = [], []
     for _ in range(reps):
-        start = time.perf_counter_ns()
+        c0, w0 = time.thread_time_ns(), time.perf_counter_ns()
         for _ in range(batch):
             call()
-        samples.append((time.perf_counter_ns() - start) / batch)
-    return statistics.median(samples)
+        wall.append((time.perf_counter_ns() - w0) / batch)
+        cpu.append((time.thread_time_ns() - c0) / batch)
+    return Timing(statistics.median(cpu), statistics.median(wall))
 
 
 def settings(nidmpc: Any) -> Any:
@@ -74,16 +80,18 @@ def fleet_tick_ns(nidmpc: Any, n: int, max_iterations: int, ticks: int) -> dict[
     fleet = nidmpc.FleetSolver(problem, settings(nidmpc), count=n, backend="rk4", rk4_steps=50)
     poses = fleet_poses(n)
     res = fleet.solve(poses, 0.0, l0=0.1, dt0=1.0)
-    samples, iters, conv = [], [], []
+    samples, walls, iters, conv = [], [], [], []
     for k in range(1, ticks + 1):
         poses = advance(poses, np.asarray(res.v), np.asarray(res.w), TICK)
-        start = time.perf_counter_ns()
+        c0, w0 = time.thread_time_ns(), time.perf_counter_ns()
         res = fleet.step(poses, k * TICK, max_iterations=max_iterations)
-        samples.append(time.perf_counter_ns() - start)
+        walls.append(time.perf_counter_ns() - w0)
+        samples.append(time.thread_time_ns() - c0)
         iters.append(float(np.mean(res.iterations)))
         conv.append(float(np.mean(np.asarray(res.status) == 0)))
     return {
         "median_ns": statistics.median(samples[2:] if len(samples) > 4 else samples),
+        "median_wall_ns": statistics.median(walls[2:] if len(walls) > 4 else walls),
         "mean_iterations": statistics.mean(iters),
         "converged_fraction": statistics.mean(conv),
     }
@@ -101,24 +109,26 @@ def main() -> int:
     problem = nidmpc.TrackingProblem(nidmpc.RobotProfile.gritsbot(), beta=0.01)
     x_a = np.array([0.4, 0.0, math.pi / 2])
     single: dict[str, float] = {}
+    single_wall: dict[str, float] = {}
     for backend in ("rk4", "cvodes"):
         solver = nidmpc.Solver(
             problem, settings(nidmpc), backend=backend, rk4_steps=50, rtol=1e-6, atol=1e-9
         )
         batch = 20 if backend == "rk4" else 2
-        single[f"{backend}_evaluate"] = median_ns(
+        single[f"{backend}_evaluate"], single_wall[f"{backend}_evaluate"] = median_ns(
             lambda s=solver: s.evaluate(x_a, 0.0, 0.1, 1.0), reps, batch
         )
         solver.solve(x_a, 0.0, 0.1, 1.0)
         # max_iterations=0: the warm step evaluates once at the last solution and returns.
-        single[f"{backend}_step0"] = median_ns(
+        single[f"{backend}_step0"], single_wall[f"{backend}_step0"] = median_ns(
             lambda s=solver: s.step(x_a, 0.0, max_iterations=0), reps, batch
         )
         cold_reps = max(10, reps // 10)
-        single[f"{backend}_cold_solve"] = median_ns(
+        single[f"{backend}_cold_solve"], single_wall[f"{backend}_cold_solve"] = median_ns(
             lambda s=solver: s.solve(x_a, 0.0, 0.1, 1.0), cold_reps, 1
         )
     out["single_ns"] = single
+    out["single_wall_ns"] = single_wall
     print("single robot from Python (median):", {k: f"{v / 1e3:.2f} us" for k, v in single.items()})
 
     ticks = 10 if args.quick else 30

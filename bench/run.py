@@ -34,11 +34,14 @@ PLOT = ROOT / "docs" / "benchmarks_growth.png"
 PERIOD = 0.033
 REL_TOL = 1e-7  # a solve counts when its cost is within this of the reference optimum
 INTRO = (
-    "Every ratio is taken from figures of that one run. The machines are shared and noisy:"
-    " each figure is a median (Google Benchmark: median of repetitions of wall time; Python:"
-    " median of `time.perf_counter_ns` samples after warm-up), and the load average is given"
-    " so that a reader can judge the noise. Benchmarks print figures; they assert nothing"
-    " about speed."
+    "Every ratio is taken from figures of that one run. The machines are shared and noisy, so"
+    " every figure is a median of the thread CPU time of one call (Google Benchmark: median of"
+    " repetitions of its per-thread CPU time; Python and CasADi: median of"
+    " `time.thread_time_ns` samples after warm-up; CasADi's generated C in a C loop:"
+    " `CLOCK_THREAD_CPUTIME_ID`). CPU time is what a call costs when it has a core to itself;"
+    " wall time, which on an oversubscribed host also counts the time the thread waited for a"
+    " core, is listed beside it in the raw figures, and the load average is given so that a"
+    " reader can judge the noise. Benchmarks print figures; they assert nothing about speed."
 )
 
 
@@ -266,11 +269,11 @@ def build_table(
 ) -> Table:
     t = Table()
     fr = floor["rows"]
-    floor_ns = fr["BM_FloorRk4ValueGrad/A/50"]["real_ns"]
+    floor_ns = fr["BM_FloorRk4ValueGrad/A/50"]["cpu_ns"]
     nr = nid["rows"] if nid else {}
 
     def ns(name: str) -> float | None:
-        return nr[name]["real_ns"] if name in nr else None
+        return nr[name]["cpu_ns"] if name in nr else None
 
     ev = cas["eval_ns"] if cas else {}
     # 1. CVODES value and gradient.
@@ -331,7 +334,7 @@ def build_table(
         for name, row in nr.items():
             if name.startswith("BM_ColdSolve") and f"x0:{i}" in name:
                 if row["counters"].get("rel_err", 1.0) < REL_TOL:
-                    cands.append((row["real_ns"], name))
+                    cands.append((row["cpu_ns"], name))
         peers = [
             (v[state]["cold_ns"], k)
             for k, v in solves.items()
@@ -351,7 +354,7 @@ def build_table(
     # 4. Online tick (warm start, converged).
     for i, state in enumerate(("A", "B")):
         cands = [
-            (row["real_ns"], name)
+            (row["cpu_ns"], name)
             for name, row in nr.items()
             if name.startswith("BM_OnlineTick")
             and "OneStep" not in name
@@ -426,16 +429,16 @@ def growth_section(
     ]
     cvg = cas.get("eval_vs_dt_ns", {}) if cas else {}
     for ms in dts:
-        rk = nr.get(f"BM_Rk4SweepVsDt/dt_ms:{ms}", {}).get("real_ns")
-        cv = nr.get(f"BM_CvodesSweepVsDt/dt_ms:{ms}", {}).get("real_ns")
+        rk = nr.get(f"BM_Rk4SweepVsDt/dt_ms:{ms}", {}).get("cpu_ns")
+        cv = nr.get(f"BM_CvodesSweepVsDt/dt_ms:{ms}", {}).get("cpu_ns")
         key = str(ms / 1000)
         c1 = cvg.get(key, {}).get("cvodes_value_grad")
         c2 = cvg.get(key, {}).get("rk4_value_grad_generated")
         rows.append(f"| {ms / 1000:g} | {fmt_t(rk)} | {fmt_t(cv)} | {fmt_t(c1)} | {fmt_t(c2)} |")
     series["dt"] = {
         "x": [m / 1000 for m in dts],
-        "nidmpc RK4-50": [nr.get(f"BM_Rk4SweepVsDt/dt_ms:{m}", {}).get("real_ns") for m in dts],
-        "nidmpc CVODES": [nr.get(f"BM_CvodesSweepVsDt/dt_ms:{m}", {}).get("real_ns") for m in dts],
+        "nidmpc RK4-50": [nr.get(f"BM_Rk4SweepVsDt/dt_ms:{m}", {}).get("cpu_ns") for m in dts],
+        "nidmpc CVODES": [nr.get(f"BM_CvodesSweepVsDt/dt_ms:{m}", {}).get("cpu_ns") for m in dts],
         "CasADi CVODES": [cvg.get(str(m / 1000), {}).get("cvodes_value_grad") for m in dts],
         "CasADi RK4-50 gen. C": [
             cvg.get(str(m / 1000), {}).get("rk4_value_grad_generated") for m in dts
@@ -446,13 +449,13 @@ def growth_section(
     rows = ["| n | RK4-50 | CVODES |", "|---|---|---|"]
     for n in ns_:
         rows.append(
-            f"| {n} | {fmt_t(nr.get(f'BM_StateDimRk4/n:{n}', {}).get('real_ns'))} | "
-            f"{fmt_t(nr.get(f'BM_StateDimCvodes/n:{n}', {}).get('real_ns'))} |"
+            f"| {n} | {fmt_t(nr.get(f'BM_StateDimRk4/n:{n}', {}).get('cpu_ns'))} | "
+            f"{fmt_t(nr.get(f'BM_StateDimCvodes/n:{n}', {}).get('cpu_ns'))} |"
         )
     series["n"] = {
         "x": ns_,
-        "nidmpc RK4-50": [nr.get(f"BM_StateDimRk4/n:{n}", {}).get("real_ns") for n in ns_],
-        "nidmpc CVODES": [nr.get(f"BM_StateDimCvodes/n:{n}", {}).get("real_ns") for n in ns_],
+        "nidmpc RK4-50": [nr.get(f"BM_StateDimRk4/n:{n}", {}).get("cpu_ns") for n in ns_],
+        "nidmpc CVODES": [nr.get(f"BM_StateDimCvodes/n:{n}", {}).get("cpu_ns") for n in ns_],
     }
     md += [
         "### Value and gradient against the state dimension (general interface: a linear "
@@ -471,7 +474,7 @@ def growth_section(
 
     def per_robot(name: str, n: int) -> float | None:
         row = nr.get(name)
-        return row["real_ns"] / n if row else None
+        return row["cpu_ns"] / n if row else None
 
     for n in fleet:
         rows.append(
@@ -754,8 +757,8 @@ def notes(nr: dict[str, Any], floor: dict[str, Any], profile: str) -> list[str]:
     fl = floor["rows"].get("BM_FloorRk4ValueGrad/A/50")
     if rk and fl:
         out += [
-            f"- **RK4 sweep.** nidmpc's Rk4Sweep takes {fmt_t(rk['real_ns'])} against the"
-            f" hand-written floor's {fmt_t(fl['real_ns'])} (200 stage evaluations, each with a"
+            f"- **RK4 sweep.** nidmpc's Rk4Sweep takes {fmt_t(rk['cpu_ns'])} against the"
+            f" hand-written floor's {fmt_t(fl['cpu_ns'])} (200 stage evaluations, each with a"
             " sine and a cosine of θ and of the reference phase): the generic sweep stores full"
             " Jacobians per stage and forms ∂f/∂x^T λ as small matrix products where the floor"
             " back-propagates through the few scalar operations of f.",
