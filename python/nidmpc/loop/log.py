@@ -1,0 +1,455 @@
+"""The loop's log: every tick of every robot in CSV, written as it happens; summaries and figures.
+
+A run folder holds ``run.json`` (written before the first tick: robots, controllers, profile,
+period, time scale, references), ``ticks.csv`` (one row per robot per tick, columns
+:data:`LOG_COLUMNS`, the whole tick written with one ``write`` and flushed, so a crash of the loop
+loses at most the tick it was in) and, after a run that ended normally or by an exception or a
+signal, ``summary.json``. :func:`read_log` reads a log up to its last complete tick, so the log of
+a killed run is readable; :func:`summarize` and :func:`save_figures` work from it alone.
+
+Column meanings (units): ``tick`` index of the deadline (gaps are missed deadlines), ``t`` the
+controller's time ``tick * period`` (s, emulated), ``wall`` real seconds since the first deadline,
+``x, y, theta`` the pose the controller saw (m, m, rad), ``pose_age`` its age (s, emulated),
+``stale`` 1 if it was too old to act on, ``r_*``/``rdot_*`` the reference (m, m/s), ``l`` (m),
+``dt`` (s), ``xsi_*`` the NID point (m), ``v`` (m/s), ``w`` (rad/s), ``wheel_*_cmd`` wheel speeds
+before saturation and ``wheel_*`` as sent (rad/s), ``wheel_*_meas`` the true wheel speeds from the
+emulator's tracker feed (NaN from a real tracker), ``saturated`` 1 if saturation changed the
+command, ``sent`` 1 if a command was sent, ``link`` the link's state (``ok``, ``stale`` = not sent,
+``busy`` = previous command still unanswered, ``pending`` = not acknowledged within the tick, or the
+error's name), ``body_error = ||xbar - r||`` and ``nid_error = ||x_si - r||`` (m), ``iterations``
+of the solver, and per tick: ``solve_time`` (s, real) of the controller, ``lateness`` (s, real)
+after the deadline, ``latency`` (s, real) from the pose's arrival to the commands'
+acknowledgement, ``overrun`` 1 if the tick's work ran past the next deadline.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from nidmpc.loop.clock import describe
+
+FloatArray = NDArray[np.float64]
+
+__all__ = [
+    "LOG_COLUMNS",
+    "LOG_NAME",
+    "META_NAME",
+    "SUMMARY_NAME",
+    "LoopLog",
+    "TickLog",
+    "format_summary",
+    "read_log",
+    "save_figures",
+    "summarize",
+]
+
+LOG_NAME = "ticks.csv"
+META_NAME = "run.json"
+SUMMARY_NAME = "summary.json"
+
+LOG_COLUMNS = (
+    "tick",
+    "t",
+    "wall",
+    "robot",
+    "controller",
+    "x",
+    "y",
+    "theta",
+    "pose_age",
+    "stale",
+    "r_x",
+    "r_y",
+    "rdot_x",
+    "rdot_y",
+    "l",
+    "dt",
+    "xsi_x",
+    "xsi_y",
+    "v",
+    "w",
+    "wheel_left_cmd",
+    "wheel_right_cmd",
+    "wheel_left",
+    "wheel_right",
+    "wheel_left_meas",
+    "wheel_right_meas",
+    "saturated",
+    "sent",
+    "link",
+    "body_error",
+    "nid_error",
+    "iterations",
+    "solve_time",
+    "lateness",
+    "latency",
+    "overrun",
+)
+"""Columns of ``ticks.csv``, in file order (see the module docstring)."""
+
+_TEXT_COLUMNS = ("controller", "link")
+_ROBOT_COLUMNS = LOG_COLUMNS[5:-4]
+_NUMERIC_ROBOT = tuple(c for c in _ROBOT_COLUMNS if c != "link")
+
+
+def _number(value: float) -> str:
+    return repr(float(value))
+
+
+class TickLog:
+    """Writes ``ticks.csv`` one tick at a time: one ``write`` per tick, flushed at once.
+
+    ``fsync`` also forces every tick to the disk (survives a power cut, costs a sync per tick);
+    without it a tick survives the death of the process, not of the machine.
+    """
+
+    def __init__(self, path: Path | str, names: Sequence[str], *, fsync: bool = False) -> None:
+        """Create (truncate) ``path``, write the header; ``names``: each robot's controller."""
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.names = [str(n) for n in names]
+        self.fsync = fsync
+        self._file = self.path.open("w", encoding="utf-8", newline="")
+        self._file.write(",".join(LOG_COLUMNS) + "\n")
+        self._file.flush()
+        self.ticks = 0
+
+    def write_tick(
+        self,
+        tick: int,
+        t: float,
+        wall: float,
+        values: Mapping[str, Any],
+        link: Sequence[str],
+        solve_time: float,
+        lateness: float,
+        latency: float,
+        overrun: bool,
+    ) -> None:
+        """Append one tick: ``values[column]`` an array with one entry per robot for every
+        per-robot numeric column, ``link`` one state per robot, then the per-tick timings."""
+        count = len(self.names)
+        columns = {
+            c: np.asarray(values[c], dtype=np.float64).reshape(count).tolist()
+            for c in _NUMERIC_ROBOT
+        }
+        head = f"{tick},{_number(t)},{_number(wall)},"
+        tail = f",{_number(solve_time)},{_number(lateness)},{_number(latency)},{int(overrun)}\n"
+        lines: list[str] = []
+        for robot in range(count):
+            cells = [
+                link[robot] if c == "link" else _number(columns[c][robot]) for c in _ROBOT_COLUMNS
+            ]
+            lines.append(f"{head}{robot},{_csv_text(self.names[robot])},{','.join(cells)}{tail}")
+        self._file.write("".join(lines))
+        self._file.flush()
+        if self.fsync:
+            os.fsync(self._file.fileno())
+        self.ticks += 1
+
+    def close(self) -> None:
+        """Flush and close the file. Closing twice is harmless."""
+        if not self._file.closed:
+            self._file.flush()
+            self._file.close()
+
+    def __enter__(self) -> TickLog:
+        """Return the log itself."""
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        """Close the file."""
+        self.close()
+
+
+def _csv_text(text: str) -> str:
+    if any(ch in text for ch in ',"\n\r'):
+        buffer = io.StringIO()
+        csv.writer(buffer).writerow([text])
+        return buffer.getvalue().rstrip("\r\n")
+    return text
+
+
+@dataclass
+class LoopLog:
+    """A log read back: ``columns[name]`` one entry per row (robot-major within a tick) for every
+    numeric column, ``controller`` and ``link`` the text columns, ``robots`` the fleet size,
+    ``meta`` the contents of ``run.json`` (empty if absent), ``dropped`` rows left out (a
+    truncated last line or an incomplete last tick)."""
+
+    columns: dict[str, FloatArray]
+    controller: list[str]
+    link: list[str]
+    robots: int
+    meta: dict[str, Any] = field(default_factory=dict)
+    dropped: int = 0
+
+    @property
+    def rows(self) -> int:
+        """Number of rows."""
+        return len(self.controller)
+
+    @property
+    def ticks(self) -> int:
+        """Number of complete ticks."""
+        return self.rows // self.robots if self.robots else 0
+
+    def robot(self, index: int) -> dict[str, FloatArray]:
+        """Every numeric column of robot ``index``, one entry per tick (the plots' columns)."""
+        mask = self.columns["robot"] == index
+        return {name: values[mask] for name, values in self.columns.items()}
+
+    def robot_controller(self, index: int) -> str:
+        """The controller name of robot ``index``."""
+        names = self.meta.get("controllers")
+        if isinstance(names, list) and index < len(names):
+            return str(names[index])
+        rows = np.flatnonzero(self.columns["robot"] == index)
+        return self.controller[int(rows[0])] if rows.size else ""
+
+    def robot_links(self, index: int) -> list[str]:
+        """The ``link`` column of robot ``index``."""
+        mask = self.columns["robot"] == index
+        return [state for state, keep in zip(self.link, mask.tolist()) if keep]
+
+    def per_tick(self, name: str) -> FloatArray:
+        """A per-tick column (``tick``, ``t``, ``wall``, timings), one entry per tick."""
+        values: FloatArray = self.columns[name][self.columns["robot"] == 0]
+        return values
+
+
+def read_log(path: Path | str) -> LoopLog:
+    """Read ``ticks.csv`` (or a run folder holding it) up to its last complete tick.
+
+    A last line without its newline, rows that do not parse, and a last tick with fewer rows
+    than robots (the loop was killed while writing it) are left out and counted in ``dropped``.
+    """
+    target = Path(path)
+    if target.is_dir():
+        target = target / LOG_NAME
+    meta_path = target.parent / META_NAME
+    meta: dict[str, Any] = {}
+    if meta_path.exists():
+        try:
+            loaded = json.loads(meta_path.read_text(encoding="utf-8"))
+            meta = loaded if isinstance(loaded, dict) else {}
+        except ValueError:
+            meta = {}
+    text = target.read_text(encoding="utf-8")
+    dropped = 0
+    if text and not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]
+        dropped += 1
+    reader = csv.reader(io.StringIO(text))
+    header = next(reader, None)
+    if header is None or tuple(header) != LOG_COLUMNS:
+        raise ValueError(f"{target}: header {header!r} is not the loop log's {list(LOG_COLUMNS)}")
+    numeric = [i for i, c in enumerate(LOG_COLUMNS) if c not in _TEXT_COLUMNS]
+    text_index = {c: LOG_COLUMNS.index(c) for c in _TEXT_COLUMNS}
+    numbers: list[list[float]] = []
+    texts: dict[str, list[str]] = {c: [] for c in _TEXT_COLUMNS}
+    for row in reader:
+        if len(row) != len(LOG_COLUMNS):
+            dropped += 1
+            continue
+        try:
+            values = [float(row[i]) for i in numeric]
+        except ValueError:
+            dropped += 1
+            continue
+        numbers.append(values)
+        for name, index in text_index.items():
+            texts[name].append(row[index])
+    table = np.asarray(numbers, dtype=np.float64).reshape(-1, len(numeric))
+    robots = int(meta.get("robots", 0)) or (int(np.max(table[:, 3])) + 1 if table.size else 0)
+    keep = table.shape[0]
+    if robots and table.size:
+        ticks = table[:, 0]
+        last = ticks[-1]
+        count_last = int(np.count_nonzero(ticks == last))
+        if count_last < robots:
+            keep -= count_last
+            dropped += count_last
+    columns = {LOG_COLUMNS[i]: table[:keep, j].copy() for j, i in enumerate(numeric)}
+    return LoopLog(
+        columns,
+        texts["controller"][:keep],
+        texts["link"][:keep],
+        robots,
+        meta,
+        dropped,
+    )
+
+
+def _last(values: FloatArray) -> float:
+    finite = values[np.isfinite(values)]
+    return float(finite[-1]) if finite.size else math.nan
+
+
+def _mean(values: FloatArray) -> float:
+    finite = values[np.isfinite(values)]
+    return float(np.mean(finite)) if finite.size else math.nan
+
+
+def _max(values: FloatArray) -> float:
+    finite = values[np.isfinite(values)]
+    return float(np.max(finite)) if finite.size else math.nan
+
+
+def _robot_summary(log: LoopLog, index: int) -> dict[str, Any]:
+    run = log.robot(index)
+    links = log.robot_links(index)
+    t = run["t"]
+    late = t >= 10.0
+    w = run["w"]
+    sent = run["sent"] > 0
+    problems = [state for state in links if state not in ("ok", "stale")]
+    return {
+        "robot": index,
+        "controller": log.robot_controller(index),
+        "ticks": len(links),
+        "sent": int(np.count_nonzero(sent)),
+        "stale": int(np.count_nonzero(run["stale"] > 0)),
+        "link_problems": len(problems),
+        "link_errors": len([s for s in problems if s not in ("busy", "pending")]),
+        "first_link_problem_t": (float(t[links.index(problems[0])]) if problems else math.nan),
+        "body_error_mean": _mean(run["body_error"]),
+        "body_error_max": _max(run["body_error"]),
+        "body_error_final": _last(run["body_error"]),
+        "body_error_mean_after_10s": _mean(run["body_error"][late]),
+        "nid_error_mean": _mean(run["nid_error"]),
+        "nid_error_max": _max(run["nid_error"]),
+        "nid_error_final": _last(run["nid_error"]),
+        "l_mean": _mean(run["l"]),
+        "dt_mean": _mean(run["dt"]),
+        "w_rms": float(np.sqrt(_mean(w[sent] ** 2))) if np.any(sent) else math.nan,
+        "saturated_fraction": float(np.mean(run["saturated"][sent] > 0)) if np.any(sent) else 0.0,
+    }
+
+
+def summarize(log: LoopLog, *, extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The summary of a run from its log: loop timing statistics (ms, real time) and one entry
+    per robot (ticks, commands sent, stale skips, link problems, tracking errors, ``l``, ``dt``).
+
+    ``extra`` entries (e.g. how the run ended) are added at the top level.
+    """
+    ticks = log.per_tick("tick")
+    gaps = np.diff(ticks) - 1 if ticks.size > 1 else np.zeros(0)
+    overrun = log.per_tick("overrun")
+    summary: dict[str, Any] = {
+        "robots": log.robots,
+        "ticks": int(ticks.size),
+        "duration": float(log.per_tick("t")[-1]) if ticks.size else 0.0,
+        "wall": float(log.per_tick("wall")[-1]) if ticks.size else 0.0,
+        "time_scale": float(log.meta.get("time_scale", 1.0)),
+        "period": float(log.meta.get("period", math.nan)),
+        "overruns": int(np.count_nonzero(overrun > 0)),
+        "missed": int(np.sum(gaps[gaps > 0])) if gaps.size else 0,
+        "jitter_ms": describe(log.per_tick("lateness"), 1e3),
+        "solve_ms": describe(log.per_tick("solve_time"), 1e3),
+        "latency_ms": describe(log.per_tick("latency"), 1e3),
+        "dropped_rows": log.dropped,
+        "per_robot": [_robot_summary(log, i) for i in range(log.robots)],
+    }
+    if extra:
+        summary.update(extra)
+    return summary
+
+
+def _cell(value: Any) -> str:
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "n/a"
+        return f"{value:.4g}"
+    return str(value)
+
+
+def format_summary(summary: Mapping[str, Any]) -> str:
+    """The summary as text: one line of loop timing, then a Markdown table of the robots."""
+    jitter, solve, latency = summary["jitter_ms"], summary["solve_ms"], summary["latency_ms"]
+    lines = [
+        f"{summary['ticks']} ticks, {summary['duration']:.2f} s at time scale "
+        f"{summary['time_scale']:g} ({summary['wall']:.2f} s real), "
+        f"ended: {summary.get('end', 'unknown')}",
+        f"jitter p50/p99/max {jitter['p50']:.3f}/{jitter['p99']:.3f}/{jitter['max']:.3f} ms, "
+        f"solve p50/p99/max {solve['p50']:.3f}/{solve['p99']:.3f}/{solve['max']:.3f} ms, "
+        f"pose-to-command p50/p99/max {latency['p50']:.3f}/{latency['p99']:.3f}/"
+        f"{latency['max']:.3f} ms, overruns {summary['overruns']}, missed {summary['missed']}",
+        "",
+    ]
+    keys = (
+        ("robot", "robot"),
+        ("controller", "controller"),
+        ("sent", "sent"),
+        ("stale", "stale"),
+        ("link_problems", "link problems"),
+        ("body_error_mean", "mean ||xbar-r|| (m)"),
+        ("body_error_final", "final ||xbar-r|| (m)"),
+        ("nid_error_mean", "mean ||x_si-r|| (m)"),
+        ("nid_error_final", "final ||x_si-r|| (m)"),
+        ("l_mean", "mean l (m)"),
+        ("dt_mean", "mean dt (s)"),
+        ("w_rms", "RMS w (rad/s)"),
+    )
+    lines.append("| " + " | ".join(label for _, label in keys) + " |")
+    lines.append("| " + " | ".join("---:" for _ in keys) + " |")
+    for robot in summary["per_robot"]:
+        lines.append("| " + " | ".join(_cell(robot[key]) for key, _ in keys) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def save_figures(
+    log: LoopLog,
+    folder: Path | str,
+    *,
+    max_robots: int = 8,
+) -> list[Path]:
+    """The paper experiment's figures (:func:`nidmpc.plots.save_all_figures`) from a log.
+
+    One run per robot (at most ``max_robots``, the first ones), named ``robot <i> <controller>``.
+    Limits and bounds come from ``run.json``. The wheel figure's "applied" lines are the speeds
+    sent after saturation. Returns the PNG paths.
+    """
+    from nidmpc import plots
+
+    meta = log.meta
+    runs: dict[str, dict[str, FloatArray]] = {}
+    for index in range(min(log.robots, max_robots)):
+        run = log.robot(index)
+        if run["t"].size == 0:
+            continue
+        runs[f"robot {index} {log.robot_controller(index)}"] = run
+    if not runs:
+        return []
+    profile = meta.get("profile", {})
+    limit = float(profile.get("wheel_speed_limit", math.nan))
+    if not math.isfinite(limit):
+        limit = float(max(np.nanmax(np.abs(r["wheel_left"])) for r in runs.values()))
+    l_bounds = meta.get("l_bounds")
+    dt_bounds = meta.get("dt_bounds")
+    static_l = meta.get("static_l")
+    return plots.save_all_figures(
+        runs,
+        folder,
+        limit,
+        float(static_l) if static_l is not None else None,
+        (float(l_bounds[0]), float(l_bounds[1])) if l_bounds else None,
+        (float(dt_bounds[0]), float(dt_bounds[1])) if dt_bounds else None,
+    )
