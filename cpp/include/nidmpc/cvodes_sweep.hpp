@@ -258,71 +258,73 @@ class CvodesSweep {
     return derivs_;
   }
 
-  static int rhs(double t, N_Vector y, N_Vector ydot, void* user_data) {
+  // Runs body(sweep) and keeps any exception away from the C frames of CVODES: it is stored and
+  // rethrown by check() once CVODES has returned (the callback reports -1, unrecoverable).
+  template <class Body>
+  static int guarded(void* user_data, Body&& body) {
     auto* self = static_cast<CvodesSweep*>(user_data);
     try {
-      self->copy_state(y);
-      self->cache_valid_ = false;
-      double cost = 0.0;
-      self->problem_.dynamics(self->x_, self->p_, t, self->f_, cost);
-      double* out = N_VGetArrayPointer(ydot);
-      for (int i = 0; i < self->n_; ++i) out[i] = self->f_(i);
-      return self->f_.allFinite() ? 0 : 1;  // a recoverable error makes CVODES retry smaller
+      return body(*self);
     } catch (...) {
       self->pending_ = std::current_exception();
       return -1;
     }
   }
 
+  // f and L at (t, y) into f_; returns L.
+  double forward_terms(double t, N_Vector y) {
+    copy_state(y);
+    cache_valid_ = false;
+    double cost = 0.0;
+    problem_.dynamics(x_, p_, t, f_, cost);
+    return cost;
+  }
+
+  // Derivatives at (t, y), with λ read from yb into lambda_.
+  const Derivs& backward_terms(double t, N_Vector y, N_Vector yb) {
+    const Derivs& d = derivatives_at(t, y);
+    const double* lb = N_VGetArrayPointer(yb);
+    for (int i = 0; i < n_; ++i) lambda_(i) = lb[i];
+    return d;
+  }
+
+  // ẋ = f; a non-finite value is a recoverable error, so CVODES retries with a smaller step.
+  static int rhs(double t, N_Vector y, N_Vector ydot, void* user_data) {
+    return guarded(user_data, [&](CvodesSweep& s) {
+      s.forward_terms(t, y);
+      double* out = N_VGetArrayPointer(ydot);
+      for (int i = 0; i < s.n_; ++i) out[i] = s.f_(i);
+      return s.f_.allFinite() ? 0 : 1;
+    });
+  }
+
+  // q̇ = L.
   static int quad_rhs(double t, N_Vector y, N_Vector qdot, void* user_data) {
-    auto* self = static_cast<CvodesSweep*>(user_data);
-    try {
-      self->copy_state(y);
-      self->cache_valid_ = false;
-      double cost = 0.0;
-      self->problem_.dynamics(self->x_, self->p_, t, self->f_, cost);
+    return guarded(user_data, [&](CvodesSweep& s) {
+      const double cost = s.forward_terms(t, y);
       N_VGetArrayPointer(qdot)[0] = cost;
       return std::isfinite(cost) ? 0 : 1;
-    } catch (...) {
-      self->pending_ = std::current_exception();
-      return -1;
-    }
+    });
   }
 
   // λ̇ = -∂x L^T - ∂x f^T λ.
   static int rhs_b(double t, N_Vector y, N_Vector yb, N_Vector ybdot, void* user_data) {
-    auto* self = static_cast<CvodesSweep*>(user_data);
-    try {
-      const Derivs& d = self->derivatives_at(t, y);
-      const double* lb = N_VGetArrayPointer(yb);
-      for (int i = 0; i < self->n_; ++i) self->lambda_(i) = lb[i];
+    return guarded(user_data, [&](CvodesSweep& s) {
+      const Derivs& d = s.backward_terms(t, y, yb);
       double* out = N_VGetArrayPointer(ybdot);
-      for (int i = 0; i < self->n_; ++i) {
-        out[i] = -d.dcost_dx(i) - d.df_dx.col(i).dot(self->lambda_);
-      }
+      for (int i = 0; i < s.n_; ++i) out[i] = -d.dcost_dx(i) - d.df_dx.col(i).dot(s.lambda_);
       return 0;
-    } catch (...) {
-      self->pending_ = std::current_exception();
-      return -1;
-    }
+    });
   }
 
   // ξ̇ = -∂p L^T - ∂p f^T λ, integrated by CVODES from t0 + Δt back to t0, giving ξ(t0).
   static int quad_rhs_b(double t, N_Vector y, N_Vector yb, N_Vector qbdot, void* user_data) {
-    auto* self = static_cast<CvodesSweep*>(user_data);
-    try {
-      const Derivs& d = self->derivatives_at(t, y);
-      const double* lb = N_VGetArrayPointer(yb);
-      for (int i = 0; i < self->n_; ++i) self->lambda_(i) = lb[i];
+    return guarded(user_data, [&](CvodesSweep& s) {
+      const Derivs& d = s.backward_terms(t, y, yb);
       double* out = N_VGetArrayPointer(qbdot);
-      for (int j = 0; j < self->m_; ++j) {
-        out[j] = -d.dcost_dp(j) - d.df_dp.col(j).dot(self->lambda_);
-      }
+      for (int j = 0; j < s.m_; ++j) out[j] = -d.dcost_dp(j) - d.df_dp.col(j).dot(s.lambda_);
       return 0;
-    } catch (...) {
-      self->pending_ = std::current_exception();
-      return -1;
-    }
+    });
   }
 
   static void record_error(int /*code*/, const char* module, const char* function, char* msg,
