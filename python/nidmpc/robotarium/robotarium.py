@@ -1,0 +1,453 @@
+"""A ``Robotarium`` with the API of the Robotarium Python simulator (``rps``), on nidmpc's plant.
+
+Same constructor, methods and constants as classic ``rps`` (GRITSbot X): ``get_poses()`` once per
+``step()``, ``set_velocities(ids, dxu)``, ``step()``, ``call_at_scripts_end()``. ``step()`` does
+what ``rps`` does (reference notes, Sec. 2.2): count boundary, collision and actuator-limit
+violations on the commanded (unsaturated) velocities, clip each wheel to
+``max_wheel_velocity``, advance the unicycle one ``time_step`` by forward Euler, wrap ``theta``.
+``plant="sim"`` advances each robot with :class:`nidmpc.sim.DifferentialDriveSim` instead (exact
+arcs, optional pose noise and actuation delay).
+
+Where ``rps`` misbehaves silently this class raises: integer or non-finite
+``initial_conditions``, wrong shapes, unknown robot ids, calling ``step()`` without
+``get_poses()``. Differences that scripts may notice: ``get_poses()`` returns a copy (as rps v2),
+``set_velocities`` honours ``ids`` (as rps v2) and never modifies the caller's array.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from nidmpc.robotarium._arrays import FloatArray, as_columns
+from nidmpc.robotarium.misc import generate_initial_conditions
+from nidmpc.sim import (
+    DifferentialDriveSim,
+    PlantProfile,
+    SimSettings,
+    clip_wheels,
+    unicycle_from_wheels,
+    wheels_from_unicycle,
+)
+
+__all__ = ["Robotarium", "RunSummary"]
+
+BOUNDARY_MESSAGE = "iteration(s) robots were outside the boundaries."
+COLLISION_MESSAGE = "iteration(s) where robots collided."
+ACTUATOR_MESSAGE = (
+    "iteration(s) where the actuator limits of at least one robot were exceeded and "
+    "thresholded to their maximum rotational velocity."
+)
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What :meth:`Robotarium.call_at_scripts_end` reports.
+
+    ``iterations``: steps taken; ``estimated_time``: ``iterations * time_step`` (s) rounded up, the
+    run time on the testbed; ``boundary``/``collision``: the largest per-robot count of steps
+    outside the arena / in collision; ``actuator``: steps where at least one robot's command
+    exceeded the wheel limit; the per-robot arrays hold every robot's count.
+    """
+
+    iterations: int
+    estimated_time: int
+    boundary: int
+    collision: int
+    actuator: int
+    boundary_per_robot: NDArray[np.int64] = field(repr=False)
+    collision_per_robot: NDArray[np.int64] = field(repr=False)
+    actuator_per_robot: NDArray[np.int64] = field(repr=False)
+
+    @property
+    def ok(self) -> bool:
+        """No boundary, collision or actuator errors."""
+        return self.boundary == 0 and self.collision == 0 and self.actuator == 0
+
+    def lines(self) -> list[str]:
+        """The report as printed, one string per line."""
+        out = [
+            "##### DEBUG OUTPUT #####",
+            f"Your simulation will take approximately {self.estimated_time} real seconds when "
+            "deployed on the Robotarium.",
+        ]
+        if self.ok:
+            out.append("No errors in your simulation! Acceptance of your experiment is likely!")
+            return out
+        if self.boundary:
+            out.append(f"\t Simulation had {self.boundary} {BOUNDARY_MESSAGE}")
+        if self.collision:
+            out.append(f"\t Simulation had {self.collision} {COLLISION_MESSAGE}")
+        if self.actuator:
+            out.append(f"\t Simulation had {self.actuator} {ACTUATOR_MESSAGE}")
+        return out
+
+
+def _require_bool(name: str, value: object) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} = {value!r}: expected a bool")
+    return bool(value)
+
+
+class Robotarium:
+    """The Robotarium simulator's interface on nidmpc's in-process plant.
+
+    ``number_of_robots``: N in [0, 50]; ``show_figure``: draw the arena with matplotlib (with
+    ``False`` nothing graphical is imported); ``sim_in_real_time``: with a figure, pace ``step()``
+    to ``time_step`` of wall time (as rps; headless runs are never paced);
+    ``initial_conditions``: float poses (3, N) ``[x; y; theta]``, or empty/None for random ones
+    (``seed``). Keyword-only: ``plant`` ``"euler"`` (rps's forward Euler, default) or ``"sim"``
+    (:mod:`nidmpc.sim`, exact arcs); ``sim_settings`` for the ``"sim"`` plant (noise, delay).
+    """
+
+    # rps v2 spells the constants as upper-case class attributes; classic rps as lower-case
+    # instance attributes (set in __init__). nidmpc models the GRITSbot X of classic rps:
+    # BASE_LENGTH is 0.105 m (v2 changed it to 0.11 m).
+    TIME_STEP: ClassVar[float] = 0.033
+    ROBOT_DIAMETER: ClassVar[float] = 0.11
+    WHEEL_RADIUS: ClassVar[float] = 0.016
+    BASE_LENGTH: ClassVar[float] = 0.105
+    MAX_LINEAR_VELOCITY: ClassVar[float] = 0.2
+    MAX_WHEEL_VELOCITY: ClassVar[float] = 0.2 / 0.016
+    MAX_ANGULAR_VELOCITY: ClassVar[float] = 2.0 * (0.016 / 0.11) * (0.2 / 0.016)
+    COLLISION_DIAMETER: ClassVar[float] = 0.135
+    COLLISION_OFFSET: ClassVar[float] = 0.025
+    BOUNDARIES: ClassVar[tuple[float, float, float, float]] = (-1.6, 1.6, -1.0, 1.0)
+    MAX_ROBOTS: ClassVar[int] = 50
+
+    def __init__(
+        self,
+        number_of_robots: int = -1,
+        show_figure: bool = True,
+        sim_in_real_time: bool = True,
+        initial_conditions: ArrayLike | None = None,
+        *,
+        plant: str = "euler",
+        sim_settings: SimSettings | None = None,
+        seed: int | None = None,
+    ) -> None:
+        if isinstance(number_of_robots, bool) or not isinstance(
+            number_of_robots, (int, np.integer)
+        ):
+            raise TypeError(f"number_of_robots = {number_of_robots!r}: expected an int")
+        if not 0 <= number_of_robots <= self.MAX_ROBOTS:
+            raise ValueError(
+                f"number_of_robots = {number_of_robots}: expected 0 to {self.MAX_ROBOTS}"
+            )
+        self.number_of_robots = int(number_of_robots)
+        self.show_figure = _require_bool("show_figure", show_figure)
+        self.sim_in_real_time = _require_bool("sim_in_real_time", sim_in_real_time)
+        if plant not in ("euler", "sim"):
+            raise ValueError(f"plant = {plant!r}: expected 'euler' or 'sim'")
+        if sim_settings is not None and plant != "sim":
+            raise ValueError("sim_settings is only used with plant='sim'")
+        self.plant = plant
+
+        # Classic rps constants (instance attributes, lower case).
+        self.time_step = self.TIME_STEP
+        self.robot_diameter = self.ROBOT_DIAMETER
+        self.robot_radius = 0.5 * self.ROBOT_DIAMETER
+        self.wheel_radius = self.WHEEL_RADIUS
+        self.base_length = self.BASE_LENGTH
+        self.max_linear_velocity = self.MAX_LINEAR_VELOCITY
+        self.max_wheel_velocity = self.MAX_WHEEL_VELOCITY
+        self.max_angular_velocity = self.MAX_ANGULAR_VELOCITY
+        self.collision_diameter = self.COLLISION_DIAMETER
+        self.collision_offset = self.COLLISION_OFFSET
+        x_min, x_max, y_min, y_max = self.BOUNDARIES
+        self.boundaries = [x_min, y_min, x_max - x_min, y_max - y_min]
+        """Lower-left corner, width, height (m), as classic rps."""
+        self.profile = PlantProfile(
+            wheel_radius=self.wheel_radius,
+            base_length=self.base_length,
+            max_speed=self.max_linear_velocity,
+            wheel_speed_limit=self.max_wheel_velocity,
+            period=self.time_step,
+        )
+
+        self.initial_conditions = self._initial_conditions(initial_conditions, seed)
+        self.poses = self.initial_conditions.copy()
+        """True poses (3, N) ``[x; y; theta]``, ``theta`` wrapped to ``(-pi, pi]``."""
+        self.velocities = np.zeros((2, self.number_of_robots))
+        """The commanded (unsaturated) ``[v; w]`` (2, N) that the next step applies."""
+        self.applied_velocities = np.zeros((2, self.number_of_robots))
+        """``[v; w]`` (2, N) after per-wheel clipping, as applied by the last step."""
+        self._sims = (
+            [
+                DifferentialDriveSim(self.profile, self.poses[:, i], sim_settings)
+                for i in range(self.number_of_robots)
+            ]
+            if plant == "sim"
+            else []
+        )
+        self._measured = self.poses.copy()
+
+        self._iterations = 0
+        self._boundary = np.zeros(self.number_of_robots, dtype=np.int64)
+        self._collision = np.zeros(self.number_of_robots, dtype=np.int64)
+        self._actuator_robot = np.zeros(self.number_of_robots, dtype=np.int64)
+        self._actuator_iterations = 0
+        self._called_step_already = True
+        self._checked_poses_already = False
+        self._previous_render_time = time.monotonic()
+
+        self.figure: Any = None
+        self.axes: Any = None
+        self._chassis: list[Any] = []
+        self._headings: list[Any] = []
+        if self.show_figure:
+            self._init_figure()
+
+    # ------------------------------------------------------------------ set-up
+
+    def _initial_conditions(self, value: ArrayLike | None, seed: int | None) -> FloatArray:
+        n = self.number_of_robots
+        if value is None or np.asarray(value).size == 0:
+            if n == 0:
+                return np.zeros((3, 0))
+            return generate_initial_conditions(n, spacing=0.2, width=2.5, height=1.5, seed=seed)
+        array = np.asarray(value)
+        if np.issubdtype(array.dtype, np.integer) or array.dtype == np.bool_:
+            raise ValueError(
+                f"initial_conditions has dtype {array.dtype}: expected floats (rps would update "
+                "an integer array in place and truncate every step); pass "
+                "initial_conditions.astype(float)"
+            )
+        poses = as_columns("initial_conditions", array, 3, "x, y, theta (m, m, rad)")
+        if poses.shape[1] != n:
+            raise ValueError(
+                f"initial_conditions has {poses.shape[1]} columns: expected (3, {n}), one "
+                "column per robot"
+            )
+        poses[2] = np.arctan2(np.sin(poses[2]), np.cos(poses[2]))
+        return poses
+
+    def _init_figure(self) -> None:
+        import matplotlib.patches as patches
+        import matplotlib.pyplot as plt
+
+        self.figure, self.axes = plt.subplots()
+        self.axes.set_axis_off()
+        self.axes.set_aspect("equal")
+        x0, y0, width, height = self.boundaries
+        self.axes.add_patch(patches.Rectangle((x0, y0), width, height, fill=False))
+        self.axes.set_xlim(x0 - 0.1, x0 + width + 0.1)
+        self.axes.set_ylim(y0 - 0.1, y0 + height + 0.1)
+        for i in range(self.number_of_robots):
+            chassis = patches.RegularPolygon(
+                tuple(self.poses[:2, i]),
+                4,
+                radius=math.sqrt(2.0) * self.robot_radius,
+                orientation=self.poses[2, i] + math.pi / 4,
+                facecolor="#FFD700",
+                edgecolor="k",
+            )
+            self.axes.add_patch(chassis)
+            (heading,) = self.axes.plot([], [], "k-", linewidth=2)
+            self._chassis.append(chassis)
+            self._headings.append(heading)
+        self._draw()
+        if plt.get_backend().lower() != "agg":
+            plt.ion()
+            plt.show()
+
+    def _draw(self) -> None:
+        for i in range(self.number_of_robots):
+            x, y, theta = self.poses[:, i]
+            self._chassis[i].xy = (x, y)
+            self._chassis[i].orientation = theta + math.pi / 4
+            tip = (x + self.robot_radius * math.cos(theta), y + self.robot_radius * math.sin(theta))
+            self._headings[i].set_data([x, tip[0]], [y, tip[1]])
+        self.figure.canvas.draw_idle()
+        self.figure.canvas.flush_events()
+
+    # ------------------------------------------------------------------ the rps API
+
+    def get_poses(self) -> FloatArray:
+        """The poses (3, N) ``[x; y; theta]`` (m, m, rad), a copy; once per :meth:`step`.
+
+        With ``plant="sim"`` and pose noise, these are the measured (noisy) poses.
+        """
+        if self._checked_poses_already:
+            raise RuntimeError("Can only call get_poses() once per call of step().")
+        self._called_step_already = False
+        self._checked_poses_already = True
+        return self._measured.copy()
+
+    def set_velocities(self, ids: ArrayLike, velocities: ArrayLike) -> None:
+        """Command ``[v; w]`` (m/s, rad/s) to the robots ``ids``: ``velocities`` is (2, len(ids)).
+
+        Robots not in ``ids`` keep their previous command. Nothing is clipped here: ``step()``
+        counts the commands that exceed the wheel limit, then clips each wheel.
+        """
+        index = np.asarray(ids)
+        if index.ndim == 0:
+            index = index.reshape(1)
+        if index.ndim != 1 or not (index.size == 0 or np.issubdtype(index.dtype, np.integer)):
+            raise ValueError(f"ids = {ids!r}: expected a 1-D sequence of integer robot indices")
+        if np.any(index < 0) or np.any(index >= self.number_of_robots):
+            raise ValueError(
+                f"ids = {index.tolist()}: expected indices in [0, {self.number_of_robots})"
+            )
+        if np.unique(index).size != index.size:
+            raise ValueError(f"ids = {index.tolist()}: expected each robot at most once")
+        dxu = as_columns("velocities", velocities, 2, "v (m/s) and w (rad/s)")
+        if dxu.shape[1] != index.size:
+            raise ValueError(
+                f"velocities has {dxu.shape[1]} columns but ids has {index.size} entries: "
+                "expected one column per id"
+            )
+        self.velocities[:, index] = dxu
+
+    def step(self) -> None:
+        """Validate, clip each wheel, advance every robot by ``time_step`` (s), redraw."""
+        if self._called_step_already:
+            raise RuntimeError("Make sure to call get_poses before calling step() again.")
+        self._called_step_already = True
+        self._checked_poses_already = False
+
+        self._validate()
+        self._iterations += 1
+        self.applied_velocities = self._threshold(self.velocities)
+        if self.plant == "sim":
+            self._step_sim()
+        else:
+            v, w = self.applied_velocities
+            theta = self.poses[2]
+            self.poses = np.vstack(
+                (
+                    self.poses[0] + self.time_step * np.cos(theta) * v,
+                    self.poses[1] + self.time_step * np.sin(theta) * v,
+                    theta + self.time_step * w,
+                )
+            )
+            self.poses[2] = np.arctan2(np.sin(self.poses[2]), np.cos(self.poses[2]))
+            self._measured = self.poses.copy()
+
+        if self.show_figure:
+            if self.sim_in_real_time:
+                wait = self._previous_render_time + self.time_step - time.monotonic()
+                if wait > 0.0:
+                    time.sleep(wait)
+                self._previous_render_time = time.monotonic()
+            self._draw()
+
+    def _step_sim(self) -> None:
+        for i, sim in enumerate(self._sims):
+            wheels = wheels_from_unicycle(
+                float(self.applied_velocities[0, i]),
+                float(self.applied_velocities[1, i]),
+                self.profile,
+            )
+            sim.step(wheels)
+            true = sim.pose
+            measured = sim.measure()
+            self.poses[:, i] = true
+            self._measured[:, i] = measured
+        self.poses[2] = np.arctan2(np.sin(self.poses[2]), np.cos(self.poses[2]))
+        self._measured[2] = np.arctan2(np.sin(self._measured[2]), np.cos(self._measured[2]))
+
+    def call_at_scripts_end(self) -> RunSummary:
+        """Print the end-of-script report (estimated run time, errors) and return it."""
+        summary = self.summary()
+        for line in summary.lines():
+            print(line)
+        return summary
+
+    # ------------------------------------------------------------------ counters
+
+    @property
+    def iterations(self) -> int:
+        """Steps taken so far."""
+        return self._iterations
+
+    @property
+    def boundary_violations(self) -> NDArray[np.int64]:
+        """Per robot, the steps it started outside the arena (N,)."""
+        return self._boundary.copy()
+
+    @property
+    def collisions(self) -> NDArray[np.int64]:
+        """Per robot, the steps it started in collision with another robot (N,)."""
+        return self._collision.copy()
+
+    @property
+    def actuator_limit_hits(self) -> NDArray[np.int64]:
+        """Per robot, the steps whose command exceeded the wheel limit (N,)."""
+        return self._actuator_robot.copy()
+
+    @property
+    def actuator_limit_iterations(self) -> int:
+        """Steps where at least one robot's command exceeded the wheel limit."""
+        return self._actuator_iterations
+
+    @property
+    def errors(self) -> dict[str, int]:
+        """The counters as rps keeps them: ``boundary``, ``collision`` (largest per robot) and
+        ``actuator`` (steps), present only when non-zero."""
+        out: dict[str, int] = {}
+        if self._boundary.size and self._boundary.max() > 0:
+            out["boundary"] = int(self._boundary.max())
+        if self._collision.size and self._collision.max() > 0:
+            out["collision"] = int(self._collision.max())
+        if self._actuator_iterations:
+            out["actuator"] = self._actuator_iterations
+        return out
+
+    def summary(self) -> RunSummary:
+        """The counters so far as a :class:`RunSummary` (nothing printed)."""
+        errors = self.errors
+        return RunSummary(
+            iterations=self._iterations,
+            estimated_time=math.ceil(round(self._iterations * self.time_step, 9)),
+            boundary=errors.get("boundary", 0),
+            collision=errors.get("collision", 0),
+            actuator=errors.get("actuator", 0),
+            boundary_per_robot=self._boundary.copy(),
+            collision_per_robot=self._collision.copy(),
+            actuator_per_robot=self._actuator_robot.copy(),
+        )
+
+    def wheel_speeds(self, dxu: ArrayLike) -> FloatArray:
+        """Wheel speeds (2, N) ``[left; right]`` (rad/s) of unicycle commands ``dxu`` (2, N)."""
+        u = as_columns("dxu", dxu, 2, "v (m/s) and w (rad/s)")
+        if u.shape[1] == 0:
+            return np.zeros((2, 0))
+        return np.column_stack(
+            [wheels_from_unicycle(float(v), float(w), self.profile) for v, w in u.T]
+        )
+
+    def _threshold(self, dxu: FloatArray) -> FloatArray:
+        out = np.empty_like(dxu)
+        for i, wheels in enumerate(self.wheel_speeds(dxu).T):
+            out[:, i] = unicycle_from_wheels(
+                clip_wheels(wheels, self.max_wheel_velocity), self.profile
+            )
+        return out
+
+    def _validate(self) -> None:
+        x, y = self.poses[0], self.poses[1]
+        x0, y0, width, height = self.boundaries
+        outside = (x < x0) | (x > x0 + width) | (y < y0) | (y > y0 + height)
+        self._boundary += outside
+        # Collision geometry of rps: points offset forward along each heading.
+        points = self.poses[:2] + self.collision_offset * np.vstack(
+            (np.cos(self.poses[2]), np.sin(self.poses[2]))
+        )
+        hit = np.zeros(self.number_of_robots, dtype=bool)
+        for j in range(self.number_of_robots - 1):
+            distance = np.hypot(*(points[:, j + 1 :] - points[:, j : j + 1]))
+            close = distance < self.collision_diameter
+            if np.any(close):
+                hit[j] = True
+                hit[j + 1 :][close] = True
+        self._collision += hit
+        exceeded = np.any(np.abs(self.wheel_speeds(self.velocities)) > self.max_wheel_velocity, 0)
+        self._actuator_robot += exceeded
+        if np.any(exceeded):
+            self._actuator_iterations += 1
