@@ -330,6 +330,14 @@ COMMANDS: list[Command] = [
     ),
 ]
 """The registered subcommands, in help order."""
+COMMANDS.append(
+    Command(
+        "run",
+        "run the control loop on emulated or real boards, or in-process",
+        lambda parser: __import__("nidmpc.run_command").run_command.add_run_arguments(parser),
+        lambda args: __import__("nidmpc.run_command").run_command.run_main(args),
+    )
+)
 
 
 def build_parser(commands: Sequence[Command] | None = None) -> argparse.ArgumentParser:

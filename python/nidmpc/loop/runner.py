@@ -721,7 +721,8 @@ class ControlLoop:
             )
             # Report changes of each robot's state once, not every tick.
             for index, state in enumerate(states):
-                problem = state not in ("ok",)
+                # A late acknowledgement ("pending") is counted in the log, not announced.
+                problem = state not in ("ok", "pending")
                 if problem and not was_problem[index]:
                     detail = self.sink.last_error(index) if state not in ("stale",) else ""
                     what = (
