@@ -80,7 +80,8 @@ def test_heading_maps_follow_rps_formulas() -> None:
     c, s = np.cos(poses[2]), np.sin(poses[2])
     along, lateral = c * dxi[0] + s * dxi[1], -s * dxi[0] + c * dxi[1]
     np.testing.assert_allclose(dxu[0], 0.8 * along, atol=1e-12)
-    np.testing.assert_allclose(dxu[1], 2.0 * np.arctan2(lateral, along) / (np.pi / 2), atol=1e-12)
+    expected_w = 2.0 * np.arctan2(lateral, 0.8 * along) / (np.pi / 2)
+    np.testing.assert_allclose(dxu[1], expected_w, atol=1e-12)
     assert np.all(np.abs(dxu[1]) <= 4.0 + 1e-12)
 
 

@@ -97,7 +97,7 @@ def create_si_to_uni_dynamics(
     """rps's heading-based map from single-integrator to unicycle velocities (not the NID).
 
     ``v = gain * (component of dxi along the heading)``,
-    ``w = limit * atan2(lateral component, along component) / (pi/2)``, so ``|w| <= limit``
+    ``w = limit * atan2(lateral component, v) / (pi/2)``, so ``|w| <= limit``
     (rad/s, finite). Returns ``si_to_uni_dyn(dxi (2, N), poses (3, N)) -> dxu (2, N)``.
     """
     gain = as_positive("linear_velocity_gain", linear_velocity_gain)
@@ -110,8 +110,9 @@ def create_si_to_uni_dynamics(
         c, s = np.cos(x[2]), np.sin(x[2])
         along = c * u[0] + s * u[1]
         lateral = -s * u[0] + c * u[1]
-        w = limit * np.arctan2(lateral, along) / (0.5 * np.pi)
-        return np.vstack((gain * along, w))
+        v = gain * along
+        w = limit * np.arctan2(lateral, v) / (0.5 * np.pi)
+        return np.vstack((v, w))
 
     return si_to_uni_dyn
 
@@ -136,8 +137,9 @@ def create_si_to_uni_dynamics_with_backwards_motion(
         # Driving backwards is driving forwards with the heading turned by pi: both components
         # change sign, the turning rate does not.
         sign = np.where(along < 0.0, -1.0, 1.0)
-        w = limit * np.arctan2(sign * lateral, sign * along) / (0.5 * np.pi)
-        return np.vstack((gain * along, w))
+        v = gain * along
+        w = limit * np.arctan2(sign * lateral, sign * v) / (0.5 * np.pi)
+        return np.vstack((v, w))
 
     return si_to_uni_dyn
 
