@@ -272,7 +272,9 @@ BENCHMARK(BM_OnlineTickRk4OneStep)->ArgNames({"x0"})->Arg(0);
 
 // ---- fleet ----------------------------------------------------------------------------------
 
-// N robots spread around the ellipse, each one value-and-gradient sweep per iteration.
+// N robots, each with its own sweep (its own SUNDIALS memory for CVODES), one value-and-gradient
+// sweep each per iteration. Every robot starts at state A, so that the per-robot time shows what
+// N costs (memory, caches) and not how the work varies with the pose.
 template <class Sweep, class... Args>
 void fleet(benchmark::State& st, Args&&... args) {
   const int n = static_cast<int>(st.range(0));
@@ -280,8 +282,7 @@ void fleet(benchmark::State& st, Args&&... args) {
   std::vector<State> poses;
   for (int i = 0; i < n; ++i) {
     sweeps.push_back(std::make_unique<Sweep>(problem(), args...));
-    const double a = 2 * M_PI * i / n;
-    poses.emplace_back(0.4 * std::cos(a) + 0.05, 0.2 * std::sin(a), a + kHalfPi);
+    poses.push_back(state_a());
   }
   const Param p = param(0.1);
   for (auto _ : st) {

@@ -114,7 +114,9 @@ def google_benchmark(exe: Path, reps: int, min_time: float, name: str) -> dict[s
             "counters": {
                 k: v
                 for k, v in b.items()
-                if isinstance(v, (int, float)) and k not in keys and not k.startswith("per_family")
+                if isinstance(v, (int, float))
+                and k not in keys
+                and not k.startswith(("per_family", "family_index"))
             },
         }
     return {"rows": rows, "checks": checks, "context": data.get("context", {})}
@@ -672,7 +674,7 @@ def render_doc(
         table.markdown(),
         "",
     ]
-    misses = [r for r in table.rows if r[5] != "yes"]
+    misses = [r for r in table.rows if r[5] not in ("yes", "n/a")]
     if misses:
         lines += ["### Where a target is missed", ""]
         for r in misses:
