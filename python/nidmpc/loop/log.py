@@ -321,6 +321,7 @@ def _robot_summary(log: LoopLog, index: int) -> dict[str, Any]:
     w = run["w"]
     sent = run["sent"] > 0
     problems = [state for state in links if state not in ("ok", "stale")]
+    errors = [k for k, state in enumerate(links) if state not in ("ok", "stale", "busy", "pending")]
     return {
         "robot": index,
         "controller": log.robot_controller(index),
@@ -328,10 +329,10 @@ def _robot_summary(log: LoopLog, index: int) -> dict[str, Any]:
         "sent": int(np.count_nonzero(sent)),
         "stale": int(np.count_nonzero(run["stale"] > 0)),
         "link_problems": len(problems),
-        "link_errors": len([s for s in problems if s not in ("busy", "pending")]),
+        "link_errors": len(errors),
         "link_busy": links.count("busy"),
         "link_late": links.count("pending"),
-        "first_link_problem_t": (float(t[links.index(problems[0])]) if problems else math.nan),
+        "first_link_error_t": float(t[errors[0]]) if errors else math.nan,
         "body_error_mean": _mean(run["body_error"]),
         "body_error_max": _max(run["body_error"]),
         "body_error_final": _last(run["body_error"]),

@@ -180,6 +180,7 @@ class BoardFleet:
         self._inflight: list[concurrent.futures.Future[None] | None] = [None] * len(self.boards)
         self._lock = threading.Lock()
         self._errors: list[str] = [""] * len(self.boards)
+        self._unreported: list[str] = [""] * len(self.boards)
         self.error_counts = [0] * len(self.boards)
 
     @classmethod
@@ -244,6 +245,7 @@ class BoardFleet:
         if error is not None:
             with self._lock:
                 self._errors[index] = f"{type(error).__name__}: {error}"
+                self._unreported[index] = type(error).__name__
                 self.error_counts[index] += 1
 
     def send(self, wheels: FloatArray, mask: BoolArray, deadline: float) -> list[str]:
@@ -273,6 +275,12 @@ class BoardFleet:
                 continue
             error = future.exception()
             states[index] = "ok" if error is None else type(error).__name__
+        # A command that failed after its own tick was over is reported in this tick's state.
+        with self._lock:
+            for index in range(count):
+                if self._unreported[index]:
+                    states[index] = self._unreported[index]
+                    self._unreported[index] = ""
         return states
 
     def last_error(self, index: int) -> str:
