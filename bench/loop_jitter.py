@@ -1,0 +1,110 @@
+"""Benchmark of the control loop in real time on the emulator (not a test).
+
+For 1, 5 and 20 emulated GRITSbots (``--robots`` to change), runs the paper's PMPC tracker on
+ellipses spread over phases at the real 0.033 s period (time scale 1) for ``--duration`` seconds
+each (default 60) and prints, per fleet size: the period jitter (how late each tick woke after its
+absolute deadline) p50/p99/max, the latency from a pose's arrival to every board's
+acknowledgement of the command computed from it p50/p99/max, the controller's solve time, the
+tick's whole work, and the overruns and missed deadlines. Run::
+
+    PYTHONPATH=python NIDMPC_GRITSBOT_SIM=build/loop/firmware_sim/gritsbot-sim \\
+        .venv/bin/python bench/loop_jitter.py --duration 60
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import nidmpc
+from nidmpc.driver import GRITSBOT, Emulator
+from nidmpc.loop import (
+    BoardFleet,
+    ControlLoop,
+    LoopSettings,
+    ReferenceTracker,
+    TrackerPoses,
+    describe,
+    read_log,
+)
+
+
+def run_fleet(count: int, duration: float, mode: str, folder: Path) -> dict[str, Any]:
+    """One real-time run of ``count`` robots; returns the loop summary plus work statistics."""
+    robot = nidmpc.RobotProfile.gritsbot()
+    refs = [nidmpc.EllipseReference(phase=2 * math.pi * i / count) for i in range(count)]
+    flags = ["--profile", "gritsbot"]
+    for ref in refs:
+        r, rdot = ref(0.0)
+        heading = math.atan2(float(rdot[1]), float(rdot[0]))
+        flags += ["--pose", f"{float(r[0])!r},{float(r[1])!r},{heading!r}"]
+    with Emulator(count, 1.0, flags) as emulator:
+        fleet = BoardFleet.from_emulator(emulator, profile=GRITSBOT)
+        try:
+            fleet.prepare()
+            with emulator.tracker() as tracker:
+                loop = ControlLoop(
+                    ReferenceTracker(robot, refs, mode=mode),
+                    robot,
+                    TrackerPoses(tracker, count),
+                    fleet,
+                    LoopSettings(time_scale=1.0, duration=duration),
+                    folder,
+                    warn=lambda text: None,
+                )
+                result = loop.run()
+        finally:
+            fleet.close()
+    summary = result.summary
+    log = read_log(folder)
+    links = [state for state in log.link if state not in ("ok",)]
+    summary["link_not_ok"] = len(links)
+    summary["pose_age_ms"] = describe(log.columns["pose_age"], 1e3)
+    return summary
+
+
+def main() -> None:
+    """Run every fleet size and print the table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=60.0, help="seconds per fleet size")
+    parser.add_argument(
+        "--robots", type=lambda s: [int(n) for n in s.split(",")], default=[1, 5, 20]
+    )
+    parser.add_argument(
+        "--controller", choices=("pmpc", "pmpc_converged", "static"), default="pmpc"
+    )
+    args = parser.parse_args()
+    rows = []
+    with tempfile.TemporaryDirectory() as scratch:
+        for count in args.robots:
+            summary = run_fleet(count, args.duration, args.controller, Path(scratch) / str(count))
+            rows.append((count, summary))
+            print(f"done: {count} robots, {summary['ticks']} ticks", flush=True)
+
+    def triple(stats: dict[str, float]) -> str:
+        return f"{stats['p50']:.3f} / {stats['p99']:.3f} / {stats['max']:.3f}"
+
+    print()
+    print(
+        f"control loop, real time (0.033 s period), {args.controller}, "
+        f"{args.duration:g} s per fleet; times in ms, p50 / p99 / max"
+    )
+    print()
+    print(
+        "| robots | ticks | jitter (wake-up late) | pose-to-command latency | solve | "
+        "pose age at tick | overruns | missed | link not ok |"
+    )
+    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    for count, s in rows:
+        print(
+            f"| {count} | {s['ticks']} | {triple(s['jitter_ms'])} | {triple(s['latency_ms'])} | "
+            f"{triple(s['solve_ms'])} | {triple(s['pose_age_ms'])} | {s['overruns']} | "
+            f"{s['missed']} | {s['link_not_ok']} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
