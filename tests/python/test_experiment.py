@@ -203,11 +203,11 @@ def test_a_new_subcommand_is_one_registration() -> None:
         calls.append(args.count)
         return 0
 
-    parser = build_parser([*COMMANDS, Command("run", "drive robots", add, handler)])
-    args = parser.parse_args(["run", "--count", "3"])
+    parser = build_parser([*COMMANDS, Command("count", "count things", add, handler)])
+    args = parser.parse_args(["count", "--count", "3"])
     assert args.handler(args) == 0
     assert calls == [3]
-    assert {c.name for c in COMMANDS} >= {"paper", "sweep"}
+    assert {c.name for c in COMMANDS} >= {"paper", "sweep", "run"}
 
 
 def test_sweep_flags_the_tradeoff_only_when_all_conditions_hold() -> None:
