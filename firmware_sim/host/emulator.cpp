@@ -246,7 +246,11 @@ double Emulator::next_deadline(double t) const {
 
 int Emulator::run(int stop_fd) {
   std::vector<pollfd> fds;
+  // A parent killed with SIGKILL cannot stop us; reparenting shows that it is gone. Checked every
+  // pass, so within kMaxPollWait of real time.
+  const pid_t parent = ::getppid();
   while (true) {
+    if (options_.exit_with_parent && ::getppid() != parent) return 0;
     const double real = real_now();
     double t = emulated(real);
     if (options_.duration && t >= *options_.duration) {

@@ -89,6 +89,7 @@ std::string usage_text() {
          "  --charging                 charge_status true, battery charging\n"
          "  --battery-soc S            initial state of charge 0..1 (default 1)\n"
          "  --duration SECONDS         exit 0 after this emulated time\n"
+         "  --exit-with-parent         exit 0 once the process that started it is gone\n"
          "fault injection, VALUE for all robots or ROBOT:VALUE for one:\n"
          "  --drop-rate F  --corrupt-rate F  --reply-delay SECONDS\n"
          "  --stop-answering-after SECONDS  --close-link-after SECONDS  --reopen-after SECONDS\n";
@@ -146,6 +147,8 @@ Options parse_options(const std::vector<std::string>& args) {
       o.tracker_port = static_cast<int>(port);
     } else if (flag == "--no-extensions") {
       o.extensions = false;
+    } else if (flag == "--exit-with-parent") {
+      o.exit_with_parent = true;
     } else if (flag == "--charging") {
       o.charging = true;
     } else if (flag == "--battery-soc") {

@@ -353,3 +353,45 @@ def test_tracker_reports_failure_when_the_feed_ends(emulator: EmulatorFactory) -
             while time.monotonic() < deadline:
                 tracker.newest()
                 time.sleep(0.01)
+
+
+@pytest.mark.timeout(30)
+def test_emulator_exits_when_its_launcher_is_killed(gritsbot_sim: str) -> None:
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    launcher = (
+        "import sys, time\n"
+        "from nidmpc.driver.emulator import Emulator\n"
+        "emulator = Emulator(robots=1).start()\n"
+        "print(emulator.pid, flush=True)\n"
+        "time.sleep(60)\n"
+    )
+    env = {**os.environ, "NIDMPC_GRITSBOT_SIM": gritsbot_sim}
+    process = subprocess.Popen(
+        [sys.executable, "-c", launcher], stdout=subprocess.PIPE, text=True, env=env
+    )
+    assert process.stdout is not None
+    emulator_pid = int(process.stdout.readline())
+    assert _running(emulator_pid)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    process.stdout.close()
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline:
+        if not _running(emulator_pid):
+            return
+        time.sleep(0.05)
+    os.kill(emulator_pid, signal.SIGKILL)
+    pytest.fail("gritsbot-sim outlived its SIGKILLed launcher by more than 5 s")
+
+
+def _running(pid: int) -> bool:
+    """True while process pid exists and is not a zombie (an orphan's reaper may be slow)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except FileNotFoundError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"

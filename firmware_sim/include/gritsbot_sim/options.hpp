@@ -40,7 +40,8 @@ struct Options {
   bool charging = false;
   double battery_soc = 1.0;
   std::optional<double> duration;
-  std::vector<Faults> faults;  ///< one per robot after parse_options
+  bool exit_with_parent = false;  ///< exit 0 once the parent process is gone
+  std::vector<Faults> faults;     ///< one per robot after parse_options
   bool help = false;
 };
 

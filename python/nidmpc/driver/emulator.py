@@ -136,6 +136,8 @@ class Emulator:
             str(self.robots),
             "--time-scale",
             repr(self.requested_time_scale),
+            # A launcher killed with SIGKILL leaves no orphaned emulator behind.
+            "--exit-with-parent",
             *self.extra_args,
         ]
 
