@@ -12,7 +12,11 @@ OUT ?= out
 
 .PHONY: demo test test-cpp test-python lint bench setup clean stubs
 
+# The paper's ellipse through the whole stack (emulated boards on ptys, JSON protocol, tracker),
+# static l* against PMPC, then the paper's Sec. V experiment in-process.
 demo: $(STAMPS)/install
+	$(VENV)/bin/nidmpc run --emulate 2 --compare static,pmpc --time-scale 4 --duration 63 \
+	  --output $(OUT)/run
 	$(VENV)/bin/nidmpc paper --output $(OUT)/paper
 
 test: lint test-cpp test-python
