@@ -163,10 +163,14 @@ NLP_FUNCTIONS = (
 
 
 def generated_nlp_libraries(nlp: dict[str, Any], gen_dir: Path) -> dict[str, str]:
-    """Generate the NLP functions of ipopt and of sqpmethod as C, compile each -O3 (in parallel).
+    """Generate the NLP functions of ipopt and of sqpmethod as C, compile them -O3; return the
+    library to hand to nlpsol per plugin.
 
-    The exact-Hessian RK4-50 code is a few MB and takes gcc -O3 minutes, so each library is cached
-    under gen_dir by the hash of its source and rebuilt only when the source changes.
+    The exact-Hessian RK4-50 derivative code is a few MB and takes gcc -O3 many minutes (20 on a
+    loaded 2-core host), so each plugin's derivative library is cached under gen_dir by the hash
+    of its source and rebuilt only when the source changes (both compile in parallel). The
+    oracle `nlp` itself is small: it goes into a second library, rebuilt every run and linked to
+    the first, so that one dlopen finds every symbol nlpsol asks for.
     """
     libraries, jobs = {}, []
     for plugin, base in (("ipopt", IPOPT_QUIET), ("sqpmethod", SQP_QUIET)):
@@ -178,7 +182,11 @@ def generated_nlp_libraries(nlp: dict[str, Any], gen_dir: Path) -> dict[str, str
         source = cg.dump()
         digest = hashlib.sha256(source.encode()).hexdigest()[:16]
         so_file = gen_dir / f"nlp_rk4_{plugin}_{digest}.so"
-        libraries[plugin] = str(so_file)
+        oracle_c = gen_dir / f"nlp_rk4_{plugin}_{digest}_oracle.c"
+        oracle_cg = ca.CodeGenerator(oracle_c.name, {"with_header": False})
+        oracle_cg.add(solver.oracle())
+        oracle_c.write_text(oracle_cg.dump())
+        libraries[plugin] = (so_file, oracle_c)
         if so_file.exists():
             continue
         c_file = so_file.with_suffix(".c")
@@ -198,7 +206,28 @@ def generated_nlp_libraries(nlp: dict[str, Any], gen_dir: Path) -> dict[str, str
         tmp.rename(so_file)
     if jobs:
         print(f"  compiled in {time.perf_counter() - start:.0f} s", flush=True)
-    return libraries
+    out = {}
+    for plugin, (so_file, oracle_c) in libraries.items():
+        oracle_so = oracle_c.with_suffix(".so")
+        subprocess.run(
+            [
+                "gcc",
+                "-O3",
+                "-fPIC",
+                "-shared",
+                str(oracle_c),
+                "-o",
+                str(oracle_so),
+                f"-L{so_file.parent}",
+                "-Wl,--no-as-needed",
+                f"-l:{so_file.name}",
+                f"-Wl,-rpath,{so_file.parent}",
+                "-lm",
+            ],
+            check=True,
+        )
+        out[plugin] = str(oracle_so)
+    return out
 
 
 class Timing(NamedTuple):
