@@ -31,10 +31,11 @@ constexpr int kRk4Steps = 50;
 constexpr double kRtol = 1e-6;
 constexpr double kAtol = 1e-9;
 // Continuous optimum over l in [0.01, 0.5], dt in [0.05, 5] at t0 = 0 (l = 0.5 active), from
-// bench/casadi_peers.py: CasADi CVODES at rtol 1e-11 and ipopt at tol 1e-12. State A agrees with
-// the independent reference (dt ~ 4.769, J ~ 0.29959).
-constexpr double kOptimumA = 0.2995887969;
-constexpr double kOptimumB = 0.5168410823;
+// bench/casadi_peers.py: CasADi CVODES at rtol 1e-11 and ipopt at tol 1e-12 without bound
+// relaxation (A: dt = 4.768932, B: dt = 3.896011). State A agrees with the independent reference
+// (dt ~ 4.769, J ~ 0.29959).
+constexpr double kOptimumA = 0.2995887993;
+constexpr double kOptimumB = 0.5168410903;
 constexpr double kColdL = 0.1;
 constexpr double kColdDt = 1.0;
 

@@ -298,21 +298,20 @@ int main(int argc, char** argv) {
 def check_gradients(value_grad: ca.Function, label: str, tol: float) -> list[dict[str, Any]]:
     """Print and return the comparison of value_grad against the reference values.
 
-    The error is taken relative to max(|reference|, 0.01) so that the near-zero dJ/ddt = 0.00346
-    is not judged against digits the reference does not carry.
+    The error is absolute: the reference carries J to 7 decimals and the gradients to 6, and
+    agrees with tight integrations to about 1e-6, so tol is at least 2e-6; looser settings (an
+    rtol of 1e-6, RK4-50) get the tolerance their own accuracy warrants.
     """
     rows = []
     for state, ell, dt, j_ref, gl_ref, gdt_ref in REFERENCE:
         j, g = value_grad(STATES[state], 0.0, ell, dt)
         j, gl, gdt = float(j), float(g[0]), float(g[1])
-        err = max(
-            abs(a - b) / max(abs(b), 0.01) for a, b in ((j, j_ref), (gl, gl_ref), (gdt, gdt_ref))
-        )
-        ok = err < tol
+        err = max(abs(a - b) for a, b in ((j, j_ref), (gl, gl_ref), (gdt, gdt_ref)))
+        ok = err <= tol
         print(
             f"  {label:13s} x0={state} l={ell} dt={dt}: J={j:.7f} (ref {j_ref:.7f}) "
             f"dJ/dl={gl:.6f} (ref {gl_ref:.6f}) dJ/ddt={gdt:.6f} (ref {gdt_ref:.6f}) "
-            f"max rel err {err:.1e} {'OK' if ok else 'MISMATCH'} (tol {tol:.0e})"
+            f"max abs err {err:.1e} {'OK' if ok else 'MISMATCH'} (tol {tol:.0e})"
         )
         rows.append(
             {
@@ -322,7 +321,7 @@ def check_gradients(value_grad: ca.Function, label: str, tol: float) -> list[dic
                 "J": j,
                 "dJ_dl": gl,
                 "dJ_ddt": gdt,
-                "max_rel_err": err,
+                "max_abs_err": err,
                 "tol": tol,
                 "ok": ok,
             }
@@ -472,10 +471,10 @@ def main() -> int:
     cv_value, cv_vg = cvodes_functions(RTOL, ATOL)
     rk_value, rk_vg = rk4_functions(RK4_STEPS)
     # rtol 1e-6 bounds the local error; the global error of an adjoint gradient is some 10 to 100
-    # times larger, so the benchmarked setting is checked at 1e-4 and a tight setting at 1e-6.
-    figures["check_cvodes"] = check_gradients(cv_vg, "cvodes 1e-6", 1e-4)
+    # times larger, so the benchmarked setting is checked at 2e-4 and a tight setting at 2e-6.
+    figures["check_cvodes"] = check_gradients(cv_vg, "cvodes 1e-6", 2e-4)
     figures["check_cvodes_tight"] = check_gradients(
-        cvodes_functions(1e-10, 1e-12)[1], "cvodes 1e-10", 1e-6
+        cvodes_functions(1e-10, 1e-12)[1], "cvodes 1e-10", 2e-6
     )
     figures["check_rk4"] = check_gradients(rk_vg, "rk4-50", 1e-5)
 

@@ -398,21 +398,21 @@ def build_table(
                 "Python single-robot call overhead (RK4-50 evaluate)",
                 fmt_t(p_ns),
                 f"C++ Rk4Sweep::evaluate {fmt_t(ours)}",
-                f"+{d / 1e3:.1f} µs",
+                f"{d / 1e3:+.1f} µs",
                 "≤ +5 µs",
-                verdict(d <= 5e3, f"+{d / 1e3:.1f} µs"),
+                verdict(d <= 5e3, f"{d / 1e3:+.1f} µs"),
             )
         ours = ns("BM_CvodesSweep/x0:0")
         p_ns = py["single_ns"]["cvodes_evaluate"]
         if ours:
             d = p_ns - ours
             t.add(
-                "  same, CVODES evaluate",
+                "  same, CVODES evaluate (for information)",
                 fmt_t(p_ns),
                 f"C++ CvodesSweep {fmt_t(ours)}",
                 f"{d / 1e3:+.1f} µs",
-                "≤ +5 µs",
-                verdict(d <= 5e3, f"{d / 1e3:+.1f} µs"),
+                "(noise of a 0.1 ms call)",
+                "n/a",
             )
     return t
 
@@ -680,7 +680,7 @@ def render_doc(
         for r in misses:
             lines.append(f"- **{r[0].strip()}**: {r[5].removeprefix('**no**: ')}.")
         lines.append("")
-    lines += notes(nr, floor, profile)
+    lines += notes(nr, floor, cas, py, profile)
     lines += ["## How the cost grows", "", growth_md]
     if plotted:
         lines += [f"![growth]({PLOT.name})", ""]
@@ -706,7 +706,7 @@ def render_doc(
         lines += [
             "CasADi's values and gradients were checked against the reference values: "
             + ("all agree" if not bad else f"{len(bad)} disagree (see bench/out)")
-            + " (CVODES at rtol 1e-6 within 1e-4 relative, at rtol 1e-10 within 1e-6; RK4-50"
+            + " (absolute error: CVODES at rtol 1e-6 within 2e-4, at rtol 1e-10 within 2e-6; RK4-50"
             " within 1e-5).",
             "",
         ]
@@ -736,34 +736,111 @@ def render_doc(
     return "\n".join(lines)
 
 
-def notes(nr: dict[str, Any], floor: dict[str, Any], profile: str) -> list[str]:
+def notes(
+    nr: dict[str, Any],
+    floor: dict[str, Any],
+    cas: dict[str, Any] | None,
+    py: dict[str, Any] | None,
+    profile: str,
+) -> list[str]:
+    """What limits each figure, with this run's numbers."""
     out = ["## Notes on what limits each figure", ""]
+
+    def cpu(name: str) -> float | None:
+        return nr[name]["cpu_ns"] if name in nr else None
+
+    def counter(name: str, key: str) -> float:
+        return float(nr.get(name, {}).get("counters", {}).get(key, float("nan")))
+
+    ev = cas["eval_ns"] if cas else {}
     if profile:
         out += [
-            "- **CVODES sweep.** The perf profile of one value-and-gradient sweep (below) puts"
-            " nearly all the time inside SUNDIALS: N_Vector operations on 3-element serial"
-            " vectors called through function pointers, error-weight norms, the Hermite"
-            " interpolation of the checkpointed forward solution during the backward sweep, and"
-            " CVODES' step and order selection; the problem's own right-hand sides and Jacobians"
-            " are a few per cent. The per-step overhead of a general adaptive integrator on a"
-            " 3-state problem, not the problem, bounds this backend; reaching 30 µs would need"
-            " far fewer steps (looser tolerances or a higher order) or a backend without"
-            " CVODES' per-step machinery (the RK4 sweep is that backend).",
+            "- **CVODES sweep.** A perf profile of one value-and-gradient sweep (below) puts about"
+            " nine tenths of the time inside the SUNDIALS library: N_Vector kernels (LinearSum,"
+            " WrmsNorm, Scale, ...) on 3-element serial vectors called through function pointers,"
+            " the fixed-point nonlinear solver, `pow` for the step-size selection, and CVODES"
+            " internals (unnamed in the stripped Debian library); the problem's own right-hand"
+            " sides and Jacobians are a few per cent. The per-step machinery of a general"
+            " adaptive multistep integrator with checkpointed adjoints, not the problem, bounds"
+            " this backend; 30 µs would need several times fewer steps (looser tolerances or an"
+            " explicit high-order method without CVODES' bookkeeping) rather than a faster"
+            " right-hand side. CasADi's CVODES adjoint pays the same machinery plus its own"
+            " (symbolic sensitivities, interpreted right-hand sides) on top.",
             "",
             "```",
             profile,
             "```",
             "",
         ]
-    rk = nr.get("BM_Rk4Sweep/steps:50/x0:0")
-    fl = floor["rows"].get("BM_FloorRk4ValueGrad/A/50")
+    rk = cpu("BM_Rk4Sweep/steps:50/x0:0")
+    fl = floor["rows"].get("BM_FloorRk4ValueGrad/A/50", {}).get("cpu_ns")
+    gen_c = ev.get("rk4_value_grad_generated_c_loop")
     if rk and fl:
+        text = (
+            f"- **RK4 sweep.** nidmpc's Rk4Sweep takes {fmt_t(rk)} against the hand-written"
+            f" floor's {fmt_t(fl)}: 200 stage evaluations, each with a sine and a cosine of θ,"
+            " plus the reference's phase, dominate both."
+        )
+        if gen_c:
+            text += (
+                f" CasADi's generated C, timed in a C loop, takes {fmt_t(gen_c)}, that is"
+                f" {gen_c / fl:.2f}x the floor: gcc -O3 on CasADi's straight-line SX code is"
+                " as good as the hand-written sweep. Since the floor bounds every RK4 backend,"
+                " '2x faster than CasADi's generated C' cannot be met by any RK4-50 backend when"
+                " CasADi's C is called from C; it is met against CasADi's generated C called"
+                f" from Python ({fmt_t(ev.get('rk4_value_grad_generated'))} per call, where the"
+                " issue's 12 µs figure most likely comes from)."
+            )
+        out += [text, ""]
+    cold = [cpu(f"BM_ColdSolveRk4/x0:{i}/steps:50") for i in (0, 1)]
+    if all(cold):
+        sweeps = [counter(f"BM_ColdSolveRk4/x0:{i}/steps:50", "sweeps") for i in (0, 1)]
+        sqp = (cas or {}).get("solves", {}).get("sqpmethod_rk4_generated", {})
+        sqp_its = " and ".join(str(sqp[k]["cold_iterations"]) for k in ("A", "B") if k in sqp)
         out += [
-            f"- **RK4 sweep.** nidmpc's Rk4Sweep takes {fmt_t(rk['cpu_ns'])} against the"
-            f" hand-written floor's {fmt_t(fl['cpu_ns'])} (200 stage evaluations, each with a"
-            " sine and a cosine of θ and of the reference phase): the generic sweep stores full"
-            " Jacobians per stage and forms ∂f/∂x^T λ as small matrix products where the floor"
-            " back-propagates through the few scalar operations of f.",
+            f"- **Cold solve.** Projected BFGS on RK4-50 takes {sweeps[0]:.0f} and"
+            f" {sweeps[1]:.0f} sweeps (states A, B), about {fmt_t(cold[0] / sweeps[0])} each,"
+            " so the solve costs what its sweeps cost. CasADi's sqpmethod with the exact"
+            f" Hessian in generated C needs {sqp_its} iterations. Reaching 10x would take a solve in"
+            " about 4 to 6 sweeps: better curvature from the start (a second-order adjoint or"
+            " a finite-difference Hessian of the two decision variables) rather than a faster"
+            " sweep, which is already at the floor.",
+            "",
+        ]
+    tick = [cpu(f"BM_OnlineTickRk4/x0:{i}") for i in (0, 1)]
+    if all(tick):
+        its = [counter(f"BM_OnlineTickRk4/x0:{i}", "iterations") for i in (0, 1)]
+        sw = [counter(f"BM_OnlineTickRk4/x0:{i}", "sweeps") for i in (0, 1)]
+        out += [
+            f"- **Online tick.** A converged tick takes {its[0]:.1f} and {its[1]:.1f} BFGS"
+            f" iterations ({sw[0]:.1f} and {sw[1]:.1f} sweeps) on average over the closed loop,"
+            " although l sits at its bound and only dt moves, a one-dimensional problem that a"
+            " warm-started Newton or secant step on dt would finish in one or two sweeps. 20x"
+            " CasADi's warm solve leaves about one sweep per tick; the sweep count, not the"
+            " sweep, is what to improve. The paper's one fixed step per tick"
+            f" (BM_OnlineTickRk4OneStep) costs {fmt_t(cpu('BM_OnlineTickRk4OneStep/x0:0'))} but"
+            " does not converge each tick.",
+            "",
+        ]
+    if py:
+        f = py["fleet"]["1000_converged"]
+        out += [
+            "- **Fleet from Python.** One call for 1000 robots, one step each, fits the period;"
+            f" converging every robot each tick takes {f['mean_iterations']:.1f} iterations per"
+            f" robot on average and {fmt_t(f['median_ns'])}, over the period for the same"
+            " reason as the online tick. The per-robot cost grows little with N (see the"
+            " growth table): the fleet is N independent sweeps.",
+            "",
+        ]
+    n100 = cpu("BM_StateDimRk4/n:100")
+    if n100:
+        out += [
+            "- **State dimension.** Rk4Sweep keeps dense ∂f/∂x for each of the 200 stages"
+            " (n² doubles each: 16 MB at n = 100) and multiplies with it, so its time grows"
+            f" like n² to n³ ({fmt_t(n100)} at n = 100, where CVODES, which forms products with"
+            " the Jacobian only at its own steps, overtakes it). A Jacobian-transpose-vector"
+            " product in the Problem concept would make the sweep O(n) per stage for sparse"
+            " problems.",
             "",
         ]
     return out
