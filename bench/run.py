@@ -797,14 +797,19 @@ def notes(
         sweeps = [counter(f"BM_ColdSolveRk4/x0:{i}/steps:50", "sweeps") for i in (0, 1)]
         sqp = (cas or {}).get("solves", {}).get("sqpmethod_rk4_generated", {})
         sqp_its = " and ".join(str(sqp[k]["cold_iterations"]) for k in ("A", "B") if k in sqp)
+        fastest = min(
+            (v[k]["cold_ns"] for v in (cas or {}).get("solves", {}).values() for k in ("A", "B")),
+            default=float("nan"),
+        )
+        budget = f"{fastest / 10 / (cold[0] / sweeps[0]):.0f}"
         out += [
             f"- **Cold solve.** Projected BFGS on RK4-50 takes {sweeps[0]:.0f} and"
             f" {sweeps[1]:.0f} sweeps (states A, B), about {fmt_t(cold[0] / sweeps[0])} each,"
             " so the solve costs what its sweeps cost. CasADi's sqpmethod with the exact"
-            f" Hessian in generated C needs {sqp_its} iterations. Reaching 10x would take a solve in"
-            " about 4 to 6 sweeps: better curvature from the start (a second-order adjoint or"
-            " a finite-difference Hessian of the two decision variables) rather than a faster"
-            " sweep, which is already at the floor.",
+            f" Hessian in generated C needs {sqp_its} iterations. Reaching 10x would take a"
+            f" solve in at most {budget} sweeps: better curvature from the start (a"
+            " second-order adjoint or a finite-difference Hessian of the two decision"
+            " variables) rather than a faster sweep, which is already at the floor.",
             "",
         ]
     tick = [cpu(f"BM_OnlineTickRk4/x0:{i}") for i in (0, 1)]
