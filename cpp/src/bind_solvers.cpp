@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: MIT
 #include <limits>
+#include <mutex>
 #include <sstream>
 #include <vector>
 
@@ -37,7 +38,7 @@ std::string repr(const SolverSettings& s) {
     << ", gamma_dt=" << s.gamma_dt << ", tolerance=" << s.tolerance
     << ", max_iterations=" << s.max_iterations << ", p_lower=" << format(s.p_lower)
     << ", p_upper=" << format(s.p_upper) << ", dt_lower=" << s.dt_lower
-    << ", dt_upper=" << s.dt_upper << ")";
+    << ", dt_upper=" << s.dt_upper << ", max_sweeps=" << s.max_sweeps << ")";
   return o.str();
 }
 
@@ -76,7 +77,14 @@ class PySolver {
       throw std::invalid_argument("problem: expected a TrackingProblem or a Problem");
     }
   }
-  AnySolver& impl() { return *impl_; }
+  /// Runs f(solver) with the GIL released and the solver locked, so that Python threads sharing
+  /// one Solver take turns instead of racing on its CVODES memory and work vectors.
+  template <class F>
+  auto locked(F&& f) {
+    py::gil_scoped_release release;
+    std::lock_guard<std::mutex> lock(mutex_);
+    return f(*impl_);
+  }
   const SolverSettings& settings() const { return settings_; }
   const BackendOptions& options() const { return options_; }
   const py::object& problem() const { return problem_; }
@@ -86,6 +94,7 @@ class PySolver {
   SolverSettings settings_;
   BackendOptions options_;
   std::unique_ptr<AnySolver> impl_;
+  std::mutex mutex_;
 };
 
 /// Per-robot arrays returned by a fleet call.
@@ -136,13 +145,16 @@ class FleetSolver {
     const Rows x = rows(poses);
     detail::require_finite("t0", t0);
     const Eigen::VectorXd l = broadcast(l0, "l0"), dt = broadcast(dt0, "dt0");
+    std::vector<AnySolver::TickOutput> ticks;
     {
       py::gil_scoped_release release;
+      std::lock_guard<std::mutex> lock(mutex_);
       for (std::size_t i = 0; i < solvers_.size(); ++i) {
         solvers_[i]->solve_tick(x.row(static_cast<py::ssize_t>(i)), t0, l(i), dt(i), last_[i]);
       }
+      ticks = last_;
     }
-    return output(std::vector<bool>(solvers_.size(), true));
+    return output(ticks, std::vector<bool>(solvers_.size(), true));
   }
 
   FleetOutput step(const py::handle& poses, double t0, int max_iterations,
@@ -159,19 +171,22 @@ class FleetSolver {
                                     std::to_string(solvers_.size()) + ",)");
       for (std::size_t i = 0; i < mask.size(); ++i) mask[i] = a.data()[i];
     }
-    for (std::size_t i = 0; i < solvers_.size(); ++i) {
-      if (mask[i] && !solvers_[i]->has_solution())
-        throw std::runtime_error("robot " + std::to_string(i) +
-                                 " has no previous solution to warm-start from; call solve()");
-    }
+    std::vector<AnySolver::TickOutput> ticks;
     {
       py::gil_scoped_release release;
+      std::lock_guard<std::mutex> lock(mutex_);  // Python threads sharing the fleet take turns
+      for (std::size_t i = 0; i < solvers_.size(); ++i) {
+        if (mask[i] && !solvers_[i]->has_solution())
+          throw std::runtime_error("robot " + std::to_string(i) +
+                                   " has no previous solution to warm-start from; call solve()");
+      }
       for (std::size_t i = 0; i < solvers_.size(); ++i) {
         if (mask[i])
           solvers_[i]->step_tick(x.row(static_cast<py::ssize_t>(i)), t0, max_iterations, last_[i]);
       }
+      ticks = last_;
     }
-    return output(mask);
+    return output(ticks, mask);
   }
 
  private:
@@ -194,14 +209,15 @@ class FleetSolver {
     return v;
   }
 
-  FleetOutput output(const std::vector<bool>& mask) const {
-    const auto n = static_cast<py::ssize_t>(solvers_.size());
+  static FleetOutput output(const std::vector<AnySolver::TickOutput>& ticks,
+                            const std::vector<bool>& mask) {
+    const auto n = static_cast<py::ssize_t>(ticks.size());
     FleetOutput o{py::array_t<double>(n), py::array_t<double>(n), py::array_t<double>(n),
                   py::array_t<double>(n), py::array_t<double>(n), py::array_t<double>(n),
                   py::array_t<double>(n), py::array_t<int>(n),    py::array_t<int>(n),
                   py::array_t<int>(n),    py::array_t<bool>(n)};
     for (py::ssize_t i = 0; i < n; ++i) {
-      const auto& t = last_[static_cast<std::size_t>(i)];
+      const auto& t = ticks[static_cast<std::size_t>(i)];
       o.l.mutable_at(i) = t.l;
       o.dt.mutable_at(i) = t.dt;
       o.cost.mutable_at(i) = t.cost;
@@ -220,6 +236,7 @@ class FleetSolver {
   std::vector<py::object> problems_;
   std::vector<std::unique_ptr<AnySolver>> solvers_;
   std::vector<AnySolver::TickOutput> last_;
+  std::mutex mutex_;
 };
 
 }  // namespace
@@ -233,36 +250,40 @@ void bind_solvers(py::module_& m) {
   py::enum_<SolverStatus>(m, "SolverStatus", "Why the solver stopped.")
       .value("converged", SolverStatus::kConverged)
       .value("max_iterations", SolverStatus::kMaxIterations)
-      .value("line_search_failed", SolverStatus::kLineSearchFailed);
+      .value("line_search_failed", SolverStatus::kLineSearchFailed)
+      .value("sweep_limit", SolverStatus::kSweepLimit);
   py::enum_<CvodesMethod>(m, "CvodesMethod", "CVODES linear multistep family.")
       .value("adams", CvodesMethod::kAdams)
       .value("bdf", CvodesMethod::kBdf);
 
   py::class_<SolverSettings>(m, "SolverSettings", "Settings of the PMPC solver.")
-      .def(py::init([](SolverMethod method, double gamma_p, double gamma_dt, double tolerance,
-                       int max_iterations, const py::object& p_lower, const py::object& p_upper,
-                       double dt_lower, double dt_upper) {
-             SolverSettings s;
-             s.method = method;
-             s.gamma_p = gamma_p;
-             s.gamma_dt = gamma_dt;
-             s.tolerance = tolerance;
-             s.max_iterations = max_iterations;
-             s.p_lower = optional_bounds(p_lower, "p_lower");
-             s.p_upper = optional_bounds(p_upper, "p_upper");
-             s.dt_lower = dt_lower;
-             s.dt_upper = dt_upper;
-             const int m = static_cast<int>(std::max(s.p_lower.size(), s.p_upper.size()));
-             s.validate(m == 0 ? 1 : m);
-             return s;
-           }),
-           py::kw_only(), py::arg("method") = SolverMethod::kProjectedBfgs,
-           py::arg("gamma_p") = 1e-3, py::arg("gamma_dt") = 1e-2, py::arg("tolerance") = 1e-6,
-           py::arg("max_iterations") = 500, py::arg("p_lower") = py::none(),
-           py::arg("p_upper") = py::none(), py::arg("dt_lower") = 1e-3,
-           py::arg("dt_upper") = std::numeric_limits<double>::infinity(),
-           "gamma_p, gamma_dt: Alg. 1's γ1, γ2; tolerance: ε on ||∂pJ|| + |∂ΔtJ|; bounds on p "
-           "(None: unbounded) and Δt (s).")
+      .def(
+          py::init([](SolverMethod method, double gamma_p, double gamma_dt, double tolerance,
+                      int max_iterations, const py::object& p_lower, const py::object& p_upper,
+                      double dt_lower, double dt_upper, int max_sweeps) {
+            SolverSettings s;
+            s.method = method;
+            s.gamma_p = gamma_p;
+            s.gamma_dt = gamma_dt;
+            s.tolerance = tolerance;
+            s.max_iterations = max_iterations;
+            s.p_lower = optional_bounds(p_lower, "p_lower");
+            s.p_upper = optional_bounds(p_upper, "p_upper");
+            s.dt_lower = dt_lower;
+            s.dt_upper = dt_upper;
+            s.max_sweeps = max_sweeps;
+            const int m = static_cast<int>(std::max(s.p_lower.size(), s.p_upper.size()));
+            s.validate(m == 0 ? 1 : m);
+            return s;
+          }),
+          py::kw_only(), py::arg("method") = SolverMethod::kProjectedBfgs,
+          py::arg("gamma_p") = 1e-3, py::arg("gamma_dt") = 1e-2, py::arg("tolerance") = 1e-6,
+          py::arg("max_iterations") = 500, py::arg("p_lower") = py::none(),
+          py::arg("p_upper") = py::none(), py::arg("dt_lower") = 1e-3,
+          py::arg("dt_upper") = std::numeric_limits<double>::infinity(), py::arg("max_sweeps") = 0,
+          "gamma_p, gamma_dt: Alg. 1's γ1, γ2; tolerance: ε on ||∂pJ|| + |∂ΔtJ|; bounds on p "
+          "(None: unbounded; a TrackingProblem keeps l >= 1 mm in any case) and Δt (s); max_sweeps "
+          "bounds the sweeps of one solve() or step() (0: no bound beyond max_iterations).")
       .def_readonly("method", &SolverSettings::method)
       .def_readonly("gamma_p", &SolverSettings::gamma_p)
       .def_readonly("gamma_dt", &SolverSettings::gamma_dt)
@@ -272,6 +293,7 @@ void bind_solvers(py::module_& m) {
       .def_readonly("p_upper", &SolverSettings::p_upper)
       .def_readonly("dt_lower", &SolverSettings::dt_lower)
       .def_readonly("dt_upper", &SolverSettings::dt_upper)
+      .def_readonly("max_sweeps", &SolverSettings::max_sweeps)
       .def("__repr__", [](const SolverSettings& s) { return repr(s); });
 
   py::class_<SweepOutput>(m, "SweepResult", "J and its gradient from one forward/backward sweep.")
@@ -323,8 +345,7 @@ void bind_solvers(py::module_& m) {
           "evaluate",
           [](PySolver& s, const Eigen::VectorXd& x0, double t0, const py::handle& p, double dt) {
             const Eigen::VectorXd pv = as_vector(p, "p");
-            py::gil_scoped_release release;
-            return s.impl().evaluate(x0, t0, pv, dt);
+            return s.locked([&](AnySolver& a) { return a.evaluate(x0, t0, pv, dt); });
           },
           py::arg("x0"), py::arg("t0"), py::arg("p"), py::arg("dt"),
           "J, ∂J/∂p, ∂J/∂Δt (paper Prop. 1) at state x0 (n,), time t0 (s), parameters p, "
@@ -333,31 +354,31 @@ void bind_solvers(py::module_& m) {
           "evaluate_cost",
           [](PySolver& s, const Eigen::VectorXd& x0, double t0, const py::handle& p, double dt) {
             const Eigen::VectorXd pv = as_vector(p, "p");
-            py::gil_scoped_release release;
-            return s.impl().evaluate_cost(x0, t0, pv, dt);
+            return s.locked([&](AnySolver& a) { return a.evaluate_cost(x0, t0, pv, dt); });
           },
           py::arg("x0"), py::arg("t0"), py::arg("p"), py::arg("dt"), "J only (forward sweep).")
       .def(
           "solve",
           [](PySolver& s, const Eigen::VectorXd& x0, double t0, const py::handle& p0, double dt0) {
             const Eigen::VectorXd pv = as_vector(p0, "p0");
-            py::gil_scoped_release release;
-            return s.impl().solve(x0, t0, pv, dt0);
+            return s.locked([&](AnySolver& a) { return a.solve(x0, t0, pv, dt0); });
           },
           py::arg("x0"), py::arg("t0"), py::arg("p0"), py::arg("dt0"),
           "Solve from the initial guess (p0, dt0), at most settings.max_iterations steps.")
       .def(
           "step",
           [](PySolver& s, const Eigen::VectorXd& x0, double t0, int max_iterations) {
-            py::gil_scoped_release release;
-            return s.impl().step(x0, t0, max_iterations);
+            return s.locked([&](AnySolver& a) { return a.step(x0, t0, max_iterations); });
           },
           py::arg("x0"), py::arg("t0"), py::arg("max_iterations") = 1,
           "Online mode: at most max_iterations steps warm-started from the previous solution "
           "for the new state and time (raises RuntimeError before any solve()).")
-      .def_property_readonly("has_solution", [](PySolver& s) { return s.impl().has_solution(); })
+      .def_property_readonly(
+          "has_solution",
+          [](PySolver& s) { return s.locked([](AnySolver& a) { return a.has_solution(); }); })
       .def(
-          "reset", [](PySolver& s) { s.impl().reset(); }, "Forget the warm start.")
+          "reset", [](PySolver& s) { s.locked([](AnySolver& a) { a.reset(); }); },
+          "Forget the warm start.")
       .def_property_readonly("settings", &PySolver::settings)
       .def_property_readonly("backend", [](const PySolver& s) { return s.options().backend; })
       .def_property_readonly("problem", &PySolver::problem)

@@ -219,11 +219,14 @@ class SolverStatus:
       max_iterations
     
       line_search_failed
+    
+      sweep_limit
     """
     __members__: typing.ClassVar[dict[str, SolverStatus]]
     converged: typing.ClassVar[SolverStatus]
     line_search_failed: typing.ClassVar[SolverStatus]
     max_iterations: typing.ClassVar[SolverStatus]
+    sweep_limit: typing.ClassVar[SolverStatus]
     @typing.overload
     def __eq__(self, other: SolverStatus) -> bool:
         ...
@@ -309,9 +312,9 @@ class SolverSettings:
     """
     Settings of the PMPC solver.
     """
-    def __init__(self, *, method: SolverMethod = SolverMethod.projected_bfgs, gamma_p: typing.SupportsFloat | typing.SupportsIndex = 0.001, gamma_dt: typing.SupportsFloat | typing.SupportsIndex = 0.01, tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-06, max_iterations: typing.SupportsInt | typing.SupportsIndex = 500, p_lower: typing.Any = None, p_upper: typing.Any = None, dt_lower: typing.SupportsFloat | typing.SupportsIndex = 0.001, dt_upper: typing.SupportsFloat | typing.SupportsIndex = ...) -> None:
+    def __init__(self, *, method: SolverMethod = SolverMethod.projected_bfgs, gamma_p: typing.SupportsFloat | typing.SupportsIndex = 0.001, gamma_dt: typing.SupportsFloat | typing.SupportsIndex = 0.01, tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-06, max_iterations: typing.SupportsInt | typing.SupportsIndex = 500, p_lower: typing.Any = None, p_upper: typing.Any = None, dt_lower: typing.SupportsFloat | typing.SupportsIndex = 0.001, dt_upper: typing.SupportsFloat | typing.SupportsIndex = ..., max_sweeps: typing.SupportsInt | typing.SupportsIndex = 0) -> None:
         """
-        gamma_p, gamma_dt: Alg. 1's γ1, γ2; tolerance: ε on ||∂pJ|| + |∂ΔtJ|; bounds on p (None: unbounded) and Δt (s).
+        gamma_p, gamma_dt: Alg. 1's γ1, γ2; tolerance: ε on ||∂pJ|| + |∂ΔtJ|; bounds on p (None: unbounded; a TrackingProblem keeps l >= 1 mm in any case) and Δt (s); max_sweeps bounds the sweeps of one solve() or step() (0: no bound beyond max_iterations).
         """
     def __repr__(self) -> str:
         ...
@@ -329,6 +332,9 @@ class SolverSettings:
         ...
     @property
     def max_iterations(self) -> int:
+        ...
+    @property
+    def max_sweeps(self) -> int:
         ...
     @property
     def method(self) -> SolverMethod:

@@ -365,3 +365,41 @@ def test_version_is_the_one_in_pyproject() -> None:
     match = re.search(r'^version = "([0-9.]+)"$', text, re.MULTILINE)
     assert match is not None
     assert nidmpc.__version__ == match.group(1)
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("backend", ["cvodes", "rk4"])
+def test_threads_sharing_one_solver_take_turns(
+    problem: nidmpc.TrackingProblem, backend: str
+) -> None:
+    solver = nidmpc.Solver(problem, paper_settings(), backend=backend)
+    fleet = nidmpc.FleetSolver(problem, paper_settings(), count=4, backend=backend)
+    fleet_poses = np.tile(POSE_A, (4, 1))
+    expected = solver.evaluate(POSE_A, 0.0, 0.1, 1.0).grad_p[0]
+    expected_l = fleet.solve(fleet_poses, 0.0).l.copy()
+    results: list[float] = []
+    errors: list[BaseException] = []
+
+    def work() -> None:
+        try:
+            for _ in range(50):
+                results.append(solver.evaluate(POSE_A, 0.0, 0.1, 1.0).grad_p[0])
+                np.testing.assert_array_equal(fleet.solve(fleet_poses, 0.0).l, expected_l)
+        except BaseException as exc:  # reported below, in the test's thread
+            errors.append(exc)
+
+    threads = [threading.Thread(target=work) for _ in range(4)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert not errors
+    assert results == [expected] * 200
+
+
+def test_max_sweeps_bounds_one_solve(problem: nidmpc.TrackingProblem) -> None:
+    settings = paper_settings(tolerance=1e-12, max_sweeps=3)
+    result = nidmpc.Solver(problem, settings, backend="rk4").solve(POSE_B, 0.0, 0.078, 1.0)
+    assert result.status == nidmpc.SolverStatus.sweep_limit
+    assert 3 <= result.sweeps <= 3 + 8
+    assert "max_sweeps=3" in repr(settings)

@@ -64,7 +64,9 @@ def test_ready_line_and_events_are_parsed(tmp_path: Path) -> None:
         pid = emu.pid
         assert pid is not None and alive(pid)
     assert emu.returncode == -signal.SIGTERM and not alive(pid)
-    assert "['--robots', '1', '--time-scale', '2.0', '--seed', '3']" in emu.stderr_text()
+    assert "['--robots', '1', '--time-scale', '2.0', '--exit-with-parent', '--seed', '3']" in (
+        emu.stderr_text()
+    )
 
 
 @pytest.mark.timeout(20)

@@ -51,6 +51,10 @@ class AutoDiffProblem {
   using ScalarState = Eigen::Matrix<Scalar, kStateDim, 1>;
   using ScalarParam = Eigen::Matrix<Scalar, kParamDim, 1>;
 
+  static_assert((kStateDim != Eigen::Dynamic && kParamDim != Eigen::Dynamic) ||
+                    detail::HasStateDim<Model>::value,
+                "a model with Eigen::Dynamic sizes must provide state_dim() and param_dim()");
+
   explicit AutoDiffProblem(Model model = Model()) : model_(std::move(model)) {}
 
   const Model& model() const { return model_; }

@@ -7,6 +7,7 @@
 #include <sunnonlinsol/sunnonlinsol_fixedpoint.h>
 
 #include <Eigen/Core>
+#include <cstdlib>
 #include <cstring>
 #include <exception>
 #include <memory>
@@ -188,12 +189,9 @@ class CvodesSweep {
     return result_;
   }
 
-  /// Steps taken by the last forward sweep.
-  long last_forward_steps() const {
-    long steps = 0;
-    CVodeGetNumSteps(mem_.get(), &steps);
-    return steps;
-  }
+  /// Steps taken by the last forward sweep (counted before the adjoint sweep re-integrates
+  /// between checkpoints).
+  long last_forward_steps() const { return forward_steps_; }
 
  private:
   N_Vector new_vector(int size) {
@@ -211,8 +209,11 @@ class CvodesSweep {
       std::rethrow_exception(e);
     }
     if (flag < 0) {
+      // SUNDIALS 6 returns the flag's name in memory the caller frees.
+      const std::unique_ptr<char, decltype(&std::free)> name(CVodeGetReturnFlagName(flag),
+                                                             &std::free);
       std::string message = std::string(function) + " failed with CVODES flag " +
-                            std::to_string(flag) + " (" + CVodeGetReturnFlagName(flag) + ")";
+                            std::to_string(flag) + " (" + (name ? name.get() : "?") + ")";
       if (!last_error_.empty()) message += ": " + last_error_;
       last_error_.clear();
       throw IntegrationError(message, flag);
@@ -221,6 +222,7 @@ class CvodesSweep {
 
   void forward(const State& x0, double t0, const Param& p, double dt, bool store_checkpoints) {
     detail::check_sweep_inputs(problem_, x0, t0, p, dt);
+    last_error_.clear();
     p_ = p;
     double* y = N_VGetArrayPointer(y_.get());
     for (int i = 0; i < n_; ++i) y[i] = x0(i);
@@ -238,6 +240,8 @@ class CvodesSweep {
       check(CVode(mem_.get(), t1, y_.get(), &t_ret, CV_NORMAL), "CVode");
     }
     check(CVodeGetQuad(mem_.get(), &t_ret, q_.get()), "CVodeGetQuad");
+    forward_steps_ = 0;
+    CVodeGetNumSteps(mem_.get(), &forward_steps_);
   }
 
   void copy_state(N_Vector y) {
@@ -327,10 +331,16 @@ class CvodesSweep {
     });
   }
 
-  static void record_error(int /*code*/, const char* module, const char* function, char* msg,
-                           void* user_data) {
+  // Keeps CVODES's message of an error (not of a warning) for the exception check() throws.
+  static void record_error(int code, const char* module, const char* function, char* msg,
+                           void* user_data) noexcept {
+    if (code >= 0) return;
     auto* self = static_cast<CvodesSweep*>(user_data);
-    self->last_error_ = std::string(module) + "::" + function + ": " + msg;
+    try {
+      self->last_error_ = std::string(module) + "::" + function + ": " + msg;
+    } catch (...) {
+      self->last_error_.clear();  // out of memory: the flag alone will have to do
+    }
   }
 
   const Problem& problem_;
@@ -349,6 +359,7 @@ class CvodesSweep {
   Derivs derivs_;
   Result result_;
   std::string last_error_;
+  long forward_steps_ = 0;
   std::exception_ptr pending_;
 };
 

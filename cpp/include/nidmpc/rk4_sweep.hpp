@@ -24,12 +24,17 @@ class Rk4Sweep {
   using Param = typename Types::Param;
   using Derivs = typename Types::Derivs;
   using Result = SweepResult<Types::kParamDim>;
+  /// Most steps a sweep may take (its stage storage grows linearly with them).
+  static constexpr int kMaxSteps = 1000000;
 
   /// steps >= 1: number of RK4 steps over the horizon.
   Rk4Sweep(const Problem& problem, int steps) : problem_(problem), steps_(steps) {
-    if (steps < 1) detail::throw_invalid("steps", std::to_string(steps), "an integer >= 1");
+    if (steps < 1 || steps > kMaxSteps) {
+      detail::throw_invalid("steps", std::to_string(steps),
+                            "an integer in [1, " + std::to_string(kMaxSteps) + "]");
+    }
     const int n = problem.state_dim(), m = problem.param_dim();
-    stages_.resize(static_cast<std::size_t>(4 * steps));
+    stages_.resize(4 * static_cast<std::size_t>(steps));
     for (auto& d : stages_) d.resize(n, m);
     x_.resize(n);
     stage_x_.resize(n);
@@ -83,7 +88,7 @@ class Rk4Sweep {
     for (int k = 0; k < steps_; ++k) {
       const double tk = t0 + k * h;
       stage_x_ = x_;
-      Derivs* d = &stages_[static_cast<std::size_t>(4 * k)];
+      Derivs* d = &stages_[4 * static_cast<std::size_t>(k)];
       for (int i = 0; i < 4; ++i) {
         problem_.derivatives(stage_x_, p, tk + kC[i] * h, d[i]);
         q += kB[i] * d[i].running_cost;
@@ -98,7 +103,7 @@ class Rk4Sweep {
     result_.grad_p.setZero();
     double bar_h = 0.0;
     for (int k = steps_ - 1; k >= 0; --k) {
-      const Derivs* d = &stages_[static_cast<std::size_t>(4 * k)];
+      const Derivs* d = &stages_[4 * static_cast<std::size_t>(k)];
       // x_{k+1} = x_k + h/6 Σ b_i k_i and J += h/6 Σ b_i L_i.
       for (int i = 0; i < 4; ++i) {
         bar_stage_[i] = (h / 6.0 * kB[i]) * lambda_;

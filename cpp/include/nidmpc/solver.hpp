@@ -10,6 +10,7 @@
 #include <utility>
 
 #include "nidmpc/detail/validate.hpp"
+#include "nidmpc/errors.hpp"
 #include "nidmpc/problem.hpp"
 
 namespace nidmpc {
@@ -25,6 +26,7 @@ enum class SolverStatus {
   kConverged,         ///< projected gradient norm ||∂pJ|| + |∂ΔtJ| <= tolerance
   kMaxIterations,     ///< iteration limit reached first
   kLineSearchFailed,  ///< no decrease along a fresh steepest-descent direction (BFGS only)
+  kSweepLimit,        ///< settings.max_sweeps sweeps were spent first
 };
 
 inline const char* to_string(SolverStatus s) {
@@ -35,6 +37,8 @@ inline const char* to_string(SolverStatus s) {
       return "max_iterations";
     case SolverStatus::kLineSearchFailed:
       return "line_search_failed";
+    case SolverStatus::kSweepLimit:
+      return "sweep_limit";
   }
   return "unknown";
 }
@@ -57,7 +61,9 @@ struct SolverSettings {
   double dt_upper = std::numeric_limits<double>::infinity();  ///< upper bound on Δt (s)
   double armijo = 1e-4;     ///< sufficient-decrease constant of the line search
   double backtrack = 0.5;   ///< step shrink factor of the line search
-  int max_backtracks = 40;  ///< line-search trials per iteration
+  int max_expansions = 8;   ///< step doublings where J is not convex along the step (BFGS)
+  int max_sweeps = 0;       ///< sweeps per solve()/step(); 0: bounded by the iterations only
+  int max_backtracks = 20;  ///< line-search trials per iteration
 
   /// Throws std::invalid_argument naming the first bad field; m is the parameter count.
   void validate(int m) const {
@@ -92,12 +98,16 @@ struct SolverSettings {
       detail::throw_invalid("backtrack", detail::format_value(backtrack), "in (0, 1)");
     if (max_backtracks < 1)
       detail::throw_invalid("max_backtracks", std::to_string(max_backtracks), ">= 1");
+    if (max_expansions < 0)
+      detail::throw_invalid("max_expansions", std::to_string(max_expansions), ">= 0");
+    if (max_sweeps < 0) detail::throw_invalid("max_sweeps", std::to_string(max_sweeps), ">= 0");
   }
 };
 
 /// Result of solve() or step(). Invariant: lower <= [p; Δt] <= upper. cost and gradients are at
-/// the last point the solver evaluated: (p, Δt) itself when converged, the point before the last
-/// step otherwise (so one online step costs one sweep).
+/// the last point the solver evaluated: (p, Δt) itself for BFGS and whenever converged; for
+/// gradient descent stopped by its iteration limit, the point before the last step (so one
+/// online Alg. 1 step costs one sweep; one BFGS step costs at least two).
 template <int M>
 struct SolveResult {
   static constexpr int kDecisionDim = M == Eigen::Dynamic ? Eigen::Dynamic : M + 1;
@@ -113,7 +123,19 @@ struct SolveResult {
   SolverStatus status = SolverStatus::kMaxIterations;
 };
 
+namespace detail {
+
+template <class P, class = void>
+struct HasParameterLowerBound : std::false_type {};
+template <class P>
+struct HasParameterLowerBound<
+    P, std::void_t<decltype(std::declval<const P&>().parameter_lower_bound())>> : std::true_type {};
+
+}  // namespace detail
+
 /// The PMPC solver (paper Sec. III, Alg. 1) over any sweep backend (Rk4Sweep, CvodesSweep).
+/// A problem may declare parameter_lower_bound() (the edge of its domain, e.g. l > 0); the solver
+/// never steps below it, whatever the settings' bounds.
 /// Owns its sweep; holds no allocation-requiring state on the hot path when dimensions are fixed.
 template <class Sweep>
 class Solver {
@@ -139,6 +161,15 @@ class Solver {
     for (int i = 0; i < m_; ++i) {
       lower_(i) = settings_.p_lower.size() ? settings_.p_lower(i) : -inf;
       upper_(i) = settings_.p_upper.size() ? settings_.p_upper(i) : inf;
+    }
+    if constexpr (detail::HasParameterLowerBound<Problem>::value) {
+      const Param domain = sweep_.problem().parameter_lower_bound();
+      for (int i = 0; i < m_; ++i) {
+        lower_(i) = std::max(lower_(i), domain(i));
+        if (!(lower_(i) < upper_(i)))
+          detail::throw_invalid("p_upper", detail::format_vector(settings_.p_upper),
+                                "above the problem's lower bound " + detail::format_vector(domain));
+      }
     }
     lower_(m_) = settings_.dt_lower;
     upper_(m_) = settings_.dt_upper;
@@ -251,6 +282,10 @@ class Solver {
     return run_bfgs(x0, t0, max_iterations);
   }
 
+  bool out_of_sweeps() const {
+    return settings_.max_sweeps > 0 && result_.sweeps >= settings_.max_sweeps;
+  }
+
   // Alg. 1: p -= γ1 ∂pJ, Δt -= γ2 ∂ΔtJ, projected onto the bounds, while the norm exceeds ε.
   const Result& run_gradient_descent(const State& x0, double t0, int max_iterations) {
     while (true) {
@@ -260,18 +295,25 @@ class Solver {
         finish(cost, SolverStatus::kConverged);
         return result_;
       }
+      if (result_.iterations >= max_iterations || out_of_sweeps()) {
+        finish(cost, result_.iterations >= max_iterations ? SolverStatus::kMaxIterations
+                                                          : SolverStatus::kSweepLimit);
+        return result_;
+      }
       z_ -= step_scale_.cwiseProduct(g_);
       project(z_);
       ++result_.iterations;
       if (result_.iterations >= max_iterations) {
+        // The step is taken; its point is not evaluated (one sweep per online step).
         finish(cost, SolverStatus::kMaxIterations);
         return result_;
       }
     }
   }
 
-  // Projected BFGS: direction -H g on the free variables, projected Armijo backtracking, BFGS
-  // update of H with the first update scaled (diagonal γ shape kept) to the observed curvature.
+  // Projected BFGS: direction -H g on the free variables, projected Armijo backtracking (and
+  // doubling where J is not convex along the step), BFGS update of H on the free variables with
+  // a per-variable secant scaling of the first H.
   const Result& run_bfgs(const State& x0, double t0, int max_iterations) {
     double cost = evaluate(x0, t0, z_, g_);
     while (true) {
@@ -284,46 +326,77 @@ class Solver {
         finish(cost, SolverStatus::kMaxIterations);
         return result_;
       }
-      bool fresh = false;
+      if (out_of_sweeps()) {
+        finish(cost, SolverStatus::kSweepLimit);
+        return result_;
+      }
       double trial_cost = 0.0;
-      bool accepted = false;
-      for (int attempt = 0; attempt < 2 && !accepted; ++attempt) {
-        direction();
-        if (d_.dot(g_) >= 0.0) {
-          reset_curvature();
-          fresh = true;
-          direction();
-        }
-        double alpha = 1.0;
-        for (int k = 0; k < settings_.max_backtracks; ++k) {
-          z_trial_ = z_ + alpha * d_;
-          project(z_trial_);
-          const double decrease = g_.dot(z_trial_ - z_);
-          if (decrease >= 0.0) break;  // the projected step no longer descends
-          trial_cost = evaluate(x0, t0, z_trial_, g_trial_);
-          if (trial_cost <= cost + settings_.armijo * decrease) {
-            accepted = true;
-            break;
-          }
-          alpha *= settings_.backtrack;
-        }
-        if (!accepted) {
-          if (fresh) break;
-          reset_curvature();
-          fresh = true;
-        }
+      bool accepted = line_search(x0, t0, cost, trial_cost);
+      if (!accepted && curvature_scaled_) {
+        reset_curvature();  // retry once along the scaled steepest descent
+        accepted = line_search(x0, t0, cost, trial_cost);
       }
       if (!accepted) {
-        finish(cost, SolverStatus::kLineSearchFailed);
+        finish(cost, out_of_sweeps() ? SolverStatus::kSweepLimit : SolverStatus::kLineSearchFailed);
         return result_;
       }
       s_ = z_trial_ - z_;
       y_ = g_trial_ - g_;
-      update_curvature();
       z_ = z_trial_;
       g_ = g_trial_;
       cost = trial_cost;
+      update_curvature();
       ++result_.iterations;
+    }
+  }
+
+  // Armijo backtracking from α = 1 along P(z + α d); when the accepted full step shows J not
+  // convex along it (sᵀy <= 0), doubles α while J keeps falling. Leaves the point in z_trial_.
+  bool line_search(const State& x0, double t0, double cost, double& trial_cost) {
+    direction();
+    if (d_.dot(g_) >= 0.0) {
+      reset_curvature();
+      direction();
+    }
+    double alpha = 1.0;
+    for (int k = 0; k < settings_.max_backtracks && !out_of_sweeps();
+         ++k, alpha *= settings_.backtrack) {
+      z_trial_ = z_ + alpha * d_;
+      project(z_trial_);
+      const double decrease = g_.dot(z_trial_ - z_);
+      if (!(decrease < 0.0)) return false;  // the projected step no longer descends
+      if (!evaluate_trial(x0, t0, z_trial_, g_trial_, trial_cost)) continue;
+      if (trial_cost > cost + settings_.armijo * decrease) continue;
+      if (k == 0) expand(x0, t0, alpha, trial_cost);
+      return true;
+    }
+    return false;
+  }
+
+  // A trial point whose integration fails (a horizon or parameter too large to integrate) is a
+  // rejected trial, not an error: the line search backs off from it.
+  bool evaluate_trial(const State& x0, double t0, const Decision& z, Decision& g, double& cost) {
+    try {
+      cost = evaluate(x0, t0, z, g);
+      return true;
+    } catch (const IntegrationError&) {
+      ++result_.sweeps;
+      return false;
+    }
+  }
+
+  void expand(const State& x0, double t0, double alpha, double& trial_cost) {
+    for (int e = 0; e < settings_.max_expansions && !out_of_sweeps(); ++e) {
+      if ((z_trial_ - z_).dot(g_trial_ - g_) > 0.0) return;  // convex along the step
+      alpha *= 2.0;
+      s_ = z_ + alpha * d_;
+      project(s_);
+      if (s_ == z_trial_) return;  // the bounds stop the step
+      double cost = 0.0;
+      if (!evaluate_trial(x0, t0, s_, y_, cost) || !(cost < trial_cost)) return;
+      z_trial_ = s_;
+      g_trial_ = y_;
+      trial_cost = cost;
     }
   }
 
@@ -336,13 +409,21 @@ class Solver {
     }
   }
 
+  // BFGS update from s = z+ - z, y = g+ - g (z_, g_ already hold z+, g+), restricted to the
+  // variables free at z+; skipped when sᵀy <= 0 so that H stays positive definite.
   void update_curvature() {
+    for (int i = 0; i <= m_; ++i) {
+      if (held(z_, g_, i)) s_(i) = y_(i) = 0.0;
+    }
     const double sy = s_.dot(y_);
-    if (!(sy > 1e-12 * s_.norm() * y_.norm())) return;  // keep H positive definite
+    if (!(sy > 1e-12 * s_.norm() * y_.norm())) return;
     if (!curvature_scaled_) {
-      hy_ = step_scale_.cwiseProduct(y_);
+      // Per-variable secant estimates where they are positive; the paper's γ elsewhere.
       h_.setZero();
-      h_.diagonal() = step_scale_ * (sy / y_.dot(hy_));
+      for (int i = 0; i <= m_; ++i) {
+        const double si_yi = s_(i) * y_(i);
+        h_(i, i) = si_yi > 0.0 ? si_yi / (y_(i) * y_(i)) : step_scale_(i);
+      }
       curvature_scaled_ = true;
     }
     // H+ = (I - ρ s yᵀ) H (I - ρ y sᵀ) + ρ s sᵀ, written without temporaries of size n×n.

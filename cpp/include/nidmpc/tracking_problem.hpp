@@ -51,7 +51,14 @@ class TrackingProblem {
   const TrackingSettings& settings() const { return settings_; }
   const Reference& reference() const { return reference_; }
 
+  /// Shortest l the solver may step to (m): the domain is l > 0, and below 1 mm the NID point
+  /// sits on the wheel axis for any physical robot.
+  static constexpr double kMinimumL = 1e-3;
+
   void check_parameters(const Param& p) const { detail::require_positive("l", p(0)); }
+
+  /// The solver intersects its bounds on l with [kMinimumL, ∞).
+  Param parameter_lower_bound() const { return Param::Constant(kMinimumL); }
 
   /// Unicycle input [v, w] (m/s, rad/s) of the NID tracking controller at pose x, time t.
   Eigen::Vector2d control(const State& x, double l, double t) const {

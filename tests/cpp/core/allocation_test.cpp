@@ -1,4 +1,6 @@
 // SPDX-License-Identifier: MIT
+// Eigen checks its own heap use in this binary: any malloc while disallowed asserts.
+#define EIGEN_RUNTIME_NO_MALLOC
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -17,8 +19,15 @@ void* operator new(std::size_t size) {
   if (void* p = std::malloc(size ? size : 1)) return p;
   throw std::bad_alloc();
 }
+void* operator new[](std::size_t size) { return operator new(size); }
+void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
+  ++g_allocations;
+  return std::malloc(size ? size : 1);
+}
 void operator delete(void* p) noexcept { std::free(p); }
 void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
 
 namespace {
 
@@ -32,10 +41,12 @@ TEST(Rk4Sweep, MakesNoHeapAllocationPerCall) {
   sweep.evaluate(nidmpc::testing::kPoseA, 0.0, param(0.1), 1.0);  // warm-up
   const long before = g_allocations.load();
   double sink = 0.0;
+  Eigen::internal::set_is_malloc_allowed(false);
   for (int i = 0; i < 100; ++i) {
     sink += sweep.evaluate(nidmpc::testing::kPoseB, 0.01 * i, param(0.1 + 0.001 * i), 1.0).cost;
     sink += sweep.evaluate_cost(nidmpc::testing::kPoseA, 0.0, param(0.2), 2.0);
   }
+  Eigen::internal::set_is_malloc_allowed(true);
   EXPECT_EQ(g_allocations.load() - before, 0);
   EXPECT_GT(sink, 0.0);
 }
@@ -47,11 +58,24 @@ TEST(Solver, OnlineStepWithRk4MakesNoHeapAllocation) {
     nidmpc::Solver<Rk4Sweep<Paper>> solver(nidmpc::testing::paper_bounds(method), problem, 50);
     solver.solve(nidmpc::testing::kPoseA, 0.0, param(0.078), 1.0);
     const long before = g_allocations.load();
+    Eigen::internal::set_is_malloc_allowed(false);
     for (int i = 0; i < 50; ++i) {
       solver.step(Eigen::Vector3d(0.4, 0.001 * i, M_PI / 2), 0.033 * i, 3);
     }
+    Eigen::internal::set_is_malloc_allowed(true);
     EXPECT_EQ(g_allocations.load() - before, 0);
   }
+}
+
+TEST(AllocationCounter, EigenGuardIsActiveInThisBinary) {
+  // set_is_malloc_allowed only checks when eigen_assert is compiled in (see CMakeLists.txt).
+  EXPECT_DEATH(
+      {
+        Eigen::internal::set_is_malloc_allowed(false);
+        Eigen::VectorXd v(100);
+        v.setZero();
+      },
+      "");
 }
 
 TEST(AllocationCounter, CountsAnAllocation) {

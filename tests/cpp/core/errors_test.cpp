@@ -101,7 +101,7 @@ TEST(BadInput, BadProfilesAndWeightsThrow) {
 
 TEST(IntegrationFailure, CvodesFailureThrowsIntegrationErrorWithTheFlag) {
   nidmpc::CvodesSettings settings;
-  settings.max_steps = 2;  // far too few for a 4 s horizon
+  settings.max_steps = 20;  // far too few for a 4 s horizon, enough for 0.1 s
   CvodesSweep<Paper> sweep(kProblem, settings);
   try {
     sweep.evaluate(kPoseA, 0.0, param(0.1), 4.0);
@@ -110,10 +110,10 @@ TEST(IntegrationFailure, CvodesFailureThrowsIntegrationErrorWithTheFlag) {
     EXPECT_EQ(e.flag(), CV_TOO_MUCH_WORK);
     EXPECT_NE(std::string(e.what()).find("CV_TOO_MUCH_WORK"), std::string::npos) << e.what();
   }
-  // The sweep stays usable after a failure.
-  nidmpc::CvodesSettings good;
-  CvodesSweep<Paper> fresh(kProblem, good);
-  EXPECT_NO_THROW(fresh.evaluate(kPoseA, 0.0, param(0.1), 1.0));
+  // The same sweep stays usable after a failure, for a horizon its step budget covers.
+  const auto& r = sweep.evaluate(kPoseA, 0.0, param(0.1), 0.1);
+  EXPECT_TRUE(std::isfinite(r.cost));
+  EXPECT_TRUE(std::isfinite(r.grad_dt));
 }
 
 // A problem whose dynamics blow up: the sweeps must throw, never return NaN silently.

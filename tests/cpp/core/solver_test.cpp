@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: MIT
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "nidmpc/nidmpc.hpp"
 #include "test_problems.hpp"
 
@@ -129,6 +131,76 @@ TEST(ProjectedBfgs, SolvesTheSecondSystemToAStationaryPoint) {
     p = p.cwiseMax(settings.p_lower).cwiseMin(settings.p_upper);
     EXPECT_GE(sweep.evaluate_cost(Eigen::Vector2d(1.0, 0.0), 0.0, p, r.dt + dz(2)), r.cost - 1e-12);
   }
+}
+
+}  // namespace
+
+namespace {
+
+TEST(GradientDescent, ZeroIterationsTakeNoStep) {
+  auto settings = paper_bounds(SolverMethod::kGradientDescent);
+  settings.max_iterations = 0;
+  Solver<Rk4Sweep<Paper>> solver(settings, kProblem, 50);
+  const auto& r = solver.solve(kPoseB, 0.0, param(0.1), 1.0);
+  EXPECT_EQ(r.iterations, 0);
+  EXPECT_DOUBLE_EQ(r.p(0), 0.1);
+  EXPECT_DOUBLE_EQ(r.dt, 1.0);
+  EXPECT_EQ(r.status, SolverStatus::kMaxIterations);
+  const auto& online = solver.step(kPoseA, 0.5, 0);
+  EXPECT_DOUBLE_EQ(online.p(0), 0.1);
+  EXPECT_DOUBLE_EQ(online.dt, 1.0);
+}
+
+TEST(ProjectedBfgs, DoesNotStallWhereTheCostIsConcaveInTheHorizon) {
+  // From here ∂J/∂Δt grows more negative with Δt (J concave along Δt) while l sits at its
+  // bound: a curvature-only quasi-Newton step crawls at Alg. 1's pace (found in review).
+  const Eigen::Vector3d pose(-0.12575617, -0.24548837, 0.9630004);
+  Solver<CvodesSweep<Paper>> solver(paper_bounds(SolverMethod::kProjectedBfgs), kProblem);
+  const auto& r = solver.solve(pose, 0.0, param(0.078), 1.0);
+  EXPECT_EQ(r.status, SolverStatus::kConverged);
+  EXPECT_DOUBLE_EQ(r.p(0), 0.5);
+  EXPECT_NEAR(r.dt, 4.1354, 2e-3);
+  EXPECT_LT(r.sweeps, 100);
+}
+
+TEST(Solver, WithoutALowerBoundNeverStepsOutOfTheDomainOfL) {
+  nidmpc::SolverSettings settings;  // no lower bound on l: the problem's l >= 1 mm still holds
+  settings.p_upper = Eigen::VectorXd::Constant(1, 0.5);
+  settings.dt_upper = 5.0;
+  for (auto method : {SolverMethod::kProjectedBfgs, SolverMethod::kGradientDescent}) {
+    settings.method = method;
+    settings.gamma_p = 0.05;  // large enough that unprojected Alg. 1 steps leave l > 0
+    settings.max_iterations = 200;
+    Solver<Rk4Sweep<Paper>> solver(settings, kProblem, 50);
+    for (int i = 0; i < 20; ++i) {
+      const Eigen::Vector3d pose(0.05 * i - 0.5, 0.3 * std::sin(i), 0.3 * i);
+      const auto& r = solver.solve(pose, 0.0, param(0.02), 0.5);
+      EXPECT_GE(r.p(0), Paper::kMinimumL);
+      EXPECT_TRUE(std::isfinite(r.cost));
+    }
+  }
+}
+
+TEST(ProjectedBfgs, BacksOffFromTrialPointsThatCannotBeIntegrated) {
+  nidmpc::SolverSettings settings;  // unbounded above: long trial horizons make RK4 blow up
+  settings.max_iterations = 50;
+  Solver<Rk4Sweep<Paper>> solver(settings, kProblem, 20);
+  for (int i = 0; i < 10; ++i) {
+    const Eigen::Vector3d pose(0.1 * i - 0.5, 0.2 * std::cos(i), 0.6 * i);
+    const auto& r = solver.solve(pose, 0.0, param(0.05), 1.0);
+    EXPECT_TRUE(std::isfinite(r.cost));
+    EXPECT_GE(r.p(0), Paper::kMinimumL);
+  }
+}
+
+TEST(Solver, MaxSweepsBoundsTheWorkOfOneCall) {
+  auto settings = paper_bounds(SolverMethod::kProjectedBfgs);
+  settings.max_sweeps = 3;
+  settings.tolerance = 1e-12;
+  Solver<Rk4Sweep<Paper>> solver(settings, kProblem, 50);
+  const auto& r = solver.solve(kPoseB, 0.0, param(0.078), 1.0);
+  EXPECT_EQ(r.status, SolverStatus::kSweepLimit);
+  EXPECT_LE(r.sweeps, 3 + settings.max_expansions);
 }
 
 }  // namespace
