@@ -15,6 +15,19 @@
 #include <string>
 #include <vector>
 
+#include "floor_rk4.hpp"
+
+#ifdef NIDMPC_BENCH_CASADI_RK4
+// CasADi's generated C of the RK4-50 value and gradient (bench/casadi_peers.py writes it;
+// bench/run.py passes it to CMake), compiled -O3 into this binary so that it is timed in the
+// same process as nidmpc and the floor, interleaved with them.
+extern "C" {
+int rk4_vg(const double** arg, double** res, long long int* iw, double* w, int mem);
+int rk4_vg_work(long long int* sz_arg, long long int* sz_res, long long int* sz_iw,
+                long long int* sz_w);
+}
+#endif
+
 namespace {
 
 using Problem = nidmpc::TrackingProblem<>;
@@ -173,6 +186,49 @@ void BM_CvodesSweep(benchmark::State& st) {
   }
 }
 BENCHMARK(BM_CvodesSweep)->ArgNames({"x0"})->Arg(0)->Arg(1);
+
+// The hand-written floor (floor_rk4.hpp), timed here too so that the ratio to it is taken in
+// the same process with interleaved repetitions.
+void BM_FloorRk4(benchmark::State& st) {
+  nidmpc_bench::FloorRk4 floor(kRk4Steps);
+  const State x = state_of(static_cast<int>(st.range(0)));
+  const double x0[3] = {x(0), x(1), x(2)};
+  double l = 0.1;
+  for (auto _ : st) {
+    benchmark::DoNotOptimize(l);
+    auto g = floor.evaluate(x0, 0.0, l, 1.0);
+    benchmark::DoNotOptimize(g);
+  }
+}
+BENCHMARK(BM_FloorRk4)->ArgNames({"x0"})->Arg(0)->Arg(1);
+
+#ifdef NIDMPC_BENCH_CASADI_RK4
+void BM_CasadiGeneratedRk4(benchmark::State& st) {
+  long long int sz_arg, sz_res, sz_iw, sz_w;
+  rk4_vg_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  std::vector<const double*> arg(static_cast<std::size_t>(sz_arg) + 4, nullptr);
+  std::vector<double*> res(static_cast<std::size_t>(sz_res) + 2, nullptr);
+  std::vector<long long int> iw(static_cast<std::size_t>(sz_iw) + 1);
+  std::vector<double> w(static_cast<std::size_t>(sz_w) + 1);
+  const State x = state_of(static_cast<int>(st.range(0)));
+  const double x0[3] = {x(0), x(1), x(2)}, t0 = 0.0, dt = 1.0;
+  double l = 0.1, j = 0.0, g[2] = {0.0, 0.0};
+  arg[0] = x0;
+  arg[1] = &t0;
+  arg[2] = &l;
+  arg[3] = &dt;
+  res[0] = &j;
+  res[1] = g;
+  for (auto _ : st) {
+    benchmark::DoNotOptimize(l);
+    rk4_vg(arg.data(), res.data(), iw.data(), w.data(), 0);
+    benchmark::DoNotOptimize(j);
+    benchmark::DoNotOptimize(g);
+  }
+  st.counters["J"] = j;
+}
+BENCHMARK(BM_CasadiGeneratedRk4)->ArgNames({"x0"})->Arg(0)->Arg(1);
+#endif
 
 // Cost growth against the horizon dt (ms in the argument): value and gradient at l = 0.1.
 void BM_Rk4SweepVsDt(benchmark::State& st) {

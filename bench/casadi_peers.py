@@ -482,9 +482,11 @@ def main() -> int:
     c_file = gen_dir / "rk4_vg.c"
     cg = ca.CodeGenerator("rk4_vg.c", {"with_header": False})
     cg.add(rk_vg)
-    c_file.write_text(cg.dump())
     so_file = gen_dir / "rk4_vg.so"
-    compile_shared(c_file, so_file)
+    source = cg.dump()
+    if not c_file.exists() or c_file.read_text() != source or not so_file.exists():
+        c_file.write_text(source)  # unchanged source keeps its mtime: no rebuild downstream
+        compile_shared(c_file, so_file)
     rk_vg_ext = ca.external("rk4_vg", str(so_file))
     figures["check_rk4_generated"] = check_gradients(rk_vg_ext, "rk4-50 gen C", 1e-5)
 

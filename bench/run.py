@@ -57,7 +57,8 @@ def out_of(cmd: list[str]) -> str:
         return ""
 
 
-def build() -> None:
+def build(casadi_c: Path | None) -> None:
+    """Configure and build the C++ benchmarks; casadi_c: CasADi's generated RK4 C to link in."""
     sh(
         [
             "cmake",
@@ -72,6 +73,7 @@ def build() -> None:
             "-DNIDMPC_BUILD_PYTHON=OFF",
             "-DNIDMPC_BUILD_EMULATOR=OFF",
             "-DCMAKE_BUILD_TYPE=Release",
+            f"-DNIDMPC_BENCH_CASADI_C={casadi_c if casadi_c and casadi_c.exists() else ''}",
         ],
         stdout=subprocess.DEVNULL,
     )
@@ -90,6 +92,7 @@ def google_benchmark(exe: Path, reps: int, min_time: float, name: str) -> dict[s
             f"--benchmark_repetitions={reps}",
             "--benchmark_report_aggregates_only",
             f"--benchmark_min_time={min_time}",
+            "--benchmark_enable_random_interleaving=true",
             "--benchmark_format=json",
             f"--benchmark_out={json_file}",
             "--benchmark_out_format=json",
@@ -271,8 +274,10 @@ def build_table(
 ) -> Table:
     t = Table()
     fr = floor["rows"]
-    floor_ns = fr["BM_FloorRk4ValueGrad/A/50"]["cpu_ns"]
     nr = nid["rows"] if nid else {}
+    # The floor and CasADi's generated C timed inside bench_nidmpc (same process, interleaved
+    # repetitions) when present; else the floor's own binary and CasADi's C loop.
+    floor_ns = nr.get("BM_FloorRk4/x0:0", fr["BM_FloorRk4ValueGrad/A/50"])["cpu_ns"]
 
     def ns(name: str) -> float | None:
         return nr[name]["cpu_ns"] if name in nr else None
@@ -299,12 +304,15 @@ def build_table(
     # 2. RK4-50 value and gradient.
     ours = ns("BM_Rk4Sweep/steps:50/x0:0")
     gen_c, gen_py = ev.get("rk4_value_grad_generated_c_loop"), ev.get("rk4_value_grad_generated")
+    where = "C loop"
+    if "BM_CasadiGeneratedRk4/x0:0" in nr:
+        gen_c, where = nr["BM_CasadiGeneratedRk4/x0:0"]["cpu_ns"], "called from C++, same process"
     if ours and gen_c:
         r = gen_c / ours
         t.add(
             "RK4-50 value+gradient, dt = 1, x0 = A",
             fmt_t(ours),
-            f"CasADi generated C -O3 {fmt_t(gen_c)} (C loop)",
+            f"CasADi generated C -O3 {fmt_t(gen_c)} ({where})",
             f"{r:.2f}x faster",
             "≥ 2x",
             verdict(r >= 2, f"{r:.2f}x; needs {2 / r:.2f}x less time"),
@@ -547,13 +555,6 @@ def main() -> int:
     start = time.time()
     info = machine()
     print("machine:", info)
-    if not args.no_build:
-        build()
-    reps, min_time = (3, 0.05) if args.quick else (7, 0.2)
-    floor = google_benchmark(BUILD / "bench" / "bench_floor_rk4", reps, min_time, "floor_rk4")
-    nid_exe = BUILD / "bench" / "bench_nidmpc"
-    nid = google_benchmark(nid_exe, reps, min_time, "nidmpc") if nid_exe.exists() else None
-
     cas = None
     if not args.skip_casadi:
         try:
@@ -569,6 +570,13 @@ def main() -> int:
             cas = json.loads((OUT / "casadi_peers.json").read_text())
         except ImportError:
             print("casadi is not installed (pip install '.[bench]'): peers skipped")
+    if not args.no_build:
+        build(HERE / "out" / "casadi_gen" / "rk4_vg.c" if cas else None)
+    reps, min_time = (3, 0.05) if args.quick else (11, 0.1)
+    floor = google_benchmark(BUILD / "bench" / "bench_floor_rk4", reps, min_time, "floor_rk4")
+    nid_exe = BUILD / "bench" / "bench_nidmpc"
+    nid = google_benchmark(nid_exe, reps, min_time, "nidmpc") if nid_exe.exists() else None
+
     py = None
     if not args.skip_python:
         env = dict(os.environ, PYTHONPATH=str(ROOT / "python"))
@@ -665,9 +673,11 @@ def render_doc(
         " scaling (s ∈ [0, 1], x' = dt f(x, l, t0 + s dt), cost a quadrature), rtol 1e-6,"
         " atol 1e-9, gradient by reverse mode (CVODES adjoint); (b) RK4 single shooting with 50"
         " steps in SX, as interpreted Functions and as generated C compiled with `gcc -O3` and"
-        " loaded back with `casadi.external` (the same C is also timed in a C loop, without"
-        " Python call overhead). Solves: `ipopt` and `sqpmethod` (qrqp) with the exact Hessian on"
-        " RK4-50 (interpreted and generated C, `generate_dependencies`), and L-BFGS on CVODES.",
+        " loaded back with `casadi.external`; the same C, compiled -O3 into bench_nidmpc, is"
+        " also timed from C++ beside nidmpc and the floor, in the same process with randomly"
+        " interleaved repetitions, free of Python call overhead. Solves: `ipopt` and"
+        " `sqpmethod` (qrqp) with the exact Hessian on RK4-50 (interpreted and generated C,"
+        " `generate_dependencies`), and L-BFGS on CVODES.",
         "",
         "## Targets (issue 7)",
         "",
@@ -773,8 +783,12 @@ def notes(
             "",
         ]
     rk = cpu("BM_Rk4Sweep/steps:50/x0:0")
-    fl = floor["rows"].get("BM_FloorRk4ValueGrad/A/50", {}).get("cpu_ns")
-    gen_c = ev.get("rk4_value_grad_generated_c_loop")
+    fl = nr.get("BM_FloorRk4/x0:0", floor["rows"].get("BM_FloorRk4ValueGrad/A/50", {})).get(
+        "cpu_ns"
+    )
+    gen_c = nr.get("BM_CasadiGeneratedRk4/x0:0", {}).get(
+        "cpu_ns", ev.get("rk4_value_grad_generated_c_loop")
+    )
     if rk and fl:
         text = (
             f"- **RK4 sweep.** nidmpc's Rk4Sweep takes {fmt_t(rk)} against the hand-written"
@@ -783,7 +797,7 @@ def notes(
         )
         if gen_c:
             text += (
-                f" CasADi's generated C, timed in a C loop, takes {fmt_t(gen_c)}, that is"
+                f" CasADi's generated C, called from C, takes {fmt_t(gen_c)}, that is"
                 f" {gen_c / fl:.2f}x the floor: gcc -O3 on CasADi's straight-line SX code is"
                 " as good as the hand-written sweep. Since the floor bounds every RK4 backend,"
                 " '2x faster than CasADi's generated C' cannot be met by any RK4-50 backend when"
