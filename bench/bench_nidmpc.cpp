@@ -257,7 +257,7 @@ void cold_solve(benchmark::State& st, SolverT& solver) {
   const Param p0 = param(kColdL);
   for (auto _ : st) benchmark::DoNotOptimize(solver.solve(x0, 0.0, p0, kColdDt).cost);
   const auto& r = solver.result();
-  st.counters["iterations"] = r.iterations;
+  st.counters["solver_iterations"] = r.iterations;
   st.counters["sweeps"] = r.sweeps;
   st.counters["rel_err"] =
       std::abs(accurate_cost(x0, 0.0, r.p(0), r.dt) - optimum_of(which)) / optimum_of(which);
@@ -303,7 +303,7 @@ void online_tick(benchmark::State& st, SolverT& solver, int max_iterations) {
     converged += r.status == nidmpc::SolverStatus::kConverged;
     ++ticks;
   }
-  st.counters["iterations"] = static_cast<double>(iterations) / ticks;
+  st.counters["solver_iterations"] = static_cast<double>(iterations) / ticks;
   st.counters["sweeps"] = static_cast<double>(sweeps) / ticks;
   st.counters["converged"] = static_cast<double>(converged) / ticks;
 }

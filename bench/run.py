@@ -434,7 +434,8 @@ def growth_section(
     md = []
     dts = [100, 200, 500, 1000, 2000, 5000, 10000]
     rows = [
-        "| dt (s) | nidmpc RK4-50 | nidmpc CVODES | CasADi CVODES | CasADi RK4-50 gen. C |",
+        "| dt (s) | nidmpc RK4-50 | nidmpc CVODES | CasADi CVODES |"
+        " CasADi RK4-50 gen. C (from Python) |",
         "|---|---|---|---|---|",
     ]
     cvg = cas.get("eval_vs_dt_ns", {}) if cas else {}
@@ -450,7 +451,7 @@ def growth_section(
         "nidmpc RK4-50": [nr.get(f"BM_Rk4SweepVsDt/dt_ms:{m}", {}).get("cpu_ns") for m in dts],
         "nidmpc CVODES": [nr.get(f"BM_CvodesSweepVsDt/dt_ms:{m}", {}).get("cpu_ns") for m in dts],
         "CasADi CVODES": [cvg.get(str(m / 1000), {}).get("cvodes_value_grad") for m in dts],
-        "CasADi RK4-50 gen. C": [
+        "CasADi RK4-50 gen. C (Python)": [
             cvg.get(str(m / 1000), {}).get("rk4_value_grad_generated") for m in dts
         ],
     }
@@ -797,13 +798,21 @@ def notes(
         )
         if gen_c:
             text += (
-                f" CasADi's generated C, called from C, takes {fmt_t(gen_c)}, that is"
-                f" {gen_c / fl:.2f}x the floor: gcc -O3 on CasADi's straight-line SX code is"
-                " as good as the hand-written sweep. Since the floor bounds every RK4 backend,"
-                " '2x faster than CasADi's generated C' cannot be met by any RK4-50 backend when"
-                " CasADi's C is called from C; it is met against CasADi's generated C called"
-                f" from Python ({fmt_t(ev.get('rk4_value_grad_generated'))} per call, where the"
-                " issue's 12 µs figure most likely comes from)."
+                f" CasADi's generated C, called from C, takes {fmt_t(gen_c)}, {gen_c / fl:.2f}x"
+                " the floor: gcc -O3 on CasADi's straight-line SX code comes close to the"
+                f" hand-written sweep. 2x faster than it means {fmt_t(gen_c / 2)}, which is"
+                f" {gen_c / 2 / fl:.2f}x the floor's time"
+            )
+            text += (
+                ": below the floor, so no RK4-50 backend doing the floor's work can meet that"
+                " target against CasADi's C called from C."
+                if gen_c / 2 < fl
+                else ", leaving nidmpc's sweep no more than that over the floor."
+            )
+            text += (
+                " Against CasADi's generated C called from Python"
+                f" ({fmt_t(ev.get('rk4_value_grad_generated'))} per call, where the issue's 12 µs"
+                " figure most likely comes from) the target is met."
             )
         out += [text, ""]
     cold = [cpu(f"BM_ColdSolveRk4/x0:{i}/steps:50") for i in (0, 1)]
@@ -828,7 +837,7 @@ def notes(
         ]
     tick = [cpu(f"BM_OnlineTickRk4/x0:{i}") for i in (0, 1)]
     if all(tick):
-        its = [counter(f"BM_OnlineTickRk4/x0:{i}", "iterations") for i in (0, 1)]
+        its = [counter(f"BM_OnlineTickRk4/x0:{i}", "solver_iterations") for i in (0, 1)]
         sw = [counter(f"BM_OnlineTickRk4/x0:{i}", "sweeps") for i in (0, 1)]
         out += [
             f"- **Online tick.** A converged tick takes {its[0]:.1f} and {its[1]:.1f} BFGS"
