@@ -606,6 +606,7 @@ def main() -> int:
     table = build_table(nid, floor, cas, py)
     print()
     print(table.text())
+    spread = record_history(table, args.quick)
     growth_md, series = growth_section(nid, cas, py)
     cvodes_missed = any(r[0].startswith("CVODES") and r[5] != "yes" for r in table.rows)
     profile = profile_cvodes(nid_exe) if (cvodes_missed and nid_exe.exists()) else ""
@@ -618,11 +619,47 @@ def main() -> int:
         plotted = plot(series)
         DOC.write_text(
             render_doc(
-                info, table, growth_md, floor, nid, cas, py, profile, plotted, args.quick, elapsed
+                info,
+                table,
+                growth_md,
+                floor,
+                nid,
+                cas,
+                py,
+                profile,
+                plotted,
+                args.quick,
+                elapsed,
+                spread,
             )
         )
         print("wrote", DOC, "and" if plotted else "", PLOT if plotted else "")
     return 0
+
+
+def record_history(table: Table, quick: bool) -> dict[str, tuple[float, float, int]]:
+    """Append this run's ratios to bench/out/history.jsonl; return measure -> (min, max, runs)
+    over the full (not --quick) runs recorded on this machine."""
+    history = OUT / "history.jsonl"
+    ratios = {}
+    for row in table.rows:
+        m = re.match(r"([+-]?[\d.]+)", row[3])
+        if m:
+            ratios[row[0].strip()] = float(m.group(1))
+    if not quick:
+        with history.open("a") as f:
+            f.write(json.dumps({"time": time.time(), "ratios": ratios}) + "\n")
+    runs = (
+        [json.loads(ln)["ratios"] for ln in history.read_text().splitlines()]
+        if (history.exists())
+        else []
+    )
+    out = {}
+    for key in ratios:
+        vals = [r[key] for r in runs if key in r]
+        if vals:
+            out[key] = (min(vals), max(vals), len(vals))
+    return out
 
 
 def render_doc(
@@ -637,6 +674,7 @@ def render_doc(
     plotted: bool,
     quick: bool,
     elapsed: float,
+    spread: dict[str, tuple[float, float, int]] | None = None,
 ) -> str:
     nr = nid["rows"] if nid else {}
     lines = [
@@ -685,6 +723,18 @@ def render_doc(
         table.markdown(),
         "",
     ]
+    if spread and max(v[2] for v in spread.values()) > 1:
+        lines += [
+            "### Run-to-run spread",
+            "",
+            "The same ratios over every full run recorded on this machine (bench/out/"
+            "history.jsonl), to show how far one run's figures can be trusted:",
+            "",
+            "| measure | min | max | runs |",
+            "|---|---|---|---|",
+        ]
+        lines += [f"| {k} | {lo:g} | {hi:g} | {n} |" for k, (lo, hi, n) in spread.items()]
+        lines.append("")
     misses = [r for r in table.rows if r[5] not in ("yes", "n/a")]
     if misses:
         lines += ["### Where a target is missed", ""]
