@@ -889,13 +889,20 @@ def notes(
     if all(tick):
         its = [counter(f"BM_OnlineTickRk4/x0:{i}", "solver_iterations") for i in (0, 1)]
         sw = [counter(f"BM_OnlineTickRk4/x0:{i}", "sweeps") for i in (0, 1)]
+        warm = min(
+            (v[k]["warm_ns"] for v in (cas or {}).get("solves", {}).values() for k in ("A", "B")),
+            default=float("nan"),
+        )
+        warm_budget = f"{warm / 20 / (tick[0] / sw[0]):.1f}"
         out += [
             f"- **Online tick.** A converged tick takes {its[0]:.1f} and {its[1]:.1f} BFGS"
-            f" iterations ({sw[0]:.1f} and {sw[1]:.1f} sweeps) on average over the closed loop,"
-            " although l sits at its bound and only dt moves, a one-dimensional problem that a"
-            " warm-started Newton or secant step on dt would finish in one or two sweeps. 20x"
-            " CasADi's warm solve leaves about one sweep per tick; the sweep count, not the"
-            " sweep, is what to improve. The paper's one fixed step per tick"
+            f" iterations ({sw[0]:.1f} and {sw[1]:.1f} sweeps) on average over the closed loop"
+            " (l sits at its bound and only dt moves). At about"
+            f" {fmt_t(tick[0] / sw[0])} per sweep, 20x CasADi's warm solve leaves"
+            f" {warm_budget} sweeps per tick: a tick that moves and then confirms convergence"
+            " already takes two, so the target needs either one sweep per tick (accept the"
+            " step when the predicted change is below tolerance) or a sweep near the floor's"
+            " time. The paper's one fixed step per tick"
             f" (BM_OnlineTickRk4OneStep) costs {fmt_t(cpu('BM_OnlineTickRk4OneStep/x0:0'))} but"
             " does not converge each tick.",
             "",
