@@ -52,7 +52,25 @@ struct ProblemTypes {
 //   double horizon_cost(double dt) const;                 C(Δt)
 //   double horizon_cost_derivative(double dt) const;      C'(Δt)
 // dynamics and derivatives must not allocate (write into the given objects), so that the RK4
-// backend stays allocation-free.
+// backend stays allocation-free. Optionally, a problem whose time dependence is costly declares
+//   struct TimeTerms; void time_terms(double t, TimeTerms& tt) const;
+// and overloads of dynamics and derivatives taking `const TimeTerms&` instead of t; the RK4
+// backend then computes the time terms once per distinct stage time (two per step, not four).
+template <class P, class = void>
+struct HasTimeTerms : std::false_type {};
+template <class P>
+struct HasTimeTerms<P, std::void_t<typename P::TimeTerms>> : std::true_type {};
+
+/// What a problem's dynamics take for time: its TimeTerms when it declares them, else t.
+template <class P, bool = HasTimeTerms<P>::value>
+struct TimeOf {
+  using type = double;
+};
+template <class P>
+struct TimeOf<P, true> {
+  using type = typename P::TimeTerms;
+};
+
 template <class P>
 using ProblemTypesOf = ProblemTypes<P::kStateDim, P::kParamDim>;
 

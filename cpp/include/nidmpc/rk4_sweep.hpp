@@ -2,6 +2,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <utility>
 #include <vector>
 
 #include "nidmpc/detail/validate.hpp"
@@ -60,10 +61,10 @@ class Rk4Sweep {
     double q = 0.0, cost = 0.0;
     x_ = x0;
     for (int k = 0; k < steps_; ++k) {
-      const double tk = t0 + k * h;
+      begin_step(t0, h, k);
       stage_x_ = x_;
       for (int i = 0; i < 4; ++i) {
-        problem_.dynamics(stage_x_, p, tk + kC[i] * h, f_, cost);
+        problem_.dynamics(stage_x_, p, times_[kStageTime[i]], f_, cost);
         q += kB[i] * cost;
         bar_stage_[i] = f_;
         if (i < 3) stage_x_ = x_ + (kC[i + 1] * h) * f_;
@@ -86,11 +87,11 @@ class Rk4Sweep {
     double q = 0.0;
     x_ = x0;
     for (int k = 0; k < steps_; ++k) {
-      const double tk = t0 + k * h;
+      begin_step(t0, h, k);
       stage_x_ = x_;
       Derivs* d = &stages_[4 * static_cast<std::size_t>(k)];
       for (int i = 0; i < 4; ++i) {
-        problem_.derivatives(stage_x_, p, tk + kC[i] * h, d[i]);
+        problem_.derivatives(stage_x_, p, times_[kStageTime[i]], d[i]);
         q += kB[i] * d[i].running_cost;
         if (i < 3) stage_x_ = x_ + (kC[i + 1] * h) * d[i].f;
       }
@@ -136,12 +137,34 @@ class Rk4Sweep {
  private:
   static constexpr double kC[4] = {0.0, 0.5, 0.5, 1.0};
   static constexpr double kB[4] = {1.0, 2.0, 2.0, 1.0};
+  static constexpr int kStageTime[4] = {0, 1, 1, 2};  // stage i is at times_[kStageTime[i]]
+
+  using Time = typename TimeOf<Problem>::type;
+
+  void set_time(double t, double& slot) const { slot = t; }
+  template <class T>
+  void set_time(double t, T& slot) const {
+    problem_.time_terms(t, slot);
+  }
+
+  // times_ = {t_k, t_k + h/2, t_k + h}, with t_k = t0 + k h; the end of step k is reused as the
+  // start of step k + 1.
+  void begin_step(double t0, double h, int k) {
+    if (k == 0) {
+      set_time(t0, times_[0]);
+    } else {
+      std::swap(times_[0], times_[2]);
+    }
+    set_time(t0 + (k + 0.5) * h, times_[1]);
+    set_time(t0 + (k + 1) * h, times_[2]);
+  }
 
   const Problem& problem_;
   int steps_;
   std::vector<Derivs> stages_;
   State x_, stage_x_, f_, lambda_, bar_x_, bar_k_;
   State bar_stage_[4];
+  Time times_[3]{};
   Param p_work_;
   Result result_;
 };

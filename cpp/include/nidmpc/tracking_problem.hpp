@@ -62,22 +62,47 @@ class TrackingProblem {
 
   /// Unicycle input [v, w] (m/s, rad/s) of the NID tracking controller at pose x, time t.
   Eigen::Vector2d control(const State& x, double l, double t) const {
+    TimeTerms tt;
+    time_terms(t, tt);
     Terms q;
-    terms(x, l, t, q);
+    terms(x, l, tt, q);
     return {q.v, q.w};
   }
 
+  /// The part of f and L that depends on time only: the reference r(t), ṙ(t), r̈(t). A sweep
+  /// that evaluates several states at one time (RK4's two middle stages, and the end of one step
+  /// and the start of the next) computes it once per time.
+  struct TimeTerms {
+    Eigen::Vector2d r, rdot, rddot;
+  };
+
+  void time_terms(double t, TimeTerms& tt) const {
+    reference_.evaluate(t, tt.r, tt.rdot, tt.rddot);
+  }
+
   void dynamics(const State& x, const Param& p, double t, State& f, double& cost) const {
+    TimeTerms tt;
+    time_terms(t, tt);
+    dynamics(x, p, tt, f, cost);
+  }
+
+  void derivatives(const State& x, const Param& p, double t, Derivs& d) const {
+    TimeTerms tt;
+    time_terms(t, tt);
+    derivatives(x, p, tt, d);
+  }
+
+  void dynamics(const State& x, const Param& p, const TimeTerms& tt, State& f, double& cost) const {
     Terms q;
-    terms(x, p(0), t, q);
+    terms(x, p(0), tt, q);
     f << q.v * q.c, q.v * q.s, q.w;
     cost = wheel_weight_ * q.w * q.w + settings_.beta * p(0) * p(0);
   }
 
-  void derivatives(const State& x, const Param& p, double t, Derivs& d) const {
+  void derivatives(const State& x, const Param& p, const TimeTerms& tt, Derivs& d) const {
     const double l = p(0), k = settings_.gain;
     Terms q;
-    terms(x, l, t, q);
+    terms(x, l, tt, q);
     const double c = q.c, s = q.s, v = q.v, w = q.w;
     d.f << v * c, v * s, w;
     d.running_cost = wheel_weight_ * w * w + settings_.beta * l * l;
@@ -104,9 +129,8 @@ class TrackingProblem {
     double c, s, rho, sigma, rho_t, sigma_t, v, w;
   };
 
-  void terms(const State& x, double l, double t, Terms& q) const {
-    Eigen::Vector2d r, rdot, rddot;
-    reference_.evaluate(t, r, rdot, rddot);
+  void terms(const State& x, double l, const TimeTerms& tt, Terms& q) const {
+    const Eigen::Vector2d &r = tt.r, &rdot = tt.rdot, &rddot = tt.rddot;
     const double k = settings_.gain;
     q.c = std::cos(x(2));
     q.s = std::sin(x(2));

@@ -16,5 +16,5 @@ add_executable(core_allocation_test allocation_test.cpp)
 target_link_libraries(core_allocation_test PRIVATE nidmpc::nidmpc GTest::gtest_main)
 nidmpc_test_options(core_allocation_test)
 # eigen_assert (and with it EIGEN_RUNTIME_NO_MALLOC's check) needs NDEBUG undefined.
-target_compile_options(core_allocation_test PRIVATE -UNDEBUG)
+target_compile_options(core_allocation_test PRIVATE -UNDEBUG -Wno-mismatched-new-delete)
 gtest_discover_tests(core_allocation_test TEST_PREFIX "core." DISCOVERY_TIMEOUT 30)
