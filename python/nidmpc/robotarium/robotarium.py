@@ -6,7 +6,11 @@ what ``rps`` does (reference notes, Sec. 2.2): count boundary, collision and act
 violations on the commanded (unsaturated) velocities, clip each wheel to
 ``max_wheel_velocity``, advance the unicycle one ``time_step`` by forward Euler, wrap ``theta``.
 ``plant="sim"`` advances each robot with :class:`nidmpc.sim.DifferentialDriveSim` instead (exact
-arcs, optional pose noise and actuation delay).
+arcs, optional pose noise and actuation delay). ``plant="emulator"`` and ``plant="boards"`` run
+the robots through :mod:`nidmpc.loop` (:mod:`nidmpc.robotarium.hardware`): poses from the
+tracker, each robot's clipped wheel speeds to its board, ``step()`` paced to ``time_step`` over
+the time scale with absolute deadlines, every robot stopped at the end, on an error and at
+interpreter exit.
 
 Where ``rps`` misbehaves silently this class raises: integer or non-finite
 ``initial_conditions``, wrong shapes, unknown robot ids, calling ``step()`` without
@@ -16,10 +20,13 @@ Where ``rps`` misbehaves silently this class raises: integer or non-finite
 
 from __future__ import annotations
 
+import logging
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from types import TracebackType
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -35,7 +42,21 @@ from nidmpc.sim import (
     wheels_from_unicycle,
 )
 
-__all__ = ["Robotarium", "RunSummary"]
+if TYPE_CHECKING:
+    from nidmpc.driver import Emulator
+    from nidmpc.robotarium.hardware import LoopPlant
+
+__all__ = ["PLANTS", "Robotarium", "RunSummary"]
+
+logger = logging.getLogger(__name__)
+
+PLANTS = ("euler", "sim", "emulator", "boards")
+"""``euler`` (rps's step), ``sim`` (:mod:`nidmpc.sim`), ``emulator`` (``gritsbot-sim`` through
+:mod:`nidmpc.loop`), ``boards`` (real boards and a tracker feed through :mod:`nidmpc.loop`)."""
+
+#: How far (m, rad) measured start poses may be from ``initial_conditions`` on real boards
+#: before a warning says so (nothing drives the robots there).
+START_TOLERANCE = (0.05, 0.2)
 
 BOUNDARY_MESSAGE = "iteration(s) robots were outside the boundaries."
 COLLISION_MESSAGE = "iteration(s) where robots collided."
@@ -101,8 +122,15 @@ class Robotarium:
     ``False`` nothing graphical is imported); ``sim_in_real_time``: with a figure, pace ``step()``
     to ``time_step`` of wall time (as rps; headless runs are never paced);
     ``initial_conditions``: float poses (3, N) ``[x; y; theta]``, or empty/None for random ones
-    (``seed``). Keyword-only: ``plant`` ``"euler"`` (rps's forward Euler, default) or ``"sim"``
-    (:mod:`nidmpc.sim`, exact arcs); ``sim_settings`` for the ``"sim"`` plant (noise, delay).
+    (``seed``). Keyword-only: ``plant`` one of :data:`PLANTS`, ``"euler"`` (rps's forward
+    Euler, default), ``"sim"`` (:mod:`nidmpc.sim`, exact arcs; ``sim_settings`` for noise and
+    delay), ``"emulator"`` (``gritsbot-sim`` started at ``initial_conditions``, ``time_scale``
+    times faster than real time, extra flags ``emulator_args``; or a running ``emulator``, left
+    running) or ``"boards"`` (one serial port per robot in ``ports``, poses from the tracker feed
+    at ``tracker`` ``"host:port"``, robot ``i`` being entry ``tracker_indices[i]`` of the feed).
+    On those two, ``get_poses()`` refuses poses older than ``max_pose_age`` (s, emulated), and
+    :meth:`close` (also :meth:`call_at_scripts_end`, leaving a ``with`` block, an error inside
+    the class, interpreter exit) stops every robot.
     """
 
     # rps v2 spells the constants as upper-case class attributes; classic rps as lower-case
@@ -130,6 +158,13 @@ class Robotarium:
         plant: str = "euler",
         sim_settings: SimSettings | None = None,
         seed: int | None = None,
+        time_scale: float = 1.0,
+        emulator: Emulator | None = None,
+        emulator_args: Sequence[str] = (),
+        ports: Sequence[str] | None = None,
+        tracker: str | tuple[str, int] | None = None,
+        tracker_indices: Sequence[int] | None = None,
+        max_pose_age: float = 0.1,
     ) -> None:
         if isinstance(number_of_robots, bool) or not isinstance(
             number_of_robots, (int, np.integer)
@@ -142,11 +177,15 @@ class Robotarium:
         self.number_of_robots = int(number_of_robots)
         self.show_figure = _require_bool("show_figure", show_figure)
         self.sim_in_real_time = _require_bool("sim_in_real_time", sim_in_real_time)
-        if plant not in ("euler", "sim"):
-            raise ValueError(f"plant = {plant!r}: expected 'euler' or 'sim'")
+        if plant not in PLANTS:
+            raise ValueError(f"plant = {plant!r}: expected one of {', '.join(PLANTS)}")
         if sim_settings is not None and plant != "sim":
             raise ValueError("sim_settings is only used with plant='sim'")
+        self._check_loop_options(
+            plant, time_scale, emulator, emulator_args, ports, tracker, tracker_indices
+        )
         self.plant = plant
+        self._loop: LoopPlant | None = None
 
         # Classic rps constants (instance attributes, lower case).
         self.time_step = self.TIME_STEP
@@ -196,6 +235,18 @@ class Robotarium:
         self._checked_poses_already = False
         self._previous_render_time = time.monotonic()
 
+        if plant in ("emulator", "boards"):
+            self._loop = self._start_loop(
+                initial_conditions is None or np.asarray(initial_conditions).size == 0,
+                time_scale=time_scale,
+                emulator=emulator,
+                emulator_args=emulator_args,
+                ports=ports,
+                tracker=tracker,
+                tracker_indices=tracker_indices,
+                max_pose_age=max_pose_age,
+            )
+
         self.figure: Any = None
         self.axes: Any = None
         self._chassis: list[Any] = []
@@ -204,6 +255,106 @@ class Robotarium:
             self._init_figure()
 
     # ------------------------------------------------------------------ set-up
+
+    def _check_loop_options(
+        self,
+        plant: str,
+        time_scale: float,
+        emulator: Emulator | None,
+        emulator_args: Sequence[str],
+        ports: Sequence[str] | None,
+        tracker: str | tuple[str, int] | None,
+        tracker_indices: Sequence[int] | None,
+    ) -> None:
+        if plant not in ("emulator", "boards"):
+            given = [
+                name
+                for name, value in (
+                    ("time_scale", time_scale != 1.0),
+                    ("emulator", emulator is not None),
+                    ("emulator_args", bool(emulator_args)),
+                    ("ports", ports is not None),
+                    ("tracker", tracker is not None),
+                    ("tracker_indices", tracker_indices is not None),
+                )
+                if value
+            ]
+            if given:
+                raise ValueError(f"{', '.join(given)}: only used with plant='emulator' or 'boards'")
+            return
+        if self.number_of_robots == 0:
+            raise ValueError(f"plant = {plant!r} needs number_of_robots >= 1")
+        if (
+            isinstance(time_scale, bool)
+            or not isinstance(time_scale, (int, float))
+            or not math.isfinite(time_scale)
+            or time_scale <= 0
+        ):
+            raise ValueError(f"time_scale = {time_scale!r}: expected a positive number")
+        if plant == "emulator":
+            if ports is not None or tracker is not None or tracker_indices is not None:
+                raise ValueError(
+                    "ports, tracker and tracker_indices are for plant='boards'; the emulator "
+                    "provides its own"
+                )
+            if emulator is not None and emulator_args:
+                raise ValueError("emulator_args are for an emulator this class starts")
+            return
+        if emulator is not None or emulator_args:
+            raise ValueError("emulator and emulator_args are for plant='emulator'")
+        if time_scale != 1.0:
+            raise ValueError(f"time_scale = {time_scale!r}: real boards run at time_scale 1")
+        if ports is None or isinstance(ports, str) or len(ports) != self.number_of_robots:
+            raise ValueError(
+                f"ports = {ports!r}: expected a sequence of {self.number_of_robots} serial "
+                "ports, one per robot"
+            )
+        if tracker is None:
+            raise ValueError("plant='boards' needs tracker='host:port' (the pose feed)")
+
+    def _start_loop(self, unplaced: bool, **options: Any) -> LoopPlant:
+        from nidmpc.robotarium.hardware import LoopPlant
+
+        if self.plant == "emulator":
+            loop = LoopPlant.start_emulator(
+                self.initial_conditions,
+                period=self.time_step,
+                time_scale=float(options["time_scale"]),
+                max_pose_age=float(options["max_pose_age"]),
+                extra_args=list(options["emulator_args"]),
+                emulator=options["emulator"],
+            )
+        else:
+            loop = LoopPlant.open_boards(
+                list(options["ports"]),
+                options["tracker"],
+                period=self.time_step,
+                max_pose_age=float(options["max_pose_age"]),
+                indices=options["tracker_indices"],
+            )
+        try:
+            measured = loop.poses()
+        except BaseException:
+            loop.close()
+            raise
+        if self.plant == "boards":
+            if unplaced:
+                self.initial_conditions = measured.copy()
+            else:
+                offset = np.hypot(*(measured[:2] - self.initial_conditions[:2]))
+                turn = np.abs(np.angle(np.exp(1j * (measured[2] - self.initial_conditions[2]))))
+                far = np.flatnonzero((offset > START_TOLERANCE[0]) | (turn > START_TOLERANCE[1]))
+                if far.size:
+                    logger.warning(
+                        "robots %s stand %s m / %s rad from initial_conditions; nothing drives "
+                        "them there on plant='boards'",
+                        far.tolist(),
+                        np.round(offset[far], 3).tolist(),
+                        np.round(turn[far], 3).tolist(),
+                    )
+        self.poses = measured.copy()
+        self._measured = measured
+        return loop
 
     def _initial_conditions(self, value: ArrayLike | None, seed: int | None) -> FloatArray:
         n = self.number_of_robots
@@ -271,10 +422,17 @@ class Robotarium:
     def get_poses(self) -> FloatArray:
         """The poses (3, N) ``[x; y; theta]`` (m, m, rad), a copy; once per :meth:`step`.
 
-        With ``plant="sim"`` and pose noise, these are the measured (noisy) poses.
+        With ``plant="sim"`` and pose noise, these are the measured (noisy) poses. With
+        ``plant="emulator"`` or ``"boards"``, the tracker's newest poses; a pose older than
+        ``max_pose_age`` raises :class:`nidmpc.robotarium.hardware.StalePoseError` after every
+        robot is stopped.
         """
         if self._checked_poses_already:
             raise RuntimeError("Can only call get_poses() once per call of step().")
+        if self._loop is not None:
+            with self._stopping_on_error():
+                self._measured = self._loop.poses()
+            self.poses = self._measured.copy()
         self._called_step_already = False
         self._checked_poses_already = True
         return self._measured.copy()
@@ -314,6 +472,19 @@ class Robotarium:
         self._validate()
         self._iterations += 1
         self.applied_velocities = self._threshold(self.velocities)
+        if self._loop is not None:
+            with self._stopping_on_error():
+                # The same per-wheel clipping as the in-process plants; the board clips again.
+                wheels = np.clip(
+                    self.wheel_speeds(self.velocities),
+                    -self.max_wheel_velocity,
+                    self.max_wheel_velocity,
+                )
+                self._loop.send(wheels)
+                if self.show_figure:
+                    self._draw()
+                self._loop.wait_next()
+            return
         if self.plant == "sim":
             self._step_sim()
         else:
@@ -353,11 +524,44 @@ class Robotarium:
         self._measured[2] = np.arctan2(np.sin(self._measured[2]), np.cos(self._measured[2]))
 
     def call_at_scripts_end(self) -> RunSummary:
-        """Print the end-of-script report (estimated run time, errors) and return it."""
+        """Stop the robots (:meth:`close`), print the end-of-script report (estimated run time,
+        errors) and return it."""
+        self.close()
         summary = self.summary()
         for line in summary.lines():
             print(line)
         return summary
+
+    # ------------------------------------------------------------------ the loop's end
+
+    @property
+    def loop(self) -> LoopPlant | None:
+        """The boards, tracker and clock of ``plant="emulator"``/``"boards"`` (else None)."""
+        return self._loop
+
+    def close(self) -> list[str]:
+        """Stop every robot and close the links (and an emulator this class started); per robot
+        ``""`` or why the stop was not confirmed. Harmless twice; nothing to do on the in-process
+        plants."""
+        if self._loop is None:
+            return []
+        return self._loop.close()
+
+    def _stopping_on_error(self) -> _StopOnError:
+        return _StopOnError(self)
+
+    def __enter__(self) -> Robotarium:
+        """Return the Robotarium; leaving the block stops the robots (:meth:`close`)."""
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        """Stop every robot and close the links, whether the block ended normally or not."""
+        self.close()
 
     # ------------------------------------------------------------------ counters
 
@@ -451,3 +655,22 @@ class Robotarium:
         self._actuator_robot += exceeded
         if np.any(exceeded):
             self._actuator_iterations += 1
+
+
+class _StopOnError:
+    """Context manager: an exception inside stops the robot's plant before it propagates."""
+
+    def __init__(self, owner: Robotarium) -> None:
+        self.owner = owner
+
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if exc is not None:
+            self.owner.close()
