@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -11,7 +12,6 @@ import numpy as np
 import pytest
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
-PYTHON_DIR = Path(__file__).resolve().parents[2] / "python"
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +49,8 @@ def test_example_script_runs_from_the_command_line() -> None:
             "--iterations",
             "30",
         ],
-        env={"PYTHONPATH": str(PYTHON_DIR), "MPLBACKEND": "Agg"},
+        # The nidmpc this interpreter imports (installed, or PYTHONPATH in a developer tree).
+        env={**os.environ, "MPLBACKEND": "Agg"},
         capture_output=True,
         text=True,
         timeout=60,
