@@ -507,6 +507,49 @@ def run_meta(
     return meta
 
 
+def _tick_values(
+    poses: FloatArray,
+    age: FloatArray,
+    fresh: NDArray[np.bool_],
+    out: ControlOutput,
+    derived: Mapping[str, FloatArray],
+    commanded: FloatArray,
+    sent: FloatArray,
+    measured_wheels: FloatArray,
+    saturated: NDArray[np.bool_],
+    sent_mask: NDArray[np.bool_],
+) -> dict[str, FloatArray]:
+    """One tick's logged columns, one entry per robot; errors are NaN where the pose was stale."""
+    return {
+        "x": poses[:, 0],
+        "y": poses[:, 1],
+        "theta": poses[:, 2],
+        "pose_age": age,
+        "stale": (~fresh).astype(np.float64),
+        "r_x": out.reference[:, 0],
+        "r_y": out.reference[:, 1],
+        "rdot_x": out.reference_rate[:, 0],
+        "rdot_y": out.reference_rate[:, 1],
+        "l": out.l,
+        "dt": out.dt,
+        "xsi_x": derived["xsi"][:, 0],
+        "xsi_y": derived["xsi"][:, 1],
+        "v": out.v,
+        "w": out.w,
+        "wheel_left_cmd": commanded[:, 0],
+        "wheel_right_cmd": commanded[:, 1],
+        "wheel_left": sent[:, 0],
+        "wheel_right": sent[:, 1],
+        "wheel_left_meas": measured_wheels[:, 0],
+        "wheel_right_meas": measured_wheels[:, 1],
+        "saturated": saturated.astype(np.float64),
+        "sent": sent_mask.astype(np.float64),
+        "body_error": np.where(fresh, derived["body_error"], np.nan),
+        "nid_error": np.where(fresh, derived["nid_error"], np.nan),
+        "iterations": out.iterations,
+    }
+
+
 def _derived(poses: FloatArray, out: ControlOutput) -> dict[str, FloatArray]:
     xsi = nid_points(poses, out.l)
     return {
@@ -696,34 +739,18 @@ class ControlLoop:
             derived = _derived(last_good, out)
             overrun = time.monotonic() > clock.deadline(k + 1)
             sent_mask = np.array([s not in ("stale", "busy") for s in states])
-            values = {
-                "x": poses[:, 0],
-                "y": poses[:, 1],
-                "theta": poses[:, 2],
-                "pose_age": age,
-                "stale": (~fresh).astype(np.float64),
-                "r_x": out.reference[:, 0],
-                "r_y": out.reference[:, 1],
-                "rdot_x": out.reference_rate[:, 0],
-                "rdot_y": out.reference_rate[:, 1],
-                "l": out.l,
-                "dt": out.dt,
-                "xsi_x": derived["xsi"][:, 0],
-                "xsi_y": derived["xsi"][:, 1],
-                "v": out.v,
-                "w": out.w,
-                "wheel_left_cmd": commanded[:, 0],
-                "wheel_right_cmd": commanded[:, 1],
-                "wheel_left": sent[:, 0],
-                "wheel_right": sent[:, 1],
-                "wheel_left_meas": measured_wheels[:, 0],
-                "wheel_right_meas": measured_wheels[:, 1],
-                "saturated": saturated.astype(np.float64),
-                "sent": sent_mask.astype(np.float64),
-                "body_error": np.where(fresh, derived["body_error"], np.nan),
-                "nid_error": np.where(fresh, derived["nid_error"], np.nan),
-                "iterations": out.iterations,
-            }
+            values = _tick_values(
+                poses,
+                age,
+                fresh,
+                out,
+                derived,
+                commanded,
+                sent,
+                measured_wheels,
+                saturated,
+                sent_mask,
+            )
             log.write_tick(
                 k, t, woke - start, values, states, solve_time, lateness, latency, overrun
             )
@@ -812,34 +839,18 @@ def simulate(
             commanded, sent, saturated, _ = wheel_commands(out, robot, settings.saturation)
             applied = np.array([sim.step(wheels).applied for sim, wheels in zip(sims, sent)])
             derived = _derived(poses, out)
-            values = {
-                "x": poses[:, 0],
-                "y": poses[:, 1],
-                "theta": poses[:, 2],
-                "pose_age": np.zeros(controller.count),
-                "stale": np.zeros(controller.count),
-                "r_x": out.reference[:, 0],
-                "r_y": out.reference[:, 1],
-                "rdot_x": out.reference_rate[:, 0],
-                "rdot_y": out.reference_rate[:, 1],
-                "l": out.l,
-                "dt": out.dt,
-                "xsi_x": derived["xsi"][:, 0],
-                "xsi_y": derived["xsi"][:, 1],
-                "v": out.v,
-                "w": out.w,
-                "wheel_left_cmd": commanded[:, 0],
-                "wheel_right_cmd": commanded[:, 1],
-                "wheel_left": sent[:, 0],
-                "wheel_right": sent[:, 1],
-                "wheel_left_meas": applied[:, 0],
-                "wheel_right_meas": applied[:, 1],
-                "saturated": saturated.astype(np.float64),
-                "sent": np.ones(controller.count),
-                "body_error": derived["body_error"],
-                "nid_error": derived["nid_error"],
-                "iterations": out.iterations,
-            }
+            values = _tick_values(
+                poses,
+                np.zeros(controller.count),
+                fresh,
+                out,
+                derived,
+                commanded,
+                sent,
+                applied,
+                saturated,
+                fresh,
+            )
             log.write_tick(k, t, 0.0, values, link, solve_time, 0.0, 0.0, False)
     summary = summarize(read_log(folder / LOG_NAME), extra={"end": "completed"})
     _write_json(folder / SUMMARY_NAME, summary)
