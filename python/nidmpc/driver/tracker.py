@@ -10,10 +10,10 @@ import socket
 import threading
 import time
 from dataclasses import dataclass
-from types import TracebackType
 from typing import Any
 
 from nidmpc.driver.errors import LinkTimeout, TrackerError
+from nidmpc.driver.lifetime import Closing
 
 __all__ = ["Frame", "Tracker"]
 
@@ -79,7 +79,7 @@ def parse_frame(line: bytes) -> Frame:
     return Frame(t, seq, tuple(poses), None if wheels is None else tuple(wheels), raw)
 
 
-class Tracker:
+class Tracker(Closing):
     """Background reader of a tracker feed on ``host``:``port``.
 
     A daemon thread reads frames as they come; :meth:`newest` returns the latest with the host's
@@ -243,16 +243,3 @@ class Tracker:
             pass  # already disconnected; the reader thread exits either way
         self._sock.close()
         self._thread.join(timeout=5.0)
-
-    def __enter__(self) -> Tracker:
-        """Return the tracker itself."""
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        """Close the tracker."""
-        self.close()

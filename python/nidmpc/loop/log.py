@@ -32,12 +32,12 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import TracebackType
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from nidmpc.driver.lifetime import Closing
 from nidmpc.loop.clock import describe
 
 FloatArray = NDArray[np.float64]
@@ -108,7 +108,7 @@ def _number(value: float) -> str:
     return repr(float(value))
 
 
-class TickLog:
+class TickLog(Closing):
     """Writes ``ticks.csv`` one tick at a time: one ``write`` per tick, flushed at once.
 
     ``fsync`` also forces every tick to the disk (survives a power cut, costs a sync per tick);
@@ -164,19 +164,6 @@ class TickLog:
         if not self._file.closed:
             self._file.flush()
             self._file.close()
-
-    def __enter__(self) -> TickLog:
-        """Return the log itself."""
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        """Close the file."""
-        self.close()
 
 
 def _csv_text(text: str) -> str:
