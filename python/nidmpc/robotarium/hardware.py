@@ -21,7 +21,15 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from nidmpc.driver import GRITSBOT_X, DriverError, Emulator, LinkTimeout, Tracker, TrackerError
+from nidmpc.driver import (
+    GRITSBOT_X,
+    Board,
+    DriverError,
+    Emulator,
+    LinkTimeout,
+    Tracker,
+    TrackerError,
+)
 from nidmpc.loop import BoardFleet, Deadlines, PoseSample, TrackerPoses
 from nidmpc.robotarium._arrays import FloatArray
 
@@ -54,12 +62,29 @@ def parse_address(address: str | tuple[str, int]) -> tuple[str, int]:
     raise ValueError(f"tracker = {address!r}: expected 'host:port' or (host, port)")
 
 
+def _stop(board: Board, timeout: float) -> str:
+    """Stop one board, retried once; ``""`` or the error text."""
+    problem = ""
+    for _attempt in range(2):
+        try:
+            board.stop(timeout=timeout)
+            return ""
+        except DriverError as error:
+            problem = f"{type(error).__name__}: {error}"
+    return problem
+
+
 def _shutdown(
     fleet: BoardFleet, tracker: Tracker, emulator: Emulator | None, timeout: float, out: list[str]
 ) -> None:
     """Stop every robot, then close the boards, the tracker and ``emulator`` (if owned)."""
     try:
-        out[:] = fleet.stop_all(timeout)
+        try:
+            out[:] = fleet.stop_all(timeout)
+        except RuntimeError:
+            # At interpreter exit the fleet's worker pool is already shut down (concurrent.futures
+            # refuses new work before atexit handlers run): stop the boards one by one instead.
+            out[:] = [_stop(board, timeout) for board in fleet.boards]
         for index, problem in enumerate(out):
             if problem:
                 logger.warning(

@@ -1,0 +1,239 @@
+"""nidmpc.robotarium.Robotarium on the emulator and on boards through nidmpc.loop."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from conftest import EmulatorFactory
+from nidmpc.driver import Emulator, Tracker
+from nidmpc.robotarium import (
+    Robotarium,
+    create_si_position_controller,
+    create_si_to_uni_mapping,
+)
+from nidmpc.robotarium.hardware import StalePoseError, emulator_pose_args
+
+N = 3
+START = np.array([[-0.6, 0.0, 0.6], [0.0, 0.3, 0.0], [0.0, np.pi, 1.5]])
+GOALS = np.array([[-0.2, 0.4, 0.9], [0.4, -0.3, 0.3]])
+SCALE = 5.0
+# Constant commands that turn every wheel at 3 to 10 rad/s.
+DRIVE = np.array([[0.1, 0.1, 0.1], [1.0, -1.0, 0.5]])
+# After a stop, every wheel is below this within STOP_WITHIN s (emulated); the watchdog, which is
+# all that stops a robot nobody stops, acts only 0.5 s after the last command.
+STOPPED = 0.3
+STOP_WITHIN = 0.3
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def go_to_goal(steps: int, **plant: Any) -> tuple[np.ndarray, Robotarium]:
+    """The classic go-to-goal script; returns each NID point's final distance from its goal."""
+    r = Robotarium(number_of_robots=N, show_figure=False, initial_conditions=START, **plant)
+    si_to_uni_dyn, uni_to_si_states = create_si_to_uni_mapping()
+    controller = create_si_position_controller()
+    for _ in range(steps):
+        x = r.get_poses()
+        dxi = controller(uni_to_si_states(x), GOALS)
+        r.set_velocities(np.arange(N), si_to_uni_dyn(dxi, x))
+        r.step()
+    x = r.get_poses()
+    r.call_at_scripts_end()
+    return np.hypot(*(uni_to_si_states(x) - GOALS)), r
+
+
+def wheels_after(tracker: Tracker, t0: float, delay: float) -> tuple[float, np.ndarray]:
+    """The true wheel speeds (N, 2) of the first frame at emulated time ``t0 + delay`` or later."""
+    frame, _ = tracker.wait_for_frame(5.0, min_t=t0 + delay)
+    assert frame.wheels is not None
+    return frame.t, np.abs(np.asarray(frame.wheels))
+
+
+def drive(r: Robotarium, steps: int) -> None:
+    for _ in range(steps):
+        r.get_poses()
+        r.set_velocities(np.arange(N), DRIVE)
+        r.step()
+
+
+@pytest.mark.timeout(30)
+def test_go_to_goal_on_the_emulator_reaches_the_goals_as_in_process(gritsbot_sim: str) -> None:
+    steps = 300  # 9.9 s emulated, 2 s of wall time at time scale 5
+    reference, _ = go_to_goal(steps)
+    began = time.monotonic()
+    errors, r = go_to_goal(steps, plant="emulator", time_scale=SCALE)
+    wall = time.monotonic() - began
+    assert np.all(reference < 0.005)
+    # Wheel lag, tracker sampling and the pacing cost a little, not more.
+    assert np.all(errors < reference + 0.01), (errors, reference)
+    # Paced at 0.033 s / 5 per step with absolute deadlines.
+    assert steps * 0.033 / SCALE <= wall < steps * 0.033 / SCALE + 2.0
+    assert r.iterations == steps
+    loop = r.loop
+    assert loop is not None and loop.emulator is not None
+    assert loop.overruns < steps // 10
+    assert loop.stops == ["", "", ""]
+    assert loop.link_errors.tolist() == [0, 0, 0]
+    assert not loop.emulator.running  # the emulator it started is gone
+    with pytest.raises(RuntimeError, match="robots were stopped"):
+        r.step()
+
+
+@pytest.mark.timeout(20)
+def test_the_emulator_starts_at_the_initial_conditions(emulator: EmulatorFactory) -> None:
+    emu = emulator(N, SCALE, emulator_pose_args(START))
+    r = Robotarium(
+        number_of_robots=N,
+        show_figure=False,
+        initial_conditions=START,
+        plant="emulator",
+        emulator=emu,
+    )
+    with r:
+        np.testing.assert_allclose(r.get_poses(), START, atol=1e-6)  # 6 decimals on the feed
+    assert emu.running  # not ours to stop
+
+
+@pytest.mark.timeout(20)
+def test_call_at_scripts_end_stops_every_emulated_robot(emulator: EmulatorFactory) -> None:
+    emu = emulator(N, SCALE, emulator_pose_args(START))
+    with emu.tracker() as tracker:
+        r = Robotarium(
+            number_of_robots=N,
+            show_figure=False,
+            initial_conditions=START,
+            plant="emulator",
+            emulator=emu,
+        )
+        drive(r, 30)
+        frame, _ = tracker.wait_for_frame(1.0)
+        assert frame.wheels is not None
+        assert np.all(np.abs(frame.wheels) > 2.0), frame.wheels  # moving
+        r.call_at_scripts_end()
+        t, wheels = wheels_after(tracker, frame.t, STOP_WITHIN)
+        assert t < frame.t + 0.45  # before any watchdog
+        assert np.all(wheels < STOPPED), wheels
+        _, wheels = wheels_after(tracker, t, 0.5)
+        assert np.all(wheels == 0.0)
+    assert r.loop is not None and r.loop.stops == ["", "", ""]
+
+
+@pytest.mark.timeout(20)
+def test_a_script_that_raises_still_stops_the_robots(emulator: EmulatorFactory) -> None:
+    emu = emulator(N, SCALE, emulator_pose_args(START))
+    with emu.tracker() as tracker:
+        with pytest.raises(ZeroDivisionError):
+            with Robotarium(
+                number_of_robots=N,
+                show_figure=False,
+                initial_conditions=START,
+                plant="emulator",
+                emulator=emu,
+            ) as r:
+                drive(r, 30)
+                frame, _ = tracker.wait_for_frame(1.0)
+                assert frame.wheels is not None
+                assert np.all(np.abs(frame.wheels) > 2.0), frame.wheels
+                _ = 1 / 0
+        t, wheels = wheels_after(tracker, frame.t, STOP_WITHIN)
+        assert t < frame.t + 0.45
+        assert np.all(wheels < STOPPED), wheels
+    assert r.loop is not None and r.loop.closed
+
+
+@pytest.mark.timeout(20)
+def test_a_stalled_tracker_is_refused_and_stops_the_robots(emulator: EmulatorFactory) -> None:
+    emu = emulator(N, SCALE, emulator_pose_args(START))
+    # The feed stops (the emulator is frozen): the next get_poses refuses the old pose.
+    r = Robotarium(
+        number_of_robots=N,
+        show_figure=False,
+        initial_conditions=START,
+        plant="emulator",
+        emulator=emu,
+    )
+    drive(r, 5)
+    assert emu.pid is not None
+    os.kill(emu.pid, 19)  # SIGSTOP
+    try:
+        time.sleep(0.1)
+        with pytest.raises(StalePoseError, match="older than max_pose_age"):
+            r.get_poses()
+        assert r.loop is not None and r.loop.closed
+    finally:
+        os.kill(emu.pid, 18)  # SIGCONT
+
+
+@pytest.mark.timeout(30)
+def test_boards_and_tracker_stop_at_interpreter_exit(emulator: EmulatorFactory) -> None:
+    # The same emulator seen as real boards (ports, tracker address) from a script that dies of
+    # an uncaught exception; time scale 1 as on real boards.
+    emu = emulator(N, 1.0, emulator_pose_args(START))
+    host, port = emu.tracker_address
+    script = textwrap.dedent(
+        f"""
+        import numpy as np
+        from nidmpc.robotarium import Robotarium
+        r = Robotarium(number_of_robots={N}, show_figure=False, plant="boards",
+                       ports={emu.devices!r}, tracker="{host}:{port}")
+        for _ in range(20):
+            r.get_poses()
+            r.set_velocities(np.arange({N}), np.array({DRIVE.tolist()!r}))
+            r.step()
+        raise SystemError("the script fails here")
+        """
+    )
+    env = dict(os.environ, PYTHONPATH=str(REPO / "python"))
+    with emu.tracker() as tracker:
+        done = subprocess.run(
+            [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=20
+        )
+        frame, _ = tracker.wait_for_frame(1.0)
+        assert done.returncode == 1 and "the script fails here" in done.stderr, done.stderr
+        _, wheels = wheels_after(tracker, frame.t, 0.2)
+        assert np.all(wheels < STOPPED), wheels
+        moved = np.hypot(*(np.asarray(frame.poses)[:, :2] - START[:2].T).T)
+        assert np.all(moved > 0.04), moved  # it did drive
+
+
+@pytest.mark.timeout(10)
+def test_loop_options_are_checked() -> None:
+    with pytest.raises(ValueError, match="only used with plant='emulator' or 'boards'"):
+        Robotarium(number_of_robots=1, show_figure=False, time_scale=2.0)
+    with pytest.raises(ValueError, match="one per robot"):
+        Robotarium(number_of_robots=2, show_figure=False, plant="boards", ports=["/dev/x"])
+    with pytest.raises(ValueError, match="time_scale 1"):
+        Robotarium(
+            number_of_robots=1,
+            show_figure=False,
+            plant="boards",
+            ports=["/dev/x"],
+            tracker="h:1",
+            time_scale=2.0,
+        )
+    with pytest.raises(ValueError, match="needs tracker"):
+        Robotarium(number_of_robots=1, show_figure=False, plant="boards", ports=["/dev/x"])
+    with pytest.raises(ValueError, match="expected one of"):
+        Robotarium(number_of_robots=1, show_figure=False, plant="hardware")
+
+
+@pytest.mark.timeout(20)
+def test_the_emulator_must_serve_every_robot(emulator: EmulatorFactory) -> None:
+    emu: Emulator = emulator(2, SCALE)
+    with pytest.raises(ValueError, match="serves 2 robots: expected 3"):
+        Robotarium(
+            number_of_robots=N,
+            show_figure=False,
+            initial_conditions=START,
+            plant="emulator",
+            emulator=emu,
+        )
