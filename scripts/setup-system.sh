@@ -2,7 +2,7 @@
 # Installs the Debian 12 packages nidmpc builds against, only those that are missing.
 set -euo pipefail
 
-packages=(build-essential git libeigen3-dev libsundials-dev libgtest-dev libgmock-dev
+packages=(build-essential make git libeigen3-dev libsundials-dev libgtest-dev libgmock-dev
           libbenchmark-dev)
 # A bare Debian python3 lacks venv and the headers that the bindings compile against.
 if ! python3 -c 'import ensurepip, venv' >/dev/null 2>&1; then packages+=(python3-venv); fi

@@ -131,6 +131,7 @@ class FleetSolver {
       solvers_.push_back(make_tracking_solver(p.cast<const TrackingSpec&>(), settings, options));
     }
     problems_ = std::move(list);
+    backend_ = options.backend;
     last_.resize(solvers_.size());
     for (auto& t : last_)
       t = {std::numeric_limits<double>::quiet_NaN(),      0, 0, 0, 0, 0, 0, 0, 0,
@@ -138,6 +139,7 @@ class FleetSolver {
   }
 
   std::size_t size() const { return solvers_.size(); }
+  const std::string& backend() const { return backend_; }
   const py::object& problem(std::size_t i) const { return problems_.at(i); }
 
   FleetOutput solve(const py::handle& poses, double t0, const py::handle& l0,
@@ -236,6 +238,7 @@ class FleetSolver {
   std::vector<py::object> problems_;
   std::vector<std::unique_ptr<AnySolver>> solvers_;
   std::vector<AnySolver::TickOutput> last_;
+  std::string backend_;
   std::mutex mutex_;
 };
 
@@ -417,6 +420,11 @@ void bind_solvers(py::module_& m) {
            py::arg("rtol") = 1e-6, py::arg("atol") = 1e-9,
            "problems: one TrackingProblem (with count) or a list, one per robot.")
       .def("__len__", &FleetSolver::size)
+      .def("__repr__",
+           [](const FleetSolver& f) {
+             return "FleetSolver(N=" + std::to_string(f.size()) + ", backend='" + f.backend() +
+                    "')";
+           })
       .def("problem", &FleetSolver::problem, py::arg("index"), "The problem of robot index.")
       .def("solve", &FleetSolver::solve, py::arg("poses"), py::arg("t0"), py::arg("l0") = 0.078,
            py::arg("dt0") = 1.0,

@@ -519,6 +519,8 @@ class FleetSolver:
         """
     def __len__(self) -> int:
         ...
+    def __repr__(self) -> str:
+        ...
     def problem(self, index: typing.SupportsInt | typing.SupportsIndex) -> typing.Any:
         """
         The problem of robot index.

@@ -315,6 +315,7 @@ def test_profiles_and_reprs() -> None:
         (result, "SolveResult(p=["),
         (solver.evaluate(POSE_B, 0.0, 0.1, 1.0), "SweepResult(cost="),
         (nidmpc.FleetSolver(problem, count=2).solve(np.zeros((2, 3)), 0.0), "FleetResult(N=2)"),
+        (nidmpc.FleetSolver(problem, count=2), "FleetSolver(N=2, backend='rk4')"),
         (numpy_tracking_problem(), "Problem(state_dim=3, param_dim=1)"),
     ]:
         assert repr(obj).startswith(text), repr(obj)
@@ -403,3 +404,11 @@ def test_max_sweeps_bounds_one_solve(problem: nidmpc.TrackingProblem) -> None:
     assert result.status == nidmpc.SolverStatus.sweep_limit
     assert 3 <= result.sweeps <= 3 + 8
     assert "max_sweeps=3" in repr(settings)
+
+
+def test_bdf_backend_gives_the_adams_gradient(problem: nidmpc.TrackingProblem) -> None:
+    adams = nidmpc.Solver(problem, rtol=1e-10, atol=1e-12)
+    bdf = nidmpc.Solver(problem, rtol=1e-10, atol=1e-12, cvodes_method=nidmpc.CvodesMethod.bdf)
+    a, b = adams.evaluate(POSE_B, 0.0, 0.1, 1.0), bdf.evaluate(POSE_B, 0.0, 0.1, 1.0)
+    assert b.grad_p[0] == pytest.approx(a.grad_p[0], rel=1e-6)
+    assert b.grad_dt == pytest.approx(a.grad_dt, rel=1e-6)
