@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+import nidmpc
 from conftest import EmulatorFactory
 from nidmpc.driver import Emulator, Tracker
 from nidmpc.robotarium import (
@@ -32,8 +33,6 @@ DRIVE = np.array([[0.1, 0.1, 0.1], [1.0, -1.0, 0.5]])
 # all that stops a robot nobody stops, acts only 0.5 s after the last command.
 STOPPED = 0.3
 STOP_WITHIN = 0.3
-
-REPO = Path(__file__).resolve().parents[2]
 
 
 def go_to_goal(steps: int, **plant: Any) -> tuple[np.ndarray, Robotarium]:
@@ -192,7 +191,9 @@ def test_boards_and_tracker_stop_at_interpreter_exit(emulator: EmulatorFactory) 
         raise SystemError("the script fails here")
         """
     )
-    env = dict(os.environ, PYTHONPATH=str(REPO / "python"))
+    # The nidmpc this interpreter imports: installed, or the source tree of a developer build.
+    package_root = str(Path(nidmpc.__file__).resolve().parents[1])
+    env = dict(os.environ, PYTHONPATH=package_root + os.pathsep + os.environ.get("PYTHONPATH", ""))
     with emu.tracker() as tracker:
         done = subprocess.run(
             [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=20

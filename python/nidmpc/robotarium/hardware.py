@@ -294,7 +294,9 @@ class LoopPlant:
             np.ascontiguousarray(wheels.T), np.ones(self.count, dtype=bool), now + budget
         )
         for index, state in enumerate(states):
-            bad = state not in ("ok", "pending")
+            # "busy": the previous command is still being acknowledged (a slow tick at a high
+            # time scale), so this one was skipped; the link itself is fine.
+            bad = state not in ("ok", "pending", "busy")
             if bad:
                 self.link_errors[index] += 1
                 if self.link_states[index] in ("ok", "pending"):
