@@ -264,7 +264,8 @@ def _paper(args: argparse.Namespace) -> int:
     for name, record in records.items():
         if record.info:
             details = ", ".join(f"{k} = {v}" for k, v in record.info.items())
-            print(f"{name}: first tick (Alg. 1 to termination): {details}")
+            solver = "Alg. 1" if name == "pmpc_paper" else "projected BFGS"
+            print(f"{name}: first tick ({solver} to termination): {details}")
     print(experiment.format_metrics_markdown(metrics))
     print(f"output: {folder.resolve()}")
     return 0
