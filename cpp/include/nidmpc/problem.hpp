@@ -61,6 +61,30 @@ struct HasTimeTerms : std::false_type {};
 template <class P>
 struct HasTimeTerms<P, std::void_t<typename P::TimeTerms>> : std::true_type {};
 
+// Optionally, a problem also declares
+//   struct StageData;
+//   void dynamics(x, p, time, State& f, double& cost, StageData& data) const;  records data
+//   void stage_adjoint(const StageData& data, const Param& p, const State& bar_f, double bar_cost,
+//                      State& bar_x, Param& bar_p, double& bar_t) const;
+// the vector-Jacobian product of (f, L) at a recorded point: bar_x = ∂x fᵀ bar_f + ∂x Lᵀ bar_cost,
+// bar_p += ∂p fᵀ bar_f + ∂p Lᵀ bar_cost, bar_t = ∂t f · bar_f + ∂t L bar_cost. The RK4 backend
+// then stores the small StageData instead of full Jacobians (time is its TimeTerms if declared).
+template <class P, class = void>
+struct HasStageAdjoint : std::false_type {};
+template <class P>
+struct HasStageAdjoint<P, std::void_t<typename P::StageData>> : std::true_type {};
+
+namespace detail {
+template <class P, bool = HasStageAdjoint<P>::value>
+struct StageDataOf {
+  struct type {};
+};
+template <class P>
+struct StageDataOf<P, true> {
+  using type = typename P::StageData;
+};
+}  // namespace detail
+
 /// What a problem's dynamics take for time: its TimeTerms when it declares them, else t.
 template <class P, bool = HasTimeTerms<P>::value>
 struct TimeOf {

@@ -25,6 +25,16 @@ class Rk4Sweep {
   using Param = typename Types::Param;
   using Derivs = typename Types::Derivs;
   using Result = SweepResult<Types::kParamDim>;
+  /// What the backward pass keeps of one stage: the problem's StageData (with f and L) when it
+  /// has a stage adjoint, else every derivative.
+  struct ProductStage {
+    State f;
+    double running_cost = 0.0;
+    typename detail::StageDataOf<Problem>::type data;
+    void resize(int n, int /*m*/) { f.resize(n); }
+  };
+  using Stage = std::conditional_t<HasStageAdjoint<Problem>::value, ProductStage, Derivs>;
+
   /// Most steps a sweep may take (its stage storage grows linearly with them).
   static constexpr int kMaxSteps = 1000000;
 
@@ -89,9 +99,9 @@ class Rk4Sweep {
     for (int k = 0; k < steps_; ++k) {
       begin_step(t0, h, k);
       stage_x_ = x_;
-      Derivs* d = &stages_[4 * static_cast<std::size_t>(k)];
+      Stage* d = &stages_[4 * static_cast<std::size_t>(k)];
       for (int i = 0; i < 4; ++i) {
-        problem_.derivatives(stage_x_, p, times_[kStageTime[i]], d[i]);
+        record(stage_x_, p, times_[kStageTime[i]], d[i]);
         q += kB[i] * d[i].running_cost;
         if (i < 3) stage_x_ = x_ + (kC[i + 1] * h) * d[i].f;
       }
@@ -104,7 +114,7 @@ class Rk4Sweep {
     result_.grad_p.setZero();
     double bar_h = 0.0;
     for (int k = steps_ - 1; k >= 0; --k) {
-      const Derivs* d = &stages_[4 * static_cast<std::size_t>(k)];
+      const Stage* d = &stages_[4 * static_cast<std::size_t>(k)];
       // x_{k+1} = x_k + h/6 Σ b_i k_i and J += h/6 Σ b_i L_i.
       for (int i = 0; i < 4; ++i) {
         bar_stage_[i] = (h / 6.0 * kB[i]) * lambda_;
@@ -114,11 +124,8 @@ class Rk4Sweep {
       for (int i = 3; i >= 0; --i) {
         const double bar_l = h / 6.0 * kB[i];
         // X̄_i from k_i = f(X_i, p, T_i) and L_i = L(X_i, p, T_i).
-        bar_k_.noalias() = d[i].df_dx.transpose() * bar_stage_[i];
-        bar_k_ += bar_l * d[i].dcost_dx;
-        result_.grad_p.noalias() += d[i].df_dp.transpose() * bar_stage_[i];
-        result_.grad_p += bar_l * d[i].dcost_dp;
-        const double bar_t = d[i].df_dt.dot(bar_stage_[i]) + bar_l * d[i].dcost_dt;
+        double bar_t = 0.0;
+        stage_adjoint(d[i], p, bar_stage_[i], bar_l, bar_k_, bar_t);
         bar_h += bar_t * (k + kC[i]);
         bar_x_ += bar_k_;
         if (i > 0) {
@@ -141,6 +148,28 @@ class Rk4Sweep {
 
   using Time = typename TimeOf<Problem>::type;
 
+  void record(const State& x, const Param& p, const Time& time, Stage& stage) const {
+    if constexpr (HasStageAdjoint<Problem>::value) {
+      problem_.dynamics(x, p, time, stage.f, stage.running_cost, stage.data);
+    } else {
+      problem_.derivatives(x, p, time, stage);
+    }
+  }
+
+  // bar_x (X̄ of the stage) and bar_t from (bar_f, bar_cost); accumulates ∂J/∂p in result_.
+  void stage_adjoint(const Stage& stage, const Param& p, const State& bar_f, double bar_cost,
+                     State& bar_x, double& bar_t) {
+    if constexpr (HasStageAdjoint<Problem>::value) {
+      problem_.stage_adjoint(stage.data, p, bar_f, bar_cost, bar_x, result_.grad_p, bar_t);
+    } else {
+      bar_x.noalias() = stage.df_dx.transpose() * bar_f;
+      bar_x += bar_cost * stage.dcost_dx;
+      result_.grad_p.noalias() += stage.df_dp.transpose() * bar_f;
+      result_.grad_p += bar_cost * stage.dcost_dp;
+      bar_t = stage.df_dt.dot(bar_f) + bar_cost * stage.dcost_dt;
+    }
+  }
+
   void set_time(double t, double& slot) const { slot = t; }
   template <class T>
   void set_time(double t, T& slot) const {
@@ -161,7 +190,7 @@ class Rk4Sweep {
 
   const Problem& problem_;
   int steps_;
-  std::vector<Derivs> stages_;
+  std::vector<Stage> stages_;
   State x_, stage_x_, f_, lambda_, bar_x_, bar_k_;
   State bar_stage_[4];
   Time times_[3]{};

@@ -64,7 +64,7 @@ class TrackingProblem {
   Eigen::Vector2d control(const State& x, double l, double t) const {
     TimeTerms tt;
     time_terms(t, tt);
-    Terms q;
+    StageData q;
     terms(x, l, tt, q);
     return {q.v, q.w};
   }
@@ -74,6 +74,11 @@ class TrackingProblem {
   /// and the start of the next) computes it once per time.
   struct TimeTerms {
     Eigen::Vector2d r, rdot, rddot;
+  };
+
+  /// What the vector-Jacobian product needs of one evaluation (see stage_adjoint).
+  struct StageData {
+    double c, s, rho, sigma, rho_t, sigma_t, v, w, l;
   };
 
   void time_terms(double t, TimeTerms& tt) const {
@@ -93,15 +98,36 @@ class TrackingProblem {
   }
 
   void dynamics(const State& x, const Param& p, const TimeTerms& tt, State& f, double& cost) const {
-    Terms q;
+    StageData q;
+    dynamics(x, p, tt, f, cost, q);
+  }
+
+  void dynamics(const State& x, const Param& p, const TimeTerms& tt, State& f, double& cost,
+                StageData& q) const {
     terms(x, p(0), tt, q);
     f << q.v * q.c, q.v * q.s, q.w;
     cost = wheel_weight_ * q.w * q.w + settings_.beta * p(0) * p(0);
   }
 
+  /// bar_x = ∂x fᵀ bar_f + ∂x Lᵀ bar_cost, bar_p += ∂p fᵀ bar_f + ∂p Lᵀ bar_cost and
+  /// bar_t = ∂t f · bar_f + ∂t L bar_cost at the point recorded in q (the same terms as
+  /// derivatives(), contracted without forming the Jacobians).
+  void stage_adjoint(const StageData& q, const Param& /*p*/, const State& bar_f, double bar_cost,
+                     State& bar_x, Param& bar_p, double& bar_t) const {
+    const double k = settings_.gain, l = q.l;
+    const double bar_v = q.c * bar_f(0) + q.s * bar_f(1);
+    const double bar_w = bar_f(2) + 2.0 * wheel_weight_ * q.w * bar_cost;
+    const double bar_w_l = bar_w / l;
+    bar_x << -k * q.c * bar_v + k * q.s * bar_w_l,  //
+        -k * q.s * bar_v - k * q.c * bar_w_l,       //
+        q.sigma * bar_v - q.rho * bar_w_l + q.v * (q.c * bar_f(1) - q.s * bar_f(0));
+    bar_p(0) += -k * bar_v - q.sigma / (l * l) * bar_w + 2.0 * settings_.beta * l * bar_cost;
+    bar_t = q.rho_t * bar_v + q.sigma_t * bar_w_l;
+  }
+
   void derivatives(const State& x, const Param& p, const TimeTerms& tt, Derivs& d) const {
     const double l = p(0), k = settings_.gain;
-    Terms q;
+    StageData q;
     terms(x, l, tt, q);
     const double c = q.c, s = q.s, v = q.v, w = q.w;
     d.f << v * c, v * s, w;
@@ -125,11 +151,7 @@ class TrackingProblem {
   double horizon_cost_derivative(double dt) const { return -settings_.horizon_weight / (dt * dt); }
 
  private:
-  struct Terms {
-    double c, s, rho, sigma, rho_t, sigma_t, v, w;
-  };
-
-  void terms(const State& x, double l, const TimeTerms& tt, Terms& q) const {
+  void terms(const State& x, double l, const TimeTerms& tt, StageData& q) const {
     const Eigen::Vector2d &r = tt.r, &rdot = tt.rdot, &rddot = tt.rddot;
     const double k = settings_.gain;
     q.c = std::cos(x(2));
@@ -142,6 +164,7 @@ class TrackingProblem {
     q.sigma_t = -q.s * e1_t + q.c * e2_t;
     q.v = q.rho - k * l;
     q.w = q.sigma / l;
+    q.l = l;
   }
 
   RobotProfile robot_;

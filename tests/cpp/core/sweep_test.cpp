@@ -203,3 +203,36 @@ TEST(CvodesSweep, DefaultToleranceGradientIsCloseToTight) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(TrackingProblem, StageAdjointEqualsTheJacobianProducts) {
+  const Paper problem(nidmpc::RobotProfile::gritsbot_x(), {0.2, 1.5, 0.8});
+  const Eigen::Vector3d bar_f(0.3, -1.2, 0.7);
+  const double bar_cost = 0.45;
+  for (double t : {0.0, 3.3}) {
+    for (const Eigen::Vector3d& x : {kPoseA, kPoseB, Eigen::Vector3d(0.2, -0.1, 2.5)}) {
+      Paper::Derivs d;
+      problem.derivatives(x, param(0.06), t, d);
+      Paper::TimeTerms tt;
+      problem.time_terms(t, tt);
+      Paper::StageData data;
+      Eigen::Vector3d f;
+      double cost = 0.0;
+      problem.dynamics(x, param(0.06), tt, f, cost, data);
+      EXPECT_TRUE(f.isApprox(d.f, 1e-14));
+      EXPECT_DOUBLE_EQ(cost, d.running_cost);
+      Eigen::Vector3d bar_x;
+      Eigen::Matrix<double, 1, 1> bar_p = param(0.25);  // accumulates onto what is there
+      double bar_t = 0.0;
+      problem.stage_adjoint(data, param(0.06), bar_f, bar_cost, bar_x, bar_p, bar_t);
+      const Eigen::Vector3d expected_x = d.df_dx.transpose() * bar_f + bar_cost * d.dcost_dx;
+      const double expected_p = 0.25 + d.df_dp.col(0).dot(bar_f) + bar_cost * d.dcost_dp(0);
+      EXPECT_TRUE(bar_x.isApprox(expected_x, 1e-12)) << bar_x.transpose();
+      EXPECT_NEAR(bar_p(0), expected_p, 1e-12 * std::abs(expected_p));
+      EXPECT_NEAR(bar_t, d.df_dt.dot(bar_f) + bar_cost * d.dcost_dt, 1e-12);
+    }
+  }
+}
+
+}  // namespace
