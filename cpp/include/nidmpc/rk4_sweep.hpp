@@ -55,7 +55,6 @@ class Rk4Sweep {
     bar_k_.resize(n);
     for (auto& k : bar_stage_) k.resize(n);
     result_.grad_p.resize(m);
-    p_work_.resize(m);
   }
 
   Rk4Sweep(const Rk4Sweep&) = delete;
@@ -89,7 +88,8 @@ class Rk4Sweep {
     return j;
   }
 
-  /// J, ∂J/∂p and ∂J/∂Δt: forward sweep storing stage derivatives, then the discrete adjoint.
+  /// J, ∂J/∂p and ∂J/∂Δt: forward sweep storing what each stage's adjoint needs, then the
+  /// discrete adjoint.
   const Result& evaluate(const State& x0, double t0, const Param& p, double dt) {
     detail::check_sweep_inputs(problem_, x0, t0, p, dt);
     const double h = dt / steps_;
@@ -194,7 +194,6 @@ class Rk4Sweep {
   State x_, stage_x_, f_, lambda_, bar_x_, bar_k_;
   State bar_stage_[4];
   Time times_[3]{};
-  Param p_work_;
   Result result_;
 };
 
