@@ -9,6 +9,8 @@ CTEST_BUILD := build/ctest
 SOURCES := $(shell find cpp firmware_sim python cmake -type f -not -name '*.so' \
              -not -path '*/__pycache__/*' 2>/dev/null) CMakeLists.txt pyproject.toml
 OUT ?= out
+# The venv's cmake, ninja and tools first: a bare machine has no system ninja.
+export PATH := $(abspath $(VENV))/bin:$(PATH)
 
 .PHONY: demo test test-cpp test-python lint bench setup clean stubs
 
