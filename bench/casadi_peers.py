@@ -22,15 +22,16 @@ import hashlib
 import json
 import math
 import platform
-import statistics
 import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable, NamedTuple
+from typing import Any, Callable
 
 import casadi as ca
 import numpy as np
+
+from timing import median_ns
 
 HERE = Path(__file__).resolve().parent
 WHEEL_RADIUS = 0.005
@@ -228,25 +229,6 @@ def generated_nlp_libraries(nlp: dict[str, Any], gen_dir: Path) -> dict[str, str
         )
         out[plugin] = str(oracle_so)
     return out
-
-
-class Timing(NamedTuple):
-    cpu: float  # median thread CPU time of one call (ns): robust to time-slicing on shared hosts
-    wall: float  # median wall time of one call (ns)
-
-
-def median_ns(call: Callable[[], Any], reps: int, batch: int = 1, warmup: int = 5) -> Timing:
-    """Median CPU and wall time of one call, over reps batches of batch calls, after warm-up."""
-    for _ in range(warmup):
-        call()
-    cpu, wall = [], []
-    for _ in range(reps):
-        c0, w0 = time.thread_time_ns(), time.perf_counter_ns()
-        for _ in range(batch):
-            call()
-        wall.append((time.perf_counter_ns() - w0) / batch)
-        cpu.append((time.thread_time_ns() - c0) / batch)
-    return Timing(statistics.median(cpu), statistics.median(wall))
 
 
 C_LOOP = r"""

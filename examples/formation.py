@@ -15,15 +15,13 @@ import argparse
 import sys
 import time
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
+from mappings import make_mapping
 
 from nidmpc.robotarium import (
     Robotarium,
     RunSummary,
-    create_pmpc_si_to_uni_mapping,
-    create_si_to_uni_mapping,
 )
 
 NUMBER_OF_ROBOTS = 6
@@ -80,15 +78,6 @@ def formation_error(points: np.ndarray) -> float:
     """RMS distance (m) of ``points`` (2, N) from the hexagon centred on their centroid."""
     centred = points - points.mean(axis=1, keepdims=True)
     return float(np.sqrt(np.mean(np.sum((centred - OFFSETS) ** 2, axis=0))))
-
-
-def make_mapping(mapping: str) -> tuple[Any, Any]:
-    """``(si_to_uni_dyn, uni_to_si_states)`` for ``"fixed"`` (l = 0.05 m) or ``"pmpc"``."""
-    if mapping == "fixed":
-        return create_si_to_uni_mapping(projection_distance=0.05)
-    if mapping == "pmpc":
-        return create_pmpc_si_to_uni_mapping()
-    raise ValueError(f"mapping = {mapping!r}: expected 'fixed' or 'pmpc'")
 
 
 def run(

@@ -16,17 +16,15 @@ import argparse
 import sys
 import time
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
+from mappings import make_mapping
 
 from nidmpc.robotarium import (
     Robotarium,
     RunSummary,
     at_position,
-    create_pmpc_si_to_uni_mapping,
     create_si_position_controller,
-    create_si_to_uni_mapping,
 )
 
 NUMBER_OF_ROBOTS = 6
@@ -60,15 +58,6 @@ class ExampleResult:
     summary: RunSummary
     solve_time: float
     converged_at: int | None
-
-
-def make_mapping(mapping: str) -> tuple[Any, Any]:
-    """``(si_to_uni_dyn, uni_to_si_states)`` for ``"fixed"`` (l = 0.05 m) or ``"pmpc"``."""
-    if mapping == "fixed":
-        return create_si_to_uni_mapping(projection_distance=0.05)
-    if mapping == "pmpc":
-        return create_pmpc_si_to_uni_mapping()
-    raise ValueError(f"mapping = {mapping!r}: expected 'fixed' or 'pmpc'")
 
 
 def run(
