@@ -7,6 +7,7 @@
 #include <sunnonlinsol/sunnonlinsol_fixedpoint.h>
 
 #include <Eigen/Core>
+#include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <exception>
@@ -62,6 +63,146 @@ using VectorPtr = std::unique_ptr<std::remove_pointer_t<N_Vector>, VectorDeleter
 using CvodePtr = std::unique_ptr<void, CvodeDeleter>;
 using NonlinearSolverPtr =
     std::unique_ptr<std::remove_pointer_t<SUNNonlinearSolver>, NonlinearSolverDeleter>;
+
+// Kernels for the serial N_Vector, installed in each vector's operation table in place of the
+// serial module's. On the 1 to 3 components of a robot problem CVODES spends most of a step in
+// vector operations, and the serial module's dispatch (a generic wrapper, then special cases
+// through a second static call) costs several times the arithmetic; these are single loops.
+// Each computes what the serial module (or, for the fused operations, the generic fallback over
+// it) computes, with the same roundings: a x + b y is factored as a (x ± y) exactly when the
+// serial module factors it (a = ±b), and its other special cases (a or b = ±1) round the same.
+// N_VClone copies the table, so every vector CVODES clones from these inherits the kernels; the
+// data layout stays N_Vector_Serial's, so N_VGetArrayPointer and the serial constructors apply.
+struct SmallVectorKernels {
+  static void install(N_Vector v) {
+    N_Vector_Ops ops = v->ops;
+    ops->nvlinearsum = &linear_sum;
+    ops->nvconst = &constant;
+    ops->nvprod = &prod;
+    ops->nvdiv = &div;
+    ops->nvscale = &scale;
+    ops->nvabs = &abs;
+    ops->nvinv = &inv;
+    ops->nvaddconst = &add_const;
+    ops->nvmaxnorm = &max_norm;
+    ops->nvmaxnormlocal = &max_norm;
+    ops->nvwrmsnorm = &wrms_norm;
+    ops->nvwsqrsumlocal = &wsqr_sum;
+    ops->nvlinearcombination = &linear_combination;
+    ops->nvscaleaddmulti = &scale_add_multi;
+    ops->nvscalevectorarray = &scale_vector_array;
+  }
+
+  static sunrealtype* data(N_Vector v) { return NV_DATA_S(v); }
+  static sunindextype size(N_Vector v) { return NV_LENGTH_S(v); }
+
+  // z = a x + b y.
+  static void linear_sum(sunrealtype a, N_Vector x, sunrealtype b, N_Vector y, N_Vector z) {
+    const sunindextype n = size(z);
+    const sunrealtype *xd = data(x), *yd = data(y);
+    sunrealtype* zd = data(z);
+    if (a == b) {
+      for (sunindextype i = 0; i < n; ++i) zd[i] = a * (xd[i] + yd[i]);
+    } else if (a == -b) {
+      for (sunindextype i = 0; i < n; ++i) zd[i] = a * (xd[i] - yd[i]);
+    } else {
+      for (sunindextype i = 0; i < n; ++i) zd[i] = a * xd[i] + b * yd[i];
+    }
+  }
+  static void constant(sunrealtype c, N_Vector z) {
+    const sunindextype n = size(z);
+    sunrealtype* zd = data(z);
+    for (sunindextype i = 0; i < n; ++i) zd[i] = c;
+  }
+  static void prod(N_Vector x, N_Vector y, N_Vector z) {
+    const sunindextype n = size(z);
+    const sunrealtype *xd = data(x), *yd = data(y);
+    sunrealtype* zd = data(z);
+    for (sunindextype i = 0; i < n; ++i) zd[i] = xd[i] * yd[i];
+  }
+  static void div(N_Vector x, N_Vector y, N_Vector z) {
+    const sunindextype n = size(z);
+    const sunrealtype *xd = data(x), *yd = data(y);
+    sunrealtype* zd = data(z);
+    for (sunindextype i = 0; i < n; ++i) zd[i] = xd[i] / yd[i];
+  }
+  static void scale(sunrealtype c, N_Vector x, N_Vector z) {
+    const sunindextype n = size(z);
+    const sunrealtype* xd = data(x);
+    sunrealtype* zd = data(z);
+    for (sunindextype i = 0; i < n; ++i) zd[i] = c * xd[i];
+  }
+  static void abs(N_Vector x, N_Vector z) {
+    const sunindextype n = size(z);
+    const sunrealtype* xd = data(x);
+    sunrealtype* zd = data(z);
+    for (sunindextype i = 0; i < n; ++i) zd[i] = std::abs(xd[i]);
+  }
+  static void inv(N_Vector x, N_Vector z) {
+    const sunindextype n = size(z);
+    const sunrealtype* xd = data(x);
+    sunrealtype* zd = data(z);
+    for (sunindextype i = 0; i < n; ++i) zd[i] = 1.0 / xd[i];
+  }
+  static void add_const(N_Vector x, sunrealtype b, N_Vector z) {
+    const sunindextype n = size(z);
+    const sunrealtype* xd = data(x);
+    sunrealtype* zd = data(z);
+    for (sunindextype i = 0; i < n; ++i) zd[i] = xd[i] + b;
+  }
+  static sunrealtype max_norm(N_Vector x) {
+    const sunindextype n = size(x);
+    const sunrealtype* xd = data(x);
+    sunrealtype norm = 0.0;
+    for (sunindextype i = 0; i < n; ++i) {
+      if (std::abs(xd[i]) > norm) norm = std::abs(xd[i]);
+    }
+    return norm;
+  }
+  static sunrealtype wsqr_sum(N_Vector x, N_Vector w) {
+    const sunindextype n = size(x);
+    const sunrealtype *xd = data(x), *wd = data(w);
+    sunrealtype sum = 0.0;
+    for (sunindextype i = 0; i < n; ++i) {
+      const sunrealtype p = xd[i] * wd[i];
+      sum += p * p;
+    }
+    return sum;
+  }
+  static sunrealtype wrms_norm(N_Vector x, N_Vector w) {
+    return std::sqrt(wsqr_sum(x, w) / static_cast<sunrealtype>(size(x)));
+  }
+  // z = Σ c_i X_i, accumulated in order from c_0 X_0 (skipped when X_0 is z and c_0 is 1).
+  static int linear_combination(int nvec, sunrealtype* c, N_Vector* X, N_Vector z) {
+    const sunindextype n = size(z);
+    sunrealtype* zd = data(z);
+    if (!(X[0] == z && c[0] == 1.0)) {
+      const sunrealtype* xd = data(X[0]);
+      for (sunindextype j = 0; j < n; ++j) zd[j] = c[0] * xd[j];
+    }
+    for (int i = 1; i < nvec; ++i) {
+      const sunrealtype* xd = data(X[i]);
+      for (sunindextype j = 0; j < n; ++j) zd[j] += c[i] * xd[j];
+    }
+    return 0;
+  }
+  // Z_i = a_i x + Y_i.
+  static int scale_add_multi(int nvec, sunrealtype* a, N_Vector x, N_Vector* Y, N_Vector* Z) {
+    const sunindextype n = size(x);
+    const sunrealtype* xd = data(x);
+    for (int i = 0; i < nvec; ++i) {
+      const sunrealtype* yd = data(Y[i]);
+      sunrealtype* zd = data(Z[i]);
+      for (sunindextype j = 0; j < n; ++j) zd[j] = a[i] * xd[j] + yd[j];
+    }
+    return 0;
+  }
+  // Z_i = c_i X_i.
+  static int scale_vector_array(int nvec, sunrealtype* c, N_Vector* X, N_Vector* Z) {
+    for (int i = 0; i < nvec; ++i) scale(c[i], X[i], Z[i]);
+    return 0;
+  }
+};
 
 }  // namespace detail
 
@@ -197,6 +338,7 @@ class CvodesSweep {
   N_Vector new_vector(int size) {
     N_Vector v = N_VNew_Serial(size, context_.get());
     if (!v) throw IntegrationError("N_VNew_Serial failed", CV_MEM_FAIL);
+    detail::SmallVectorKernels::install(v);
     return v;
   }
 

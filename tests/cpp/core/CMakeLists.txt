@@ -2,7 +2,8 @@ set(_core_tests
   models_test.cpp
   sweep_test.cpp
   solver_test.cpp
-  errors_test.cpp)
+  errors_test.cpp
+  cvodes_kernels_test.cpp)
 foreach(_src ${_core_tests})
   get_filename_component(_name ${_src} NAME_WE)
   add_executable(core_${_name} ${_src})
