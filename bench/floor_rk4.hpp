@@ -36,8 +36,8 @@ struct Stage {
 };
 
 // g(y, l, t): writes f (3) and returns L; fills the stage record for the adjoint.
-inline double stage_eval(const double* y, double l, double cos_t, double sin_t, double* f,
-                         Stage& st) {
+inline double stage_eval(const double* y, double l, double inv_l, double cos_t, double sin_t,
+                         double* f, Stage& st) {
   st.c = std::cos(y[2]);
   st.s = std::sin(y[2]);
   // r = (a cos wt, b sin wt), rdot = (-a w sin wt, b w cos wt), rddot = -w^2 r.
@@ -49,7 +49,7 @@ inline double stage_eval(const double* y, double l, double cos_t, double sin_t, 
   st.de2 = rd2 - kOmega * kOmega * r2;
   // u = e - l (c, s): v = c e1 + s e2 - l, w = (-s e1 + c e2) / l (the l terms cancel in w).
   st.v = st.c * st.e1 + st.s * st.e2 - l;
-  st.w = (-st.s * st.e1 + st.c * st.e2) / l;
+  st.w = (-st.s * st.e1 + st.c * st.e2) * inv_l;
   f[0] = st.v * st.c;
   f[1] = st.v * st.s;
   f[2] = st.w;
@@ -58,12 +58,12 @@ inline double stage_eval(const double* y, double l, double cos_t, double sin_t, 
 
 // Vector-Jacobian product of g at a stage: given bar f (3) and bar L, add to bar y (3), bar l and
 // return bar t.
-inline double stage_vjp(const Stage& st, double l, const double* bf, double bL, double* by,
-                        double& bl) {
+inline double stage_vjp(const Stage& st, double l, double inv_l, const double* bf, double bL,
+                        double* by, double& bl) {
   const double bv = st.c * bf[0] + st.s * bf[1];
   const double bw = bf[2] + 2 * (1 - kBeta) * kGain * kGain * st.w * bL;
-  bl += 2 * kBeta * l * bL - bv - st.w * bw / l;
-  const double bwl = bw / l;
+  const double bwl = bw * inv_l;
+  bl += 2 * kBeta * l * bL - bv - st.w * bwl;
   const double bc = st.v * bf[0] + st.e1 * bv + st.e2 * bwl;
   const double bs = st.v * bf[1] + st.e2 * bv - st.e1 * bwl;
   const double be1 = st.c * bv - st.s * bwl;
@@ -88,7 +88,7 @@ class FloorRk4 {
   Gradient evaluate(const double* x0, double t0, double l, double dt) {
     const double j = sweep(x0, t0, l, dt);
     const int n = steps_;
-    const double h = dt / n;
+    const double h = dt / n, inv_l = 1 / l;
     double lam[3] = {0, 0, 0};  // adjoint of x_{k+1}; the quadrature's adjoint is 1 throughout
     double bl = 0, bh = 0;
     for (int k = n - 1; k >= 0; --k) {
@@ -113,7 +113,7 @@ class FloorRk4 {
       constexpr double kA4[4] = {0, 0.5, 0.5, 1.0};
       for (int i = 3; i >= 1; --i) {
         double by[3] = {0, 0, 0};
-        const double bt = stage_vjp(st[i], l, bk[i], bk[i][3], by, bl);
+        const double bt = stage_vjp(st[i], l, inv_l, bk[i], bk[i][3], by, bl);
         bh += bt * (k + kA4[i]);
         const double* kprev = kk + 4 * (i - 1);
         for (int d = 0; d < 3; ++d) {
@@ -123,7 +123,7 @@ class FloorRk4 {
         bh += kA4[i] * (kprev[0] * by[0] + kprev[1] * by[1] + kprev[2] * by[2]);
       }
       double by[3] = {0, 0, 0};
-      bh += stage_vjp(st[0], l, bk[0], bk[0][3], by, bl) * k;
+      bh += stage_vjp(st[0], l, inv_l, bk[0], bk[0][3], by, bl) * k;
       lam[0] = bx[0] + by[0];
       lam[1] = bx[1] + by[1];
       lam[2] = bx[2] + by[2];
@@ -134,7 +134,7 @@ class FloorRk4 {
  private:
   double sweep(const double* x0, double t0, double l, double dt) {
     const int n = steps_;
-    const double h = dt / n;
+    const double h = dt / n, inv_l = 1 / l;
     double x[3] = {x0[0], x0[1], x0[2]};
     double q = 0;
     double cos_a = std::cos(kOmega * t0), sin_a = std::sin(kOmega * t0);
@@ -146,13 +146,13 @@ class FloorRk4 {
       Stage* st = &stages_[4 * k];
       double* kk = &slopes_[16 * k];
       double y[3];
-      kk[3] = stage_eval(x, l, cos_a, sin_a, kk, st[0]);
+      kk[3] = stage_eval(x, l, inv_l, cos_a, sin_a, kk, st[0]);
       for (int d = 0; d < 3; ++d) y[d] = x[d] + h / 2 * kk[d];
-      kk[7] = stage_eval(y, l, cos_m, sin_m, kk + 4, st[1]);
+      kk[7] = stage_eval(y, l, inv_l, cos_m, sin_m, kk + 4, st[1]);
       for (int d = 0; d < 3; ++d) y[d] = x[d] + h / 2 * kk[4 + d];
-      kk[11] = stage_eval(y, l, cos_m, sin_m, kk + 8, st[2]);
+      kk[11] = stage_eval(y, l, inv_l, cos_m, sin_m, kk + 8, st[2]);
       for (int d = 0; d < 3; ++d) y[d] = x[d] + h * kk[8 + d];
-      kk[15] = stage_eval(y, l, cos_e, sin_e, kk + 12, st[3]);
+      kk[15] = stage_eval(y, l, inv_l, cos_e, sin_e, kk + 12, st[3]);
       for (int d = 0; d < 4; ++d) {
         const double inc = h / 6 * (kk[d] + 2 * kk[4 + d] + 2 * kk[8 + d] + kk[12 + d]);
         if (d < 3) {

@@ -78,7 +78,7 @@ class TrackingProblem {
 
   /// What the vector-Jacobian product needs of one evaluation (see stage_adjoint).
   struct StageData {
-    double c, s, rho, sigma, rho_t, sigma_t, v, w, l;
+    double c, s, rho, sigma, rho_t, sigma_t, v, w, l, inv_l;
   };
 
   void time_terms(double t, TimeTerms& tt) const {
@@ -117,11 +117,11 @@ class TrackingProblem {
     const double k = settings_.gain, l = q.l;
     const double bar_v = q.c * bar_f(0) + q.s * bar_f(1);
     const double bar_w = bar_f(2) + 2.0 * wheel_weight_ * q.w * bar_cost;
-    const double bar_w_l = bar_w / l;
+    const double bar_w_l = bar_w * q.inv_l;
     bar_x << -k * q.c * bar_v + k * q.s * bar_w_l,  //
         -k * q.s * bar_v - k * q.c * bar_w_l,       //
         q.sigma * bar_v - q.rho * bar_w_l + q.v * (q.c * bar_f(1) - q.s * bar_f(0));
-    bar_p(0) += -k * bar_v - q.sigma / (l * l) * bar_w + 2.0 * settings_.beta * l * bar_cost;
+    bar_p(0) += -k * bar_v - q.w * bar_w_l + 2.0 * settings_.beta * l * bar_cost;
     bar_t = q.rho_t * bar_v + q.sigma_t * bar_w_l;
   }
 
@@ -154,16 +154,22 @@ class TrackingProblem {
   void terms(const State& x, double l, const TimeTerms& tt, StageData& q) const {
     const Eigen::Vector2d &r = tt.r, &rdot = tt.rdot, &rddot = tt.rddot;
     const double k = settings_.gain;
-    q.c = std::cos(x(2));
-    q.s = std::sin(x(2));
+    // A local angle lets the compiler merge cos and sin into one sincos call (x is memory that
+    // the errno store of cos might alias, so cos(x(2)) and sin(x(2)) would stay two calls).
+    const double theta = x(2);
+    q.c = std::cos(theta);
+    q.s = std::sin(theta);
     const double e1 = k * (r(0) - x(0)) + rdot(0), e2 = k * (r(1) - x(1)) + rdot(1);
     const double e1_t = k * rdot(0) + rddot(0), e2_t = k * rdot(1) + rddot(1);
     q.rho = q.c * e1 + q.s * e2;
     q.sigma = -q.s * e1 + q.c * e2;
     q.rho_t = q.c * e1_t + q.s * e2_t;
     q.sigma_t = -q.s * e1_t + q.c * e2_t;
+    // 1 / l does not depend on the state, so it stays off the chain of dependent operations from
+    // one RK4 stage to the next (a division on that chain costs about three multiplications).
+    q.inv_l = 1.0 / l;
     q.v = q.rho - k * l;
-    q.w = q.sigma / l;
+    q.w = q.sigma * q.inv_l;
     q.l = l;
   }
 
