@@ -38,7 +38,8 @@ std::string repr(const SolverSettings& s) {
     << ", gamma_dt=" << s.gamma_dt << ", tolerance=" << s.tolerance
     << ", max_iterations=" << s.max_iterations << ", p_lower=" << format(s.p_lower)
     << ", p_upper=" << format(s.p_upper) << ", dt_lower=" << s.dt_lower
-    << ", dt_upper=" << s.dt_upper << ", max_sweeps=" << s.max_sweeps << ")";
+    << ", dt_upper=" << s.dt_upper << ", max_sweeps=" << s.max_sweeps
+    << ", extrapolate_warm_start=" << (s.extrapolate_warm_start ? "True" : "False") << ")";
   return o.str();
 }
 
@@ -263,7 +264,8 @@ void bind_solvers(py::module_& m) {
       .def(
           py::init([](SolverMethod method, double gamma_p, double gamma_dt, double tolerance,
                       int max_iterations, const py::object& p_lower, const py::object& p_upper,
-                      double dt_lower, double dt_upper, int max_sweeps) {
+                      double dt_lower, double dt_upper, int max_sweeps,
+                      bool extrapolate_warm_start) {
             SolverSettings s;
             s.method = method;
             s.gamma_p = gamma_p;
@@ -275,6 +277,7 @@ void bind_solvers(py::module_& m) {
             s.dt_lower = dt_lower;
             s.dt_upper = dt_upper;
             s.max_sweeps = max_sweeps;
+            s.extrapolate_warm_start = extrapolate_warm_start;
             const int m = static_cast<int>(std::max(s.p_lower.size(), s.p_upper.size()));
             s.validate(m == 0 ? 1 : m);
             return s;
@@ -284,9 +287,13 @@ void bind_solvers(py::module_& m) {
           py::arg("max_iterations") = 500, py::arg("p_lower") = py::none(),
           py::arg("p_upper") = py::none(), py::arg("dt_lower") = 1e-3,
           py::arg("dt_upper") = std::numeric_limits<double>::infinity(), py::arg("max_sweeps") = 0,
+          py::arg("extrapolate_warm_start") = false,
           "gamma_p, gamma_dt: Alg. 1's γ1, γ2; tolerance: ε on ||∂pJ|| + |∂ΔtJ|; bounds on p "
           "(None: unbounded; a TrackingProblem keeps l >= 1 mm in any case) and Δt (s); max_sweeps "
-          "bounds the sweeps of one solve() or step() (0: no bound beyond max_iterations).")
+          "bounds the sweeps of one solve() or step() (0: no bound beyond max_iterations); "
+          "extrapolate_warm_start: step() starts from the extrapolation in time of the last "
+          "converged solutions (quadratic through three, linear through two) instead of the "
+          "last solution.")
       .def_readonly("method", &SolverSettings::method)
       .def_readonly("gamma_p", &SolverSettings::gamma_p)
       .def_readonly("gamma_dt", &SolverSettings::gamma_dt)
@@ -297,6 +304,7 @@ void bind_solvers(py::module_& m) {
       .def_readonly("dt_lower", &SolverSettings::dt_lower)
       .def_readonly("dt_upper", &SolverSettings::dt_upper)
       .def_readonly("max_sweeps", &SolverSettings::max_sweeps)
+      .def_readonly("extrapolate_warm_start", &SolverSettings::extrapolate_warm_start)
       .def("__repr__", [](const SolverSettings& s) { return repr(s); });
 
   py::class_<SweepOutput>(m, "SweepResult", "J and its gradient from one forward/backward sweep.")

@@ -312,9 +312,9 @@ class SolverSettings:
     """
     Settings of the PMPC solver.
     """
-    def __init__(self, *, method: SolverMethod = SolverMethod.projected_bfgs, gamma_p: typing.SupportsFloat | typing.SupportsIndex = 0.001, gamma_dt: typing.SupportsFloat | typing.SupportsIndex = 0.01, tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-06, max_iterations: typing.SupportsInt | typing.SupportsIndex = 500, p_lower: typing.Any = None, p_upper: typing.Any = None, dt_lower: typing.SupportsFloat | typing.SupportsIndex = 0.001, dt_upper: typing.SupportsFloat | typing.SupportsIndex = ..., max_sweeps: typing.SupportsInt | typing.SupportsIndex = 0) -> None:
+    def __init__(self, *, method: SolverMethod = SolverMethod.projected_bfgs, gamma_p: typing.SupportsFloat | typing.SupportsIndex = 0.001, gamma_dt: typing.SupportsFloat | typing.SupportsIndex = 0.01, tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-06, max_iterations: typing.SupportsInt | typing.SupportsIndex = 500, p_lower: typing.Any = None, p_upper: typing.Any = None, dt_lower: typing.SupportsFloat | typing.SupportsIndex = 0.001, dt_upper: typing.SupportsFloat | typing.SupportsIndex = ..., max_sweeps: typing.SupportsInt | typing.SupportsIndex = 0, extrapolate_warm_start: bool = False) -> None:
         """
-        gamma_p, gamma_dt: Alg. 1's γ1, γ2; tolerance: ε on ||∂pJ|| + |∂ΔtJ|; bounds on p (None: unbounded; a TrackingProblem keeps l >= 1 mm in any case) and Δt (s); max_sweeps bounds the sweeps of one solve() or step() (0: no bound beyond max_iterations).
+        gamma_p, gamma_dt: Alg. 1's γ1, γ2; tolerance: ε on ||∂pJ|| + |∂ΔtJ|; bounds on p (None: unbounded; a TrackingProblem keeps l >= 1 mm in any case) and Δt (s); max_sweeps bounds the sweeps of one solve() or step() (0: no bound beyond max_iterations); extrapolate_warm_start: step() starts from the extrapolation in time of the last converged solutions (quadratic through three, linear through two) instead of the last solution.
         """
     def __repr__(self) -> str:
         ...
@@ -323,6 +323,9 @@ class SolverSettings:
         ...
     @property
     def dt_upper(self) -> float:
+        ...
+    @property
+    def extrapolate_warm_start(self) -> bool:
         ...
     @property
     def gamma_dt(self) -> float:

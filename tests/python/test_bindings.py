@@ -406,6 +406,33 @@ def test_max_sweeps_bounds_one_solve(problem: nidmpc.TrackingProblem) -> None:
     assert "max_sweeps=3" in repr(settings)
 
 
+def test_extrapolated_warm_start_reaches_the_same_optima_in_fewer_sweeps(
+    problem: nidmpc.TrackingProblem,
+) -> None:
+    poses = np.array([POSE_A, POSE_B, [0.1, -0.1, 1.0]])
+    plain = nidmpc.FleetSolver(problem, paper_settings(), count=3, backend="rk4")
+    settings = paper_settings(extrapolate_warm_start=True)
+    assert settings.extrapolate_warm_start and "extrapolate_warm_start=True" in repr(settings)
+    extrapolating = nidmpc.FleetSolver(problem, settings, count=3, backend="rk4")
+    a, b = plain.solve(poses, 0.0), extrapolating.solve(poses, 0.0)
+    sweeps = np.zeros(2)
+    for k in range(1, 40):
+        # The robots move under the plain solver's controls (Euler, one tick); both fleets see
+        # the same poses.
+        poses = poses + 0.033 * np.column_stack(
+            (a.v * np.cos(poses[:, 2]), a.v * np.sin(poses[:, 2]), a.w)
+        )
+        a = plain.step(poses, 0.033 * k, max_iterations=50)
+        b = extrapolating.step(poses, 0.033 * k, max_iterations=50)
+        converged = int(nidmpc.SolverStatus.converged)
+        assert (a.status == converged).all() and (b.status == converged).all(), k
+        np.testing.assert_allclose(b.dt, a.dt, atol=1e-3)
+        np.testing.assert_allclose(b.l, a.l, atol=1e-3)
+        np.testing.assert_allclose(b.cost, a.cost, rtol=1e-8)
+        sweeps += [a.sweeps.sum(), b.sweeps.sum()]
+    assert sweeps[1] < 0.75 * sweeps[0], sweeps
+
+
 def test_bdf_backend_gives_the_adams_gradient(problem: nidmpc.TrackingProblem) -> None:
     adams = nidmpc.Solver(problem, rtol=1e-10, atol=1e-12)
     bdf = nidmpc.Solver(problem, rtol=1e-10, atol=1e-12, cvodes_method=nidmpc.CvodesMethod.bdf)

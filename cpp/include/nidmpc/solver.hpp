@@ -64,6 +64,12 @@ struct SolverSettings {
   int max_expansions = 8;   ///< step doublings where J is not convex along the step (BFGS)
   int max_sweeps = 0;       ///< sweeps per solve()/step(); 0: bounded by the iterations only
   int max_backtracks = 20;  ///< line-search trials per iteration
+  /// step() starts from the extrapolation in time (quadratic through the last three solutions,
+  /// linear through two) of the solutions of the previous calls that converged, when the new
+  /// time is at most two intervals ahead, projected onto the bounds, instead of from the last
+  /// solution. The optimum drifts smoothly along a closed loop, so the first sweep often already
+  /// meets the tolerance. With BFGS, each kept solution is first moved by its quasi-Newton step.
+  bool extrapolate_warm_start = false;
 
   /// Throws std::invalid_argument naming the first bad field; m is the parameter count.
   void validate(int m) const {
@@ -185,6 +191,7 @@ class Solver {
     step_scale_.head(m_).setConstant(settings_.gamma_p);
     step_scale_(m_) = settings_.gamma_dt;
     h_.resize(nz, nz);
+    for (auto& k : kept_) k.z.resize(nz);
     p_work_.resize(m_);
     result_.p.resize(m_);
     result_.grad_p.resize(m_);
@@ -209,7 +216,9 @@ class Solver {
     z_(m_) = dt0;
     project(z_);
     reset_curvature();
-    return run(x0, t0, settings_.max_iterations);
+    run(x0, t0, settings_.max_iterations);
+    remember(t0, true);
+    return result_;
   }
 
   /// Online mode: at most max_iterations steps from the previous solution (warm start) for the
@@ -220,11 +229,20 @@ class Solver {
     }
     if (max_iterations < 0)
       detail::throw_invalid("max_iterations", std::to_string(max_iterations), ">= 0");
-    return run(x0, t0, max_iterations);
+    if (settings_.extrapolate_warm_start) {
+      z_ = kept_[0].z;  // the last solution (refined), also after a call that threw
+      extrapolate(t0);
+    }
+    run(x0, t0, max_iterations);
+    remember(t0, false);
+    return result_;
   }
 
   /// Forgets the warm start.
-  void reset() { has_solution_ = false; }
+  void reset() {
+    has_solution_ = false;
+    for (auto& k : kept_) k.valid = false;
+  }
 
  private:
   double evaluate(const State& x0, double t0, const Decision& z, Decision& g) {
@@ -236,7 +254,71 @@ class Solver {
     return r.cost;
   }
 
-  void project(Decision& z) const { z = z.cwiseMax(lower_).cwiseMin(upper_); }
+  // Clamps z to the bounds, and puts a value within rounding of a bound (16 ulp of max(1,
+  // |bound|)) on it: from a point a rounding error inside, the step onto the bound decreases J by
+  // less than J's own rounding, so line searches along it would fail.
+  void project(Decision& z) const {
+    constexpr double kSnap = 16.0 * std::numeric_limits<double>::epsilon();
+    z = z.cwiseMax(lower_).cwiseMin(upper_);
+    for (int i = 0; i <= m_; ++i) {
+      const double lo = lower_(i), up = upper_(i);
+      if (std::isfinite(lo) && z(i) - lo <= kSnap * std::max(1.0, std::abs(lo))) z(i) = lo;
+      if (std::isfinite(up) && up - z(i) <= kSnap * std::max(1.0, std::abs(up))) z(i) = up;
+    }
+  }
+
+  // The solution of one solve() or step(), kept for extrapolate_warm_start; valid when that call
+  // converged.
+  struct Kept {
+    Decision z;
+    double t = 0.0;
+    bool valid = false;
+  };
+
+  // Keeps the solution as kept_[0] (the older ones shift down), moved by the quasi-Newton step
+  // -H g that the solver did not need to take: a solution that met the tolerance at its first
+  // sweep is only that close to the optimum, and extrapolation would amplify its error. The
+  // result is not changed. fresh: the call was solve(), so the older solutions are dropped.
+  void remember(double t0, bool fresh) {
+    for (int i = kKept - 1; i > 0; --i) {
+      std::swap(kept_[i], kept_[i - 1]);
+      if (fresh) kept_[i].valid = false;
+    }
+    Kept& last = kept_[0];
+    last.z = z_;
+    last.t = t0;
+    last.valid = result_.status == SolverStatus::kConverged;
+    if (last.valid && settings_.method == SolverMethod::kProjectedBfgs) {
+      direction();
+      if (d_.dot(g_) < 0.0) {
+        last.z += d_;
+        project(last.z);
+      }
+    }
+  }
+
+  // z_ becomes the value at t0 of the polynomial through the kept solutions (the last three, or
+  // two when only two are valid: quadratic or linear extrapolation in time), projected onto the
+  // bounds, when t0 is ahead of the last by at most two of their intervals; else it stays.
+  void extrapolate(double t0) {
+    int count = 0;
+    while (count < kKept && kept_[count].valid) ++count;
+    if (count < 2) return;
+    const double ahead = t0 - kept_[0].t, interval = kept_[0].t - kept_[1].t;
+    if (!(interval > 0.0) || !(ahead > 0.0) || ahead > 2.0 * interval) return;
+    if (count == 3 && !(kept_[1].t > kept_[2].t)) count = 2;
+    // As increments from the last solution (the weights sum to 1), so that a variable that kept
+    // one value, such as l held at its bound, keeps it exactly.
+    z_ = kept_[0].z;
+    for (int i = 1; i < count; ++i) {
+      double w = 1.0;
+      for (int j = 0; j < count; ++j) {
+        if (j != i) w *= (t0 - kept_[j].t) / (kept_[i].t - kept_[j].t);
+      }
+      z_ += w * (kept_[i].z - kept_[0].z);
+    }
+    project(z_);
+  }
 
   bool at_lower(const Decision& z, int i) const { return z(i) <= lower_(i); }
   bool at_upper(const Decision& z, int i) const { return z(i) >= upper_(i); }
@@ -443,6 +525,8 @@ class Solver {
   Decision lower_, upper_, z_, g_, z_trial_, g_trial_, d_, s_, y_, hy_, step_scale_;
   InverseHessian h_;
   Param p_work_;
+  static constexpr int kKept = 3;
+  Kept kept_[kKept];  // newest first
   Result result_;
 };
 

@@ -55,15 +55,19 @@ TEST(Solver, OnlineStepWithRk4MakesNoHeapAllocation) {
   const Paper problem(nidmpc::RobotProfile::gritsbot(), {});
   for (auto method :
        {nidmpc::SolverMethod::kGradientDescent, nidmpc::SolverMethod::kProjectedBfgs}) {
-    nidmpc::Solver<Rk4Sweep<Paper>> solver(nidmpc::testing::paper_bounds(method), problem, 50);
-    solver.solve(nidmpc::testing::kPoseA, 0.0, param(0.078), 1.0);
-    const long before = g_allocations.load();
-    Eigen::internal::set_is_malloc_allowed(false);
-    for (int i = 0; i < 50; ++i) {
-      solver.step(Eigen::Vector3d(0.4, 0.001 * i, M_PI / 2), 0.033 * i, 3);
+    for (bool extrapolate : {false, true}) {
+      auto settings = nidmpc::testing::paper_bounds(method);
+      settings.extrapolate_warm_start = extrapolate;
+      nidmpc::Solver<Rk4Sweep<Paper>> solver(settings, problem, 50);
+      solver.solve(nidmpc::testing::kPoseA, 0.0, param(0.078), 1.0);
+      const long before = g_allocations.load();
+      Eigen::internal::set_is_malloc_allowed(false);
+      for (int i = 1; i <= 50; ++i) {
+        solver.step(Eigen::Vector3d(0.4, 0.001 * i, M_PI / 2), 0.033 * i, 3);
+      }
+      Eigen::internal::set_is_malloc_allowed(true);
+      EXPECT_EQ(g_allocations.load() - before, 0) << "extrapolate " << extrapolate;
     }
-    Eigen::internal::set_is_malloc_allowed(true);
-    EXPECT_EQ(g_allocations.load() - before, 0);
   }
 }
 

@@ -1,7 +1,9 @@
 // SPDX-License-Identifier: MIT
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "nidmpc/nidmpc.hpp"
 #include "test_problems.hpp"
@@ -201,6 +203,132 @@ TEST(Solver, MaxSweepsBoundsTheWorkOfOneCall) {
   const auto& r = solver.solve(kPoseB, 0.0, param(0.078), 1.0);
   EXPECT_EQ(r.status, SolverStatus::kSweepLimit);
   EXPECT_LE(r.sweeps, 3 + settings.max_expansions);
+}
+
+// Poses one 0.033 s tick apart of a robot driven by the NID controller with the l the solver
+// picks, starting from `start` (RK4 substeps), and the solver's results on them.
+std::vector<Eigen::Vector3d> closed_loop(Solver<Rk4Sweep<Paper>>& solver,
+                                         const Eigen::Vector3d& start, int ticks) {
+  std::vector<Eigen::Vector3d> poses{start};
+  solver.solve(start, 0.0, param(0.078), 1.0);
+  Eigen::Vector3d x = start;
+  for (int k = 1; k < ticks; ++k) {
+    const double l = solver.result().p(0), h = 0.0033;
+    for (int i = 0; i < 10; ++i) {
+      const double t = (k - 1) * 0.033 + i * h;
+      const auto f = [&](const Eigen::Vector3d& y, double ty) {
+        const Eigen::Vector2d u = kProblem.control(y, l, ty);
+        return Eigen::Vector3d(u(0) * std::cos(y(2)), u(0) * std::sin(y(2)), u(1));
+      };
+      const Eigen::Vector3d k1 = f(x, t), k2 = f(x + h / 2 * k1, t + h / 2),
+                            k3 = f(x + h / 2 * k2, t + h / 2), k4 = f(x + h * k3, t + h);
+      x += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
+    }
+    poses.push_back(x);
+    solver.step(x, k * 0.033, 50);
+  }
+  return poses;
+}
+
+TEST(OnlineMode, ExtrapolatedWarmStartReachesTheSameOptimaInFewerSweeps) {
+  auto settings = paper_bounds(SolverMethod::kProjectedBfgs);
+  Solver<Rk4Sweep<Paper>> plain(settings, kProblem, 50);
+  const auto poses = closed_loop(plain, kPoseB, 60);
+  settings.extrapolate_warm_start = true;
+  Solver<Rk4Sweep<Paper>> extrapolating(settings, kProblem, 50);
+  plain.solve(poses[0], 0.0, param(0.078), 1.0);
+  extrapolating.solve(poses[0], 0.0, param(0.078), 1.0);
+  int plain_sweeps = 0, extrapolated_sweeps = 0;
+  for (std::size_t k = 1; k < poses.size(); ++k) {
+    const auto a = plain.step(poses[k], k * 0.033, 50);
+    const auto b = extrapolating.step(poses[k], k * 0.033, 50);
+    ASSERT_EQ(a.status, SolverStatus::kConverged) << "tick " << k;
+    ASSERT_EQ(b.status, SolverStatus::kConverged) << "tick " << k;
+    EXPECT_NEAR(a.cost, b.cost, 1e-9) << "tick " << k;
+    EXPECT_NEAR(a.dt, b.dt, 1e-3) << "tick " << k;
+    plain_sweeps += a.sweeps;
+    extrapolated_sweeps += b.sweeps;
+  }
+  // From the third tick on, the extrapolation lands within the tolerance most of the time.
+  EXPECT_LT(extrapolated_sweeps, 0.75 * plain_sweeps);
+}
+
+TEST(ProjectedBfgs, APointARoundingErrorInsideABoundCountsAsAtTheBound) {
+  // l = 0.5 - 1 ulp is inside the bounds, so without snapping the gradient pushing l outwards
+  // counts and every line search along it fails (about 40 sweeps).
+  auto settings = paper_bounds(SolverMethod::kProjectedBfgs);
+  Solver<Rk4Sweep<Paper>> near(settings, kProblem, 50), at(settings, kProblem, 50);
+  // From the optimum's Δt, moving l by that ulp is the only decrease left, far below the
+  // rounding of J.
+  const double dt = at.solve(kPoseA, 0.0, param(0.5), 4.77).dt;
+  const auto& r = near.solve(kPoseA, 0.0, param(std::nextafter(0.5, 0.0)), dt);
+  EXPECT_EQ(r.status, SolverStatus::kConverged);
+  EXPECT_EQ(r.p(0), 0.5);
+  EXPECT_EQ(r.active(0), 1);
+  EXPECT_EQ(r.sweeps, 1);
+}
+
+// A sweep with a known answer: J = (a/2) (Δt - d(t0))² + (b/2) (p - 0.3)², whose optimum moves
+// along d(t) = 2 + 0.1 t + 0.01 t². Quadratic in time, so extrapolation through three exact
+// optima is exact and through two is not.
+struct DriftingOptimum {
+  static constexpr int kStateDim = 1;
+  static constexpr int kParamDim = 1;
+  int state_dim() const { return 1; }
+  int param_dim() const { return 1; }
+};
+
+class DriftingSweep {
+ public:
+  using ProblemType = DriftingOptimum;
+  static double optimum(double t) { return 2.0 + 0.1 * t + 0.01 * t * t; }
+  const DriftingOptimum& problem() const { return problem_; }
+  const nidmpc::SweepResult<1>& evaluate(const Eigen::Matrix<double, 1, 1>&, double t0,
+                                         const Eigen::Matrix<double, 1, 1>& p, double dt) {
+    const double e = dt - optimum(t0), f = p(0) - 0.3;
+    result_.cost = 0.5 * kA * e * e + 0.5 * kB * f * f;
+    result_.grad_dt = kA * e;
+    result_.grad_p(0) = kB * f;
+    return result_;
+  }
+
+ private:
+  static constexpr double kA = 2.0, kB = 5.0;
+  DriftingOptimum problem_;
+  nidmpc::SweepResult<1> result_;
+};
+
+TEST(OnlineMode, ExtrapolatesThroughTheLastConvergedSolutionsInTime) {
+  nidmpc::SolverSettings settings;
+  settings.tolerance = 1e-10;
+  settings.dt_upper = 10.0;
+  settings.extrapolate_warm_start = true;
+  Solver<DriftingSweep> solver(settings);
+  const Eigen::Matrix<double, 1, 1> x{0.0};
+  const auto start_at = [&](double t) { return solver.step(x, t, 0).dt; };  // no iteration
+  ASSERT_EQ(solver.solve(x, 0.0, param(0.1), 1.0).status, SolverStatus::kConverged);
+  ASSERT_EQ(solver.step(x, 1.0, 50).status, SolverStatus::kConverged);
+  // Two solutions: linear through d(0) and d(1), so off by the curvature of d.
+  const double linear = start_at(2.0);
+  EXPECT_NEAR(linear, 2.0 * DriftingSweep::optimum(1.0) - DriftingSweep::optimum(0.0), 1e-9);
+  // That call took no iteration and did not converge: nothing is extrapolated through it, and
+  // the next call starts where it ended, as without extrapolation.
+  EXPECT_NE(solver.result().status, SolverStatus::kConverged);
+  EXPECT_DOUBLE_EQ(start_at(2.5), linear);
+  ASSERT_EQ(solver.solve(x, 0.0, param(0.1), 1.0).status, SolverStatus::kConverged);
+  ASSERT_EQ(solver.step(x, 1.0, 50).status, SolverStatus::kConverged);
+  ASSERT_EQ(solver.step(x, 2.0, 50).status, SolverStatus::kConverged);
+  // Three solutions at 0, 1, 2: quadratic, exact for this d, so one sweep meets the tolerance.
+  const auto& r = solver.step(x, 3.0, 50);
+  EXPECT_EQ(r.status, SolverStatus::kConverged);
+  EXPECT_EQ(r.sweeps, 1);
+  EXPECT_NEAR(r.dt, DriftingSweep::optimum(3.0), 1e-9);
+  // The same time again, or more than two intervals ahead: the last solution is the start.
+  EXPECT_NEAR(start_at(3.0), DriftingSweep::optimum(3.0), 1e-9);
+  EXPECT_NEAR(start_at(5.5), DriftingSweep::optimum(3.0), 1e-9);
+  // A new solve() forgets the older solutions: one is not enough.
+  ASSERT_EQ(solver.solve(x, 0.0, param(0.1), 1.0).status, SolverStatus::kConverged);
+  EXPECT_NEAR(start_at(1.0), DriftingSweep::optimum(0.0), 1e-9);
 }
 
 }  // namespace
