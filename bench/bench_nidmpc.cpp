@@ -176,6 +176,25 @@ void BM_Rk4Sweep(benchmark::State& st) {
 }
 BENCHMARK(BM_Rk4Sweep)->ArgNames({"steps", "x0"})->Args({kRk4Steps, 0})->Args({kRk4Steps, 1});
 
+// The *Chained benchmarks make each call's l depend on the previous call's gradient (l = 0.1 +
+// 0 * dJ/ddt, so the value stays 0.1), as in a solver, where every sweep waits for the one
+// before. Back-to-back independent calls let the processor start the next sweep's forward pass
+// while the previous backward pass is still running, which flatters code with long dependency
+// chains and differs between implementations; a solver never sees that overlap.
+constexpr double kChainL = 0.1;
+
+void BM_Rk4SweepChained(benchmark::State& st) {
+  Rk4 sweep(problem(), kRk4Steps);
+  const State x0 = state_of(static_cast<int>(st.range(0)));
+  Param p = param(kChainL);
+  for (auto _ : st) {
+    const auto& r = sweep.evaluate(x0, 0.0, p, 1.0);
+    p(0) = kChainL + 0.0 * r.grad_dt;
+  }
+  benchmark::DoNotOptimize(p);
+}
+BENCHMARK(BM_Rk4SweepChained)->ArgNames({"x0"})->Arg(0)->Arg(1);
+
 void BM_CvodesSweep(benchmark::State& st) {
   Cvodes sweep(problem(), cvodes_settings());
   const State x0 = state_of(static_cast<int>(st.range(0)));
@@ -201,6 +220,19 @@ void BM_FloorRk4(benchmark::State& st) {
   }
 }
 BENCHMARK(BM_FloorRk4)->ArgNames({"x0"})->Arg(0)->Arg(1);
+
+void BM_FloorRk4Chained(benchmark::State& st) {
+  nidmpc_bench::FloorRk4 floor(kRk4Steps);
+  const State x = state_of(static_cast<int>(st.range(0)));
+  const double x0[3] = {x(0), x(1), x(2)};
+  double l = kChainL;
+  for (auto _ : st) {
+    const auto g = floor.evaluate(x0, 0.0, l, 1.0);
+    l = kChainL + 0.0 * g.d_dt;
+  }
+  benchmark::DoNotOptimize(l);
+}
+BENCHMARK(BM_FloorRk4Chained)->ArgNames({"x0"})->Arg(0)->Arg(1);
 
 #ifdef NIDMPC_BENCH_CASADI_RK4
 void BM_CasadiGeneratedRk4(benchmark::State& st) {
@@ -228,6 +260,31 @@ void BM_CasadiGeneratedRk4(benchmark::State& st) {
   st.counters["J"] = j;
 }
 BENCHMARK(BM_CasadiGeneratedRk4)->ArgNames({"x0"})->Arg(0)->Arg(1);
+
+void BM_CasadiGeneratedRk4Chained(benchmark::State& st) {
+  long long int sz_arg, sz_res, sz_iw, sz_w;
+  rk4_vg_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  std::vector<const double*> arg(static_cast<std::size_t>(sz_arg) + 4, nullptr);
+  std::vector<double*> res(static_cast<std::size_t>(sz_res) + 2, nullptr);
+  std::vector<long long int> iw(static_cast<std::size_t>(sz_iw) + 1);
+  std::vector<double> w(static_cast<std::size_t>(sz_w) + 1);
+  const State x = state_of(static_cast<int>(st.range(0)));
+  const double x0[3] = {x(0), x(1), x(2)}, t0 = 0.0, dt = 1.0;
+  double l = kChainL, j = 0.0, g[2] = {0.0, 0.0};
+  arg[0] = x0;
+  arg[1] = &t0;
+  arg[2] = &l;
+  arg[3] = &dt;
+  res[0] = &j;
+  res[1] = g;
+  for (auto _ : st) {
+    rk4_vg(arg.data(), res.data(), iw.data(), w.data(), 0);
+    l = kChainL + 0.0 * g[1];
+  }
+  benchmark::DoNotOptimize(l);
+  st.counters["J"] = j;
+}
+BENCHMARK(BM_CasadiGeneratedRk4Chained)->ArgNames({"x0"})->Arg(0)->Arg(1);
 #endif
 
 // Cost growth against the horizon dt (ms in the argument): value and gradient at l = 0.1.
@@ -313,6 +370,16 @@ void BM_OnlineTickRk4(benchmark::State& st) {
   online_tick(st, solver, 50);
 }
 BENCHMARK(BM_OnlineTickRk4)->ArgNames({"x0"})->Arg(0)->Arg(1);
+
+// The same ticks, warm-started from the extrapolation of the last converged solutions
+// (SolverSettings::extrapolate_warm_start) instead of from the last solution.
+void BM_OnlineTickRk4Extrapolated(benchmark::State& st) {
+  auto settings = solver_settings();
+  settings.extrapolate_warm_start = true;
+  Rk4Solver solver(settings, problem(), kRk4Steps);
+  online_tick(st, solver, 50);
+}
+BENCHMARK(BM_OnlineTickRk4Extrapolated)->ArgNames({"x0"})->Arg(0)->Arg(1);
 
 void BM_OnlineTickCvodes(benchmark::State& st) {
   CvodesSolver solver(solver_settings(), problem(), cvodes_settings());

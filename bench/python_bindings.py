@@ -28,8 +28,9 @@ HERE = Path(__file__).resolve().parent
 TICK = 0.033
 
 
-def settings(nidmpc: Any) -> Any:
+def settings(nidmpc: Any, extrapolate: bool = False) -> Any:
     return nidmpc.SolverSettings(
+        extrapolate_warm_start=extrapolate,
         method=nidmpc.SolverMethod.projected_bfgs,
         tolerance=1e-6,
         max_iterations=500,
@@ -57,10 +58,14 @@ def advance(poses: np.ndarray, v: np.ndarray, w: np.ndarray, span: float) -> np.
     return np.column_stack([poses[:, 0] + dx, poses[:, 1] + dy, th + dth])
 
 
-def fleet_tick_ns(nidmpc: Any, n: int, max_iterations: int, ticks: int) -> dict[str, float]:
+def fleet_tick_ns(
+    nidmpc: Any, n: int, max_iterations: int, ticks: int, extrapolate: bool = False
+) -> dict[str, float]:
     """Median time of one FleetSolver.step over a closed loop of `ticks` ticks."""
     problem = nidmpc.TrackingProblem(nidmpc.RobotProfile.gritsbot(), beta=0.01)
-    fleet = nidmpc.FleetSolver(problem, settings(nidmpc), count=n, backend="rk4", rk4_steps=50)
+    fleet = nidmpc.FleetSolver(
+        problem, settings(nidmpc, extrapolate), count=n, backend="rk4", rk4_steps=50
+    )
     poses = fleet_poses(n)
     res = fleet.solve(poses, 0.0, l0=0.1, dt0=1.0)
     samples, walls, iters, conv = [], [], [], []
@@ -118,11 +123,15 @@ def main() -> int:
     fleet = {
         "1000_one_step": fleet_tick_ns(nidmpc, 1000, 1, ticks),
         "1000_converged": fleet_tick_ns(nidmpc, 1000, 50, ticks),
+        "1000_converged_extrapolated": fleet_tick_ns(nidmpc, 1000, 50, ticks, extrapolate=True),
     }
+    extrapolated = fleet["1000_converged_extrapolated"]
     print(
         f"fleet of 1000, one tick: one step {fleet['1000_one_step']['median_ns'] / 1e6:.2f} ms,"
         f" converged {fleet['1000_converged']['median_ns'] / 1e6:.2f} ms "
-        f"({fleet['1000_converged']['mean_iterations']:.1f} iterations on average)"
+        f"({fleet['1000_converged']['mean_iterations']:.1f} iterations on average), converged"
+        f" from extrapolated warm starts {extrapolated['median_ns'] / 1e6:.2f} ms"
+        f" ({extrapolated['mean_iterations']:.2f} iterations)"
     )
     growth = {}
     for n in (1, 10, 100, 1000, 10000):

@@ -337,6 +337,31 @@ def build_table(
             "≤ 1.5x",
             verdict(r <= 1.5, f"{r:.2f}x; needs {r / 1.5:.2f}x less time"),
         )
+    # 2b. The same with each call's input depending on the previous call's output, as in a
+    # solver (no overlap of consecutive calls in the processor).
+    ours = ns("BM_Rk4SweepChained/x0:0")
+    gen_c = ns("BM_CasadiGeneratedRk4Chained/x0:0")
+    floor_chained = ns("BM_FloorRk4Chained/x0:0")
+    if ours and gen_c:
+        r = gen_c / ours
+        t.add(
+            "RK4-50 value+gradient, dependent calls (as in a solver), x0 = A",
+            fmt_t(ours),
+            f"CasADi generated C -O3 {fmt_t(gen_c)} (dependent calls)",
+            f"{r:.2f}x faster",
+            "≥ 2x",
+            verdict(r >= 2, f"{r:.2f}x; needs {2 / r:.2f}x less time"),
+        )
+    if ours and floor_chained:
+        r = ours / floor_chained
+        t.add(
+            "  same, against the floor (dependent calls)",
+            fmt_t(ours),
+            f"hand-written floor {fmt_t(floor_chained)}",
+            f"{r:.2f}x the floor",
+            "≤ 1.5x",
+            verdict(r <= 1.5, f"{r:.2f}x; needs {r / 1.5:.2f}x less time"),
+        )
     # 3. Cold solve, per state, fastest that reaches the optimum.
     solves = cas["solves"] if cas else {}
     for i, state in enumerate(("A", "B")):
@@ -383,12 +408,27 @@ def build_table(
                 "≥ 20x",
                 verdict(r >= 20, f"{r:.1f}x; needs {20 / r:.2f}x less time"),
             )
+            plain = nr.get(f"BM_OnlineTickRk4/x0:{i}")
+            if plain and "Extrapolated" in o_name:
+                r = p_ns / plain["cpu_ns"]
+                t.add(
+                    f"  same, warm start from the last solution only, x0 = {state}",
+                    f"{fmt_t(plain['cpu_ns'])} (Rk4, {plain['counters'].get('sweeps', 0):.2f}"
+                    " sweeps)",
+                    f"CasADi fastest warm: {fmt_t(p_ns)} ({p_name})",
+                    f"{r:.1f}x faster",
+                    "≥ 20x",
+                    verdict(r >= 20, f"{r:.1f}x; needs {20 / r:.2f}x less time"),
+                )
     # 5. Python.
     if py:
         for key, label in (
             ("1000_one_step", "one step each"),
             ("1000_converged", "converged each"),
+            ("1000_converged_extrapolated", "converged each, extrapolated warm starts"),
         ):
+            if key not in py["fleet"]:
+                continue
             f = py["fleet"][key]["median_ns"]
             t.add(
                 f"Python: 1000 robots, one tick ({label}), one call",
@@ -706,7 +746,11 @@ def render_doc(
         " (l = 0.5 active; A: dt ≈ 4.769, J ≈ 0.2995888; B: dt ≈ 3.896, J ≈ 0.5168411)."
         " Warm solves are one tick (0.033 s) later, warm-started from the last solution;"
         " nidmpc's online-tick figure is the median over 300 ticks of a recorded closed loop,"
-        " each converged to the same tolerance as the cold solve.",
+        " each converged to the same tolerance as the cold solve, warm-started from the last"
+        " solution (BM_OnlineTickRk4) or from the extrapolation of the last converged ones"
+        " (BM_OnlineTickRk4Extrapolated, `SolverSettings.extrapolate_warm_start`); the table"
+        " takes the faster and shows the other below it. The *Chained sweep benchmarks make"
+        " each call's l depend on the previous call's gradient, as in a solver.",
         "",
         "CasADi, same formulation: (a) `integrator('cvodes')` with the horizon made free by time"
         " scaling (s ∈ [0, 1], x' = dt f(x, l, t0 + s dt), cost a quadrature), rtol 1e-6,"
@@ -816,17 +860,19 @@ def notes(
     ev = cas["eval_ns"] if cas else {}
     if profile:
         out += [
-            "- **CVODES sweep.** A perf profile of one value-and-gradient sweep (below) puts about"
-            " nine tenths of the time inside the SUNDIALS library: N_Vector kernels (LinearSum,"
-            " WrmsNorm, Scale, ...) on 3-element serial vectors called through function pointers,"
-            " the fixed-point nonlinear solver, `pow` for the step-size selection, and CVODES"
-            " internals (unnamed in the stripped Debian library); the problem's own right-hand"
-            " sides and Jacobians are a few per cent. The per-step machinery of a general"
-            " adaptive multistep integrator with checkpointed adjoints, not the problem, bounds"
-            " this backend; 30 µs would need several times fewer steps (looser tolerances or an"
-            " explicit high-order method without CVODES' bookkeeping) rather than a faster"
-            " right-hand side. CasADi's CVODES adjoint pays the same machinery plus its own"
-            " (symbolic sensitivities, interpreted right-hand sides) on top.",
+            "- **CVODES sweep.** At rtol 1e-6 / atol 1e-9 CVODES takes about 28 forward and 32"
+            " backward steps from state A (49 and 38 from B) at order about 6, with a single"
+            " checkpoint interval, so nothing is integrated twice. The time is per step: the"
+            " sweep replaces the serial N_Vector module's operations with its own loops over the"
+            " 3-element vectors (bit for bit the same results), which halved it, and what is"
+            " left (profile below) is mostly CVODES's own step logic (prediction, order and step"
+            " selection, interpolation for the backward pass) and the generic N_V dispatch, with"
+            " the problem's right-hand sides a few per cent. 30 µs would need about 0.35 µs per"
+            " step against about 0.9 µs now, or fewer steps at the same tolerances, which no"
+            " CVODES setting tried gave (initial step, maximum order, polynomial interpolation,"
+            " fused vector operations); integrating the cost and ξ as states instead of"
+            " quadratures reached about 36 µs (A) and 58 µs (B) in a prototype that was not"
+            " adopted (it departs from the design's quadratures).",
             "",
             "```",
             profile,
@@ -840,12 +886,30 @@ def notes(
     gen_c = nr.get("BM_CasadiGeneratedRk4/x0:0", {}).get(
         "cpu_ns", ev.get("rk4_value_grad_generated_c_loop")
     )
+    rk_chained = cpu("BM_Rk4SweepChained/x0:0")
+    fl_chained = cpu("BM_FloorRk4Chained/x0:0")
+    gen_chained = cpu("BM_CasadiGeneratedRk4Chained/x0:0")
     if rk and fl:
         text = (
             f"- **RK4 sweep.** nidmpc's Rk4Sweep takes {fmt_t(rk)} against the hand-written"
-            f" floor's {fmt_t(fl)}: 200 stage evaluations, each with a sine and a cosine of θ,"
-            " plus the reference's phase, dominate both."
+            f" floor's {fmt_t(fl)} for back-to-back independent calls. Both are bound by the"
+            " chain of dependent operations from one RK4 stage to the next: each of the 200"
+            " stages needs sin and cos of its θ (about 15 ns of latency in glibc's sincos here),"
+            " and the next stage's θ needs this stage's w. Both keep 1/l and the reference's"
+            " phase off that chain. For independent calls the processor overlaps the next call's"
+            " forward pass with the previous backward pass, by an amount that depends on how"
+            " the compiler laid out each loop; a solver's sweeps wait for each other, so the"
+            " *Chained benchmarks, whose calls depend on the previous result, show the latency a"
+            " solver sees"
         )
+        if rk_chained and fl_chained:
+            text += (
+                f": {fmt_t(rk_chained)} for nidmpc, {fmt_t(fl_chained)} for the floor"
+                f" ({rk_chained / fl_chained:.2f}x)"
+            )
+            if gen_chained:
+                text += f" and {fmt_t(gen_chained)} for CasADi's generated C"
+        text += "."
         if gen_c:
             text += (
                 f" CasADi's generated C, called from C, takes {fmt_t(gen_c)}, {gen_c / fl:.2f}x"
@@ -894,29 +958,51 @@ def notes(
             default=float("nan"),
         )
         warm_budget = f"{warm / 20 / (tick[0] / sw[0]):.1f}"
-        out += [
-            f"- **Online tick.** A converged tick takes {its[0]:.1f} and {its[1]:.1f} BFGS"
-            f" iterations ({sw[0]:.1f} and {sw[1]:.1f} sweeps) on average over the closed loop"
-            " (l sits at its bound and only dt moves). At about"
+        ext = [cpu(f"BM_OnlineTickRk4Extrapolated/x0:{i}") for i in (0, 1)]
+        ext_sw = [counter(f"BM_OnlineTickRk4Extrapolated/x0:{i}", "sweeps") for i in (0, 1)]
+        text = (
+            f"- **Online tick.** Warm-started from the last solution, a converged tick takes"
+            f" {its[0]:.1f} and {its[1]:.1f} BFGS iterations ({sw[0]:.1f} and {sw[1]:.1f} sweeps)"
+            " on average over the closed loop (l sits at its bound and only dt moves): one"
+            " sweep to see the new gradient, one step, one sweep to confirm. At about"
             f" {fmt_t(tick[0] / sw[0])} per sweep, 20x CasADi's warm solve leaves"
-            f" {warm_budget} sweeps per tick: a tick that moves and then confirms convergence"
-            " already takes two, so the target needs either one sweep per tick (accept the"
-            " step when the predicted change is below tolerance) or a sweep near the floor's"
-            " time. The paper's one fixed step per tick"
+            f" {warm_budget} sweeps per tick."
+        )
+        if all(ext):
+            text += (
+                " With `extrapolate_warm_start` the solver starts each tick from the quadratic"
+                " extrapolation in time of its last three converged solutions (each moved by"
+                " the quasi-Newton step it did not need to take), and the first sweep meets the"
+                f" tolerance in most ticks: {ext_sw[0]:.2f} and {ext_sw[1]:.2f} sweeps per tick,"
+                f" {fmt_t(ext[0])} and {fmt_t(ext[1])}. What is left is one sweep, bound as"
+                " above. CasADi's warm solve is timed one tick after a cold solve, where it has"
+                " one earlier solution and no extrapolation."
+            )
+        text += (
+            " The paper's one fixed step per tick"
             f" (BM_OnlineTickRk4OneStep) costs {fmt_t(cpu('BM_OnlineTickRk4OneStep/x0:0'))} but"
-            " does not converge each tick.",
-            "",
-        ]
+            " does not converge each tick."
+        )
+        out += [text, ""]
     if py:
         f = py["fleet"]["1000_converged"]
-        out += [
+        text = (
             "- **Fleet from Python.** One call for 1000 robots, one step each, fits the period;"
-            f" converging every robot each tick takes {f['mean_iterations']:.1f} iterations per"
-            f" robot on average and {fmt_t(f['median_ns'])}, over the period for the same"
-            " reason as the online tick. The per-robot cost grows little with N (see the"
-            " growth table): the fleet is N independent sweeps.",
-            "",
-        ]
+            f" converging every robot each tick from the last solutions takes"
+            f" {f['mean_iterations']:.1f} iterations per robot on average and"
+            f" {fmt_t(f['median_ns'])}"
+        )
+        e = py["fleet"].get("1000_converged_extrapolated")
+        if e:
+            text += (
+                f", and from extrapolated warm starts {e['mean_iterations']:.2f} iterations and"
+                f" {fmt_t(e['median_ns'])}"
+            )
+        text += (
+            ". The per-robot cost grows little with N (see the growth table): the fleet is N"
+            " independent sweeps."
+        )
+        out += [text, ""]
     n100 = cpu("BM_StateDimRk4/n:100")
     if n100:
         out += [
