@@ -221,6 +221,30 @@ class Solver {
     return result_;
   }
 
+  /// The second level of a two-level cold solve: starts from the solution and the curvature
+  /// estimate of `coarse`, a solver of the same problem that has just solved for the same x0 and
+  /// t0 on a cheaper sweep (an Rk4Sweep with a few steps, or CVODES at loose tolerances), and
+  /// converges on this solver's sweep to this solver's tolerance, taking at most
+  /// settings.max_iterations steps. The answer is this solver's own; the coarse solve only
+  /// brings it close, where the last steps are nearly Newton steps.
+  template <class CoarseSweep>
+  const Result& solve_from(const Solver<CoarseSweep>& coarse, const State& x0, double t0) {
+    if (!coarse.has_solution_) {
+      throw std::logic_error("Solver::solve_from: the coarse solver has no solution; solve first");
+    }
+    if (coarse.m_ != m_) {
+      detail::throw_invalid("parameter count of the coarse solver", std::to_string(coarse.m_),
+                            std::to_string(m_));
+    }
+    z_ = coarse.z_;
+    project(z_);
+    h_ = coarse.h_;
+    curvature_scaled_ = coarse.curvature_scaled_;
+    run(x0, t0, settings_.max_iterations);
+    remember(t0, true);
+    return result_;
+  }
+
   /// Online mode: at most max_iterations steps from the previous solution (warm start) for the
   /// new state x0 and time t0. Requires an earlier solve().
   const Result& step(const State& x0, double t0, int max_iterations = 1) {
@@ -515,6 +539,9 @@ class Solver {
     h_.noalias() -= rho * (hy_ * s_.transpose() + s_ * hy_.transpose());
     h_.noalias() += (rho * rho * yhy + rho) * (s_ * s_.transpose());
   }
+
+  template <class>
+  friend class Solver;  // solve_from() reads the coarse solver's point and curvature
 
   Sweep sweep_;
   SolverSettings settings_;

@@ -268,6 +268,47 @@ TEST(ProjectedBfgs, APointARoundingErrorInsideABoundCountsAsAtTheBound) {
   EXPECT_EQ(r.sweeps, 1);
 }
 
+TEST(TwoLevelSolve, ReachesTheFineOptimumFromACoarseSolveInAFewFineSweeps) {
+  const auto settings = paper_bounds(SolverMethod::kProjectedBfgs);
+  for (const auto& pose : {kPoseA, kPoseB}) {
+    Solver<Rk4Sweep<Paper>> coarse(settings, kProblem, 10), fine(settings, kProblem, 50),
+        direct(settings, kProblem, 50);
+    const auto& reference = direct.solve(pose, 0.0, param(0.1), 1.0);
+    ASSERT_EQ(coarse.solve(pose, 0.0, param(0.1), 1.0).status, SolverStatus::kConverged);
+    const auto& r = fine.solve_from(coarse, pose, 0.0);
+    EXPECT_EQ(r.status, SolverStatus::kConverged);
+    EXPECT_LE(r.gradient_norm, settings.tolerance);
+    EXPECT_NEAR(r.cost, reference.cost, 1e-10);
+    EXPECT_NEAR(r.dt, reference.dt, 1e-4);
+    EXPECT_EQ(r.p(0), 0.5);
+    // The coarse optimum is not the fine one, but close enough for two or three fine sweeps,
+    // where the direct solve takes more than ten.
+    EXPECT_NE(coarse.result().dt, r.dt);
+    EXPECT_LE(r.sweeps, 3);
+    EXPECT_GT(reference.sweeps, 10);
+    // The result is a fine solution: online steps continue from it.
+    EXPECT_EQ(fine.step(pose, 0.0, 50).status, SolverStatus::kConverged);
+  }
+}
+
+TEST(TwoLevelSolve, WorksAcrossBackendsAndChecksItsCoarseSolver) {
+  auto settings = paper_bounds(SolverMethod::kProjectedBfgs);
+  nidmpc::CvodesSettings loose, tight;
+  loose.rtol = 1e-4;
+  loose.atol = 1e-7;
+  tight.rtol = 1e-9;
+  tight.atol = 1e-12;
+  Solver<Rk4Sweep<Paper>> rk4(settings, kProblem, 10);
+  Solver<CvodesSweep<Paper>> coarse(settings, kProblem, loose), fine(settings, kProblem, tight);
+  EXPECT_THROW(fine.solve_from(coarse, kPoseB, 0.0), std::logic_error);  // nothing solved yet
+  coarse.solve(kPoseB, 0.0, param(0.1), 1.0);
+  const auto& r = fine.solve_from(coarse, kPoseB, 0.0);
+  EXPECT_EQ(r.status, SolverStatus::kConverged);
+  EXPECT_NEAR(r.dt, 3.896, 1e-3);
+  rk4.solve(kPoseB, 0.0, param(0.1), 1.0);
+  EXPECT_EQ(fine.solve_from(rk4, kPoseB, 0.0).status, SolverStatus::kConverged);
+}
+
 // A sweep with a known answer: J = (a/2) (Δt - d(t0))² + (b/2) (p - 0.3)², whose optimum moves
 // along d(t) = 2 + 0.1 t + 0.01 t². Quadratic in time, so extrapolation through three exact
 // optima is exact and through two is not.
