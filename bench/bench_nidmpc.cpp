@@ -331,6 +331,28 @@ BENCHMARK(BM_ColdSolveRk4)
     ->Args({0, 100})
     ->Args({1, 100});
 
+// Two-level cold solve: RK4 with a fifth of the steps from the cold start, then RK4-50 from its
+// solution and curvature (Solver::solve_from), converged on RK4-50 to the same tolerance.
+constexpr int kCoarseSteps = 10;
+void BM_ColdSolveRk4TwoLevel(benchmark::State& st) {
+  Rk4Solver coarse(solver_settings(), problem(), kCoarseSteps);
+  Rk4Solver fine(solver_settings(), problem(), kRk4Steps);
+  const int which = static_cast<int>(st.range(0));
+  const State x0 = state_of(which);
+  const Param p0 = param(kColdL);
+  for (auto _ : st) {
+    coarse.solve(x0, 0.0, p0, kColdDt);
+    benchmark::DoNotOptimize(fine.solve_from(coarse, x0, 0.0).cost);
+  }
+  const auto& r = fine.result();
+  st.counters["coarse_sweeps"] = coarse.result().sweeps;
+  st.counters["sweeps"] = r.sweeps;
+  st.counters["converged"] = r.status == nidmpc::SolverStatus::kConverged;
+  st.counters["rel_err"] =
+      std::abs(accurate_cost(x0, 0.0, r.p(0), r.dt) - optimum_of(which)) / optimum_of(which);
+}
+BENCHMARK(BM_ColdSolveRk4TwoLevel)->ArgNames({"x0"})->Arg(0)->Arg(1);
+
 void BM_ColdSolveCvodes(benchmark::State& st) {
   CvodesSolver solver(solver_settings(), problem(), cvodes_settings());
   cold_solve(st, solver);

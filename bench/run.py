@@ -386,6 +386,18 @@ def build_table(
                 "≥ 10x",
                 verdict(r >= 10, f"{r:.1f}x; needs {10 / r:.2f}x less time"),
             )
+            single = nr.get(f"BM_ColdSolveRk4/x0:{i}/steps:50")
+            if single and "TwoLevel" in o_name:
+                r = p_ns / single["cpu_ns"]
+                t.add(
+                    f"  same, one level (RK4-50 from the cold start), x0 = {state}",
+                    f"{fmt_t(single['cpu_ns'])} (Rk4, {single['counters'].get('sweeps', 0):.0f}"
+                    " sweeps)",
+                    f"CasADi fastest: {fmt_t(p_ns)} ({p_name})",
+                    f"{r:.1f}x faster",
+                    "≥ 10x",
+                    verdict(r >= 10, f"{r:.1f}x; needs {10 / r:.2f}x less time"),
+                )
     # 4. Online tick (warm start, converged).
     for i, state in enumerate(("A", "B")):
         cands = [
@@ -749,7 +761,10 @@ def render_doc(
         " each converged to the same tolerance as the cold solve, warm-started from the last"
         " solution (BM_OnlineTickRk4) or from the extrapolation of the last converged ones"
         " (BM_OnlineTickRk4Extrapolated, `SolverSettings.extrapolate_warm_start`); the table"
-        " takes the faster and shows the other below it. The *Chained sweep benchmarks make"
+        " takes the faster and shows the other below it. The cold solve is timed at one level"
+        " (BM_ColdSolveRk4) and as a two-level solve (BM_ColdSolveRk4TwoLevel: RK4-10 from the"
+        " cold start, then RK4-50 from its solution with `Solver::solve_from`), chosen the same"
+        " way. The *Chained sweep benchmarks make"
         " each call's l depend on the previous call's gradient, as in a solver.",
         "",
         "CasADi, same formulation: (a) `integrator('cvodes')` with the horizon made free by time"
@@ -939,16 +954,29 @@ def notes(
             default=float("nan"),
         )
         budget = f"{fastest / 10 / (cold[0] / sweeps[0]):.0f}"
-        out += [
+        text = (
             f"- **Cold solve.** Projected BFGS on RK4-50 takes {sweeps[0]:.0f} and"
             f" {sweeps[1]:.0f} sweeps (states A, B), about {fmt_t(cold[0] / sweeps[0])} each,"
-            " so the solve costs what its sweeps cost. CasADi's sqpmethod with the exact"
-            f" Hessian in generated C needs {sqp_its} iterations. Reaching 10x would take a"
-            f" solve in at most {budget} sweeps: better curvature from the start (a"
-            " second-order adjoint or a finite-difference Hessian of the two decision"
-            " variables) rather than a faster sweep, which is already at the floor.",
-            "",
-        ]
+            " so the solve costs what its sweeps cost; most go to the first stretch, where J is"
+            " concave in dt and the steps must grow from the paper's γ. CasADi's sqpmethod with"
+            f" the exact Hessian in generated C needs {sqp_its} iterations. At one level, 10x"
+            f" would take a solve in at most {budget} sweeps."
+        )
+        two = [cpu(f"BM_ColdSolveRk4TwoLevel/x0:{i}") for i in (0, 1)]
+        if all(two):
+            coarse_sw = [
+                counter(f"BM_ColdSolveRk4TwoLevel/x0:{i}", "coarse_sweeps") for i in (0, 1)
+            ]
+            fine_sw = [counter(f"BM_ColdSolveRk4TwoLevel/x0:{i}", "sweeps") for i in (0, 1)]
+            text += (
+                " The two-level solve (`Solver::solve_from`) spends that stretch on RK4 with 10"
+                f" steps ({coarse_sw[0]:.0f} and {coarse_sw[1]:.0f} sweeps at a fifth of the"
+                " cost), then continues on RK4-50 from the coarse solution and its curvature"
+                f" estimate: {fine_sw[0]:.0f} and {fine_sw[1]:.0f} RK4-50 sweeps to the same"
+                f" tolerance, {fmt_t(two[0])} and {fmt_t(two[1])} in all, and the same optimum"
+                " (the rel_err counter). CasADi was not given a coarse level."
+            )
+        out += [text, ""]
     tick = [cpu(f"BM_OnlineTickRk4/x0:{i}") for i in (0, 1)]
     if all(tick):
         its = [counter(f"BM_OnlineTickRk4/x0:{i}", "solver_iterations") for i in (0, 1)]
