@@ -86,6 +86,17 @@ class PySolver {
     std::lock_guard<std::mutex> lock(mutex_);
     return f(*impl_);
   }
+  /// The same with `other` locked too (both locks taken together, once when other is this).
+  template <class F>
+  auto locked_with(PySolver& other, F&& f) {
+    py::gil_scoped_release release;
+    if (&other == this) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      return f(*impl_, *impl_);
+    }
+    std::scoped_lock lock(mutex_, other.mutex_);
+    return f(*impl_, *other.impl_);
+  }
   const SolverSettings& settings() const { return settings_; }
   const BackendOptions& options() const { return options_; }
   const py::object& problem() const { return problem_; }
@@ -384,6 +395,18 @@ void bind_solvers(py::module_& m) {
           py::arg("x0"), py::arg("t0"), py::arg("max_iterations") = 1,
           "Online mode: at most max_iterations steps warm-started from the previous solution "
           "for the new state and time (raises RuntimeError before any solve()).")
+      .def(
+          "solve_from",
+          [](PySolver& s, PySolver& coarse, const Eigen::VectorXd& x0, double t0) {
+            return s.locked_with(
+                coarse, [&](AnySolver& fine, AnySolver& c) { return fine.solve_from(c, x0, t0); });
+          },
+          py::arg("coarse"), py::arg("x0"), py::arg("t0"),
+          "Second level of a two-level cold solve: start from the solution and curvature "
+          "estimate of `coarse`, a Solver of the same problem that has just solved for the same "
+          "x0 and t0 on a cheaper sweep (rk4 with few steps, or cvodes at loose tolerances), and "
+          "converge on this solver's sweep to its tolerance (raises RuntimeError when coarse has "
+          "no solution, ValueError when it is for another kind of problem).")
       .def_property_readonly(
           "has_solution",
           [](PySolver& s) { return s.locked([](AnySolver& a) { return a.has_solution(); }); })

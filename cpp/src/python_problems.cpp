@@ -201,6 +201,19 @@ class SolverImpl final : public AnySolver {
     return output(solver_.step(state(x0, "x0"), t0, max_iterations));
   }
 
+  SolveOutput solve_from(const AnySolver& coarse, const Eigen::VectorXd& x0, double t0) override {
+    const State x = state(x0, "x0");
+    if (const auto* c = dynamic_cast<const SolverImpl<Problem, Rk4Sweep<Problem>>*>(&coarse)) {
+      return output(solver_.solve_from(c->solver_, x, t0));
+    }
+    if (const auto* c = dynamic_cast<const SolverImpl<Problem, CvodesSweep<Problem>>*>(&coarse)) {
+      return output(solver_.solve_from(c->solver_, x, t0));
+    }
+    throw std::invalid_argument(
+        "coarse: a solver of another kind of problem; expected one of the same kind (a "
+        "TrackingProblem with the same kind of reference, or a Problem)");
+  }
+
   bool has_solution() const override { return solver_.has_solution(); }
   void reset() override { solver_.reset(); }
 
@@ -259,6 +272,9 @@ class SolverImpl final : public AnySolver {
       out.w = u(1);
     }
   }
+
+  template <class, class>
+  friend class SolverImpl;  // solve_from() hands the coarse solver_ to Solver::solve_from
 
   Problem problem_;  // declared before solver_, which keeps a reference to it
   S solver_;

@@ -96,6 +96,8 @@ class AnySolver {
   virtual SolveOutput solve(const Eigen::VectorXd& x0, double t0, const Eigen::VectorXd& p0,
                             double dt0) = 0;
   virtual SolveOutput step(const Eigen::VectorXd& x0, double t0, int max_iterations) = 0;
+  /// Solver::solve_from: coarse must be a solver of the same kind of problem (either backend).
+  virtual SolveOutput solve_from(const AnySolver& coarse, const Eigen::VectorXd& x0, double t0) = 0;
   virtual bool has_solution() const = 0;
   virtual void reset() = 0;
 

@@ -445,6 +445,10 @@ class Solver:
         """
         Solve from the initial guess (p0, dt0), at most settings.max_iterations steps.
         """
+    def solve_from(self, coarse: Solver, x0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], t0: typing.SupportsFloat | typing.SupportsIndex) -> SolveResult:
+        """
+        Second level of a two-level cold solve: start from the solution and curvature estimate of `coarse`, a Solver of the same problem that has just solved for the same x0 and t0 on a cheaper sweep (rk4 with few steps, or cvodes at loose tolerances), and converge on this solver's sweep to its tolerance (raises RuntimeError when coarse has no solution, ValueError when it is for another kind of problem).
+        """
     def step(self, x0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], t0: typing.SupportsFloat | typing.SupportsIndex, max_iterations: typing.SupportsInt | typing.SupportsIndex = 1) -> SolveResult:
         """
         Online mode: at most max_iterations steps warm-started from the previous solution for the new state and time (raises RuntimeError before any solve()).

@@ -433,6 +433,28 @@ def test_extrapolated_warm_start_reaches_the_same_optima_in_fewer_sweeps(
     assert sweeps[1] < 0.75 * sweeps[0], sweeps
 
 
+def test_two_level_cold_solve_reaches_the_fine_optimum(problem: nidmpc.TrackingProblem) -> None:
+    settings = paper_settings()
+    direct = nidmpc.Solver(problem, settings, backend="rk4").solve(POSE_A, 0.0, 0.1, 1.0)
+    coarse = nidmpc.Solver(problem, settings, backend="rk4", rk4_steps=10)
+    fine = nidmpc.Solver(problem, settings, backend="rk4")
+    with pytest.raises(RuntimeError, match="no solution"):
+        fine.solve_from(coarse, POSE_A, 0.0)
+    coarse.solve(POSE_A, 0.0, 0.1, 1.0)
+    result = fine.solve_from(coarse, POSE_A, 0.0)
+    assert result.converged and result.sweeps <= 3 < direct.sweeps
+    assert result.cost == pytest.approx(direct.cost, rel=1e-9)
+    assert result.dt == pytest.approx(direct.dt, abs=1e-4)
+    # Across backends, and the fine solver continues online from its own solution.
+    tight = nidmpc.Solver(problem, settings, rtol=1e-9, atol=1e-12)
+    assert tight.solve_from(coarse, POSE_A, 0.0).dt == pytest.approx(direct.dt, abs=1e-3)
+    assert tight.step(POSE_A, 0.0, max_iterations=50).converged
+    other = nidmpc.Solver(numpy_tracking_problem(), settings, backend="rk4")
+    other.solve(POSE_A, 0.0, 0.1, 1.0)
+    with pytest.raises(ValueError, match="coarse"):
+        fine.solve_from(other, POSE_A, 0.0)
+
+
 def test_bdf_backend_gives_the_adams_gradient(problem: nidmpc.TrackingProblem) -> None:
     adams = nidmpc.Solver(problem, rtol=1e-10, atol=1e-12)
     bdf = nidmpc.Solver(problem, rtol=1e-10, atol=1e-12, cvodes_method=nidmpc.CvodesMethod.bdf)
