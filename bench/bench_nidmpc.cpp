@@ -8,10 +8,12 @@
 #include <benchmark/benchmark.h>
 
 #include <Eigen/Core>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <memory>
 #include <nidmpc/nidmpc.hpp>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -132,6 +134,49 @@ void report_solve(const char* name, SolverT& solver, int which) {
                r.p(0), r.dt, r.cost, j, std::abs(j - optimum_of(which)) / optimum_of(which));
 }
 
+// The two-level cold solve (RK4-10, then RK4-50 by solve_from) against the one-level one on 300
+// random cold starts (pose, l0, dt0; fixed seed): how often each converges, whether they end at
+// the same cost (the problem has several local minima), and their mean times.
+void report_two_level_on_random_starts() {
+  constexpr int kStarts = 300;
+  Rk4Solver coarse(solver_settings(), problem(), 10), fine(solver_settings(), problem(), kRk4Steps),
+      direct(solver_settings(), problem(), kRk4Steps);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> position(-0.7, 0.7), heading(-3.14, 3.14), l0(0.01, 0.5),
+      dt0(0.05, 5.0);
+  int same = 0, lower = 0, higher = 0, direct_failed = 0, two_level_failed = 0;
+  double direct_us = 0.0, two_level_us = 0.0;
+  for (int i = 0; i < kStarts; ++i) {
+    const double x = position(rng), y = position(rng), th = heading(rng);
+    const State pose(x, y, th);
+    const Param p0 = param(l0(rng));
+    const double d0 = dt0(rng);
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto a = direct.solve(pose, 0.0, p0, d0);
+    const auto t1 = std::chrono::steady_clock::now();
+    coarse.solve(pose, 0.0, p0, d0);
+    const auto b = fine.solve_from(coarse, pose, 0.0);
+    const auto t2 = std::chrono::steady_clock::now();
+    direct_us += std::chrono::duration<double, std::micro>(t1 - t0).count();
+    two_level_us += std::chrono::duration<double, std::micro>(t2 - t1).count();
+    direct_failed += a.status != nidmpc::SolverStatus::kConverged;
+    two_level_failed += b.status != nidmpc::SolverStatus::kConverged;
+    if (b.cost < a.cost * (1 - 1e-7)) {
+      ++lower;
+    } else if (b.cost > a.cost * (1 + 1e-7)) {
+      ++higher;
+    } else {
+      ++same;
+    }
+  }
+  std::fprintf(stderr,
+               "nidmpc two-level (rk4-10 then rk4-50) against one level on %d random cold starts:"
+               " same cost %d, lower %d, higher %d (1e-7 relative); not converged: two-level %d,"
+               " one level %d; mean wall time %.1f us against %.1f us\n",
+               kStarts, same, lower, higher, two_level_failed, direct_failed,
+               two_level_us / kStarts, direct_us / kStarts);
+}
+
 void verify() {
   {
     Rk4 rk4(problem(), kRk4Steps);
@@ -161,6 +206,7 @@ void verify() {
       report_solve(name, s, which);
     }
   }
+  report_two_level_on_random_starts();
 }
 
 // ---- value and gradient -------------------------------------------------------------------

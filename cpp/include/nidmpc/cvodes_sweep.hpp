@@ -73,6 +73,18 @@ using NonlinearSolverPtr =
 // serial module factors it (a = ±b), and its other special cases (a or b = ±1) round the same.
 // N_VClone copies the table, so every vector CVODES clones from these inherits the kernels; the
 // data layout stays N_Vector_Serial's, so N_VGetArrayPointer and the serial constructors apply.
+// The library is compiled with the user's flags: contraction of a x + b y into a fused
+// multiply-add (GCC's default with -march=native or -mfma, Clang's within an expression) would
+// round differently from the serial module, so it is switched off for these functions.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC push_options
+#pragma GCC optimize("fp-contract=off")
+#define NIDMPC_NO_FP_CONTRACT
+#elif defined(__clang__)
+#define NIDMPC_NO_FP_CONTRACT _Pragma("clang fp contract(off)")
+#else
+#define NIDMPC_NO_FP_CONTRACT
+#endif
 struct SmallVectorKernels {
   static void install(N_Vector v) {
     N_Vector_Ops ops = v->ops;
@@ -98,10 +110,14 @@ struct SmallVectorKernels {
 
   // z = a x + b y.
   static void linear_sum(sunrealtype a, N_Vector x, sunrealtype b, N_Vector y, N_Vector z) {
+    NIDMPC_NO_FP_CONTRACT
     const sunindextype n = size(z);
     const sunrealtype *xd = data(x), *yd = data(y);
     sunrealtype* zd = data(z);
-    if (a == b) {
+    if (a == -1.0 && b == 1.0) {
+      // The serial module's y - x (not -(x - y)): +0, not -0, where x = y.
+      for (sunindextype i = 0; i < n; ++i) zd[i] = yd[i] - xd[i];
+    } else if (a == b) {
       for (sunindextype i = 0; i < n; ++i) zd[i] = a * (xd[i] + yd[i]);
     } else if (a == -b) {
       for (sunindextype i = 0; i < n; ++i) zd[i] = a * (xd[i] - yd[i]);
@@ -160,6 +176,7 @@ struct SmallVectorKernels {
     return norm;
   }
   static sunrealtype wsqr_sum(N_Vector x, N_Vector w) {
+    NIDMPC_NO_FP_CONTRACT
     const sunindextype n = size(x);
     const sunrealtype *xd = data(x), *wd = data(w);
     sunrealtype sum = 0.0;
@@ -174,6 +191,7 @@ struct SmallVectorKernels {
   }
   // z = Σ c_i X_i, accumulated in order from c_0 X_0 (skipped when X_0 is z and c_0 is 1).
   static int linear_combination(int nvec, sunrealtype* c, N_Vector* X, N_Vector z) {
+    NIDMPC_NO_FP_CONTRACT
     const sunindextype n = size(z);
     sunrealtype* zd = data(z);
     if (!(X[0] == z && c[0] == 1.0)) {
@@ -188,6 +206,7 @@ struct SmallVectorKernels {
   }
   // Z_i = a_i x + Y_i.
   static int scale_add_multi(int nvec, sunrealtype* a, N_Vector x, N_Vector* Y, N_Vector* Z) {
+    NIDMPC_NO_FP_CONTRACT
     const sunindextype n = size(x);
     const sunrealtype* xd = data(x);
     for (int i = 0; i < nvec; ++i) {
@@ -203,6 +222,10 @@ struct SmallVectorKernels {
     return 0;
   }
 };
+#undef NIDMPC_NO_FP_CONTRACT
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC pop_options
+#endif
 
 }  // namespace detail
 

@@ -216,8 +216,9 @@ class Solver {
     z_(m_) = dt0;
     project(z_);
     reset_curvature();
+    forget_kept();  // also when this solve throws
     run(x0, t0, settings_.max_iterations);
-    remember(t0, true);
+    remember(t0);
     return result_;
   }
 
@@ -240,8 +241,9 @@ class Solver {
     project(z_);
     h_ = coarse.h_;
     curvature_scaled_ = coarse.curvature_scaled_;
+    forget_kept();
     run(x0, t0, settings_.max_iterations);
-    remember(t0, true);
+    remember(t0);
     return result_;
   }
 
@@ -253,19 +255,29 @@ class Solver {
     }
     if (max_iterations < 0)
       detail::throw_invalid("max_iterations", std::to_string(max_iterations), ">= 0");
-    if (settings_.extrapolate_warm_start) {
-      z_ = kept_[0].z;  // the last solution (refined), also after a call that threw
-      extrapolate(t0);
+    if (!settings_.extrapolate_warm_start) return run(x0, t0, max_iterations);
+    if (kept_[0].valid) z_ = kept_[0].z;  // the last solution, refined
+    if (!extrapolate(t0)) {
+      run(x0, t0, max_iterations);
+    } else {
+      try {
+        run(x0, t0, max_iterations);
+      } catch (const IntegrationError&) {
+        // The extrapolated start could not be integrated: start from the last solution.
+        const int spent = result_.sweeps + 1;
+        z_ = kept_[0].z;
+        run(x0, t0, max_iterations);
+        result_.sweeps += spent;
+      }
     }
-    run(x0, t0, max_iterations);
-    remember(t0, false);
+    remember(t0);
     return result_;
   }
 
   /// Forgets the warm start.
   void reset() {
     has_solution_ = false;
-    for (auto& k : kept_) k.valid = false;
+    forget_kept();
   }
 
  private:
@@ -299,14 +311,19 @@ class Solver {
     bool valid = false;
   };
 
-  // Keeps the solution as kept_[0] (the older ones shift down), moved by the quasi-Newton step
-  // -H g that the solver did not need to take: a solution that met the tolerance at its first
-  // sweep is only that close to the optimum, and extrapolation would amplify its error. The
-  // result is not changed. fresh: the call was solve(), so the older solutions are dropped.
-  void remember(double t0, bool fresh) {
-    for (int i = kKept - 1; i > 0; --i) {
-      std::swap(kept_[i], kept_[i - 1]);
-      if (fresh) kept_[i].valid = false;
+  void forget_kept() {
+    for (auto& k : kept_) k.valid = false;
+  }
+
+  // With extrapolate_warm_start, keeps the solution as kept_[0] (the older ones shift down; a
+  // call at the same time as the last replaces it), moved by the quasi-Newton step -H g that the
+  // solver did not need to take: a solution that met the tolerance at its first sweep is only
+  // that close to the optimum, and extrapolation would amplify its error. The result is not
+  // changed.
+  void remember(double t0) {
+    if (!settings_.extrapolate_warm_start) return;
+    if (!(kept_[0].valid && kept_[0].t == t0)) {
+      for (int i = kKept - 1; i > 0; --i) std::swap(kept_[i], kept_[i - 1]);
     }
     Kept& last = kept_[0];
     last.z = z_;
@@ -322,15 +339,20 @@ class Solver {
   }
 
   // z_ becomes the value at t0 of the polynomial through the kept solutions (the last three, or
-  // two when only two are valid: quadratic or linear extrapolation in time), projected onto the
-  // bounds, when t0 is ahead of the last by at most two of their intervals; else it stays.
-  void extrapolate(double t0) {
+  // two when only two are valid or the three are unevenly spaced: quadratic or linear
+  // extrapolation in time), projected onto the bounds, when t0 is ahead of the last by at most
+  // two of their intervals; else it stays. Returns whether it moved.
+  bool extrapolate(double t0) {
     int count = 0;
     while (count < kKept && kept_[count].valid) ++count;
-    if (count < 2) return;
+    if (count < 2) return false;
     const double ahead = t0 - kept_[0].t, interval = kept_[0].t - kept_[1].t;
-    if (!(interval > 0.0) || !(ahead > 0.0) || ahead > 2.0 * interval) return;
-    if (count == 3 && !(kept_[1].t > kept_[2].t)) count = 2;
+    if (!(interval > 0.0) || !(ahead > 0.0) || ahead > 2.0 * interval) return false;
+    if (count == 3) {
+      // Uneven spacing g = t1 - t2 against h = t0 - t1 weights the oldest by about 2 h / g.
+      const double older = kept_[1].t - kept_[2].t;
+      if (!(older >= 0.5 * interval && older <= 2.0 * interval)) count = 2;
+    }
     // As increments from the last solution (the weights sum to 1), so that a variable that kept
     // one value, such as l held at its bound, keeps it exactly.
     z_ = kept_[0].z;
@@ -342,6 +364,7 @@ class Solver {
       z_ += w * (kept_[i].z - kept_[0].z);
     }
     project(z_);
+    return true;
   }
 
   bool at_lower(const Decision& z, int i) const { return z(i) <= lower_(i); }

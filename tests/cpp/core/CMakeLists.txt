@@ -19,3 +19,22 @@ nidmpc_test_options(core_allocation_test)
 # eigen_assert (and with it EIGEN_RUNTIME_NO_MALLOC's check) needs NDEBUG undefined.
 target_compile_options(core_allocation_test PRIVATE -UNDEBUG -Wno-mismatched-new-delete)
 gtest_discover_tests(core_allocation_test TEST_PREFIX "core." DISCOVERY_TIMEOUT 30)
+
+# The kernels again, compiled with FMA available, where GCC and Clang would contract a x + b y
+# into a fused multiply-add unless the header switches contraction off. Registered only when the
+# compiler takes -mfma and this machine's processor has FMA (so the binary can run).
+include(CheckCXXCompilerFlag)
+check_cxx_compiler_flag(-mfma NIDMPC_COMPILER_HAS_MFMA)
+if(NIDMPC_COMPILER_HAS_MFMA AND NOT CMAKE_CROSSCOMPILING)
+  try_run(_fma_run _fma_compile ${CMAKE_CURRENT_BINARY_DIR}/fma_probe
+          ${CMAKE_CURRENT_SOURCE_DIR}/fma_probe.cpp RUN_OUTPUT_VARIABLE _fma_out)
+  if(_fma_compile AND _fma_run EQUAL 0)
+    add_executable(core_cvodes_kernels_fma_test cvodes_kernels_test.cpp)
+    target_link_libraries(core_cvodes_kernels_fma_test PRIVATE nidmpc::nidmpc GTest::gtest_main)
+    nidmpc_test_options(core_cvodes_kernels_fma_test)
+    target_compile_options(core_cvodes_kernels_fma_test PRIVATE -mfma)
+    gtest_discover_tests(core_cvodes_kernels_fma_test TEST_PREFIX "core.fma." DISCOVERY_TIMEOUT 30)
+  else()
+    message(STATUS "nidmpc: this processor has no FMA; the FMA build of the kernel test is skipped")
+  endif()
+endif()

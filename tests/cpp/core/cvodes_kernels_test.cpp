@@ -39,7 +39,8 @@ struct Vectors {
 };
 
 const std::vector<double> kX = {0.3, -1.7, 2.0 / 3.0};
-const std::vector<double> kY = {1.0 / 7.0, 5.5, -0.1};
+// x_0 = y_0, so that the sign of a zero difference is checked too.
+const std::vector<double> kY = {0.3, 5.5, -0.1};
 const std::vector<double> kW = {1e6 / 3.0, 0.9, 1.0 / 11.0};
 
 bool identical(N_Vector a, N_Vector b) {

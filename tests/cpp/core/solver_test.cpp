@@ -249,8 +249,10 @@ TEST(OnlineMode, ExtrapolatedWarmStartReachesTheSameOptimaInFewerSweeps) {
     plain_sweeps += a.sweeps;
     extrapolated_sweeps += b.sweeps;
   }
-  // From the third tick on, the extrapolation lands within the tolerance most of the time.
+  // From the third tick on, the extrapolation lands within the tolerance nearly every time
+  // (61 sweeps in 59 ticks; 79 when the kept solutions are not refined by their Newton step).
   EXPECT_LT(extrapolated_sweeps, 0.75 * plain_sweeps);
+  EXPECT_LE(extrapolated_sweeps, 1.1 * static_cast<double>(poses.size() - 1));
 }
 
 TEST(ProjectedBfgs, APointARoundingErrorInsideABoundCountsAsAtTheBound) {
@@ -324,8 +326,11 @@ class DriftingSweep {
   using ProblemType = DriftingOptimum;
   static double optimum(double t) { return 2.0 + 0.1 * t + 0.01 * t * t; }
   const DriftingOptimum& problem() const { return problem_; }
+  /// Horizons above this cannot be "integrated" (IntegrationError), as a too long horizon can't.
+  double fail_above = 1e9;
   const nidmpc::SweepResult<1>& evaluate(const Eigen::Matrix<double, 1, 1>&, double t0,
                                          const Eigen::Matrix<double, 1, 1>& p, double dt) {
+    if (dt > fail_above) throw nidmpc::IntegrationError("too long", -1);
     const double e = dt - optimum(t0), f = p(0) - 0.3;
     result_.cost = 0.5 * kA * e * e + 0.5 * kB * f * f;
     result_.grad_dt = kA * e;
@@ -364,12 +369,50 @@ TEST(OnlineMode, ExtrapolatesThroughTheLastConvergedSolutionsInTime) {
   EXPECT_EQ(r.status, SolverStatus::kConverged);
   EXPECT_EQ(r.sweeps, 1);
   EXPECT_NEAR(r.dt, DriftingSweep::optimum(3.0), 1e-9);
-  // The same time again, or more than two intervals ahead: the last solution is the start.
+  // The same time again: no extrapolation, the last solution is the start.
   EXPECT_NEAR(start_at(3.0), DriftingSweep::optimum(3.0), 1e-9);
-  EXPECT_NEAR(start_at(5.5), DriftingSweep::optimum(3.0), 1e-9);
   // A new solve() forgets the older solutions: one is not enough.
   ASSERT_EQ(solver.solve(x, 0.0, param(0.1), 1.0).status, SolverStatus::kConverged);
   EXPECT_NEAR(start_at(1.0), DriftingSweep::optimum(0.0), 1e-9);
+}
+
+TEST(OnlineMode, ExtrapolationStaysNearTheKeptSolutions) {
+  nidmpc::SolverSettings settings;
+  settings.tolerance = 1e-10;
+  settings.dt_upper = 10.0;
+  settings.extrapolate_warm_start = true;
+  Solver<DriftingSweep> solver(settings);
+  const Eigen::Matrix<double, 1, 1> x{0.0};
+  const auto start_at = [&](double t) { return solver.step(x, t, 0).dt; };
+  const auto history = [&](std::initializer_list<double> times) {
+    auto it = times.begin();
+    ASSERT_EQ(solver.solve(x, *it, param(0.1), 1.0).status, SolverStatus::kConverged);
+    for (++it; it != times.end(); ++it) {
+      ASSERT_EQ(solver.step(x, *it, 50).status, SolverStatus::kConverged);
+    }
+  };
+  const auto d = DriftingSweep::optimum;
+  // More than two intervals ahead of three solutions at 0, 1, 2: the last solution.
+  history({0.0, 1.0, 2.0});
+  EXPECT_NEAR(start_at(5.0), d(2.0), 1e-9);
+  // Unevenly spaced (0, 1e-4, 1): the quadratic would weight the oldest by about 2e4; linear
+  // through the last two instead.
+  history({0.0, 1e-4, 1.0});
+  EXPECT_NEAR(start_at(2.0), d(1.0) + (d(1.0) - d(1e-4)) / (1.0 - 1e-4), 1e-9);
+  // An extrapolated start that cannot be integrated: the tick starts again from the last
+  // solution (and stops where the horizon can still be integrated), without throwing.
+  history({0.0, 1.0, 2.0});
+  solver.sweep().fail_above = 0.5 * (d(2.0) + d(3.0));
+  const auto& r = solver.step(x, 3.0, 50);
+  EXPECT_LE(r.dt, solver.sweep().fail_above);
+  EXPECT_GE(r.sweeps, 2);
+  // A solve() that throws forgets the solutions before it.
+  solver.sweep().fail_above = 1e9;
+  history({0.0, 1.0, 2.0});
+  solver.sweep().fail_above = 3.0;
+  EXPECT_THROW(solver.solve(x, 2.5, param(0.1), 4.0), nidmpc::IntegrationError);
+  solver.sweep().fail_above = 1e9;
+  EXPECT_NEAR(start_at(3.0), 4.0, 1e-12);  // where that solve started, as without extrapolation
 }
 
 }  // namespace
