@@ -1037,9 +1037,10 @@ def notes(
             "- **State dimension.** Rk4Sweep keeps dense ∂f/∂x for each of the 200 stages"
             " (n² doubles each: 16 MB at n = 100) and multiplies with it, so its time grows"
             f" like n² to n³ ({fmt_t(n100)} at n = 100, where CVODES, which forms products with"
-            " the Jacobian only at its own steps, overtakes it). A Jacobian-transpose-vector"
-            " product in the Problem concept would make the sweep O(n) per stage for sparse"
-            " problems.",
+            " the Jacobian only at its own steps, overtakes it). The chain here has no stage"
+            " adjoint; for a problem that declares one (the Problem concept's vector-Jacobian"
+            " product, as TrackingProblem does) the sweep stores only the problem's StageData"
+            " and calls its product, which can be O(n) per stage for a sparse Jacobian.",
             "",
         ]
     return out
