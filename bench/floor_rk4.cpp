@@ -71,6 +71,18 @@ void BM_FloorRk4ValueGrad(benchmark::State& state, const double* x0) {
   }
 }
 
+// Each call's l depends on the previous call's gradient (l = 0.1 + 0 * dJ/ddt), as in a solver:
+// no overlap of one call's backward pass with the next call's forward pass.
+void BM_FloorRk4ValueGradChained(benchmark::State& state, const double* x0) {
+  FloorRk4 floor(static_cast<int>(state.range(0)));
+  double l = 0.1;
+  for (auto _ : state) {
+    const Gradient g = floor.evaluate(x0, 0.0, l, 1.0);
+    l = 0.1 + 0.0 * g.d_dt;
+  }
+  benchmark::DoNotOptimize(l);
+}
+
 void BM_FloorRk4Value(benchmark::State& state, const double* x0) {
   FloorRk4 floor(static_cast<int>(state.range(0)));
   double l = 0.1;
@@ -83,6 +95,8 @@ void BM_FloorRk4Value(benchmark::State& state, const double* x0) {
 
 BENCHMARK_CAPTURE(BM_FloorRk4ValueGrad, A, kStateA)->Arg(50);
 BENCHMARK_CAPTURE(BM_FloorRk4ValueGrad, B, kStateB)->Arg(50);
+BENCHMARK_CAPTURE(BM_FloorRk4ValueGradChained, A, kStateA)->Arg(50);
+BENCHMARK_CAPTURE(BM_FloorRk4ValueGradChained, B, kStateB)->Arg(50);
 BENCHMARK_CAPTURE(BM_FloorRk4Value, A, kStateA)->Arg(50);
 
 }  // namespace

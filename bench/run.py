@@ -925,6 +925,16 @@ def notes(
             if gen_chained:
                 text += f" and {fmt_t(gen_chained)} for CasADi's generated C"
         text += "."
+        own = floor["rows"].get("BM_FloorRk4ValueGrad/A/50", {}).get("cpu_ns")
+        own_chained = floor["rows"].get("BM_FloorRk4ValueGradChained/A/50", {}).get("cpu_ns")
+        if own and own_chained:
+            text += (
+                f" The floor's own binary (bench_floor_rk4) gives {fmt_t(own)} for independent"
+                f" calls and {fmt_t(own_chained)} for dependent ones: the same source, compiled"
+                " into another binary, overlaps independent calls by another amount (from about"
+                " 4.7 to 7.3 µs over this session's runs), which is why the ratios are taken"
+                " against the floor timed in the same process."
+            )
         if gen_c:
             text += (
                 f" CasADi's generated C, called from C, takes {fmt_t(gen_c)}, {gen_c / fl:.2f}x"
