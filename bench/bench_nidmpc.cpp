@@ -53,6 +53,7 @@ constexpr double kOptimumA = 0.2995887993;
 constexpr double kOptimumB = 0.5168410903;
 constexpr double kColdL = 0.1;
 constexpr double kColdDt = 1.0;
+constexpr int kCoarseSteps = 10;  // RK4 steps of the first level of a two-level cold solve
 
 const Problem& problem() {
   static const Problem p(nidmpc::RobotProfile::gritsbot(), nidmpc::TrackingSettings{0.01});
@@ -139,7 +140,8 @@ void report_solve(const char* name, SolverT& solver, int which) {
 // the same cost (the problem has several local minima), and their mean times.
 void report_two_level_on_random_starts() {
   constexpr int kStarts = 300;
-  Rk4Solver coarse(solver_settings(), problem(), 10), fine(solver_settings(), problem(), kRk4Steps),
+  Rk4Solver coarse(solver_settings(), problem(), kCoarseSteps),
+      fine(solver_settings(), problem(), kRk4Steps),
       direct(solver_settings(), problem(), kRk4Steps);
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> position(-0.7, 0.7), heading(-3.14, 3.14), l0(0.01, 0.5),
@@ -281,33 +283,9 @@ void BM_FloorRk4Chained(benchmark::State& st) {
 BENCHMARK(BM_FloorRk4Chained)->ArgNames({"x0"})->Arg(0)->Arg(1);
 
 #ifdef NIDMPC_BENCH_CASADI_RK4
-void BM_CasadiGeneratedRk4(benchmark::State& st) {
-  long long int sz_arg, sz_res, sz_iw, sz_w;
-  rk4_vg_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  std::vector<const double*> arg(static_cast<std::size_t>(sz_arg) + 4, nullptr);
-  std::vector<double*> res(static_cast<std::size_t>(sz_res) + 2, nullptr);
-  std::vector<long long int> iw(static_cast<std::size_t>(sz_iw) + 1);
-  std::vector<double> w(static_cast<std::size_t>(sz_w) + 1);
-  const State x = state_of(static_cast<int>(st.range(0)));
-  const double x0[3] = {x(0), x(1), x(2)}, t0 = 0.0, dt = 1.0;
-  double l = 0.1, j = 0.0, g[2] = {0.0, 0.0};
-  arg[0] = x0;
-  arg[1] = &t0;
-  arg[2] = &l;
-  arg[3] = &dt;
-  res[0] = &j;
-  res[1] = g;
-  for (auto _ : st) {
-    benchmark::DoNotOptimize(l);
-    rk4_vg(arg.data(), res.data(), iw.data(), w.data(), 0);
-    benchmark::DoNotOptimize(j);
-    benchmark::DoNotOptimize(g);
-  }
-  st.counters["J"] = j;
-}
-BENCHMARK(BM_CasadiGeneratedRk4)->ArgNames({"x0"})->Arg(0)->Arg(1);
-
-void BM_CasadiGeneratedRk4Chained(benchmark::State& st) {
+// CasADi's generated C for value and gradient; chained: each call's l depends on the previous
+// call's gradient (see the *Chained note above).
+void casadi_generated_rk4(benchmark::State& st, bool chained) {
   long long int sz_arg, sz_res, sz_iw, sz_w;
   rk4_vg_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
   std::vector<const double*> arg(static_cast<std::size_t>(sz_arg) + 4, nullptr);
@@ -324,12 +302,23 @@ void BM_CasadiGeneratedRk4Chained(benchmark::State& st) {
   res[0] = &j;
   res[1] = g;
   for (auto _ : st) {
+    if (!chained) benchmark::DoNotOptimize(l);
     rk4_vg(arg.data(), res.data(), iw.data(), w.data(), 0);
-    l = kChainL + 0.0 * g[1];
+    if (chained) {
+      l = kChainL + 0.0 * g[1];
+    } else {
+      benchmark::DoNotOptimize(j);
+      benchmark::DoNotOptimize(g);
+    }
   }
   benchmark::DoNotOptimize(l);
   st.counters["J"] = j;
 }
+
+void BM_CasadiGeneratedRk4(benchmark::State& st) { casadi_generated_rk4(st, false); }
+BENCHMARK(BM_CasadiGeneratedRk4)->ArgNames({"x0"})->Arg(0)->Arg(1);
+
+void BM_CasadiGeneratedRk4Chained(benchmark::State& st) { casadi_generated_rk4(st, true); }
 BENCHMARK(BM_CasadiGeneratedRk4Chained)->ArgNames({"x0"})->Arg(0)->Arg(1);
 #endif
 
@@ -379,7 +368,6 @@ BENCHMARK(BM_ColdSolveRk4)
 
 // Two-level cold solve: RK4 with a fifth of the steps from the cold start, then RK4-50 from its
 // solution and curvature (Solver::solve_from), converged on RK4-50 to the same tolerance.
-constexpr int kCoarseSteps = 10;
 void BM_ColdSolveRk4TwoLevel(benchmark::State& st) {
   Rk4Solver coarse(solver_settings(), problem(), kCoarseSteps);
   Rk4Solver fine(solver_settings(), problem(), kRk4Steps);

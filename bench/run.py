@@ -266,6 +266,28 @@ def verdict(ok: bool, miss: str) -> str:
     return "yes" if ok else f"**no**: {miss}"
 
 
+def add_speedup(
+    t: Table,
+    what: str,
+    ours: str,
+    ours_ns: float,
+    peer: str,
+    peer_ns: float,
+    target: float,
+    digits: int = 1,
+) -> None:
+    """A row for 'nidmpc at least `target` times faster than the peer'."""
+    r = peer_ns / ours_ns
+    t.add(
+        what,
+        ours,
+        peer,
+        f"{r:.{digits}f}x faster",
+        f"≥ {target:g}x",
+        verdict(r >= target, f"{r:.{digits}f}x; needs {target / r:.2f}x less time"),
+    )
+
+
 def build_table(
     nid: dict[str, Any] | None,
     floor: dict[str, Any],
@@ -308,14 +330,15 @@ def build_table(
     if "BM_CasadiGeneratedRk4/x0:0" in nr:
         gen_c, where = nr["BM_CasadiGeneratedRk4/x0:0"]["cpu_ns"], "called from C++, same process"
     if ours and gen_c:
-        r = gen_c / ours
-        t.add(
+        add_speedup(
+            t,
             "RK4-50 value+gradient, dt = 1, x0 = A",
             fmt_t(ours),
+            ours,
             f"CasADi generated C -O3 {fmt_t(gen_c)} ({where})",
-            f"{r:.2f}x faster",
-            "≥ 2x",
-            verdict(r >= 2, f"{r:.2f}x; needs {2 / r:.2f}x less time"),
+            gen_c,
+            2,
+            digits=2,
         )
     if ours and gen_py:
         r = gen_py / ours
@@ -343,14 +366,15 @@ def build_table(
     gen_c = ns("BM_CasadiGeneratedRk4Chained/x0:0")
     floor_chained = ns("BM_FloorRk4Chained/x0:0")
     if ours and gen_c:
-        r = gen_c / ours
-        t.add(
+        add_speedup(
+            t,
             "RK4-50 value+gradient, dependent calls (as in a solver), x0 = A",
             fmt_t(ours),
+            ours,
             f"CasADi generated C -O3 {fmt_t(gen_c)} (dependent calls)",
-            f"{r:.2f}x faster",
-            "≥ 2x",
-            verdict(r >= 2, f"{r:.2f}x; needs {2 / r:.2f}x less time"),
+            gen_c,
+            2,
+            digits=2,
         )
     if ours and floor_chained:
         r = ours / floor_chained
@@ -377,26 +401,27 @@ def build_table(
         ]
         if cands and peers:
             (o_ns, o_name), (p_ns, p_name) = min(cands), min(peers)
-            r = p_ns / o_ns
-            t.add(
+            peer = f"CasADi fastest: {fmt_t(p_ns)} ({p_name})"
+            add_speedup(
+                t,
                 f"cold solve to the optimum, x0 = {state}",
                 f"{fmt_t(o_ns)} ({o_name.split('/')[0].removeprefix('BM_ColdSolve')})",
-                f"CasADi fastest: {fmt_t(p_ns)} ({p_name})",
-                f"{r:.1f}x faster",
-                "≥ 10x",
-                verdict(r >= 10, f"{r:.1f}x; needs {10 / r:.2f}x less time"),
+                o_ns,
+                peer,
+                p_ns,
+                10,
             )
             single = nr.get(f"BM_ColdSolveRk4/x0:{i}/steps:50")
             if single and "TwoLevel" in o_name:
-                r = p_ns / single["cpu_ns"]
-                t.add(
+                add_speedup(
+                    t,
                     f"  same, one level (RK4-50 from the cold start), x0 = {state}",
                     f"{fmt_t(single['cpu_ns'])} (Rk4, {single['counters'].get('sweeps', 0):.0f}"
                     " sweeps)",
-                    f"CasADi fastest: {fmt_t(p_ns)} ({p_name})",
-                    f"{r:.1f}x faster",
-                    "≥ 10x",
-                    verdict(r >= 10, f"{r:.1f}x; needs {10 / r:.2f}x less time"),
+                    single["cpu_ns"],
+                    peer,
+                    p_ns,
+                    10,
                 )
     # 4. Online tick (warm start, converged).
     for i, state in enumerate(("A", "B")):
@@ -411,26 +436,27 @@ def build_table(
         peers = [(v[state]["warm_ns"], k) for k, v in solves.items() if v[state]["warm_success"]]
         if cands and peers:
             (o_ns, o_name), (p_ns, p_name) = min(cands), min(peers)
-            r = p_ns / o_ns
-            t.add(
+            peer = f"CasADi fastest warm: {fmt_t(p_ns)} ({p_name})"
+            add_speedup(
+                t,
                 f"online tick (warm, converged), x0 = {state}",
                 f"{fmt_t(o_ns)} ({o_name.split('/')[0].removeprefix('BM_OnlineTick')})",
-                f"CasADi fastest warm: {fmt_t(p_ns)} ({p_name})",
-                f"{r:.1f}x faster",
-                "≥ 20x",
-                verdict(r >= 20, f"{r:.1f}x; needs {20 / r:.2f}x less time"),
+                o_ns,
+                peer,
+                p_ns,
+                20,
             )
             plain = nr.get(f"BM_OnlineTickRk4/x0:{i}")
             if plain and "Extrapolated" in o_name:
-                r = p_ns / plain["cpu_ns"]
-                t.add(
+                add_speedup(
+                    t,
                     f"  same, warm start from the last solution only, x0 = {state}",
                     f"{fmt_t(plain['cpu_ns'])} (Rk4, {plain['counters'].get('sweeps', 0):.2f}"
                     " sweeps)",
-                    f"CasADi fastest warm: {fmt_t(p_ns)} ({p_name})",
-                    f"{r:.1f}x faster",
-                    "≥ 20x",
-                    verdict(r >= 20, f"{r:.1f}x; needs {20 / r:.2f}x less time"),
+                    plain["cpu_ns"],
+                    peer,
+                    p_ns,
+                    20,
                 )
     # 5. Python.
     if py:
@@ -883,7 +909,8 @@ def notes(
             " left (profile below) is mostly CVODES's own step logic (prediction, order and step"
             " selection, interpolation for the backward pass) and the generic N_V dispatch, with"
             " the problem's right-hand sides a few per cent. 30 µs would need about 0.35 µs per"
-            " step against about 0.9 µs now, or fewer steps at the same tolerances, which no"
+            " step against about 0.9 µs when this note was written, or fewer steps at the same"
+            " tolerances, which no"
             " CVODES setting tried gave (initial step, maximum order, polynomial interpolation,"
             " fused vector operations); integrating the cost and ξ as states instead of"
             " quadratures reached about 36 µs (A) and 58 µs (B) in a prototype that was not"
@@ -909,7 +936,8 @@ def notes(
             f"- **RK4 sweep.** nidmpc's Rk4Sweep takes {fmt_t(rk)} against the hand-written"
             f" floor's {fmt_t(fl)} for back-to-back independent calls. Both are bound by the"
             " chain of dependent operations from one RK4 stage to the next: each of the 200"
-            " stages needs sin and cos of its θ (about 15 ns of latency in glibc's sincos here),"
+            " stages needs sin and cos of its θ (about 15 ns of latency in glibc's sincos, measured"
+            " once on this machine),"
             " and the next stage's θ needs this stage's w. Both keep 1/l and the reference's"
             " phase off that chain. For independent calls the processor overlaps the next call's"
             " forward pass with the previous backward pass, by an amount that depends on how"
@@ -931,9 +959,8 @@ def notes(
             text += (
                 f" The floor's own binary (bench_floor_rk4) gives {fmt_t(own)} for independent"
                 f" calls and {fmt_t(own_chained)} for dependent ones: the same source, compiled"
-                " into another binary, overlaps independent calls by another amount (from about"
-                " 4.7 to 7.3 µs over this session's runs), which is why the ratios are taken"
-                " against the floor timed in the same process."
+                " into another binary, overlaps independent calls by another amount, which is why"
+                " the ratios are taken against the floor timed in the same process."
             )
         if gen_c:
             text += (
