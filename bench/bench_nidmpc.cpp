@@ -224,6 +224,16 @@ void BM_Rk4Sweep(benchmark::State& st) {
 }
 BENCHMARK(BM_Rk4Sweep)->ArgNames({"steps", "x0"})->Args({kRk4Steps, 0})->Args({kRk4Steps, 1});
 
+// J alone (evaluate_cost): the forward pass with nothing recorded for the adjoint, a bound on
+// what any RK4-50 value and gradient built on this forward pass can cost.
+void BM_Rk4SweepValue(benchmark::State& st) {
+  Rk4 sweep(problem(), kRk4Steps);
+  const State x0 = state_of(static_cast<int>(st.range(0)));
+  const Param p = param(0.1);
+  for (auto _ : st) benchmark::DoNotOptimize(sweep.evaluate_cost(x0, 0.0, p, 1.0));
+}
+BENCHMARK(BM_Rk4SweepValue)->ArgNames({"x0"})->Arg(0);
+
 // The *Chained benchmarks make each call's l depend on the previous call's gradient (l = 0.1 +
 // 0 * dJ/ddt, so the value stays 0.1), as in a solver, where every sweep waits for the one
 // before. Back-to-back independent calls let the processor start the next sweep's forward pass
@@ -243,16 +253,30 @@ void BM_Rk4SweepChained(benchmark::State& st) {
 }
 BENCHMARK(BM_Rk4SweepChained)->ArgNames({"x0"})->Arg(0)->Arg(1);
 
-void BM_CvodesSweep(benchmark::State& st) {
-  Cvodes sweep(problem(), cvodes_settings());
+// One value-and-gradient sweep from state x0 (l = 0.1, dt = 1), with the given settings.
+void time_cvodes_sweep(benchmark::State& st, const nidmpc::CvodesSettings& settings) {
+  Cvodes sweep(problem(), settings);
   const State x0 = state_of(static_cast<int>(st.range(0)));
   const Param p = param(0.1);
   for (auto _ : st) {
     const auto& r = sweep.evaluate(x0, 0.0, p, 1.0);
     benchmark::DoNotOptimize(r.cost);
   }
+  st.counters["forward_steps"] = static_cast<double>(sweep.last_forward_steps());
 }
+
+void BM_CvodesSweep(benchmark::State& st) { time_cvodes_sweep(st, cvodes_settings()); }
 BENCHMARK(BM_CvodesSweep)->ArgNames({"x0"})->Arg(0)->Arg(1);
+
+// The same without the quadratures (J and ξ) in the error test, CasADi's default (its
+// quad_err_con option is false): fewer steps for less accurate gradients (from state A, dJ/dl
+// to 4e-6 relative instead of 7e-8 against a sweep at rtol 1e-12).
+void BM_CvodesSweepQuadErrConOff(benchmark::State& st) {
+  nidmpc::CvodesSettings settings = cvodes_settings();
+  settings.quadrature_error_control = false;
+  time_cvodes_sweep(st, settings);
+}
+BENCHMARK(BM_CvodesSweepQuadErrConOff)->ArgNames({"x0"})->Arg(0)->Arg(1);
 
 // The hand-written floor (floor_rk4.hpp), timed here too so that the ratio to it is taken in
 // the same process with interleaved repetitions.

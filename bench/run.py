@@ -14,14 +14,17 @@ These are benchmarks: they print figures and assert nothing about speed.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import platform
 import re
 import shutil
+import statistics
 import subprocess
 import sys
 import time
+import urllib.request
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +35,16 @@ BUILD = ROOT / "build" / "bench"
 DOC = ROOT / "docs" / "benchmarks.md"
 PLOT = ROOT / "docs" / "benchmarks_growth.png"
 PERIOD = 0.033
+# Debian 12's SUNDIALS (libsundials-dev 6.4.1+dfsg1-3) is compiled without optimisation:
+# debian/rules passes -DCMAKE_C_FLAGS=-fcommon, which replaces the -O2 that dpkg-buildflags puts
+# into CFLAGS, so CVODES runs as -O0 code. To show what the CVODES backend costs against CVODES
+# compiled as upstream intends, the same source (Debian's orig tarball, checked against the
+# SHA-256 in its .dsc) is also built with CMAKE_BUILD_TYPE=Release and the CVODES sweep timed
+# against it (release_sundials, release_cvodes). nidmpc itself builds against the system package.
+SUNDIALS_URL = "http://deb.debian.org/debian/pool/main/s/sundials/sundials_6.4.1+dfsg1.orig.tar.xz"
+SUNDIALS_SHA256 = "c61157f1d4be06c704bea40cb131eb63ba2dada161989071604d0a0959cdf04a"
+SUNDIALS_RELEASE = ROOT / "build" / "sundials-release"
+BUILD_RELEASE = ROOT / "build" / "bench-sundials-release"
 REL_TOL = 1e-7  # a solve counts when its cost is within this of the reference optimum
 INTRO = (
     "Every ratio is taken from figures of that one run. The machines are shared and noisy, so"
@@ -57,15 +70,15 @@ def out_of(cmd: list[str]) -> str:
         return ""
 
 
-def build(casadi_c: Path | None) -> None:
-    """Configure and build the C++ benchmarks; casadi_c: CasADi's generated RK4 C to link in."""
+def configure_bench(build_dir: Path, *options: str) -> None:
+    """Configure the C++ benchmarks (Release) in build_dir with extra CMake options."""
     sh(
         [
             "cmake",
             "-S",
             str(ROOT),
             "-B",
-            str(BUILD),
+            str(build_dir),
             "-G",
             "Ninja",
             "-DNIDMPC_BUILD_BENCH=ON",
@@ -73,9 +86,16 @@ def build(casadi_c: Path | None) -> None:
             "-DNIDMPC_BUILD_PYTHON=OFF",
             "-DNIDMPC_BUILD_EMULATOR=OFF",
             "-DCMAKE_BUILD_TYPE=Release",
-            f"-DNIDMPC_BENCH_CASADI_C={casadi_c if casadi_c and casadi_c.exists() else ''}",
+            *options,
         ],
         stdout=subprocess.DEVNULL,
+    )
+
+
+def build(casadi_c: Path | None) -> None:
+    """Configure and build the C++ benchmarks; casadi_c: CasADi's generated RK4 C to link in."""
+    configure_bench(
+        BUILD, f"-DNIDMPC_BENCH_CASADI_C={casadi_c if casadi_c and casadi_c.exists() else ''}"
     )
     targets = ["bench_floor_rk4"]
     if (ROOT / "cpp" / "include" / "nidmpc" / "nidmpc.hpp").exists():
@@ -83,12 +103,121 @@ def build(casadi_c: Path | None) -> None:
     sh(["cmake", "--build", str(BUILD), "--target", *targets])
 
 
-def google_benchmark(exe: Path, reps: int, min_time: float, name: str) -> dict[str, Any]:
-    """Run a Google Benchmark executable; return run_name -> median real/cpu ns and counters."""
+def release_sundials() -> Path:
+    """Build SUNDIALS 6.4.1 from Debian's source with CMAKE_BUILD_TYPE=Release (CVODES and what it
+    needs) under build/sundials-release once; return its install prefix. Raises OSError or
+    subprocess.CalledProcessError when the source cannot be fetched, verified or built."""
+    prefix = SUNDIALS_RELEASE / "install"
+    stamp = prefix / "nidmpc-built-from.sha256"
+    if stamp.exists() and stamp.read_text().strip() == SUNDIALS_SHA256:
+        return prefix
+    SUNDIALS_RELEASE.mkdir(parents=True, exist_ok=True)
+    tarball = SUNDIALS_RELEASE / SUNDIALS_URL.rsplit("/", 1)[1]
+    if not tarball.exists() or hashlib.sha256(tarball.read_bytes()).hexdigest() != SUNDIALS_SHA256:
+        print("$ fetch", SUNDIALS_URL, flush=True)
+        with urllib.request.urlopen(SUNDIALS_URL, timeout=120) as response:
+            data = response.read()
+        digest = hashlib.sha256(data).hexdigest()
+        if digest != SUNDIALS_SHA256:
+            raise OSError(f"{SUNDIALS_URL}: SHA-256 {digest}, expected {SUNDIALS_SHA256}")
+        tarball.write_bytes(data)
+    src = SUNDIALS_RELEASE / "src"
+    shutil.rmtree(src, ignore_errors=True)
+    src.mkdir()
+    sh(["tar", "-xf", str(tarball), "-C", str(src), "--strip-components=1"])
+    only_cvodes = [f"-DBUILD_{s}=OFF" for s in ("ARKODE", "CVODE", "IDA", "IDAS", "KINSOL")]
+    sh(
+        [
+            "cmake",
+            "-S",
+            str(src),
+            "-B",
+            str(SUNDIALS_RELEASE / "build"),
+            "-G",
+            "Ninja",
+            "-DCMAKE_BUILD_TYPE=Release",
+            f"-DCMAKE_INSTALL_PREFIX={prefix}",
+            "-DBUILD_CVODES=ON",
+            *only_cvodes,
+            "-DBUILD_STATIC_LIBS=OFF",
+            "-DEXAMPLES_ENABLE_C=OFF",
+            "-DEXAMPLES_INSTALL=OFF",
+        ],
+        stdout=subprocess.DEVNULL,
+    )
+    sh(
+        ["cmake", "--build", str(SUNDIALS_RELEASE / "build"), "--target", "install"],
+        stdout=subprocess.DEVNULL,
+    )
+    stamp.write_text(SUNDIALS_SHA256 + "\n")
+    return prefix
+
+
+CVODES_FILTER = "--benchmark_filter=^BM_CvodesSweep(QuadErrConOff)?/"
+CVODES_ROUNDS = 3  # alternating runs of the two builds' CVODES sweeps
+
+
+def release_cvodes(system_exe: Path, reps: int, min_time: float) -> dict[str, Any] | None:
+    """The CVODES sweeps of bench_nidmpc built against SUNDIALS compiled Release
+    (release_sundials) and of system_exe (Debian's SUNDIALS), timed in alternating runs of the
+    two binaries so that both see the same load: {"rows": Release, "system_rows": Debian's,
+    each the median over the rounds of each run's median; "checks": what the Release binary
+    printed; "libraries": the SUNDIALS it loaded}. None, with the reason printed, when that
+    SUNDIALS cannot be had here."""
+    try:
+        prefix = release_sundials()
+        configure_bench(
+            BUILD_RELEASE,
+            f"-DSUNDIALS_DIR={prefix / 'lib' / 'cmake' / 'sundials'}",
+            f"-DCMAKE_PREFIX_PATH={prefix}",
+        )
+        sh(["cmake", "--build", str(BUILD_RELEASE), "--target", "bench_nidmpc"])
+    except (OSError, subprocess.CalledProcessError) as err:
+        print(f"SUNDIALS built Release is not available ({err}): its CVODES rows are skipped")
+        return None
+    exe = BUILD_RELEASE / "bench" / "bench_nidmpc"
+    linked = [ln.split()[2] for ln in out_of(["ldd", str(exe)]).splitlines() if "sundials" in ln]
+    if not linked or not all(path.startswith(str(prefix)) for path in linked):
+        print(f"{exe} does not load SUNDIALS from {prefix} ({linked}): its CVODES rows are skipped")
+        return None
+    runs: dict[str, list[dict[str, Any]]] = {"rows": [], "system_rows": []}
+    checks: list[str] = []
+    for r in range(CVODES_ROUNDS):
+        order = [("rows", exe), ("system_rows", system_exe)]
+        for key, binary in order if r % 2 == 0 else order[::-1]:
+            run = google_benchmark(binary, reps, min_time, f"cvodes_{key}_{r}", CVODES_FILTER)
+            runs[key].append(run["rows"])
+            if key == "rows":
+                checks = run["checks"]
+
+    def median_over_rounds(rounds: list[dict[str, Any]]) -> dict[str, Any]:
+        return {
+            name: {
+                **rounds[0][name],
+                "real_ns": statistics.median(x[name]["real_ns"] for x in rounds),
+                "cpu_ns": statistics.median(x[name]["cpu_ns"] for x in rounds),
+            }
+            for name in rounds[0]
+        }
+
+    return {
+        "rows": median_over_rounds(runs["rows"]),
+        "system_rows": median_over_rounds(runs["system_rows"]),
+        "checks": checks,
+        "libraries": linked,
+    }
+
+
+def google_benchmark(
+    exe: Path, reps: int, min_time: float, name: str, *extra: str
+) -> dict[str, Any]:
+    """Run a Google Benchmark executable (extra: more flags, such as a filter); return
+    run_name -> median real/cpu ns and counters."""
     json_file = OUT / f"{name}.json"
     run = sh(
         [
             str(exe),
+            *extra,
             f"--benchmark_repetitions={reps}",
             "--benchmark_report_aggregates_only",
             f"--benchmark_min_time={min_time}",
@@ -293,7 +422,9 @@ def build_table(
     floor: dict[str, Any],
     cas: dict[str, Any] | None,
     py: dict[str, Any] | None,
+    rel: dict[str, Any] | None = None,
 ) -> Table:
+    """The targets' table; rel: bench_nidmpc's CVODES rows against SUNDIALS built Release."""
     t = Table()
     fr = floor["rows"]
     nr = nid["rows"] if nid else {}
@@ -305,24 +436,50 @@ def build_table(
         return nr[name]["cpu_ns"] if name in nr else None
 
     ev = cas["eval_ns"] if cas else {}
-    # 1. CVODES value and gradient.
-    ours = ns("BM_CvodesSweep/x0:0")
+    # 1. CVODES value and gradient, against the system SUNDIALS and against one built Release.
     peer = ev.get("cvodes_value_grad")
-    if ours and peer:
-        r = peer / ours
-        ok = r >= 15 and ours <= 30e3
-        t.add(
-            "CVODES value+gradient, rtol 1e-6, dt = 1, x0 = A",
-            fmt_t(ours),
-            f"CasADi CVODES adjoint {fmt_t(peer)}",
-            f"{r:.1f}x faster",
-            "≥ 15x and ≤ 30 µs",
-            verdict(
-                ok,
-                f"{r:.1f}x, {ours / 30e3:.1f}x over 30 µs; needs {ours / (peer / 15):.1f}"
-                "x less time",
-            ),
-        )
+    release = rel["rows"] if rel else {}
+    # With the Release build, both builds' figures come from the same alternating runs.
+    system = rel["system_rows"] if rel else nr
+    for what, ours, counts in (
+        (
+            "CVODES value+gradient, rtol 1e-6, dt = 1, x0 = A (Debian's SUNDIALS, built -O0)",
+            system.get("BM_CvodesSweep/x0:0", {}).get("cpu_ns"),
+            True,
+        ),
+        (
+            "  same, SUNDIALS 6.4.1 from the same source built Release",
+            release.get("BM_CvodesSweep/x0:0", {}).get("cpu_ns"),
+            True,
+        ),
+        (
+            "  same, Debian's SUNDIALS, quadratures out of the error test (CasADi's default)",
+            system.get("BM_CvodesSweepQuadErrConOff/x0:0", {}).get("cpu_ns"),
+            False,
+        ),
+        (
+            "  same, SUNDIALS built Release, quadratures out of the error test",
+            release.get("BM_CvodesSweepQuadErrConOff/x0:0", {}).get("cpu_ns"),
+            False,
+        ),
+    ):
+        if ours and peer:
+            r = peer / ours
+            ok = r >= 15 and ours <= 30e3
+            t.add(
+                what,
+                fmt_t(ours),
+                f"CasADi CVODES adjoint {fmt_t(peer)}",
+                f"{r:.1f}x faster",
+                "≥ 15x and ≤ 30 µs" if counts else "(for information: not nidmpc's default)",
+                verdict(
+                    ok,
+                    f"{r:.1f}x, {ours / 30e3:.2f}x of 30 µs; needs {ours / (peer / 15):.2f}"
+                    "x less time",
+                )
+                if counts
+                else "n/a",
+            )
     # 2. RK4-50 value and gradient.
     ours = ns("BM_Rk4Sweep/steps:50/x0:0")
     gen_c, gen_py = ev.get("rk4_value_grad_generated_c_loop"), ev.get("rk4_value_grad_generated")
@@ -629,6 +786,11 @@ def main() -> int:
     parser.add_argument("--skip-casadi", action="store_true")
     parser.add_argument("--skip-python", action="store_true")
     parser.add_argument("--no-doc", action="store_true", help="do not write docs/benchmarks.md")
+    parser.add_argument(
+        "--skip-release-sundials",
+        action="store_true",
+        help="do not build SUNDIALS Release from Debian's source to time CVODES against it too",
+    )
     args = parser.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     start = time.time()
@@ -655,6 +817,7 @@ def main() -> int:
     floor = google_benchmark(BUILD / "bench" / "bench_floor_rk4", reps, min_time, "floor_rk4")
     nid_exe = BUILD / "bench" / "bench_nidmpc"
     nid = google_benchmark(nid_exe, reps, min_time, "nidmpc") if nid_exe.exists() else None
+    rel = None if args.skip_release_sundials or not nid else release_cvodes(nid_exe, reps, min_time)
 
     py = None
     if not args.skip_python:
@@ -681,7 +844,7 @@ def main() -> int:
         else:
             print("nidmpc bindings do not import: Python benchmarks skipped\n" + probe.stderr)
 
-    table = build_table(nid, floor, cas, py)
+    table = build_table(nid, floor, cas, py, rel)
     print()
     print(table.text())
     spread = record_history(table, args.quick)
@@ -709,6 +872,7 @@ def main() -> int:
                 args.quick,
                 elapsed,
                 spread,
+                rel,
             )
         )
         print("wrote", DOC, "and" if plotted else "", PLOT if plotted else "")
@@ -753,6 +917,7 @@ def render_doc(
     quick: bool,
     elapsed: float,
     spread: dict[str, tuple[float, float, int]] | None = None,
+    rel: dict[str, Any] | None = None,
 ) -> str:
     nr = nid["rows"] if nid else {}
     lines = [
@@ -772,6 +937,15 @@ def render_doc(
         f"- SUNDIALS {info['sundials']} (CVODES), Eigen {info['eigen']}, Google Benchmark"
         f" {info['google_benchmark']} (Debian), CasADi {info['casadi']} (PyPI),"
         f" Python {info['python']}",
+        *(
+            [
+                "- also SUNDIALS 6.4.1 built from Debian's source with CMAKE_BUILD_TYPE=Release"
+                " (build/sundials-release), for the CVODES rows that say so; loaded from "
+                + ", ".join(f"`{p}`" for p in rel["libraries"])
+            ]
+            if rel
+            else []
+        ),
         "",
         "## The problem",
         "",
@@ -826,7 +1000,7 @@ def render_doc(
         for r in misses:
             lines.append(f"- **{r[0].strip()}**: {r[5].removeprefix('**no**: ')}.")
         lines.append("")
-    lines += notes(nr, floor, cas, py, profile)
+    lines += notes(nr, floor, cas, py, profile, rel, nid["checks"] if nid else None)
     lines += ["## How the cost grows", "", growth_md]
     if plotted:
         lines += [f"![growth]({PLOT.name})", ""]
@@ -862,7 +1036,8 @@ def render_doc(
         "| benchmark | wall | CPU | counters |",
         "|---|---|---|---|",
     ]
-    for name, row in {**floor["rows"], **nr}.items():
+    release_rows = {f"{k} (SUNDIALS Release)": v for k, v in (rel["rows"] if rel else {}).items()}
+    for name, row in {**floor["rows"], **nr, **release_rows}.items():
         counters = ", ".join(f"{k}={v:.3g}" for k, v in row["counters"].items())
         lines.append(f"| {name} | {fmt_t(row['real_ns'])} | {fmt_t(row['cpu_ns'])} | {counters} |")
     lines.append("")
@@ -882,45 +1057,87 @@ def render_doc(
     return "\n".join(lines)
 
 
+def counter_of(rows: dict[str, Any], name: str, key: str) -> float:
+    """Counter `key` of benchmark `name` in a google_benchmark() result's rows (NaN if absent)."""
+    return float(rows.get(name, {}).get("counters", {}).get(key, float("nan")))
+
+
 def notes(
     nr: dict[str, Any],
     floor: dict[str, Any],
     cas: dict[str, Any] | None,
     py: dict[str, Any] | None,
     profile: str,
+    rel: dict[str, Any] | None = None,
+    nid_checks: list[str] | None = None,
 ) -> list[str]:
-    """What limits each figure, with this run's numbers."""
+    """What limits each figure, with this run's numbers (rel: the CVODES sweeps against SUNDIALS
+    built Release; nid_checks: what bench_nidmpc printed against the system SUNDIALS)."""
     out = ["## Notes on what limits each figure", ""]
 
     def cpu(name: str) -> float | None:
         return nr[name]["cpu_ns"] if name in nr else None
 
     def counter(name: str, key: str) -> float:
-        return float(nr.get(name, {}).get("counters", {}).get(key, float("nan")))
+        return counter_of(nr, name, key)
 
     ev = cas["eval_ns"] if cas else {}
-    if profile:
-        out += [
-            "- **CVODES sweep.** At rtol 1e-6 / atol 1e-9 CVODES takes about 28 forward and 32"
-            " backward steps from state A (49 and 38 from B) at order about 6, with a single"
-            " checkpoint interval, so nothing is integrated twice. The time is per step: the"
-            " sweep replaces the serial N_Vector module's operations with its own loops over the"
-            " 3-element vectors (bit for bit the same results), which halved it, and what is"
-            " left (profile below) is mostly CVODES's own step logic (prediction, order and step"
-            " selection, interpolation for the backward pass) and the generic N_V dispatch, with"
-            " the problem's right-hand sides a few per cent. 30 µs would need about 0.35 µs per"
-            " step against about 0.9 µs when this note was written, or fewer steps at the same"
-            " tolerances, which no"
-            " CVODES setting tried gave (initial step, maximum order, polynomial interpolation,"
-            " fused vector operations); integrating the cost and ξ as states instead of"
-            " quadratures reached about 36 µs (A) and 58 µs (B) in a prototype that was not"
-            " adopted (it departs from the design's quadratures).",
-            "",
-            "```",
-            profile,
-            "```",
-            "",
-        ]
+    release = rel["rows"] if rel else {}
+    system = rel["system_rows"] if rel else nr
+    cv = system.get("BM_CvodesSweep/x0:0", {}).get("cpu_ns")
+    cv_rel = release.get("BM_CvodesSweep/x0:0", {}).get("cpu_ns")
+    if cv:
+        fwd = counter("BM_CvodesSweep/x0:0", "forward_steps")
+        fwd_off = counter("BM_CvodesSweepQuadErrConOff/x0:0", "forward_steps")
+        text = (
+            f"- **CVODES sweep.** At rtol 1e-6 / atol 1e-9 CVODES takes {fwd:.0f} forward steps"
+            " from state A (and about 32 backward ones, counted once) at order about 6, with a"
+            " single checkpoint interval, so nothing is integrated twice. The time goes into"
+            " CVODES's own step logic (prediction, the error test, order and step selection, the"
+            " interpolation of x for the backward pass), not into the problem's right-hand"
+            " sides (a few per cent; profile below). Debian 12's SUNDIALS is compiled without"
+            " optimisation: the debian/rules of 6.4.1+dfsg1-3 passes -DCMAKE_C_FLAGS=-fcommon,"
+            " which replaces the -O2 that dpkg-buildflags puts into CFLAGS, so all of CVODES"
+            " runs as -O0 code (its disassembly keeps every argument and local on the stack)."
+            " The sweep already replaces the serial N_Vector module's operations with its own"
+            " loops, compiled with the caller's flags, which halved the time; the rest of CVODES"
+            " cannot be replaced from outside the library."
+        )
+        if cv_rel and rel:
+            same = [ln for ln in rel["checks"] if ln.startswith("nidmpc sweeps")] == [
+                ln for ln in (nid_checks or []) if ln.startswith("nidmpc sweeps")
+            ]
+            text += (
+                f" Built from the same source with CMAKE_BUILD_TYPE=Release, the same sweep"
+                f" takes {fmt_t(cv_rel)} against {fmt_t(cv)} (medians over {CVODES_ROUNDS}"
+                " alternating runs of the two binaries, as in the table;"
+                f" {cv / cv_rel:.2f}x less time"
+                f", {counter_of(release, 'BM_CvodesSweep/x0:0', 'forward_steps'):.0f} forward"
+                " steps"
+                + (
+                    ", and the same values and gradients to the nine printed digits"
+                    if same
+                    else "; its printed values differ from the system build's (see bench/out)"
+                )
+                + "). To have that speed, build SUNDIALS 6.4 Release and point CMake at it"
+                " (`-DSUNDIALS_DIR=<prefix>/lib/cmake/sundials`), as `bench/run.py` does."
+            )
+        off = system.get("BM_CvodesSweepQuadErrConOff/x0:0", {}).get("cpu_ns")
+        if off:
+            text += (
+                " Without the quadratures in the error test (CasADi's default) CVODES takes"
+                f" {fwd_off:.0f} forward steps and {fmt_t(off)}, for gradients less accurate"
+                " (from state A dJ/dl to 4e-6 relative instead of 7e-8, measured once), which is"
+                " why nidmpc keeps them in by default. No CVODES setting tried gave fewer steps"
+                " at the same accuracy (initial step, maximum order, polynomial interpolation,"
+                " fused vector operations, the nonlinear convergence coefficient); integrating"
+                " the cost and ξ as states instead of quadratures reached about 36 µs (A) and"
+                " 58 µs (B) against Debian's SUNDIALS in a prototype that was not adopted (the"
+                " design asks for quadratures)."
+            )
+        out += [text, ""]
+        if profile:
+            out += ["```", profile, "```", ""]
     rk = cpu("BM_Rk4Sweep/steps:50/x0:0")
     fl = nr.get("BM_FloorRk4/x0:0", floor["rows"].get("BM_FloorRk4ValueGrad/A/50", {})).get(
         "cpu_ns"
@@ -975,6 +1192,14 @@ def notes(
                 if gen_c / 2 < fl
                 else ", leaving nidmpc's sweep no more than that over the floor."
             )
+            value_only = cpu("BM_Rk4SweepValue/x0:0")
+            if value_only:
+                text += (
+                    f" The forward pass alone (evaluate_cost, nothing recorded) takes"
+                    f" {fmt_t(value_only)}, {value_only / (gen_c / 2):.2f}x that budget, before"
+                    " any of the gradient's work; a forward-mode gradient, which could run beside"
+                    " the forward chain instead of after it, is bounded by the same figure."
+                )
             text += (
                 " Against CasADi's generated C called from Python"
                 f" ({fmt_t(ev.get('rk4_value_grad_generated'))} per call, where the issue's 12 µs"
