@@ -570,8 +570,21 @@ BENCHMARK(BM_StateDimCvodes)->Apply(dims);
 
 }  // namespace
 
+// --no-verify skips the accuracy report printed before benchmarking (bench/run.py passes it to
+// repeated runs of the same binary, whose report would be the same).
 int main(int argc, char** argv) {
-  verify();
+  bool report = true;
+  int kept = 1;
+  for (int i = 1; i < argc; ++i) {
+    if (std::string(argv[i]) == "--no-verify") {
+      report = false;
+    } else {
+      argv[kept++] = argv[i];
+    }
+  }
+  argc = kept;
+  argv[argc] = nullptr;
+  if (report) verify();
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();

@@ -420,14 +420,34 @@ def reference_optimum() -> tuple[dict[str, float], ca.Function]:
     return out, value
 
 
+def time_one_call(fn: ca.Function, reps: int, batch: int) -> Any:
+    """Median CPU and wall time of one call of a value(-and-gradient) Function at the point every
+    benchmark uses (x0 = A, t0 = 0, l = 0.1, dt = 1)."""
+    args_in = (ca.DM(STATES["A"]), 0.0, 0.1, 1.0)
+    return median_ns(lambda: fn(*args_in), reps, batch)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=HERE / "out" / "casadi_peers.json")
     parser.add_argument("--quick", action="store_true", help="fewer repetitions")
+    parser.add_argument(
+        "--cvodes-only",
+        action="store_true",
+        help="time only the CVODES value and gradient (bench/run.py runs it between nidmpc's"
+        " CVODES runs) and write {cvodes_value_grad, cvodes_value_grad_wall} in ns to --out",
+    )
     args = parser.parse_args()
     sys.stdout.reconfigure(line_buffering=True)  # type: ignore[attr-defined]
     scale = 0.2 if args.quick else 1.0
     reps_fast, reps_slow, reps_solve = (max(5, int(n * scale)) for n in (200, 100, 30))
+    if args.cvodes_only:
+        timing = time_one_call(cvodes_functions(RTOL, ATOL)[1], reps_slow, 5)
+        args.out.write_text(
+            json.dumps({"cvodes_value_grad": timing.cpu, "cvodes_value_grad_wall": timing.wall})
+        )
+        print(f"  cvodes_value_grad {timing.cpu / 1e3:.2f} us CPU, {timing.wall / 1e3:.2f} us wall")
+        return 0
     gen_dir = HERE / "out" / "casadi_gen"
     gen_dir.mkdir(parents=True, exist_ok=True)
     figures: dict[str, Any] = {
@@ -489,8 +509,7 @@ def main() -> int:
     t_eval: dict[str, float] = {}
     t_wall: dict[str, float] = {}
     for key, (fn, reps, batch) in evals.items():
-        args_in = (ca.DM(x0a), 0.0, 0.1, 1.0)
-        timing = median_ns(lambda f=fn, a=args_in: f(*a), reps, batch)
+        timing = time_one_call(fn, reps, batch)
         t_eval[key], t_wall[key] = timing
         print(f"  {key:34s} {timing.cpu / 1e3:10.2f} us CPU, {timing.wall / 1e3:10.2f} us wall")
     run = subprocess.run(

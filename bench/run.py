@@ -2,12 +2,16 @@
 
 Steps: configure and build the C++ benchmarks (build/bench), run the floor and nidmpc's own
 benchmarks (Google Benchmark, JSON, medians of repetitions), the CasADi peers
-(bench/casadi_peers.py), and the Python-side benchmarks of the bindings when they import
-(bench/python_bindings.py); then take every ratio from figures of this same run against the
-targets of issue 7, profile the CVODES sweep with perf when its target is missed, and write the
-table, the machine and the library versions to docs/benchmarks.md (growth plots beside it).
+(bench/casadi_peers.py), the CVODES sweeps once more against SUNDIALS built Release from Debian's
+source (fetched from deb.debian.org and built once under build/sundials-release; skipped, with
+the reason printed, when it cannot be had), and the Python-side benchmarks of the bindings when
+they import (bench/python_bindings.py); then take every ratio from figures of this same run
+against the targets of issue 7, profile the CVODES sweep with perf when its target is missed,
+and write the table, the machine and the library versions to docs/benchmarks.md (growth plots
+beside it).
 
 Run: python bench/run.py [--quick] [--no-build] [--skip-casadi] [--skip-python]
+     [--skip-release-sundials]
 These are benchmarks: they print figures and assert nothing about speed.
 """
 
@@ -15,7 +19,9 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import http.client
 import json
+import math
 import os
 import platform
 import re
@@ -70,25 +76,34 @@ def out_of(cmd: list[str]) -> str:
         return ""
 
 
-def configure_bench(build_dir: Path, *options: str) -> None:
-    """Configure the C++ benchmarks (Release) in build_dir with extra CMake options."""
+def cmake_configure(src: Path, build_dir: Path, *options: str) -> None:
+    """cmake -S src -B build_dir, Ninja, Release, with extra options."""
     sh(
         [
             "cmake",
             "-S",
-            str(ROOT),
+            str(src),
             "-B",
             str(build_dir),
             "-G",
             "Ninja",
-            "-DNIDMPC_BUILD_BENCH=ON",
-            "-DNIDMPC_BUILD_TESTS=OFF",
-            "-DNIDMPC_BUILD_PYTHON=OFF",
-            "-DNIDMPC_BUILD_EMULATOR=OFF",
             "-DCMAKE_BUILD_TYPE=Release",
             *options,
         ],
         stdout=subprocess.DEVNULL,
+    )
+
+
+def configure_bench(build_dir: Path, *options: str) -> None:
+    """Configure the C++ benchmarks (Release) in build_dir with extra CMake options."""
+    cmake_configure(
+        ROOT,
+        build_dir,
+        "-DNIDMPC_BUILD_BENCH=ON",
+        "-DNIDMPC_BUILD_TESTS=OFF",
+        "-DNIDMPC_BUILD_PYTHON=OFF",
+        "-DNIDMPC_BUILD_EMULATOR=OFF",
+        *options,
     )
 
 
@@ -103,109 +118,144 @@ def build(casadi_c: Path | None) -> None:
     sh(["cmake", "--build", str(BUILD), "--target", *targets])
 
 
+# How release_sundials configures SUNDIALS: CVODES only, shared libraries in <prefix>/lib.
+SUNDIALS_OPTIONS = (
+    "-DBUILD_CVODES=ON",
+    *(f"-DBUILD_{s}=OFF" for s in ("ARKODE", "CVODE", "IDA", "IDAS", "KINSOL")),
+    "-DBUILD_STATIC_LIBS=OFF",
+    "-DEXAMPLES_ENABLE_C=OFF",
+    "-DEXAMPLES_INSTALL=OFF",
+    "-DCMAKE_INSTALL_LIBDIR=lib",
+)
+
+
+def fetch_sundials_source() -> bytes:
+    """Debian's orig tarball of SUNDIALS 6.4.1, checked against SUNDIALS_SHA256 (OSError if it
+    cannot be had or does not match)."""
+    print("$ fetch", SUNDIALS_URL, flush=True)
+    try:
+        with urllib.request.urlopen(SUNDIALS_URL, timeout=120) as response:
+            data: bytes = response.read()
+    except http.client.HTTPException as err:  # a connection cut mid-way, say
+        raise OSError(f"{SUNDIALS_URL}: {err!r}") from err
+    digest = hashlib.sha256(data).hexdigest()
+    if digest != SUNDIALS_SHA256:
+        raise OSError(f"{SUNDIALS_URL}: SHA-256 {digest}, expected {SUNDIALS_SHA256}")
+    return data
+
+
 def release_sundials() -> Path:
     """Build SUNDIALS 6.4.1 from Debian's source with CMAKE_BUILD_TYPE=Release (CVODES and what it
-    needs) under build/sundials-release once; return its install prefix. Raises OSError or
-    subprocess.CalledProcessError when the source cannot be fetched, verified or built."""
+    needs) under build/sundials-release, once per source and options; return its install prefix.
+    Raises OSError or subprocess.CalledProcessError when the source cannot be fetched, verified
+    or built."""
     prefix = SUNDIALS_RELEASE / "install"
-    stamp = prefix / "nidmpc-built-from.sha256"
-    if stamp.exists() and stamp.read_text().strip() == SUNDIALS_SHA256:
+    stamp = prefix / "nidmpc-built-from.txt"
+    recipe = "\n".join([SUNDIALS_SHA256, *SUNDIALS_OPTIONS]) + "\n"
+    if stamp.exists() and stamp.read_text() == recipe:
         return prefix
     SUNDIALS_RELEASE.mkdir(parents=True, exist_ok=True)
     tarball = SUNDIALS_RELEASE / SUNDIALS_URL.rsplit("/", 1)[1]
     if not tarball.exists() or hashlib.sha256(tarball.read_bytes()).hexdigest() != SUNDIALS_SHA256:
-        print("$ fetch", SUNDIALS_URL, flush=True)
-        with urllib.request.urlopen(SUNDIALS_URL, timeout=120) as response:
-            data = response.read()
-        digest = hashlib.sha256(data).hexdigest()
-        if digest != SUNDIALS_SHA256:
-            raise OSError(f"{SUNDIALS_URL}: SHA-256 {digest}, expected {SUNDIALS_SHA256}")
-        tarball.write_bytes(data)
-    src = SUNDIALS_RELEASE / "src"
-    shutil.rmtree(src, ignore_errors=True)
+        tarball.write_bytes(fetch_sundials_source())
+    src, build_dir = SUNDIALS_RELEASE / "src", SUNDIALS_RELEASE / "build"
+    for d in (src, build_dir, prefix):  # nothing of an earlier recipe survives
+        shutil.rmtree(d, ignore_errors=True)
     src.mkdir()
     sh(["tar", "-xf", str(tarball), "-C", str(src), "--strip-components=1"])
-    only_cvodes = [f"-DBUILD_{s}=OFF" for s in ("ARKODE", "CVODE", "IDA", "IDAS", "KINSOL")]
-    sh(
-        [
-            "cmake",
-            "-S",
-            str(src),
-            "-B",
-            str(SUNDIALS_RELEASE / "build"),
-            "-G",
-            "Ninja",
-            "-DCMAKE_BUILD_TYPE=Release",
-            f"-DCMAKE_INSTALL_PREFIX={prefix}",
-            "-DBUILD_CVODES=ON",
-            *only_cvodes,
-            "-DBUILD_STATIC_LIBS=OFF",
-            "-DEXAMPLES_ENABLE_C=OFF",
-            "-DEXAMPLES_INSTALL=OFF",
-        ],
-        stdout=subprocess.DEVNULL,
-    )
-    sh(
-        ["cmake", "--build", str(SUNDIALS_RELEASE / "build"), "--target", "install"],
-        stdout=subprocess.DEVNULL,
-    )
-    stamp.write_text(SUNDIALS_SHA256 + "\n")
+    cmake_configure(src, build_dir, f"-DCMAKE_INSTALL_PREFIX={prefix}", *SUNDIALS_OPTIONS)
+    sh(["cmake", "--build", str(build_dir), "--target", "install"], stdout=subprocess.DEVNULL)
+    stamp.write_text(recipe)
     return prefix
 
 
 CVODES_FILTER = "--benchmark_filter=^BM_CvodesSweep(QuadErrConOff)?/"
-CVODES_ROUNDS = 3  # alternating runs of the two builds' CVODES sweeps
+CVODES_ROUNDS = 3  # alternating runs of the two builds' CVODES sweeps (1 with --quick)
 
 
-def release_cvodes(system_exe: Path, reps: int, min_time: float) -> dict[str, Any] | None:
-    """The CVODES sweeps of bench_nidmpc built against SUNDIALS compiled Release
-    (release_sundials) and of system_exe (Debian's SUNDIALS), timed in alternating runs of the
-    two binaries so that both see the same load: {"rows": Release, "system_rows": Debian's,
-    each the median over the rounds of each run's median; "checks": what the Release binary
-    printed; "libraries": the SUNDIALS it loaded}. None, with the reason printed, when that
-    SUNDIALS cannot be had here."""
-    try:
-        prefix = release_sundials()
-        configure_bench(
-            BUILD_RELEASE,
-            f"-DSUNDIALS_DIR={prefix / 'lib' / 'cmake' / 'sundials'}",
-            f"-DCMAKE_PREFIX_PATH={prefix}",
-        )
-        sh(["cmake", "--build", str(BUILD_RELEASE), "--target", "bench_nidmpc"])
-    except (OSError, subprocess.CalledProcessError) as err:
-        print(f"SUNDIALS built Release is not available ({err}): its CVODES rows are skipped")
-        return None
-    exe = BUILD_RELEASE / "bench" / "bench_nidmpc"
-    linked = [ln.split()[2] for ln in out_of(["ldd", str(exe)]).splitlines() if "sundials" in ln]
-    if not linked or not all(path.startswith(str(prefix)) for path in linked):
-        print(f"{exe} does not load SUNDIALS from {prefix} ({linked}): its CVODES rows are skipped")
-        return None
-    runs: dict[str, list[dict[str, Any]]] = {"rows": [], "system_rows": []}
-    checks: list[str] = []
-    for r in range(CVODES_ROUNDS):
-        order = [("rows", exe), ("system_rows", system_exe)]
-        for key, binary in order if r % 2 == 0 else order[::-1]:
-            run = google_benchmark(binary, reps, min_time, f"cvodes_{key}_{r}", CVODES_FILTER)
-            runs[key].append(run["rows"])
-            if key == "rows":
-                checks = run["checks"]
-
-    def median_over_rounds(rounds: list[dict[str, Any]]) -> dict[str, Any]:
-        return {
-            name: {
-                **rounds[0][name],
-                "real_ns": statistics.median(x[name]["real_ns"] for x in rounds),
-                "cpu_ns": statistics.median(x[name]["cpu_ns"] for x in rounds),
-            }
-            for name in rounds[0]
+def median_over_rounds(rounds: list[dict[str, Any]]) -> dict[str, Any]:
+    """Rows present in every round, each with the median over the rounds of its median times
+    (counters from the first round)."""
+    names = [n for n in rounds[0] if all(n in r for r in rounds)]
+    return {
+        n: {
+            **rounds[0][n],
+            "real_ns": statistics.median(r[n]["real_ns"] for r in rounds),
+            "cpu_ns": statistics.median(r[n]["cpu_ns"] for r in rounds),
         }
+        for n in names
+    }
 
+
+def casadi_cvodes(name: str) -> dict[str, Any]:
+    """CasADi's CVODES value and gradient timed on its own (casadi_peers.py --cvodes-only), in the
+    shape of a google_benchmark() result: one row, "cvodes_value_grad"."""
+    out = OUT / f"{name}.json"
+    sh([sys.executable, str(HERE / "casadi_peers.py"), "--cvodes-only", "--out", str(out)])
+    t = json.loads(out.read_text())
+    row = {"real_ns": t["cvodes_value_grad_wall"], "cpu_ns": t["cvodes_value_grad"], "counters": {}}
+    return {"rows": {"cvodes_value_grad": row}, "checks": []}
+
+
+def release_cvodes(
+    system_exe: Path, reps: int, min_time: float, rounds: int, rebuild: bool, casadi: bool
+) -> dict[str, Any] | None:
+    """The CVODES sweeps of bench_nidmpc built against SUNDIALS compiled Release
+    (release_sundials) and of system_exe (Debian's SUNDIALS), and with casadi CasADi's CVODES
+    value and gradient, timed in `rounds` alternating runs so that all see the same load of this
+    shared machine: {"rows": Release, "system_rows": Debian's, "casadi_rows": CasADi's (empty
+    without casadi), each the median over the rounds of each run's median; "checks": what the
+    Release binary printed; "libraries": the SUNDIALS it loaded}. rebuild False: use the Release
+    binary as it is. None, with the reason printed, when that SUNDIALS or its runs cannot be
+    had."""
+    exe = BUILD_RELEASE / "bench" / "bench_nidmpc"
+    try:
+        prefix = release_sundials() if rebuild else SUNDIALS_RELEASE / "install"
+        if rebuild:
+            configure_bench(
+                BUILD_RELEASE,
+                f"-DSUNDIALS_DIR={prefix / 'lib' / 'cmake' / 'sundials'}",
+                f"-DCMAKE_PREFIX_PATH={prefix}",
+            )
+            sh(["cmake", "--build", str(BUILD_RELEASE), "--target", "bench_nidmpc"])
+        linked = [
+            ln.split()[2] for ln in out_of(["ldd", str(exe)]).splitlines() if "sundials" in ln
+        ]
+        if not linked or not all(path.startswith(str(prefix)) for path in linked):
+            raise OSError(f"{exe} does not load SUNDIALS from {prefix} ({linked})")
+        runs: dict[str, list[dict[str, Any]]] = {"rows": [], "system_rows": [], "casadi_rows": []}
+        checks: list[str] = []
+        for r in range(rounds):
+            order = ["rows", "system_rows", *(["casadi_rows"] if casadi else [])]
+            for key in order if r % 2 == 0 else order[::-1]:
+                if key == "casadi_rows":
+                    run = casadi_cvodes(f"cvodes_{key}_{r}")
+                else:
+                    # verify() once is enough: what it prints does not depend on the round, and
+                    # the system binary's was printed by the main run.
+                    binary = exe if key == "rows" else system_exe
+                    verify = r == 0 and key == "rows"
+                    flags = [CVODES_FILTER, *([] if verify else ["--no-verify"])]
+                    run = google_benchmark(binary, reps, min_time, f"cvodes_{key}_{r}", *flags)
+                runs[key].append(run["rows"])
+                checks = run["checks"] or checks
+    except (OSError, subprocess.CalledProcessError) as err:
+        print(f"CVODES against SUNDIALS built Release not measured ({err}): its rows are skipped")
+        return None
     return {
         "rows": median_over_rounds(runs["rows"]),
         "system_rows": median_over_rounds(runs["system_rows"]),
+        "casadi_rows": median_over_rounds(runs["casadi_rows"]) if casadi else {},
         "checks": checks,
         "libraries": linked,
+        "rounds": list(range(rounds)),
     }
+
+
+def cvodes_rows(nr: dict[str, Any], rel: dict[str, Any] | None) -> tuple[dict[str, Any], ...]:
+    """(Debian's SUNDIALS, SUNDIALS built Release) CVODES rows: with the Release build both from
+    its alternating runs, else the main run's and none."""
+    return (rel["system_rows"], rel["rows"]) if rel else (nr, {})
 
 
 def google_benchmark(
@@ -438,9 +488,12 @@ def build_table(
     ev = cas["eval_ns"] if cas else {}
     # 1. CVODES value and gradient, against the system SUNDIALS and against one built Release.
     peer = ev.get("cvodes_value_grad")
-    release = rel["rows"] if rel else {}
-    # With the Release build, both builds' figures come from the same alternating runs.
-    system = rel["system_rows"] if rel else nr
+    # With the Release build, both builds' figures and CasADi's come from the same alternating
+    # runs.
+    system, release = cvodes_rows(nr, rel)
+    peer_where = ""
+    if rel and "cvodes_value_grad" in rel["casadi_rows"]:
+        peer, peer_where = rel["casadi_rows"]["cvodes_value_grad"]["cpu_ns"], ", alternating runs"
     for what, ours, counts in (
         (
             "CVODES value+gradient, rtol 1e-6, dt = 1, x0 = A (Debian's SUNDIALS, built -O0)",
@@ -469,13 +522,13 @@ def build_table(
             t.add(
                 what,
                 fmt_t(ours),
-                f"CasADi CVODES adjoint {fmt_t(peer)}",
+                f"CasADi CVODES adjoint {fmt_t(peer)}{peer_where}",
                 f"{r:.1f}x faster",
                 "≥ 15x and ≤ 30 µs" if counts else "(for information: not nidmpc's default)",
                 verdict(
                     ok,
-                    f"{r:.1f}x, {ours / 30e3:.2f}x of 30 µs; needs {ours / (peer / 15):.2f}"
-                    "x less time",
+                    f"{r:.1f}x, {ours / 30e3:.2f}x of 30 µs; needs"
+                    f" {max(ours / (peer / 15), ours / 30e3):.2f}x less time",
                 )
                 if counts
                 else "n/a",
@@ -817,7 +870,18 @@ def main() -> int:
     floor = google_benchmark(BUILD / "bench" / "bench_floor_rk4", reps, min_time, "floor_rk4")
     nid_exe = BUILD / "bench" / "bench_nidmpc"
     nid = google_benchmark(nid_exe, reps, min_time, "nidmpc") if nid_exe.exists() else None
-    rel = None if args.skip_release_sundials or not nid else release_cvodes(nid_exe, reps, min_time)
+    rel = (
+        None
+        if args.skip_release_sundials or not nid
+        else release_cvodes(
+            nid_exe,
+            reps,
+            min_time,
+            1 if args.quick else CVODES_ROUNDS,
+            not args.no_build,
+            bool(cas),
+        )
+    )
 
     py = None
     if not args.skip_python:
@@ -1036,8 +1100,16 @@ def render_doc(
         "| benchmark | wall | CPU | counters |",
         "|---|---|---|---|",
     ]
-    release_rows = {f"{k} (SUNDIALS Release)": v for k, v in (rel["rows"] if rel else {}).items()}
-    for name, row in {**floor["rows"], **nr, **release_rows}.items():
+    alternating = {
+        f"{k} ({label}, alternating runs)": v
+        for label, key in (
+            ("Debian's SUNDIALS", "system_rows"),
+            ("SUNDIALS Release", "rows"),
+            ("CasADi", "casadi_rows"),
+        )
+        for k, v in (rel[key] if rel else {}).items()
+    }
+    for name, row in {**floor["rows"], **nr, **alternating}.items():
         counters = ", ".join(f"{k}={v:.3g}" for k, v in row["counters"].items())
         lines.append(f"| {name} | {fmt_t(row['real_ns'])} | {fmt_t(row['cpu_ns'])} | {counters} |")
     lines.append("")
@@ -1082,61 +1154,67 @@ def notes(
         return counter_of(nr, name, key)
 
     ev = cas["eval_ns"] if cas else {}
-    release = rel["rows"] if rel else {}
-    system = rel["system_rows"] if rel else nr
+    system, release = cvodes_rows(nr, rel)
     cv = system.get("BM_CvodesSweep/x0:0", {}).get("cpu_ns")
     cv_rel = release.get("BM_CvodesSweep/x0:0", {}).get("cpu_ns")
     if cv:
-        fwd = counter("BM_CvodesSweep/x0:0", "forward_steps")
-        fwd_off = counter("BM_CvodesSweepQuadErrConOff/x0:0", "forward_steps")
+
+        def steps(rows: dict[str, Any], name: str) -> str:
+            n = counter_of(rows, name, "forward_steps")
+            return "" if math.isnan(n) else f"{n:.0f} forward steps, "
+
+        profiled = bool(profile) and not profile.startswith("perf ")
         text = (
-            f"- **CVODES sweep.** At rtol 1e-6 / atol 1e-9 CVODES takes {fwd:.0f} forward steps"
-            " from state A (and about 32 backward ones, counted once) at order about 6, with a"
-            " single checkpoint interval, so nothing is integrated twice. The time goes into"
-            " CVODES's own step logic (prediction, the error test, order and step selection, the"
-            " interpolation of x for the backward pass), not into the problem's right-hand"
-            " sides (a few per cent; profile below). Debian 12's SUNDIALS is compiled without"
-            " optimisation: the debian/rules of 6.4.1+dfsg1-3 passes -DCMAKE_C_FLAGS=-fcommon,"
-            " which replaces the -O2 that dpkg-buildflags puts into CFLAGS, so all of CVODES"
-            " runs as -O0 code (its disassembly keeps every argument and local on the stack)."
-            " The sweep already replaces the serial N_Vector module's operations with its own"
-            " loops, compiled with the caller's flags, which halved the time; the rest of CVODES"
-            " cannot be replaced from outside the library."
+            "- **CVODES sweep.** At rtol 1e-6 / atol 1e-9 CVODES takes"
+            f" {steps(system, 'BM_CvodesSweep/x0:0')}about 32 backward steps (measured once)"
+            " at order about 6 from state A, with a single checkpoint interval, so nothing is"
+            " integrated twice. The time goes into CVODES's own step logic (prediction, the error"
+            " test, order and step selection, the interpolation of x for the backward pass), not"
+            " into the problem's right-hand sides (a few per cent"
+            + ("; profile below" if profiled else "")
+            + "). Debian 12's SUNDIALS is compiled without optimisation: the debian/rules of"
+            " 6.4.1+dfsg1-3 passes -DCMAKE_C_FLAGS=-fcommon, which replaces the -O2 that"
+            " dpkg-buildflags puts into CFLAGS, so all of CVODES runs as -O0 code (its"
+            " disassembly keeps every argument and local on the stack). The sweep replaces the"
+            " serial N_Vector module's operations with its own loops, compiled with the caller's"
+            " flags, which halved the time against that build; the rest of CVODES cannot be"
+            " replaced from outside the library."
         )
         if cv_rel and rel:
-            same = [ln for ln in rel["checks"] if ln.startswith("nidmpc sweeps")] == [
-                ln for ln in (nid_checks or []) if ln.startswith("nidmpc sweeps")
-            ]
-            text += (
-                f" Built from the same source with CMAKE_BUILD_TYPE=Release, the same sweep"
-                f" takes {fmt_t(cv_rel)} against {fmt_t(cv)} (medians over {CVODES_ROUNDS}"
-                " alternating runs of the two binaries, as in the table;"
-                f" {cv / cv_rel:.2f}x less time"
-                f", {counter_of(release, 'BM_CvodesSweep/x0:0', 'forward_steps'):.0f} forward"
-                " steps"
-                + (
+            ours_printed = [ln for ln in rel["checks"] if ln.startswith("nidmpc sweeps")]
+            system_printed = [ln for ln in (nid_checks or []) if ln.startswith("nidmpc sweeps")]
+            if ours_printed and system_printed:
+                agree = (
                     ", and the same values and gradients to the nine printed digits"
-                    if same
+                    if ours_printed == system_printed
                     else "; its printed values differ from the system build's (see bench/out)"
                 )
-                + "). To have that speed, build SUNDIALS 6.4 Release and point CMake at it"
+            else:
+                agree = ""
+            rounds = "one run" if len(rel.get("rounds", [])) == 1 else "alternating runs"
+            text += (
+                " Built from the same source with CMAKE_BUILD_TYPE=Release, the same sweep"
+                f" takes {fmt_t(cv_rel)} against {fmt_t(cv)} ({cv / cv_rel:.2f}x less time, "
+                f"{steps(release, 'BM_CvodesSweep/x0:0')}medians over {rounds} of the two"
+                f" binaries{agree})."
+                " To have that speed, build SUNDIALS 6.4 Release and point CMake at it"
                 " (`-DSUNDIALS_DIR=<prefix>/lib/cmake/sundials`), as `bench/run.py` does."
             )
         off = system.get("BM_CvodesSweepQuadErrConOff/x0:0", {}).get("cpu_ns")
         if off:
             text += (
                 " Without the quadratures in the error test (CasADi's default) CVODES takes"
-                f" {fwd_off:.0f} forward steps and {fmt_t(off)}, for gradients less accurate"
-                " (from state A dJ/dl to 4e-6 relative instead of 7e-8, measured once), which is"
-                " why nidmpc keeps them in by default. No CVODES setting tried gave fewer steps"
-                " at the same accuracy (initial step, maximum order, polynomial interpolation,"
-                " fused vector operations, the nonlinear convergence coefficient); integrating"
-                " the cost and ξ as states instead of quadratures reached about 36 µs (A) and"
-                " 58 µs (B) against Debian's SUNDIALS in a prototype that was not adopted (the"
-                " design asks for quadratures)."
+                f" {steps(system, 'BM_CvodesSweepQuadErrConOff/x0:0')}{fmt_t(off)}, for less"
+                " accurate gradients (from state A dJ/dl to 4e-6 relative instead of 7e-8,"
+                " measured once), which is why nidmpc keeps them in by default. No CVODES"
+                " setting tried gave fewer steps at the same accuracy (initial step, maximum"
+                " order, polynomial interpolation, fused vector operations, the nonlinear"
+                " convergence coefficient); integrating the cost and ξ as states instead of"
+                " quadratures reached about 36 µs (A) and 58 µs (B) against Debian's SUNDIALS in"
+                " a prototype that was not adopted (the design asks for quadratures)."
             )
         out += [text, ""]
-        if profile:
+        if profiled:
             out += ["```", profile, "```", ""]
     rk = cpu("BM_Rk4Sweep/steps:50/x0:0")
     fl = nr.get("BM_FloorRk4/x0:0", floor["rows"].get("BM_FloorRk4ValueGrad/A/50", {})).get(
@@ -1196,9 +1274,18 @@ def notes(
             if value_only:
                 text += (
                     f" The forward pass alone (evaluate_cost, nothing recorded) takes"
-                    f" {fmt_t(value_only)}, {value_only / (gen_c / 2):.2f}x that budget, before"
-                    " any of the gradient's work; a forward-mode gradient, which could run beside"
-                    " the forward chain instead of after it, is bounded by the same figure."
+                    f" {fmt_t(value_only)} (independent calls), {value_only / (gen_c / 2):.2f}x"
+                    " that budget"
+                    + (
+                        f", which leaves {fmt_t(gen_c / 2 - value_only)} for all of the"
+                        f" gradient's work against the {fmt_t(rk - value_only)} that recording"
+                        " the stages and the backward pass add now"
+                        if value_only < gen_c / 2
+                        else " before any of the gradient's work"
+                    )
+                    + "; no gradient built on this forward pass, not even a forward-mode one"
+                    " running beside the forward chain instead of after it, can take less than"
+                    " the forward pass itself."
                 )
             text += (
                 " Against CasADi's generated C called from Python"
