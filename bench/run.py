@@ -1285,7 +1285,19 @@ def notes(
                     )
                     + "; no gradient built on this forward pass, not even a forward-mode one"
                     " running beside the forward chain instead of after it, can take less than"
-                    " the forward pass itself."
+                    " the forward pass itself. A prototype specialised to this problem and its"
+                    " ellipse reference (not adopted; its own binary, medians of four runs on one"
+                    " day) reached 0.42-0.46x CasADi's C only by changing the forward pass: an"
+                    " inline"
+                    " sincos (libm's is about 107 instructions, and each of the 300 calls per"
+                    " sweep makes the compiler save and reload the floating-point registers), the"
+                    " reference's time terms by a rotation recurrence, and θ's stage update"
+                    " reassociated, which together take its forward pass from 4.8 to 3.3 µs. A"
+                    " forward-mode gradient behind the unchanged forward pass gave 0.56-0.61x,"
+                    " and an adjoint behind the changed one 0.48-0.52x. Those changes are"
+                    " specific to TrackingProblem with EllipseReference and cross the line"
+                    " between the problem and the sweep, so the library keeps its generic stage"
+                    " interface and libm."
                 )
             text += (
                 " Against CasADi's generated C called from Python"
