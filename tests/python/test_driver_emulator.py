@@ -90,6 +90,11 @@ def emulated_clock(history: list[tuple[Frame, float]]) -> Callable[[float], floa
     return lambda host: (host - offset) * SCALE
 
 
+# How far emulated_clock may lag the emulator: SCALE times the smallest delivery delay of a frame
+# in the history, which a loaded 2-core CI host has pushed to about 0.8 ms (4 ms emulated).
+CLOCK_LAG = 0.010
+
+
 def matches(expected: Any, actual: Any) -> bool:
     """Compare a reply with a vector's reply, honouring the "<float>"/"<int>"/"<bool>" wildcards."""
     if expected == "<float>":
@@ -237,8 +242,9 @@ def test_watchdog_stops_the_robot_and_reads_do_not_keep_it_alive(
             reads += 1
         history = tracker.frames()
     clock = emulated_clock(history)
-    # The last write was served between these emulated times (5 ms for the delivery delay).
-    write_lo, write_hi = clock(sent), clock(replied) + 0.005
+    # The last write was served between these emulated times (5 ms for the delivery delay; the
+    # map from host time may lag by CLOCK_LAG).
+    write_lo, write_hi = clock(sent), clock(replied) + 0.005 + CLOCK_LAG
     frames = [f for f, _ in history if f.t >= write_lo]
     stopped = next(f for f in frames if f.wheels is not None and f.wheels[0] == (0.0, 0.0))
     assert all(speed(f) > 5.0 for f in frames if f.t < stopped.t)
