@@ -32,7 +32,7 @@ import sys
 import time
 import urllib.request
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, NamedTuple
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -248,7 +248,7 @@ def release_cvodes(
         "casadi_rows": median_over_rounds(runs["casadi_rows"]) if casadi else {},
         "checks": checks,
         "libraries": linked,
-        "rounds": list(range(rounds)),
+        "rounds": rounds,
     }
 
 
@@ -467,6 +467,56 @@ def add_speedup(
     )
 
 
+class SolveRows(NamedTuple):
+    """One kind of solve in the targets table: nidmpc's fastest benchmark that counts against
+    CasADi's fastest solver that counts, then nidmpc's plain variant when the fastest was the
+    improved one."""
+
+    prefix: str  # benchmark family, BM_...
+    what: str
+    peer_what: str
+    peer_key: str  # "cold" or "warm": the figures casadi_peers.py gives per solver and state
+    target: float  # times faster than CasADi
+    counts: Callable[[str, dict[str, Any]], bool]  # (benchmark name, row) that reached the goal
+    peer_counts: Callable[[dict[str, Any]], bool]  # a CasADi solve that reached it
+    plain_name: str  # the plain variant's benchmark, {i} the state's index
+    improved: str  # what the improved variant's name contains
+    plain_what: str
+    sweeps_digits: int
+
+
+SOLVE_ROWS = (
+    SolveRows(
+        prefix="BM_ColdSolve",
+        what="cold solve to the optimum",
+        peer_what="CasADi fastest",
+        peer_key="cold",
+        target=10,
+        counts=lambda name, row: row["counters"].get("rel_err", 1.0) < REL_TOL,
+        peer_counts=lambda v: v["cold_success"] and v["cost_rel_err_vs_reference"] < REL_TOL,
+        plain_name="BM_ColdSolveRk4/x0:{i}/steps:50",
+        improved="TwoLevel",
+        plain_what="one level (RK4-50 from the cold start)",
+        sweeps_digits=0,
+    ),
+    SolveRows(
+        prefix="BM_OnlineTick",
+        what="online tick (warm, converged)",
+        peer_what="CasADi fastest warm",
+        peer_key="warm",
+        target=20,
+        counts=lambda name, row: (
+            "OneStep" not in name and row["counters"].get("converged", 0) >= 0.999
+        ),
+        peer_counts=lambda v: bool(v["warm_success"]),
+        plain_name="BM_OnlineTickRk4/x0:{i}",
+        improved="Extrapolated",
+        plain_what="warm start from the last solution only",
+        sweeps_digits=2,
+    ),
+)
+
+
 def build_table(
     nid: dict[str, Any] | None,
     floor: dict[str, Any],
@@ -596,77 +646,44 @@ def build_table(
             "≤ 1.5x",
             verdict(r <= 1.5, f"{r:.2f}x; needs {r / 1.5:.2f}x less time"),
         )
-    # 3. Cold solve, per state, fastest that reaches the optimum.
+    # 3. Cold solve and 4. online tick, per state (SOLVE_ROWS).
     solves = cas["solves"] if cas else {}
-    for i, state in enumerate(("A", "B")):
-        cands = []
-        for name, row in nr.items():
-            if name.startswith("BM_ColdSolve") and f"x0:{i}" in name:
-                if row["counters"].get("rel_err", 1.0) < REL_TOL:
-                    cands.append((row["cpu_ns"], name))
-        peers = [
-            (v[state]["cold_ns"], k)
-            for k, v in solves.items()
-            if v[state]["cost_rel_err_vs_reference"] < REL_TOL and v[state]["cold_success"]
-        ]
-        if cands and peers:
+    for spec in SOLVE_ROWS:
+        for i, state in enumerate(("A", "B")):
+            cands = [
+                (row["cpu_ns"], name)
+                for name, row in nr.items()
+                if name.startswith(spec.prefix) and f"x0:{i}" in name and spec.counts(name, row)
+            ]
+            peers = [
+                (v[state][f"{spec.peer_key}_ns"], k)
+                for k, v in solves.items()
+                if spec.peer_counts(v[state])
+            ]
+            if not (cands and peers):
+                continue
             (o_ns, o_name), (p_ns, p_name) = min(cands), min(peers)
-            peer = f"CasADi fastest: {fmt_t(p_ns)} ({p_name})"
+            peer = f"{spec.peer_what}: {fmt_t(p_ns)} ({p_name})"
             add_speedup(
                 t,
-                f"cold solve to the optimum, x0 = {state}",
-                f"{fmt_t(o_ns)} ({o_name.split('/')[0].removeprefix('BM_ColdSolve')})",
+                f"{spec.what}, x0 = {state}",
+                f"{fmt_t(o_ns)} ({o_name.split('/')[0].removeprefix(spec.prefix)})",
                 o_ns,
                 peer,
                 p_ns,
-                10,
+                spec.target,
             )
-            single = nr.get(f"BM_ColdSolveRk4/x0:{i}/steps:50")
-            if single and "TwoLevel" in o_name:
+            plain = nr.get(spec.plain_name.format(i=i))
+            if plain and spec.improved in o_name:
+                sweeps = plain["counters"].get("sweeps", 0)
                 add_speedup(
                     t,
-                    f"  same, one level (RK4-50 from the cold start), x0 = {state}",
-                    f"{fmt_t(single['cpu_ns'])} (Rk4, {single['counters'].get('sweeps', 0):.0f}"
-                    " sweeps)",
-                    single["cpu_ns"],
-                    peer,
-                    p_ns,
-                    10,
-                )
-    # 4. Online tick (warm start, converged).
-    for i, state in enumerate(("A", "B")):
-        cands = [
-            (row["cpu_ns"], name)
-            for name, row in nr.items()
-            if name.startswith("BM_OnlineTick")
-            and "OneStep" not in name
-            and f"x0:{i}" in name
-            and row["counters"].get("converged", 0) >= 0.999
-        ]
-        peers = [(v[state]["warm_ns"], k) for k, v in solves.items() if v[state]["warm_success"]]
-        if cands and peers:
-            (o_ns, o_name), (p_ns, p_name) = min(cands), min(peers)
-            peer = f"CasADi fastest warm: {fmt_t(p_ns)} ({p_name})"
-            add_speedup(
-                t,
-                f"online tick (warm, converged), x0 = {state}",
-                f"{fmt_t(o_ns)} ({o_name.split('/')[0].removeprefix('BM_OnlineTick')})",
-                o_ns,
-                peer,
-                p_ns,
-                20,
-            )
-            plain = nr.get(f"BM_OnlineTickRk4/x0:{i}")
-            if plain and "Extrapolated" in o_name:
-                add_speedup(
-                    t,
-                    f"  same, warm start from the last solution only, x0 = {state}",
-                    f"{fmt_t(plain['cpu_ns'])} (Rk4, {plain['counters'].get('sweeps', 0):.2f}"
-                    " sweeps)",
+                    f"  same, {spec.plain_what}, x0 = {state}",
+                    f"{fmt_t(plain['cpu_ns'])} (Rk4, {sweeps:.{spec.sweeps_digits}f} sweeps)",
                     plain["cpu_ns"],
                     peer,
                     p_ns,
-                    20,
+                    spec.target,
                 )
     # 5. Python.
     if py:
@@ -1191,7 +1208,7 @@ def notes(
                 )
             else:
                 agree = ""
-            rounds = "one run" if len(rel.get("rounds", [])) == 1 else "alternating runs"
+            rounds = "one run" if rel.get("rounds") == 1 else "alternating runs"
             text += (
                 " Built from the same source with CMAKE_BUILD_TYPE=Release, the same sweep"
                 f" takes {fmt_t(cv_rel)} against {fmt_t(cv)} ({cv / cv_rel:.2f}x less time, "
