@@ -50,6 +50,17 @@ def go_to_goal(steps: int, **plant: Any) -> tuple[np.ndarray, Robotarium]:
     return np.hypot(*(uni_to_si_states(x) - GOALS)), r
 
 
+def on_emulator(emu: Emulator) -> Robotarium:
+    """The N robots at START, on an emulator the test started (and stops)."""
+    return Robotarium(
+        number_of_robots=N,
+        show_figure=False,
+        initial_conditions=START,
+        plant="emulator",
+        emulator=emu,
+    )
+
+
 def wheels_after(tracker: Tracker, t0: float, delay: float) -> tuple[float, np.ndarray]:
     """The true wheel speeds (N, 2) of the first frame at emulated time ``t0 + delay`` or later."""
     frame, _ = tracker.wait_for_frame(5.0, min_t=t0 + delay)
@@ -90,13 +101,7 @@ def test_go_to_goal_on_the_emulator_reaches_the_goals_as_in_process(gritsbot_sim
 @pytest.mark.timeout(20)
 def test_the_emulator_starts_at_the_initial_conditions(emulator: EmulatorFactory) -> None:
     emu = emulator(N, SCALE, emulator_pose_args(START))
-    r = Robotarium(
-        number_of_robots=N,
-        show_figure=False,
-        initial_conditions=START,
-        plant="emulator",
-        emulator=emu,
-    )
+    r = on_emulator(emu)
     with r:
         np.testing.assert_allclose(r.get_poses(), START, atol=1e-6)  # 6 decimals on the feed
     assert emu.running  # not ours to stop
@@ -106,13 +111,7 @@ def test_the_emulator_starts_at_the_initial_conditions(emulator: EmulatorFactory
 def test_call_at_scripts_end_stops_every_emulated_robot(emulator: EmulatorFactory) -> None:
     emu = emulator(N, SCALE, emulator_pose_args(START))
     with emu.tracker() as tracker:
-        r = Robotarium(
-            number_of_robots=N,
-            show_figure=False,
-            initial_conditions=START,
-            plant="emulator",
-            emulator=emu,
-        )
+        r = on_emulator(emu)
         drive(r, 30)
         frame, _ = tracker.wait_for_frame(1.0)
         assert frame.wheels is not None
@@ -131,13 +130,7 @@ def test_a_script_that_raises_still_stops_the_robots(emulator: EmulatorFactory) 
     emu = emulator(N, SCALE, emulator_pose_args(START))
     with emu.tracker() as tracker:
         with pytest.raises(ZeroDivisionError):
-            with Robotarium(
-                number_of_robots=N,
-                show_figure=False,
-                initial_conditions=START,
-                plant="emulator",
-                emulator=emu,
-            ) as r:
+            with on_emulator(emu) as r:
                 drive(r, 30)
                 frame, _ = tracker.wait_for_frame(1.0)
                 assert frame.wheels is not None
@@ -153,13 +146,7 @@ def test_a_script_that_raises_still_stops_the_robots(emulator: EmulatorFactory) 
 def test_a_stalled_tracker_is_refused_and_stops_the_robots(emulator: EmulatorFactory) -> None:
     emu = emulator(N, SCALE, emulator_pose_args(START))
     # The feed stops (the emulator is frozen): the next get_poses refuses the old pose.
-    r = Robotarium(
-        number_of_robots=N,
-        show_figure=False,
-        initial_conditions=START,
-        plant="emulator",
-        emulator=emu,
-    )
+    r = on_emulator(emu)
     drive(r, 5)
     assert emu.pid is not None
     os.kill(emu.pid, 19)  # SIGSTOP
@@ -231,10 +218,4 @@ def test_loop_options_are_checked() -> None:
 def test_the_emulator_must_serve_every_robot(emulator: EmulatorFactory) -> None:
     emu: Emulator = emulator(2, SCALE)
     with pytest.raises(ValueError, match="serves 2 robots: expected 3"):
-        Robotarium(
-            number_of_robots=N,
-            show_figure=False,
-            initial_conditions=START,
-            plant="emulator",
-            emulator=emu,
-        )
+        on_emulator(emu)

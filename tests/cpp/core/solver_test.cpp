@@ -344,12 +344,17 @@ class DriftingSweep {
   nidmpc::SweepResult<1> result_;
 };
 
-TEST(OnlineMode, ExtrapolatesThroughTheLastConvergedSolutionsInTime) {
+// Extrapolated warm starts on DriftingSweep: a tight tolerance and room for dt to drift.
+nidmpc::SolverSettings extrapolating_settings() {
   nidmpc::SolverSettings settings;
   settings.tolerance = 1e-10;
   settings.dt_upper = 10.0;
   settings.extrapolate_warm_start = true;
-  Solver<DriftingSweep> solver(settings);
+  return settings;
+}
+
+TEST(OnlineMode, ExtrapolatesThroughTheLastConvergedSolutionsInTime) {
+  Solver<DriftingSweep> solver(extrapolating_settings());
   const Eigen::Matrix<double, 1, 1> x{0.0};
   const auto start_at = [&](double t) { return solver.step(x, t, 0).dt; };  // no iteration
   ASSERT_EQ(solver.solve(x, 0.0, param(0.1), 1.0).status, SolverStatus::kConverged);
@@ -377,11 +382,7 @@ TEST(OnlineMode, ExtrapolatesThroughTheLastConvergedSolutionsInTime) {
 }
 
 TEST(OnlineMode, ExtrapolationStaysNearTheKeptSolutions) {
-  nidmpc::SolverSettings settings;
-  settings.tolerance = 1e-10;
-  settings.dt_upper = 10.0;
-  settings.extrapolate_warm_start = true;
-  Solver<DriftingSweep> solver(settings);
+  Solver<DriftingSweep> solver(extrapolating_settings());
   const Eigen::Matrix<double, 1, 1> x{0.0};
   const auto start_at = [&](double t) { return solver.step(x, t, 0).dt; };
   const auto history = [&](std::initializer_list<double> times) {
