@@ -6,6 +6,7 @@ find_package(benchmark CONFIG REQUIRED)
 add_executable(bench_floor_rk4 floor_rk4.cpp floor_rk4.hpp)
 target_compile_features(bench_floor_rk4 PRIVATE cxx_std_17)
 target_compile_options(bench_floor_rk4 PRIVATE -O3 -Wall -Wextra)
+target_include_directories(bench_floor_rk4 PRIVATE ${PROJECT_SOURCE_DIR}/cpp/include)
 target_link_libraries(bench_floor_rk4 PRIVATE benchmark::benchmark)
 
 # nidmpc's own benchmarks, once the C++ core is there.

@@ -2,13 +2,16 @@
 #pragma once
 
 // The floor: a plain RK4 forward sweep plus its exact discrete adjoint, written by hand for the
-// paper's problem only (Sec. V, corrected forms), with fixed arrays and no library. It bounds
-// what any RK4 backend can reach on this problem. Used by floor_rk4.cpp (checks and benchmark)
-// and by bench_nidmpc.cpp (timed beside nidmpc in the same process).
+// paper's problem only (Sec. V, corrected forms), with fixed arrays and no library but nidmpc's
+// inline sin and cos (nidmpc/detail/sin_cos.hpp, a self-contained header), so that it bounds
+// what any RK4 backend with those can reach on this problem. Used by floor_rk4.cpp (checks and
+// benchmark) and by bench_nidmpc.cpp (timed beside nidmpc in the same process).
 
 #include <array>
 #include <cmath>
 #include <stdexcept>
+
+#include "nidmpc/detail/sin_cos.hpp"
 
 namespace nidmpc_bench {
 
@@ -38,8 +41,7 @@ struct Stage {
 // g(y, l, t): writes f (3) and returns L; fills the stage record for the adjoint.
 inline double stage_eval(const double* y, double l, double inv_l, double cos_t, double sin_t,
                          double* f, Stage& st) {
-  st.c = std::cos(y[2]);
-  st.s = std::sin(y[2]);
+  nidmpc::detail::sin_cos(y[2], st.s, st.c);
   // r = (a cos wt, b sin wt), rdot = (-a w sin wt, b w cos wt), rddot = -w^2 r.
   const double r1 = kA * cos_t, r2 = kB * sin_t;
   const double rd1 = -kA * kOmega * sin_t, rd2 = kB * kOmega * cos_t;
@@ -137,12 +139,14 @@ class FloorRk4 {
     const double h = dt / n, inv_l = 1 / l;
     double x[3] = {x0[0], x0[1], x0[2]};
     double q = 0;
-    double cos_a = std::cos(kOmega * t0), sin_a = std::sin(kOmega * t0);
+    double cos_a, sin_a;
+    nidmpc::detail::sin_cos(kOmega * t0, sin_a, cos_a);
     for (int k = 0; k < n; ++k) {
       const double tk = t0 + k * h;
       const double tm = tk + h / 2, te = tk + h;
-      const double cos_m = std::cos(kOmega * tm), sin_m = std::sin(kOmega * tm);
-      const double cos_e = std::cos(kOmega * te), sin_e = std::sin(kOmega * te);
+      double cos_m, sin_m, cos_e, sin_e;
+      nidmpc::detail::sin_cos(kOmega * tm, sin_m, cos_m);
+      nidmpc::detail::sin_cos(kOmega * te, sin_e, cos_e);
       Stage* st = &stages_[4 * k];
       double* kk = &slopes_[16 * k];
       double y[3];

@@ -2,9 +2,10 @@
 #pragma once
 
 #include <Eigen/Core>
-#include <cmath>
 #include <functional>
 #include <utility>
+
+#include "nidmpc/detail/sin_cos.hpp"
 
 namespace nidmpc {
 
@@ -21,7 +22,8 @@ struct EllipseReference {
   /// r(t), ṙ(t), r̈(t) (m, m/s, m/s²).
   void evaluate(double t, Eigen::Vector2d& r, Eigen::Vector2d& rdot, Eigen::Vector2d& rddot) const {
     const double angle = omega * t + phase;
-    const double c = std::cos(angle), s = std::sin(angle);
+    double s, c;
+    detail::sin_cos(angle, s, c);
     r << center_x + a * c, center_y + b * s;
     rdot << -a * omega * s, b * omega * c;
     rddot << -a * omega * omega * c, -b * omega * omega * s;

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <utility>
 
+#include "nidmpc/detail/sin_cos.hpp"
 #include "nidmpc/detail/validate.hpp"
 #include "nidmpc/problem.hpp"
 #include "nidmpc/reference.hpp"
@@ -154,11 +155,8 @@ class TrackingProblem {
   void terms(const State& x, double l, const TimeTerms& tt, StageData& q) const {
     const Eigen::Vector2d &r = tt.r, &rdot = tt.rdot, &rddot = tt.rddot;
     const double k = settings_.gain;
-    // A local angle lets the compiler merge cos and sin into one sincos call (x is memory that
-    // the errno store of cos might alias, so cos(x(2)) and sin(x(2)) would stay two calls).
-    const double theta = x(2);
-    q.c = std::cos(theta);
-    q.s = std::sin(theta);
+    // Inline (detail/sin_cos.hpp): θ is on the chain of dependent operations between stages.
+    detail::sin_cos(x(2), q.s, q.c);
     const double e1 = k * (r(0) - x(0)) + rdot(0), e2 = k * (r(1) - x(1)) + rdot(1);
     const double e1_t = k * rdot(0) + rddot(0), e2_t = k * rdot(1) + rddot(1);
     q.rho = q.c * e1 + q.s * e2;

@@ -3,7 +3,8 @@ set(_core_tests
   sweep_test.cpp
   solver_test.cpp
   errors_test.cpp
-  cvodes_kernels_test.cpp)
+  cvodes_kernels_test.cpp
+  sin_cos_test.cpp)
 foreach(_src ${_core_tests})
   get_filename_component(_name ${_src} NAME_WE)
   add_executable(core_${_name} ${_src})
@@ -29,11 +30,15 @@ if(NIDMPC_COMPILER_HAS_MFMA AND NOT CMAKE_CROSSCOMPILING)
   try_run(_fma_run _fma_compile ${CMAKE_CURRENT_BINARY_DIR}/fma_probe
           ${CMAKE_CURRENT_SOURCE_DIR}/fma_probe.cpp RUN_OUTPUT_VARIABLE _fma_out)
   if(_fma_compile AND _fma_run EQUAL 0)
-    add_executable(core_cvodes_kernels_fma_test cvodes_kernels_test.cpp)
-    target_link_libraries(core_cvodes_kernels_fma_test PRIVATE nidmpc::nidmpc GTest::gtest_main)
-    nidmpc_test_options(core_cvodes_kernels_fma_test)
-    target_compile_options(core_cvodes_kernels_fma_test PRIVATE -mfma)
-    gtest_discover_tests(core_cvodes_kernels_fma_test TEST_PREFIX "core.fma." DISCOVERY_TIMEOUT 30)
+    # The inline sin and cos too: contraction changes their roundings, not their error bound.
+    foreach(_src cvodes_kernels_test.cpp sin_cos_test.cpp)
+      get_filename_component(_name ${_src} NAME_WE)
+      add_executable(core_${_name}_fma ${_src})
+      target_link_libraries(core_${_name}_fma PRIVATE nidmpc::nidmpc GTest::gtest_main)
+      nidmpc_test_options(core_${_name}_fma)
+      target_compile_options(core_${_name}_fma PRIVATE -mfma)
+      gtest_discover_tests(core_${_name}_fma TEST_PREFIX "core.fma." DISCOVERY_TIMEOUT 30)
+    endforeach()
   else()
     message(STATUS "nidmpc: this processor has no FMA; the FMA build of the kernel test is skipped")
   endif()

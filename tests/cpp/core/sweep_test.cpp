@@ -91,12 +91,16 @@ TEST(Rk4Sweep, GradientMatchesGoldenValuesWithFineSteps) {
 TEST(CvodesSweep, GradientMatchesCentralDifferencesOnThePaperProblem) {
   const Paper problem = paper_problem();
   CvodesSweep<Paper> sweep(problem, tight());
+  // The adaptive steps make J(z) differ from a smooth function by about rtol |J|, which the
+  // differences divide by the spacing: 1e-11 / 1e-4 keeps that noise near 1e-7, while the O(h^4)
+  // truncation stays below it (at 1e-5 one case had 1e-5 of noise; from 1e-4 to 1e-3 the largest
+  // error over the cases was 9e-8).
   for (const auto& c : kGolden) {
     for (double t0 : {0.0, 7.3}) {
       const auto p = param(c.l);
       const Eigen::VectorXd adjoint = gradient_of(sweep.evaluate(c.x0, t0, p, c.dt));
-      const Eigen::VectorXd fd = central_differences(sweep, c.x0, t0, p, c.dt, 1e-5);
-      EXPECT_LT(relative_error(adjoint, fd), 1e-5)
+      const Eigen::VectorXd fd = central_differences(sweep, c.x0, t0, p, c.dt, 1e-4);
+      EXPECT_LT(relative_error(adjoint, fd), 1e-6)
           << adjoint.transpose() << " vs " << fd.transpose();
     }
   }

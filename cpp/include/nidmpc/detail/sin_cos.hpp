@@ -1,0 +1,92 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+
+#include <cmath>
+
+namespace nidmpc::detail {
+
+// sin(x) and cos(x) together, inline. The paper's problem evaluates cos θ and sin θ at every
+// stage, where θ is on the chain of dependent operations from one integrator stage to the next;
+// libm's sincos is a call of about 110 instructions, and every value live across it is saved and
+// reloaded. This is FreeBSD's (fdlibm's) polynomial kernels on [-π/4, π/4] after a Cody-Waite
+// reduction by n π/2, |n| < 2^16, with π/2 as 33 + 53 bits:
+// - the error is below 2^-52 absolute (about 1 ulp of the result where |result| ≥ 1/2), against
+//   libm's correctly rounded sin and cos; relative to the result it is larger only within about
+//   1e-11 of a zero of sin or cos away from x = 0;
+// - |x| ≥ 1e5, ±∞ and NaN go to libm (so NaN and ∞ give NaN, as there);
+// - sin(0) = 0 and cos(0) = 1 exactly (sin(-0) gives +0).
+// The branch on n (usually |n| ≤ 2 for a heading) is predicted, so the reduced argument does not
+// wait for the computation of n.
+inline void sin_cos_kernel(double x, double& s, double& c) {
+  constexpr double S1 = -1.66666666666666324348e-01, S2 = 8.33333333332248946124e-03,
+                   S3 = -1.98412698298579493134e-04, S4 = 2.75573137070700676789e-06,
+                   S5 = -2.50507602534068634195e-08, S6 = 1.58969099521155010221e-10;
+  constexpr double C1 = 4.16666666666666019037e-02, C2 = -1.38888888888741095749e-03,
+                   C3 = 2.48015872894767294178e-05, C4 = -2.75573143513906633035e-07,
+                   C5 = 2.08757232129817482790e-09, C6 = -1.13596475577881948265e-11;
+  const double z = x * x, w = z * z;
+  const double rs = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6);
+  s = x + (z * x) * (S1 + z * rs);
+  const double rc = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
+  const double hz = 0.5 * z, one_minus_hz = 1.0 - hz;
+  c = one_minus_hz + (((1.0 - one_minus_hz) - hz) + z * rc);
+}
+
+/// Largest |x| that sin_cos reduces itself; beyond it (and for ±∞, NaN) it calls libm.
+constexpr double kSinCosReductionLimit = 1e5;
+
+inline void sin_cos(double x, double& s, double& c) {
+  if (!(std::fabs(x) < kSinCosReductionLimit)) {
+    s = std::sin(x);
+    c = std::cos(x);
+    return;
+  }
+  constexpr double kTwoOverPi = 6.36619772367581382433e-01;
+  constexpr double kPio2High = 1.57079632673412561417e+00;  // first 33 bits of π/2
+  constexpr double kPio2Low = 6.07710050650619224932e-11;   // π/2 - kPio2High
+  constexpr double kRoundShift = 6755399441055744.0;        // 1.5 * 2^52: rounds to an integer
+  const double fn = (x * kTwoOverPi + kRoundShift) - kRoundShift;
+  const int n = static_cast<int>(fn);  // |fn| < 2^16: exact
+  // x - n π/2: n kPio2High is exact (33 + 17 bits) and so is the subtraction (Sterbenz).
+  double y;
+  switch (n) {
+    case 0:
+      y = x;
+      break;
+    case 1:
+      y = (x - kPio2High) - kPio2Low;
+      break;
+    case -1:
+      y = (x + kPio2High) + kPio2Low;
+      break;
+    case 2:
+      y = (x - 2.0 * kPio2High) - 2.0 * kPio2Low;
+      break;
+    case -2:
+      y = (x + 2.0 * kPio2High) + 2.0 * kPio2Low;
+      break;
+    default:
+      y = (x - fn * kPio2High) - fn * kPio2Low;
+  }
+  double sy, cy;
+  sin_cos_kernel(y, sy, cy);
+  switch (static_cast<unsigned>(n) & 3u) {  // n mod 4, also for negative n
+    case 0:
+      s = sy;
+      c = cy;
+      break;
+    case 1:
+      s = cy;
+      c = -sy;
+      break;
+    case 2:
+      s = -sy;
+      c = -cy;
+      break;
+    default:
+      s = -cy;
+      c = sy;
+  }
+}
+
+}  // namespace nidmpc::detail
