@@ -3,6 +3,16 @@
 
 #include <cmath>
 
+// The point of these functions is that they are inlined; compilers weigh their size against the
+// call otherwise (GCC does not inline them into a sweep that has other callers of them).
+#if defined(__GNUC__) || defined(__clang__)
+#define NIDMPC_ALWAYS_INLINE inline __attribute__((always_inline))
+#define NIDMPC_COLD __attribute__((cold, noinline))
+#else
+#define NIDMPC_ALWAYS_INLINE inline
+#define NIDMPC_COLD
+#endif
+
 namespace nidmpc::detail {
 
 // sin(x) and cos(x) together, inline. The paper's problem evaluates cos θ and sin θ at every
@@ -17,7 +27,7 @@ namespace nidmpc::detail {
 // - sin(0) = 0 and cos(0) = 1 exactly (sin(-0) gives +0).
 // The branch on n (usually |n| ≤ 2 for a heading) is predicted, so the reduced argument does not
 // wait for the computation of n.
-inline void sin_cos_kernel(double x, double& s, double& c) {
+NIDMPC_ALWAYS_INLINE void sin_cos_kernel(double x, double& s, double& c) {
   constexpr double S1 = -1.66666666666666324348e-01, S2 = 8.33333333332248946124e-03,
                    S3 = -1.98412698298579493134e-04, S4 = 2.75573137070700676789e-06,
                    S5 = -2.50507602534068634195e-08, S6 = 1.58969099521155010221e-10;
@@ -25,20 +35,27 @@ inline void sin_cos_kernel(double x, double& s, double& c) {
                    C3 = 2.48015872894767294178e-05, C4 = -2.75573143513906633035e-07,
                    C5 = 2.08757232129817482790e-09, C6 = -1.13596475577881948265e-11;
   const double z = x * x, w = z * z;
-  const double rs = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6);
-  s = x + (z * x) * (S1 + z * rs);
-  const double rc = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
+  // FreeBSD's polynomials, evaluated by Estrin's scheme (pairs, then powers of z) rather than
+  // nested: the same terms with a shorter chain of dependent operations.
+  const double ps = (S1 + z * S2) + w * ((S3 + z * S4) + w * (S5 + z * S6));
+  s = x + (z * x) * ps;
+  const double pc = (C1 + z * C2) + w * ((C3 + z * C4) + w * (C5 + z * C6));
   const double hz = 0.5 * z, one_minus_hz = 1.0 - hz;
-  c = one_minus_hz + (((1.0 - one_minus_hz) - hz) + z * rc);
+  c = one_minus_hz + (((1.0 - one_minus_hz) - hz) + w * pc);
 }
 
 /// Largest |x| that sin_cos reduces itself; beyond it (and for ±∞, NaN) it calls libm.
 constexpr double kSinCosReductionLimit = 1e5;
 
-inline void sin_cos(double x, double& s, double& c) {
+// libm's, out of line: kept off the inlined path.
+NIDMPC_COLD inline void sin_cos_libm(double x, double& s, double& c) {
+  s = std::sin(x);
+  c = std::cos(x);
+}
+
+NIDMPC_ALWAYS_INLINE void sin_cos(double x, double& s, double& c) {
   if (!(std::fabs(x) < kSinCosReductionLimit)) {
-    s = std::sin(x);
-    c = std::cos(x);
+    sin_cos_libm(x, s, c);
     return;
   }
   constexpr double kTwoOverPi = 6.36619772367581382433e-01;
@@ -90,3 +107,6 @@ inline void sin_cos(double x, double& s, double& c) {
 }
 
 }  // namespace nidmpc::detail
+
+#undef NIDMPC_ALWAYS_INLINE
+#undef NIDMPC_COLD
