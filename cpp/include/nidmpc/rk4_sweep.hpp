@@ -2,6 +2,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <utility>
 #include <vector>
 
@@ -47,14 +48,9 @@ class Rk4Sweep {
     const int n = problem.state_dim(), m = problem.param_dim();
     stages_.resize(4 * static_cast<std::size_t>(steps));
     for (auto& d : stages_) d.resize(n, m);
-    x_.resize(n);
-    stage_x_.resize(n);
-    f_.resize(n);
-    lambda_.resize(n);
-    bar_x_.resize(n);
-    bar_k_.resize(n);
-    for (auto& k : bar_stage_) k.resize(n);
-    result_.grad_p.resize(m);
+    for (State* v : {&x_, &stage_x_, &lambda_, &bar_x_, &bar_k_}) v->setZero(n);
+    for (auto& k : slopes_) k.setZero(n);
+    result_.grad_p.setZero(m);
   }
 
   Rk4Sweep(const Rk4Sweep&) = delete;
@@ -68,17 +64,18 @@ class Rk4Sweep {
     detail::check_sweep_inputs(problem_, x0, t0, p, dt);
     const double h = dt / steps_;
     double q = 0.0, cost = 0.0;
-    x_ = x0;
+    Work<State> x(x_), stage_x(stage_x_);
+    WorkSlopes f(slopes_);  // the stages' slopes k_i
+    x = x0;
     for (int k = 0; k < steps_; ++k) {
       begin_step(t0, h, k);
-      stage_x_ = x_;
+      stage_x = x;
       for (int i = 0; i < 4; ++i) {
-        problem_.dynamics(stage_x_, p, times_[kStageTime[i]], f_, cost);
+        problem_.dynamics(stage_x, p, times_[kStageTime[i]], f[i], cost);
         q += kB[i] * cost;
-        bar_stage_[i] = f_;
-        if (i < 3) stage_x_ = x_ + (kC[i + 1] * h) * f_;
+        if (i < 3) stage_x = x + (kC[i + 1] * h) * f[i];
       }
-      x_ += (h / 6.0) * (bar_stage_[0] + 2.0 * bar_stage_[1] + 2.0 * bar_stage_[2] + bar_stage_[3]);
+      x += (h / 6.0) * (f[0] + 2.0 * f[1] + 2.0 * f[2] + f[3]);
     }
     const double j = (h / 6.0) * q + problem_.horizon_cost(dt);
     if (!std::isfinite(j)) {
@@ -95,47 +92,52 @@ class Rk4Sweep {
     const double h = dt / steps_;
     // Forward: stage i of step k is evaluated at X_i = x_k + c_i h k_{i-1}, T_i = t_k + c_i h.
     double q = 0.0;
-    x_ = x0;
+    Work<State> x(x_), stage_x(stage_x_);
+    x = x0;
     for (int k = 0; k < steps_; ++k) {
       begin_step(t0, h, k);
-      stage_x_ = x_;
+      stage_x = x;
       Stage* d = &stages_[4 * static_cast<std::size_t>(k)];
       for (int i = 0; i < 4; ++i) {
-        record(stage_x_, p, times_[kStageTime[i]], d[i]);
+        record(stage_x, p, times_[kStageTime[i]], d[i]);
         q += kB[i] * d[i].running_cost;
-        if (i < 3) stage_x_ = x_ + (kC[i + 1] * h) * d[i].f;
+        if (i < 3) stage_x = x + (kC[i + 1] * h) * d[i].f;
       }
-      x_ += (h / 6.0) * (d[0].f + 2.0 * d[1].f + 2.0 * d[2].f + d[3].f);
+      x += (h / 6.0) * (d[0].f + 2.0 * d[1].f + 2.0 * d[2].f + d[3].f);
     }
     result_.cost = (h / 6.0) * q + problem_.horizon_cost(dt);
 
     // Backward: λ_k = ∂J/∂x_k, accumulating ∂J/∂p and ∂J/∂h.
-    lambda_.setZero();
-    result_.grad_p.setZero();
+    Work<State> lambda(lambda_), bar_x(bar_x_), bar_k(bar_k_);
+    WorkSlopes bar_stage(slopes_);  // k̄_i
+    Work<Param> grad_p(result_.grad_p);
+    lambda.setZero();
+    grad_p.setZero();
     double bar_h = 0.0;
     for (int k = steps_ - 1; k >= 0; --k) {
       const Stage* d = &stages_[4 * static_cast<std::size_t>(k)];
       // x_{k+1} = x_k + h/6 Σ b_i k_i and J += h/6 Σ b_i L_i.
       for (int i = 0; i < 4; ++i) {
-        bar_stage_[i] = (h / 6.0 * kB[i]) * lambda_;
-        bar_h += kB[i] / 6.0 * (lambda_.dot(d[i].f) + d[i].running_cost);
+        bar_stage[i] = (h / 6.0 * kB[i]) * lambda;
+        bar_h += kB[i] / 6.0 * (lambda.dot(d[i].f) + d[i].running_cost);
       }
-      bar_x_ = lambda_;
+      bar_x = lambda;
       for (int i = 3; i >= 0; --i) {
         const double bar_l = h / 6.0 * kB[i];
         // X̄_i from k_i = f(X_i, p, T_i) and L_i = L(X_i, p, T_i).
         double bar_t = 0.0;
-        stage_adjoint(d[i], p, bar_stage_[i], bar_l, bar_k_, bar_t);
+        stage_adjoint(d[i], p, bar_stage[i], bar_l, bar_k, grad_p, bar_t);
         bar_h += bar_t * (k + kC[i]);
-        bar_x_ += bar_k_;
+        bar_x += bar_k;
         if (i > 0) {
           // X_i = x_k + c_i h k_{i-1}.
-          bar_stage_[i - 1] += (kC[i] * h) * bar_k_;
-          bar_h += kC[i] * d[i - 1].f.dot(bar_k_);
+          bar_stage[i - 1] += (kC[i] * h) * bar_k;
+          bar_h += kC[i] * d[i - 1].f.dot(bar_k);
         }
       }
-      lambda_ = bar_x_;
+      lambda = bar_x;
     }
+    result_.grad_p = grad_p;
     result_.grad_dt = bar_h / steps_ + problem_.horizon_cost_derivative(dt);
     detail::check_sweep_output(result_, "RK4");
     return result_;
@@ -147,6 +149,15 @@ class Rk4Sweep {
   static constexpr int kStageTime[4] = {0, 1, 1, 2};  // stage i is at times_[kStageTime[i]]
 
   using Time = typename TimeOf<Problem>::type;
+  // Work vectors. For fixed sizes, locals (initialised from the members), which the compiler keeps
+  // in registers instead of storing them through `this` and loading them back on the chain of
+  // dependent operations from stage to stage; for dynamic sizes, references to the members sized
+  // in the constructor, so that nothing allocates.
+  template <class T>
+  using Work = std::conditional_t<T::SizeAtCompileTime != Eigen::Dynamic, T, T&>;
+  using Slopes = std::array<State, 4>;
+  using WorkSlopes =
+      std::conditional_t<State::SizeAtCompileTime != Eigen::Dynamic, Slopes, Slopes&>;
 
   void record(const State& x, const Param& p, const Time& time, Stage& stage) const {
     if constexpr (HasStageAdjoint<Problem>::value) {
@@ -156,16 +167,16 @@ class Rk4Sweep {
     }
   }
 
-  // bar_x (X̄ of the stage) and bar_t from (bar_f, bar_cost); accumulates ∂J/∂p in result_.
+  // bar_x (X̄ of the stage) and bar_t from (bar_f, bar_cost); accumulates ∂J/∂p in grad_p.
   void stage_adjoint(const Stage& stage, const Param& p, const State& bar_f, double bar_cost,
-                     State& bar_x, double& bar_t) {
+                     State& bar_x, Param& grad_p, double& bar_t) const {
     if constexpr (HasStageAdjoint<Problem>::value) {
-      problem_.stage_adjoint(stage.data, p, bar_f, bar_cost, bar_x, result_.grad_p, bar_t);
+      problem_.stage_adjoint(stage.data, p, bar_f, bar_cost, bar_x, grad_p, bar_t);
     } else {
       bar_x.noalias() = stage.df_dx.transpose() * bar_f;
       bar_x += bar_cost * stage.dcost_dx;
-      result_.grad_p.noalias() += stage.df_dp.transpose() * bar_f;
-      result_.grad_p += bar_cost * stage.dcost_dp;
+      grad_p.noalias() += stage.df_dp.transpose() * bar_f;
+      grad_p += bar_cost * stage.dcost_dp;
       bar_t = stage.df_dt.dot(bar_f) + bar_cost * stage.dcost_dt;
     }
   }
@@ -191,8 +202,8 @@ class Rk4Sweep {
   const Problem& problem_;
   int steps_;
   std::vector<Stage> stages_;
-  State x_, stage_x_, f_, lambda_, bar_x_, bar_k_;
-  State bar_stage_[4];
+  State x_, stage_x_, lambda_, bar_x_, bar_k_;
+  Slopes slopes_;  // k_i in evaluate_cost, k̄_i in evaluate
   Time times_[3]{};
   Result result_;
 };
