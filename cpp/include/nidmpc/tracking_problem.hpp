@@ -167,7 +167,9 @@ class TrackingProblem {
     // one RK4 stage to the next (a division on that chain costs about three multiplications).
     q.inv_l = 1.0 / l;
     q.v = q.rho - k * l;
-    q.w = q.sigma * q.inv_l;
+    // w = σ / l, with e / l formed beside cos θ and sin θ rather than after them: one
+    // multiplication fewer on the chain from θ to the next stage's θ.
+    q.w = q.c * (e2 * q.inv_l) - q.s * (e1 * q.inv_l);
     q.l = l;
   }
 
