@@ -7,6 +7,7 @@
 // what any RK4 backend with those can reach on this problem. Used by floor_rk4.cpp (checks and
 // benchmark) and by bench_nidmpc.cpp (timed beside nidmpc in the same process).
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <stdexcept>
@@ -51,7 +52,7 @@ inline double stage_eval(const double* y, double l, double inv_l, double cos_t, 
   st.de2 = rd2 - kOmega * kOmega * r2;
   // u = e - l (c, s): v = c e1 + s e2 - l, w = (-s e1 + c e2) / l (the l terms cancel in w).
   st.v = st.c * st.e1 + st.s * st.e2 - l;
-  st.w = (-st.s * st.e1 + st.c * st.e2) * inv_l;
+  st.w = st.c * (st.e2 * inv_l) - st.s * (st.e1 * inv_l);
   f[0] = st.v * st.c;
   f[1] = st.v * st.s;
   f[2] = st.w;
@@ -148,7 +149,7 @@ class FloorRk4 {
       nidmpc::detail::sin_cos(kOmega * tm, sin_m, cos_m);
       nidmpc::detail::sin_cos(kOmega * te, sin_e, cos_e);
       Stage* st = &stages_[4 * k];
-      double* kk = &slopes_[16 * k];
+      double kk[16];  // this step's slopes, copied to slopes_ for the adjoint after the step
       double y[3];
       kk[3] = stage_eval(x, l, inv_l, cos_a, sin_a, kk, st[0]);
       for (int d = 0; d < 3; ++d) y[d] = x[d] + h / 2 * kk[d];
@@ -157,6 +158,7 @@ class FloorRk4 {
       kk[11] = stage_eval(y, l, inv_l, cos_m, sin_m, kk + 8, st[2]);
       for (int d = 0; d < 3; ++d) y[d] = x[d] + h * kk[8 + d];
       kk[15] = stage_eval(y, l, inv_l, cos_e, sin_e, kk + 12, st[3]);
+      std::copy(kk, kk + 16, &slopes_[16 * k]);
       for (int d = 0; d < 4; ++d) {
         const double inc = h / 6 * (kk[d] + 2 * kk[4 + d] + 2 * kk[8 + d] + kk[12 + d]);
         if (d < 3) {
