@@ -12,6 +12,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "nidmpc/detail/inline.hpp"
 #include "nidmpc/detail/sin_cos.hpp"
 
 namespace nidmpc_bench {
@@ -40,8 +41,8 @@ struct Stage {
 };
 
 // g(y, l, t): writes f (3) and returns L; fills the stage record for the adjoint.
-inline double stage_eval(const double* y, double l, double inv_l, double cos_t, double sin_t,
-                         double* f, Stage& st) {
+NIDMPC_ALWAYS_INLINE double stage_eval(const double* y, double l, double inv_l, double cos_t,
+                                       double sin_t, double* f, Stage& st) {
   nidmpc::detail::sin_cos(y[2], st.s, st.c);
   // r = (a cos wt, b sin wt), rdot = (-a w sin wt, b w cos wt), rddot = -w^2 r.
   const double r1 = kA * cos_t, r2 = kB * sin_t;
@@ -61,8 +62,8 @@ inline double stage_eval(const double* y, double l, double inv_l, double cos_t, 
 
 // Vector-Jacobian product of g at a stage: given bar f (3) and bar L, add to bar y (3), bar l and
 // return bar t.
-inline double stage_vjp(const Stage& st, double l, double inv_l, const double* bf, double bL,
-                        double* by, double& bl) {
+NIDMPC_ALWAYS_INLINE double stage_vjp(const Stage& st, double l, double inv_l, const double* bf,
+                                      double bL, double* by, double& bl) {
   const double bv = st.c * bf[0] + st.s * bf[1];
   const double bw = bf[2] + 2 * (1 - kBeta) * kGain * kGain * st.w * bL;
   const double bwl = bw * inv_l;

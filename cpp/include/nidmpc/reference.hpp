@@ -5,6 +5,7 @@
 #include <functional>
 #include <utility>
 
+#include "nidmpc/detail/inline.hpp"
 #include "nidmpc/detail/sin_cos.hpp"
 
 namespace nidmpc {
@@ -20,7 +21,8 @@ struct EllipseReference {
   double center_y = 0.0;  ///< c_y (m)
 
   /// r(t), ṙ(t), r̈(t) (m, m/s, m/s²).
-  void evaluate(double t, Eigen::Vector2d& r, Eigen::Vector2d& rdot, Eigen::Vector2d& rddot) const {
+  NIDMPC_ALWAYS_INLINE void evaluate(double t, Eigen::Vector2d& r, Eigen::Vector2d& rdot,
+                                     Eigen::Vector2d& rddot) const {
     const double angle = omega * t + phase;
     double s, c;
     detail::sin_cos(angle, s, c);

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <utility>
 
+#include "nidmpc/detail/inline.hpp"
 #include "nidmpc/detail/sin_cos.hpp"
 #include "nidmpc/detail/validate.hpp"
 #include "nidmpc/problem.hpp"
@@ -82,7 +83,7 @@ class TrackingProblem {
     double c, s, rho, sigma, rho_t, sigma_t, v, w, l, inv_l;
   };
 
-  void time_terms(double t, TimeTerms& tt) const {
+  NIDMPC_ALWAYS_INLINE void time_terms(double t, TimeTerms& tt) const {
     reference_.evaluate(t, tt.r, tt.rdot, tt.rddot);
   }
 
@@ -98,13 +99,14 @@ class TrackingProblem {
     derivatives(x, p, tt, d);
   }
 
-  void dynamics(const State& x, const Param& p, const TimeTerms& tt, State& f, double& cost) const {
+  NIDMPC_ALWAYS_INLINE void dynamics(const State& x, const Param& p, const TimeTerms& tt, State& f,
+                                     double& cost) const {
     StageData q;
     dynamics(x, p, tt, f, cost, q);
   }
 
-  void dynamics(const State& x, const Param& p, const TimeTerms& tt, State& f, double& cost,
-                StageData& q) const {
+  NIDMPC_ALWAYS_INLINE void dynamics(const State& x, const Param& p, const TimeTerms& tt, State& f,
+                                     double& cost, StageData& q) const {
     terms(x, p(0), tt, q);
     f << q.v * q.c, q.v * q.s, q.w;
     cost = wheel_weight_ * q.w * q.w + settings_.beta * p(0) * p(0);
@@ -113,8 +115,9 @@ class TrackingProblem {
   /// bar_x = ∂x fᵀ bar_f + ∂x Lᵀ bar_cost, bar_p += ∂p fᵀ bar_f + ∂p Lᵀ bar_cost and
   /// bar_t = ∂t f · bar_f + ∂t L bar_cost at the point recorded in q (the same terms as
   /// derivatives(), contracted without forming the Jacobians).
-  void stage_adjoint(const StageData& q, const Param& /*p*/, const State& bar_f, double bar_cost,
-                     State& bar_x, Param& bar_p, double& bar_t) const {
+  NIDMPC_ALWAYS_INLINE void stage_adjoint(const StageData& q, const Param& /*p*/,
+                                          const State& bar_f, double bar_cost, State& bar_x,
+                                          Param& bar_p, double& bar_t) const {
     const double k = settings_.gain, l = q.l;
     const double bar_v = q.c * bar_f(0) + q.s * bar_f(1);
     const double bar_w = bar_f(2) + 2.0 * wheel_weight_ * q.w * bar_cost;
@@ -126,7 +129,8 @@ class TrackingProblem {
     bar_t = q.rho_t * bar_v + q.sigma_t * bar_w_l;
   }
 
-  void derivatives(const State& x, const Param& p, const TimeTerms& tt, Derivs& d) const {
+  NIDMPC_ALWAYS_INLINE void derivatives(const State& x, const Param& p, const TimeTerms& tt,
+                                        Derivs& d) const {
     const double l = p(0), k = settings_.gain;
     StageData q;
     terms(x, l, tt, q);
@@ -152,7 +156,8 @@ class TrackingProblem {
   double horizon_cost_derivative(double dt) const { return -settings_.horizon_weight / (dt * dt); }
 
  private:
-  void terms(const State& x, double l, const TimeTerms& tt, StageData& q) const {
+  NIDMPC_ALWAYS_INLINE void terms(const State& x, double l, const TimeTerms& tt,
+                                  StageData& q) const {
     const Eigen::Vector2d &r = tt.r, &rdot = tt.rdot, &rddot = tt.rddot;
     const double k = settings_.gain;
     // Inline (detail/sin_cos.hpp): θ is on the chain of dependent operations between stages.

@@ -3,15 +3,7 @@
 
 #include <cmath>
 
-// The point of these functions is that they are inlined; compilers weigh their size against the
-// call otherwise (GCC does not inline them into a sweep that has other callers of them).
-#if defined(__GNUC__) || defined(__clang__)
-#define NIDMPC_ALWAYS_INLINE inline __attribute__((always_inline))
-#define NIDMPC_COLD __attribute__((cold, noinline))
-#else
-#define NIDMPC_ALWAYS_INLINE inline
-#define NIDMPC_COLD
-#endif
+#include "nidmpc/detail/inline.hpp"
 
 namespace nidmpc::detail {
 
@@ -107,6 +99,3 @@ NIDMPC_ALWAYS_INLINE void sin_cos(double x, double& s, double& c) {
 }
 
 }  // namespace nidmpc::detail
-
-#undef NIDMPC_ALWAYS_INLINE
-#undef NIDMPC_COLD

@@ -1,0 +1,19 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+
+// NIDMPC_ALWAYS_INLINE marks the small functions of the sweeps' inner loops (a stage's dynamics,
+// its adjoint, the reference, sin and cos). Compilers weigh a function's size against the growth
+// of the whole translation unit: in a large one (a controller, a benchmark binary) GCC leaves
+// them out of line, and every value live across each call is then saved and reloaded, on the
+// chain of dependent operations from stage to stage. Eigen marks its kernels the same way.
+// NIDMPC_COLD marks a rarely taken path kept out of line.
+#if defined(__GNUC__) || defined(__clang__)
+#define NIDMPC_ALWAYS_INLINE inline __attribute__((always_inline))
+#define NIDMPC_COLD __attribute__((cold, noinline))
+#elif defined(_MSC_VER)
+#define NIDMPC_ALWAYS_INLINE __forceinline
+#define NIDMPC_COLD __declspec(noinline)
+#else
+#define NIDMPC_ALWAYS_INLINE inline
+#define NIDMPC_COLD
+#endif
