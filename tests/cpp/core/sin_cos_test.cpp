@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-// nidmpc's inline sin and cos (detail/sin_cos.hpp) against libm's, which glibc rounds correctly.
+// nidmpc's inline sin and cos (detail/sin_cos.hpp) against glibc's (within about 0.55 ulp).
 
 #include <gtest/gtest.h>
 

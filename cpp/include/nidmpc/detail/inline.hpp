@@ -7,13 +7,20 @@
 // them out of line, and every value live across each call is then saved and reloaded, on the
 // chain of dependent operations from stage to stage. Eigen marks its kernels the same way.
 // NIDMPC_COLD marks a rarely taken path kept out of line.
+// A project may define either before including nidmpc (to nothing but `inline`, say).
 #if defined(__GNUC__) || defined(__clang__)
-#define NIDMPC_ALWAYS_INLINE inline __attribute__((always_inline))
-#define NIDMPC_COLD __attribute__((cold, noinline))
+#define NIDMPC_INLINE_ATTRIBUTES_ inline __attribute__((always_inline))
+#define NIDMPC_COLD_ATTRIBUTES_ __attribute__((cold, noinline))
 #elif defined(_MSC_VER)
-#define NIDMPC_ALWAYS_INLINE __forceinline
-#define NIDMPC_COLD __declspec(noinline)
+#define NIDMPC_INLINE_ATTRIBUTES_ __forceinline
+#define NIDMPC_COLD_ATTRIBUTES_ __declspec(noinline)
 #else
-#define NIDMPC_ALWAYS_INLINE inline
-#define NIDMPC_COLD
+#define NIDMPC_INLINE_ATTRIBUTES_ inline
+#define NIDMPC_COLD_ATTRIBUTES_
+#endif
+#ifndef NIDMPC_ALWAYS_INLINE
+#define NIDMPC_ALWAYS_INLINE NIDMPC_INLINE_ATTRIBUTES_
+#endif
+#ifndef NIDMPC_COLD
+#define NIDMPC_COLD NIDMPC_COLD_ATTRIBUTES_
 #endif

@@ -12,13 +12,16 @@ namespace nidmpc::detail {
 // libm's sincos is a call of about 110 instructions, and every value live across it is saved and
 // reloaded. This is FreeBSD's (fdlibm's) polynomial kernels on [-π/4, π/4] after a Cody-Waite
 // reduction by n π/2, |n| < 2^16, with π/2 as 33 + 53 bits:
-// - the error is below 2^-52 absolute (about 1 ulp of the result where |result| ≥ 1/2), against
-//   libm's correctly rounded sin and cos; relative to the result it is larger only within about
-//   1e-11 of a zero of sin or cos away from x = 0;
+// - the error is below 2^-52 absolute (at most 2 ulp of a result in [1/2, 1]) against glibc's
+//   sin and cos (themselves within about 0.55 ulp); measured 2^-53 at worst over 14 million
+//   arguments, and within 1 ulp relative on [-π/4, π/4];
+// - relative to the result it is larger near the zeros of sin and cos away from x = 0, where the
+//   reduction's own error (up to about 1e-21 at |x| = 1e5) is not small against the result;
 // - |x| ≥ 1e5, ±∞ and NaN go to libm (so NaN and ∞ give NaN, as there);
 // - sin(0) = 0 and cos(0) = 1 exactly (sin(-0) gives +0).
-// The branch on n (usually |n| ≤ 2 for a heading) is predicted, so the reduced argument does not
-// wait for the computation of n.
+// These bounds are for IEEE double arithmetic: -ffast-math lets the compiler reassociate the
+// reduction and the kernels' compensated sums. The branch on n (usually |n| ≤ 2 for a heading) is
+// predicted, so the reduced argument does not wait for the computation of n.
 NIDMPC_ALWAYS_INLINE void sin_cos_kernel(double x, double& s, double& c) {
   constexpr double S1 = -1.66666666666666324348e-01, S2 = 8.33333333332248946124e-03,
                    S3 = -1.98412698298579493134e-04, S4 = 2.75573137070700676789e-06,
@@ -53,9 +56,10 @@ NIDMPC_ALWAYS_INLINE void sin_cos(double x, double& s, double& c) {
   constexpr double kTwoOverPi = 6.36619772367581382433e-01;
   constexpr double kPio2High = 1.57079632673412561417e+00;  // first 33 bits of π/2
   constexpr double kPio2Low = 6.07710050650619224932e-11;   // π/2 - kPio2High
-  constexpr double kRoundShift = 6755399441055744.0;        // 1.5 * 2^52: rounds to an integer
-  const double fn = (x * kTwoOverPi + kRoundShift) - kRoundShift;
-  const int n = static_cast<int>(fn);  // |fn| < 2^16: exact
+  // n = x 2/π rounded half away from zero, |n| < 2^16 (a conversion, not the 1.5 * 2^52 shift
+  // trick, which -ffast-math folds away and x87 excess precision breaks).
+  const int n = static_cast<int>(x * kTwoOverPi + std::copysign(0.5, x));
+  const double fn = n;
   // x - n π/2: n kPio2High is exact (33 + 17 bits) and so is the subtraction (Sterbenz).
   double y;
   switch (n) {
