@@ -52,39 +52,15 @@ TEST(Rk4Sweep, MakesNoHeapAllocationPerCall) {
 }
 
 // Dynamic sizes (as a problem of any dimension has): the sweep's work vectors are then the
-// members sized in its constructor. f = -p0 x, L = x.x + p0^2, written without allocating.
-struct DynamicDecay {
-  static constexpr int kStateDim = Eigen::Dynamic;
-  static constexpr int kParamDim = Eigen::Dynamic;
-  using Types = nidmpc::ProblemTypes<Eigen::Dynamic, Eigen::Dynamic>;
-  int state_dim() const { return 5; }
-  int param_dim() const { return 1; }
-  void check_parameters(const Types::Param&) const {}
-  void dynamics(const Types::State& x, const Types::Param& p, double, Types::State& f,
-                double& cost) const {
-    f.noalias() = -p(0) * x;
-    cost = x.squaredNorm() + p(0) * p(0);
-  }
-  void derivatives(const Types::State& x, const Types::Param& p, double t, Types::Derivs& d) const {
-    dynamics(x, p, t, d.f, d.running_cost);
-    d.df_dx.setZero();
-    d.df_dx.diagonal().setConstant(-p(0));
-    d.df_dp.col(0) = -x;
-    d.df_dt.setZero();
-    d.dcost_dx = 2.0 * x;
-    d.dcost_dp(0) = 2.0 * p(0);
-    d.dcost_dt = 0.0;
-  }
-  double horizon_cost(double dt) const { return 1.0 / dt; }
-  double horizon_cost_derivative(double dt) const { return -1.0 / (dt * dt); }
-};
+// members sized in its constructor.
+using DynamicDecay = nidmpc::testing::DecayProblem<Eigen::Dynamic, Eigen::Dynamic>;
 
 TEST(Rk4Sweep, MakesNoHeapAllocationPerCallWithDynamicSizes) {
   const DynamicDecay problem;
   Rk4Sweep<DynamicDecay> sweep(problem, 20);
   const Eigen::VectorXd x0 = Eigen::VectorXd::LinSpaced(5, 0.1, 0.5);
   const Eigen::VectorXd p = Eigen::VectorXd::Constant(1, 0.3);
-  const double cost = sweep.evaluate(x0, 0.0, p, 1.0).cost;  // warm-up
+  const auto first = sweep.evaluate(x0, 0.0, p, 1.0);  // warm-up (a copy)
   const long before = g_allocations.load();
   double sink = 0.0;
   Eigen::internal::set_is_malloc_allowed(false);
@@ -96,7 +72,10 @@ TEST(Rk4Sweep, MakesNoHeapAllocationPerCallWithDynamicSizes) {
   Eigen::internal::set_is_malloc_allowed(true);
   EXPECT_EQ(g_allocations.load() - before, 0);
   // The same values as the first call: the work vectors are reused, not stale.
-  EXPECT_EQ(sweep.evaluate(x0, 0.0, p, 1.0).cost, cost);
+  const auto& again = sweep.evaluate(x0, 0.0, p, 1.0);
+  EXPECT_EQ(again.cost, first.cost);
+  EXPECT_EQ(again.grad_p(0), first.grad_p(0));
+  EXPECT_EQ(again.grad_dt, first.grad_dt);
   EXPECT_GT(sink, 0.0);
 }
 

@@ -94,13 +94,14 @@ TEST(CvodesSweep, GradientMatchesCentralDifferencesOnThePaperProblem) {
   // The adaptive steps make J(z) differ from a smooth function by about rtol |J|, which the
   // differences divide by the spacing: 1e-11 / 1e-4 keeps that noise near 1e-7, while the O(h^4)
   // truncation stays below it (at 1e-5 one case had 1e-5 of noise; from 1e-4 to 1e-3 the largest
-  // error over the cases was 9e-8).
+  // error over the cases was 9e-8). The bound leaves a factor of 30 for other roundings (FMA,
+  // another compiler or SUNDIALS build), which change the adaptive steps.
   for (const auto& c : kGolden) {
     for (double t0 : {0.0, 7.3}) {
       const auto p = param(c.l);
       const Eigen::VectorXd adjoint = gradient_of(sweep.evaluate(c.x0, t0, p, c.dt));
       const Eigen::VectorXd fd = central_differences(sweep, c.x0, t0, p, c.dt, 1e-4);
-      EXPECT_LT(relative_error(adjoint, fd), 1e-6)
+      EXPECT_LT(relative_error(adjoint, fd), 3e-6)
           << adjoint.transpose() << " vs " << fd.transpose();
     }
   }
@@ -153,6 +154,34 @@ TEST(AutoDiffProblem, DerivativesEqualTheHandWrittenPaperDerivatives) {
     }
   }
   EXPECT_DOUBLE_EQ(automatic.horizon_cost_derivative(2.0), hand.horizon_cost_derivative(2.0));
+}
+
+// Fixed sizes run on local work vectors, dynamic ones on members: the same sweep either way,
+// also when the two kinds of call alternate on one sweep object.
+TEST(Rk4Sweep, FixedAndDynamicSizesGiveTheSameSweep) {
+  using Fixed = nidmpc::testing::DecayProblem<5, 1>;
+  using Dynamic = nidmpc::testing::DecayProblem<Eigen::Dynamic, Eigen::Dynamic>;
+  const Fixed fixed_problem;
+  const Dynamic dynamic_problem;
+  Rk4Sweep<Fixed> fixed(fixed_problem, 13);
+  Rk4Sweep<Dynamic> dynamic(dynamic_problem, 13);
+  const Eigen::VectorXd x0 = Eigen::VectorXd::LinSpaced(5, -0.3, 0.5);
+  for (double l : {0.2, 0.7}) {
+    const Eigen::VectorXd p = Eigen::VectorXd::Constant(1, l);
+    for (double dt : {0.5, 2.0}) {
+      const auto a = fixed.evaluate(Fixed::Types::State(x0), 0.1, Fixed::Types::Param(p), dt);
+      const double cost_a =
+          fixed.evaluate_cost(Fixed::Types::State(x0), 0.1, Fixed::Types::Param(p), dt);
+      const auto b = dynamic.evaluate(x0, 0.1, p, dt);
+      const double cost_b = dynamic.evaluate_cost(x0, 0.1, p, dt);
+      EXPECT_NEAR(a.cost, b.cost, 1e-14 * std::abs(b.cost));
+      EXPECT_NEAR(a.grad_p(0), b.grad_p(0), 1e-13 * std::abs(b.grad_p(0)));
+      EXPECT_NEAR(a.grad_dt, b.grad_dt, 1e-13 * std::abs(b.grad_dt));
+      EXPECT_NEAR(cost_a, a.cost, 1e-14 * std::abs(a.cost));
+      EXPECT_NEAR(cost_b, b.cost, 1e-14 * std::abs(b.cost));
+      EXPECT_GT(std::abs(b.grad_p(0)), 1e-3);  // a gradient that can tell them apart
+    }
+  }
 }
 
 using Oscillator = nidmpc::AutoDiffProblem<nidmpc::testing::OscillatorModel>;

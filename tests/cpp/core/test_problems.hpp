@@ -84,6 +84,37 @@ struct DynamicOscillatorModel {
   }
 };
 
+/// f = -p0 x, L = x.x + p0^2 on 5 states and 1 parameter, written by hand without allocating,
+/// with fixed (N = 5, M = 1) or dynamic (Eigen::Dynamic) sizes: the sweeps keep fixed-size work
+/// vectors in locals and dynamic ones in preallocated members, which must agree.
+template <int N, int M>
+struct DecayProblem {
+  static constexpr int kStateDim = N;
+  static constexpr int kParamDim = M;
+  using Types = ProblemTypes<N, M>;
+  int state_dim() const { return 5; }
+  int param_dim() const { return 1; }
+  void check_parameters(const typename Types::Param&) const {}
+  void dynamics(const typename Types::State& x, const typename Types::Param& p, double,
+                typename Types::State& f, double& cost) const {
+    f.noalias() = -p(0) * x;
+    cost = x.squaredNorm() + p(0) * p(0);
+  }
+  void derivatives(const typename Types::State& x, const typename Types::Param& p, double t,
+                   typename Types::Derivs& d) const {
+    dynamics(x, p, t, d.f, d.running_cost);
+    d.df_dx.setZero();
+    d.df_dx.diagonal().setConstant(-p(0));
+    d.df_dp.col(0) = -x;
+    d.df_dt.setZero();
+    d.dcost_dx = 2.0 * x;
+    d.dcost_dp(0) = 2.0 * p(0);
+    d.dcost_dt = 0.0;
+  }
+  double horizon_cost(double dt) const { return 1.0 / dt; }
+  double horizon_cost_derivative(double dt) const { return -1.0 / (dt * dt); }
+};
+
 inline const Eigen::Vector3d kPoseA{0.4, 0.0, M_PI / 2};
 inline const Eigen::Vector3d kPoseB{0.0, 0.0, 0.0};
 
