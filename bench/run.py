@@ -187,6 +187,46 @@ def median_over_rounds(rounds: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
+RK4_FILTER = (
+    "--benchmark_filter=^BM_(Rk4Sweep|Rk4SweepValue|Rk4SweepChained|CasadiGeneratedRk4"
+    "|CasadiGeneratedRk4Chained|FloorRk4|FloorRk4Chained)/"
+)
+RK4_ROUNDS = 4  # further runs of the RK4 sweep rows alone (none with --quick)
+# (table row, nidmpc's benchmark, CasADi's generated C's) whose per-run ratios the notes give
+RK4_RATIOS = (
+    ("independent calls", "BM_Rk4Sweep/steps:50/x0:0", "BM_CasadiGeneratedRk4/x0:0"),
+    ("dependent calls", "BM_Rk4SweepChained/x0:0", "BM_CasadiGeneratedRk4Chained/x0:0"),
+)
+
+
+def rk4_rounds(exe: Path, nid: dict[str, Any], reps: int, min_time: float, rounds: int) -> None:
+    """Run the RK4 sweep rows of bench_nidmpc `rounds` more times (each its own process) and put
+    into nid["rows"] the median over all runs, the main one included, of each run's median; the
+    ratio to CasADi's C is within a few per cent of the 2x target, which one run's noise can move
+    either way. nid["rk4_runs"]: how many runs, and per RK4_RATIOS entry the ratio of each run."""
+    runs = [dict(nid["rows"])]  # a copy: nid["rows"] is updated below
+    for r in range(rounds):
+        try:
+            runs.append(
+                google_benchmark(exe, reps, min_time, f"rk4_rows_{r}", RK4_FILTER, "--no-verify")[
+                    "rows"
+                ]
+            )
+        except (OSError, subprocess.CalledProcessError) as err:
+            print(f"RK4 round {r} failed ({err}): the RK4 rows use the runs that completed")
+    names = set.intersection(*(set(run) for run in runs)) if len(runs) > 1 else set()
+    merged = median_over_rounds([{n: run[n] for n in names} for run in runs]) if names else {}
+    nid["rows"].update(merged)
+    nid["rk4_runs"] = {
+        "runs": len(runs) if merged else 1,
+        "ratios": {
+            label: [run[peer]["cpu_ns"] / run[ours]["cpu_ns"] for run in runs]
+            for label, ours, peer in RK4_RATIOS
+            if all(ours in run and peer in run for run in runs)
+        },
+    }
+
+
 def casadi_cvodes(name: str) -> dict[str, Any]:
     """CasADi's CVODES value and gradient timed on its own (casadi_peers.py --cvodes-only), in the
     shape of a google_benchmark() result: one row, "cvodes_value_grad"."""
@@ -887,6 +927,8 @@ def main() -> int:
     floor = google_benchmark(BUILD / "bench" / "bench_floor_rk4", reps, min_time, "floor_rk4")
     nid_exe = BUILD / "bench" / "bench_nidmpc"
     nid = google_benchmark(nid_exe, reps, min_time, "nidmpc") if nid_exe.exists() else None
+    if nid:
+        rk4_rounds(nid_exe, nid, reps, min_time, 0 if args.quick else RK4_ROUNDS)
     rel = (
         None
         if args.skip_release_sundials or not nid
@@ -1081,7 +1123,16 @@ def render_doc(
         for r in misses:
             lines.append(f"- **{r[0].strip()}**: {r[5].removeprefix('**no**: ')}.")
         lines.append("")
-    lines += notes(nr, floor, cas, py, profile, rel, nid["checks"] if nid else None)
+    lines += notes(
+        nr,
+        floor,
+        cas,
+        py,
+        profile,
+        rel,
+        nid["checks"] if nid else None,
+        nid.get("rk4_runs") if nid else None,
+    )
     lines += ["## How the cost grows", "", growth_md]
     if plotted:
         lines += [f"![growth]({PLOT.name})", ""]
@@ -1159,10 +1210,13 @@ def notes(
     profile: str,
     rel: dict[str, Any] | None = None,
     nid_checks: list[str] | None = None,
+    nr_runs: dict[str, Any] | None = None,
 ) -> list[str]:
     """What limits each figure, with this run's numbers (rel: the CVODES sweeps against SUNDIALS
-    built Release; nid_checks: what bench_nidmpc printed against the system SUNDIALS)."""
+    built Release; nid_checks: what bench_nidmpc printed against the system SUNDIALS; nr_runs:
+    rk4_rounds()'s count of runs and per-run ratios)."""
     out = ["## Notes on what limits each figure", ""]
+    nr_runs = nr_runs or {}
 
     def cpu(name: str) -> float | None:
         return nr[name]["cpu_ns"] if name in nr else None
@@ -1247,11 +1301,17 @@ def notes(
         text = (
             f"- **RK4 sweep.** nidmpc's Rk4Sweep takes {fmt_t(rk)} against the hand-written"
             f" floor's {fmt_t(fl)} for back-to-back independent calls. Both are bound by the"
-            " chain of dependent operations from one RK4 stage to the next: each of the 200"
-            " stages needs sin and cos of its θ (about 15 ns of latency in glibc's sincos, measured"
-            " once on this machine),"
-            " and the next stage's θ needs this stage's w. Both keep 1/l and the reference's"
-            " phase off that chain. For independent calls the processor overlaps the next call's"
+            " chain of dependent operations from one RK4 stage to the next (each of the 200"
+            " stages needs sin and cos of its θ, and the next stage's θ needs this stage's w)"
+            " and by how many instructions a stage takes: about 330 for nidmpc's, forward and"
+            " backward, a third of them in sin and cos (callgrind, measured once). Both compute"
+            " sin and cos with nidmpc's inline sin_cos (detail/sin_cos.hpp: FreeBSD's kernels"
+            " after a Cody-Waite reduction, within 2^-52 of libm's), where CasADi's C calls"
+            " libm's (about 110 instructions, around which the compiler saves and reloads every"
+            " live floating-point register), keep the work vectors in locals (which the"
+            " compiler can hold in registers) and keep 1/l"
+            " and the reference's phase off that chain. For independent calls the processor"
+            " overlaps the next call's"
             " forward pass with the previous backward pass, by an amount that depends on how"
             " the compiler laid out each loop; a solver's sweeps wait for each other, so the"
             " *Chained benchmarks, whose calls depend on the previous result, show the latency a"
@@ -1265,6 +1325,16 @@ def notes(
             if gen_chained:
                 text += f" and {fmt_t(gen_chained)} for CasADi's generated C"
         text += "."
+        runs = nr_runs.get("runs", 1)
+        if runs > 1 and nr_runs.get("ratios"):
+            spread = "; ".join(
+                f"{label} {min(r):.2f}-{max(r):.2f}x" for label, r in nr_runs["ratios"].items()
+            )
+            text += (
+                f" These rows are medians over {runs} runs of bench_nidmpc (the main run and"
+                f" {runs - 1} of the RK4 rows alone); per run, CasADi's C took this many times"
+                f" nidmpc's time: {spread}."
+            )
         own = floor["rows"].get("BM_FloorRk4ValueGrad/A/50", {}).get("cpu_ns")
         own_chained = floor["rows"].get("BM_FloorRk4ValueGradChained/A/50", {}).get("cpu_ns")
         if own and own_chained:
@@ -1302,19 +1372,13 @@ def notes(
                     )
                     + "; no gradient built on this forward pass, not even a forward-mode one"
                     " running beside the forward chain instead of after it, can take less than"
-                    " the forward pass itself. A prototype specialised to this problem and its"
-                    " ellipse reference (not adopted; its own binary, medians of four runs on one"
-                    " day) reached 0.42-0.46x CasADi's C only by changing the forward pass: an"
-                    " inline"
-                    " sincos (libm's is about 107 instructions, and each of the 300 calls per"
-                    " sweep makes the compiler save and reload the floating-point registers), the"
-                    " reference's time terms by a rotation recurrence, and θ's stage update"
-                    " reassociated, which together take its forward pass from 4.8 to 3.3 µs. A"
-                    " forward-mode gradient behind the unchanged forward pass gave 0.56-0.61x,"
-                    " and an adjoint behind the changed one 0.48-0.52x. Those changes are"
-                    " specific to TrackingProblem with EllipseReference and cross the line"
-                    " between the problem and the sweep, so the library keeps its generic stage"
-                    " interface and libm."
+                    " the forward pass itself. Of a prototype specialised to this problem and its"
+                    " ellipse reference (its own binary), the library took the inline sin and"
+                    " cos; it did not take the reference's time terms by a rotation recurrence"
+                    " (they drift from the exact ones by about 1e-16 per half step) or a"
+                    " reassociation of θ's stage update inside the sweep (it crosses the line"
+                    " between the problem and the sweep, whose stage interface stays generic)."
+                    " The prototype with all three reached 0.42-0.46x CasADi's C, on one day."
                 )
             text += (
                 " Against CasADi's generated C called from Python"
