@@ -149,10 +149,10 @@ class Rk4Sweep {
   static constexpr int kStageTime[4] = {0, 1, 1, 2};  // stage i is at times_[kStageTime[i]]
 
   using Time = typename TimeOf<Problem>::type;
-  // Work vectors. For fixed sizes, locals (initialised from the members), which the compiler keeps
-  // in registers instead of storing them through `this` and loading them back on the chain of
-  // dependent operations from stage to stage; for dynamic sizes, references to the members sized
-  // in the constructor, so that nothing allocates.
+  // Work vectors. For fixed sizes, locals (initialised from the members), which the compiler can
+  // keep in registers instead of storing them through `this` and loading them back on the chain
+  // of dependent operations from stage to stage; for dynamic sizes, references to the members
+  // sized in the constructor, so that nothing allocates.
   template <class T>
   using Work = std::conditional_t<T::SizeAtCompileTime != Eigen::Dynamic, T, T&>;
   using Slopes = std::array<State, 4>;
