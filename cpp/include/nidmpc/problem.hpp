@@ -3,6 +3,7 @@
 
 #include <Eigen/Core>
 #include <type_traits>
+#include <utility>
 
 namespace nidmpc {
 
@@ -41,6 +42,11 @@ struct ProblemTypes {
   using Param = Eigen::Matrix<double, M, 1>;
   using Decision = Eigen::Matrix<double, kDecisionDim, 1>;
   using Derivs = Derivatives<N, M>;
+  /// ∂x/∂z, shape (n, m + 1), column j the derivative with respect to z_j. Row-major, so that
+  /// one state's derivatives along all directions sit side by side (one SIMD register for the
+  /// paper's two).
+  using Tangents =
+      Eigen::Matrix<double, N, kDecisionDim, kDecisionDim == 1 ? Eigen::ColMajor : Eigen::RowMajor>;
 };
 
 // The Problem concept. A type P models it when it provides, with T = ProblemTypes<N, M>:
@@ -73,6 +79,26 @@ template <class P, class = void>
 struct HasStageAdjoint : std::false_type {};
 template <class P>
 struct HasStageAdjoint<P, std::void_t<typename P::StageData>> : std::true_type {};
+
+// Optionally, a problem with StageData also declares
+//   void stage_tangent(const StageData& data, const Param& p, const Tangents& dx, double dtime,
+//                      Tangents& df, Decision& dcost) const;
+// the Jacobian-vector products of (f, L) at a recorded point along the m + 1 directions of
+// z = [p; Δt]: column j of df and dcost(j) are ∂x f dx_j + ∂p f p'_j + ∂t f T'_j and the same of
+// L, with dx_j column j of dx, p'_j = e_j and T'_j = 0 for j < m, p'_m = 0 and T'_m = dtime.
+// The RK4 backend can then compute the gradient in forward mode beside the forward pass, with
+// nothing stored (see Rk4Gradient).
+template <class P, class = void>
+struct HasStageTangent : std::false_type {};
+template <class P>
+struct HasStageTangent<
+    P, std::void_t<decltype(std::declval<const P&>().stage_tangent(
+           std::declval<const typename P::StageData&>(),
+           std::declval<const typename ProblemTypes<P::kStateDim, P::kParamDim>::Param&>(),
+           std::declval<const typename ProblemTypes<P::kStateDim, P::kParamDim>::Tangents&>(), 0.0,
+           std::declval<typename ProblemTypes<P::kStateDim, P::kParamDim>::Tangents&>(),
+           std::declval<typename ProblemTypes<P::kStateDim, P::kParamDim>::Decision&>()))>>
+    : std::true_type {};
 
 namespace detail {
 template <class P, bool = HasStageAdjoint<P>::value>

@@ -6,16 +6,32 @@
 #include <utility>
 #include <vector>
 
+#include "nidmpc/detail/inline.hpp"
 #include "nidmpc/detail/validate.hpp"
 #include "nidmpc/problem.hpp"
 #include "nidmpc/sweep.hpp"
 
 namespace nidmpc {
 
-/// Fixed-step RK4 over [t0, t0 + Δt] with the exact discrete adjoint of that scheme: the gradient
-/// is the derivative of the discrete J (the RK4 quadrature of L plus C(Δt)), to rounding. Δt
-/// enters through h = Δt / steps and the stage times t0 + (k + c_i) h, so ∂t f and ∂t L are used.
-/// All storage is sized in the constructor; evaluate() and evaluate_cost() never allocate.
+/// How Rk4Sweep::evaluate computes the gradient. Both give the derivative of the same discrete J,
+/// to rounding.
+enum class Rk4Gradient {
+  /// kTangent when the problem declares stage_tangent and has m + 1 <= 2 decision variables
+  /// (the paper's problem: l and Δt), else kAdjoint.
+  kAuto,
+  /// Reverse mode: the forward pass stores each stage, the backward pass runs the discrete
+  /// adjoint. One vector-Jacobian product per stage whatever m is.
+  kAdjoint,
+  /// Forward mode: m + 1 tangents (∂x/∂p_j and ∂x/∂Δt) carried beside the forward pass, with
+  /// nothing stored. Uses the problem's stage_tangent if declared, else its full derivatives.
+  kTangent,
+};
+
+/// Fixed-step RK4 over [t0, t0 + Δt] with the exact derivative of that scheme: the gradient is the
+/// derivative of the discrete J (the RK4 quadrature of L plus C(Δt)), to rounding, by the
+/// discrete adjoint or in forward mode (Rk4Gradient). Δt enters through h = Δt / steps and the
+/// stage times t0 + (k + c_i) h, so ∂t f and ∂t L are used. All storage is sized in the
+/// constructor; evaluate() and evaluate_cost() never allocate.
 /// The problem is held by reference and must outlive the sweep.
 template <class Problem>
 class Rk4Sweep {
@@ -36,19 +52,37 @@ class Rk4Sweep {
   };
   using Stage = std::conditional_t<HasStageAdjoint<Problem>::value, ProductStage, Derivs>;
 
-  /// Most steps a sweep may take (its stage storage grows linearly with them).
+  /// Most steps a sweep may take (with kAdjoint its stage storage grows linearly with them).
   static constexpr int kMaxSteps = 1000000;
 
+  /// What kAuto resolves to for this problem type.
+  static constexpr Rk4Gradient kAutoGradient = HasStageTangent<Problem>::value &&
+                                                       Types::kParamDim != Eigen::Dynamic &&
+                                                       Types::kParamDim + 1 <= 2
+                                                   ? Rk4Gradient::kTangent
+                                                   : Rk4Gradient::kAdjoint;
+
   /// steps >= 1: number of RK4 steps over the horizon.
-  Rk4Sweep(const Problem& problem, int steps) : problem_(problem), steps_(steps) {
+  Rk4Sweep(const Problem& problem, int steps, Rk4Gradient gradient = Rk4Gradient::kAuto)
+      : problem_(problem),
+        steps_(steps),
+        gradient_(gradient == Rk4Gradient::kAuto ? kAutoGradient : gradient) {
     if (steps < 1 || steps > kMaxSteps) {
       detail::throw_invalid("steps", std::to_string(steps),
                             "an integer in [1, " + std::to_string(kMaxSteps) + "]");
     }
     const int n = problem.state_dim(), m = problem.param_dim();
-    stages_.resize(4 * static_cast<std::size_t>(steps));
-    for (auto& d : stages_) d.resize(n, m);
-    for (State* v : {&x_, &stage_x_, &lambda_, &bar_x_, &bar_k_}) v->setZero(n);
+    if (gradient_ == Rk4Gradient::kAdjoint) {
+      stages_.resize(4 * static_cast<std::size_t>(steps));
+      for (auto& d : stages_) d.resize(n, m);
+    } else {
+      for (Tangents* t : {&tangents_, &stage_tangents_}) t->setZero(n, m + 1);
+      for (auto& t : tangent_slopes_) t.setZero(n, m + 1);
+      cost_tangent_.setZero(m + 1);
+      sum_cost_tangent_.setZero(m + 1);
+      derivs_.resize(n, m);
+    }
+    for (State* v : {&x_, &stage_x_, &lambda_, &bar_x_, &bar_k_, &sum_f_}) v->setZero(n);
     for (auto& k : slopes_) k.setZero(n);
     result_.grad_p.setZero(m);
   }
@@ -58,6 +92,8 @@ class Rk4Sweep {
 
   const Problem& problem() const { return problem_; }
   int steps() const { return steps_; }
+  /// kAdjoint or kTangent: how evaluate() computes the gradient.
+  Rk4Gradient gradient() const { return gradient_; }
 
   /// J only (no derivatives): one forward sweep. x0 shape (n), p shape (m), Δt > 0 (s).
   double evaluate_cost(const State& x0, double t0, const Param& p, double dt) {
@@ -70,6 +106,7 @@ class Rk4Sweep {
     for (int k = 0; k < steps_; ++k) {
       begin_step(t0, h, k);
       stage_x = x;
+      NIDMPC_UNROLL_STAGES
       for (int i = 0; i < 4; ++i) {
         problem_.dynamics(stage_x, p, times_[kStageTime[i]], f[i], cost);
         q += kB[i] * cost;
@@ -85,10 +122,25 @@ class Rk4Sweep {
     return j;
   }
 
-  /// J, ∂J/∂p and ∂J/∂Δt: forward sweep storing what each stage's adjoint needs, then the
-  /// discrete adjoint.
+  /// J, ∂J/∂p and ∂J/∂Δt: with kAdjoint, a forward sweep storing what each stage's adjoint
+  /// needs, then the discrete adjoint; with kTangent, one forward sweep carrying the tangents.
   const Result& evaluate(const State& x0, double t0, const Param& p, double dt) {
     detail::check_sweep_inputs(problem_, x0, t0, p, dt);
+    if (gradient_ == Rk4Gradient::kTangent) {
+      evaluate_tangent(x0, t0, p, dt);
+    } else {
+      evaluate_adjoint(x0, t0, p, dt);
+    }
+    detail::check_sweep_output(result_, "RK4");
+    return result_;
+  }
+
+ private:
+  using Time = typename TimeOf<Problem>::type;
+  using Decision = typename Types::Decision;
+  using Tangents = typename Types::Tangents;
+
+  void evaluate_adjoint(const State& x0, double t0, const Param& p, double dt) {
     const double h = dt / steps_;
     // Forward: stage i of step k is evaluated at X_i = x_k + c_i h k_{i-1}, T_i = t_k + c_i h.
     double q = 0.0;
@@ -98,6 +150,7 @@ class Rk4Sweep {
       begin_step(t0, h, k);
       stage_x = x;
       Stage* d = &stages_[4 * static_cast<std::size_t>(k)];
+      NIDMPC_UNROLL_STAGES
       for (int i = 0; i < 4; ++i) {
         record(stage_x, p, times_[kStageTime[i]], d[i]);
         q += kB[i] * d[i].running_cost;
@@ -139,16 +192,78 @@ class Rk4Sweep {
     }
     result_.grad_p = grad_p;
     result_.grad_dt = bar_h / steps_ + problem_.horizon_cost_derivative(dt);
-    detail::check_sweep_output(result_, "RK4");
-    return result_;
   }
 
- private:
+  // Forward mode. With z = [p; Δt], h = Δt / N and T_i = t0 + (k + c_i) h: X'_i = S_k +
+  // c_i (h k'_{i-1} + h' k_{i-1}), k'_i = ∂x f X'_i + ∂p f p' + ∂t f T'_i, and S_{k+1} = S_k +
+  // h/6 Σ b_i k'_i + h'/6 Σ b_i k_i, where ' is ∂/∂z_j: p' = e_j and h' = T'_i = 0 for j < m,
+  // p' = 0, h' = 1/N and T'_i = (k + c_i)/N for Δt. The same for J = h/6 Σ b_i L_i + C(Δt).
+  // The forward values are computed as in evaluate_adjoint, so J is the same to rounding.
+  void evaluate_tangent(const State& x0, double t0, const Param& p, double dt) {
+    const int m = problem_.param_dim();
+    const double h = dt / steps_, dh = 1.0 / steps_;
+    double q = 0.0, cost = 0.0;
+    Work<State> x(x_), stage_x(stage_x_), sum_f(sum_f_);
+    WorkSlopes f(slopes_);
+    Work<Tangents> s(tangents_), stage_s(stage_tangents_);
+    WorkTangentSlopes df(tangent_slopes_);
+    Work<Decision> dcost(cost_tangent_), sum_dcost(sum_cost_tangent_);
+    x = x0;
+    s.setZero();
+    sum_dcost.setZero();
+    for (int k = 0; k < steps_; ++k) {
+      begin_step(t0, h, k);
+      stage_x = x;
+      stage_s = s;
+      NIDMPC_UNROLL_STAGES
+      for (int i = 0; i < 4; ++i) {
+        stage_tangent(stage_x, p, times_[kStageTime[i]], (k + kC[i]) * dh, stage_s, f[i], cost,
+                      df[i], dcost);
+        q += kB[i] * cost;
+        sum_dcost += kB[i] * dcost;
+        if (i < 3) {
+          stage_x = x + (kC[i + 1] * h) * f[i];
+          stage_s = s + (kC[i + 1] * h) * df[i];
+          stage_s.col(m) += (kC[i + 1] * dh) * f[i];
+        }
+      }
+      sum_f = f[0] + 2.0 * f[1] + 2.0 * f[2] + f[3];
+      x += (h / 6.0) * sum_f;
+      s += (h / 6.0) * (df[0] + 2.0 * df[1] + 2.0 * df[2] + df[3]);
+      s.col(m) += (dh / 6.0) * sum_f;
+    }
+    result_.cost = (h / 6.0) * q + problem_.horizon_cost(dt);
+    result_.grad_p = (h / 6.0) * sum_dcost.head(m);
+    result_.grad_dt =
+        dh / 6.0 * q + (h / 6.0) * sum_dcost(m) + problem_.horizon_cost_derivative(dt);
+  }
+
+  // f and L at (x, p, time) and their tangents along z (see HasStageTangent), from X' = dx.
+  void stage_tangent(const State& x, const Param& p, const Time& time, double dtime,
+                     const Tangents& dx, State& f, double& cost, Tangents& df, Decision& dcost) {
+    if constexpr (HasStageTangent<Problem>::value) {
+      typename Problem::StageData data;
+      problem_.dynamics(x, p, time, f, cost, data);
+      problem_.stage_tangent(data, p, dx, dtime, df, dcost);
+    } else {
+      const int m = problem_.param_dim();
+      WorkDerivs d(derivs_);
+      problem_.derivatives(x, p, time, d);
+      f = d.f;
+      cost = d.running_cost;
+      df.noalias() = d.df_dx * dx;
+      df.leftCols(m) += d.df_dp;
+      df.col(m) += dtime * d.df_dt;
+      dcost.noalias() = dx.transpose() * d.dcost_dx;
+      dcost.head(m) += d.dcost_dp;
+      dcost(m) += dtime * d.dcost_dt;
+    }
+  }
+
   static constexpr double kC[4] = {0.0, 0.5, 0.5, 1.0};
   static constexpr double kB[4] = {1.0, 2.0, 2.0, 1.0};
   static constexpr int kStageTime[4] = {0, 1, 1, 2};  // stage i is at times_[kStageTime[i]]
 
-  using Time = typename TimeOf<Problem>::type;
   // Work vectors. For fixed sizes, locals (initialised from the members), which the compiler can
   // keep in registers instead of storing them through `this` and loading them back on the chain
   // of dependent operations from stage to stage; for dynamic sizes, references to the members
@@ -158,6 +273,12 @@ class Rk4Sweep {
   using Slopes = std::array<State, 4>;
   using WorkSlopes =
       std::conditional_t<State::SizeAtCompileTime != Eigen::Dynamic, Slopes, Slopes&>;
+  using TangentSlopes = std::array<Tangents, 4>;
+  using WorkTangentSlopes = std::conditional_t<Tangents::SizeAtCompileTime != Eigen::Dynamic,
+                                               TangentSlopes, TangentSlopes&>;
+  using WorkDerivs =
+      std::conditional_t<Types::kStateDim != Eigen::Dynamic && Types::kParamDim != Eigen::Dynamic,
+                         Derivs, Derivs&>;
 
   void record(const State& x, const Param& p, const Time& time, Stage& stage) const {
     if constexpr (HasStageAdjoint<Problem>::value) {
@@ -201,9 +322,17 @@ class Rk4Sweep {
 
   const Problem& problem_;
   int steps_;
-  std::vector<Stage> stages_;
+  Rk4Gradient gradient_;
+  std::vector<Stage> stages_;  // kAdjoint only
   State x_, stage_x_, lambda_, bar_x_, bar_k_;
-  Slopes slopes_;  // k_i in evaluate_cost, k̄_i in evaluate
+  Slopes slopes_;  // k_i in evaluate_cost and evaluate_tangent, k̄_i in evaluate_adjoint
+  // kTangent only: S_k, X'_i, k'_i, Σ b_i k'_i, L'_i, Σ b_i L'_i, Σ b_i k_i, and the
+  // derivatives of a problem without stage_tangent.
+  Tangents tangents_, stage_tangents_;
+  TangentSlopes tangent_slopes_;
+  Decision cost_tangent_, sum_cost_tangent_;
+  State sum_f_;
+  Derivs derivs_;
   Time times_[3]{};
   Result result_;
 };

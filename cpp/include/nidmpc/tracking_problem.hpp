@@ -35,6 +35,8 @@ class TrackingProblem {
   using State = Types::State;
   using Param = Types::Param;
   using Derivs = Types::Derivs;
+  using Decision = Types::Decision;
+  using Tangents = Types::Tangents;
 
   TrackingProblem(const RobotProfile& robot, const TrackingSettings& settings,
                   Reference reference = Reference())
@@ -127,6 +129,26 @@ class TrackingProblem {
         q.sigma * bar_v - q.rho * bar_w_l + q.v * (q.c * bar_f(1) - q.s * bar_f(0));
     bar_p(0) += -k * bar_v - q.w * bar_w_l + 2.0 * settings_.beta * l * bar_cost;
     bar_t = q.rho_t * bar_v + q.sigma_t * bar_w_l;
+  }
+
+  /// Forward-mode products at the point recorded in q (the same terms as derivatives()), along
+  /// z = [l, Δt]: column 0 has l' = 1, column 1 the time derivative dtime (see problem.hpp).
+  NIDMPC_ALWAYS_INLINE void stage_tangent(const StageData& q, const Param& /*p*/,
+                                          const Tangents& dx, double dtime, Tangents& df,
+                                          Decision& dcost) const {
+    // Both directions at once: each state's row of dx is one SIMD register.
+    using Pair = Eigen::Array2d;
+    const double k = settings_.gain;
+    const Pair dx0 = dx.row(0).transpose(), dx1 = dx.row(1).transpose();
+    const Pair dth = dx.row(2).transpose();
+    // ė = -k ẋ + e_t ṫ, rotated into the robot's frame; v = ρ - k l and w = σ / l.
+    const Pair along = q.c * dx0 + q.s * dx1, across = q.c * dx1 - q.s * dx0;
+    const Pair dv = (q.sigma * dth - k * along) + Pair(-k, q.rho_t * dtime);
+    const Pair dw = ((Pair(-q.w, q.sigma_t * dtime) - q.rho * dth) - k * across) * q.inv_l;
+    df.row(0) = (q.c * dv - (q.v * q.s) * dth).transpose();
+    df.row(1) = (q.s * dv + (q.v * q.c) * dth).transpose();
+    df.row(2) = dw.transpose();
+    dcost = ((2.0 * wheel_weight_ * q.w) * dw + Pair(2.0 * settings_.beta * q.l, 0.0)).matrix();
   }
 
   NIDMPC_ALWAYS_INLINE void derivatives(const State& x, const Param& p, const TimeTerms& tt,

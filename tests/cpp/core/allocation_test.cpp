@@ -31,52 +31,60 @@ void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
 
 namespace {
 
+using nidmpc::Rk4Gradient;
 using nidmpc::Rk4Sweep;
 using Paper = nidmpc::TrackingProblem<>;
 using nidmpc::testing::param;
 
+constexpr Rk4Gradient kModes[] = {Rk4Gradient::kAdjoint, Rk4Gradient::kTangent};
+
 TEST(Rk4Sweep, MakesNoHeapAllocationPerCall) {
   const Paper problem(nidmpc::RobotProfile::gritsbot(), {});
-  Rk4Sweep<Paper> sweep(problem, 50);
-  sweep.evaluate(nidmpc::testing::kPoseA, 0.0, param(0.1), 1.0);  // warm-up
-  const long before = g_allocations.load();
-  double sink = 0.0;
-  Eigen::internal::set_is_malloc_allowed(false);
-  for (int i = 0; i < 100; ++i) {
-    sink += sweep.evaluate(nidmpc::testing::kPoseB, 0.01 * i, param(0.1 + 0.001 * i), 1.0).cost;
-    sink += sweep.evaluate_cost(nidmpc::testing::kPoseA, 0.0, param(0.2), 2.0);
+  for (Rk4Gradient mode : kModes) {
+    Rk4Sweep<Paper> sweep(problem, 50, mode);
+    sweep.evaluate(nidmpc::testing::kPoseA, 0.0, param(0.1), 1.0);  // warm-up
+    const long before = g_allocations.load();
+    double sink = 0.0;
+    Eigen::internal::set_is_malloc_allowed(false);
+    for (int i = 0; i < 100; ++i) {
+      sink += sweep.evaluate(nidmpc::testing::kPoseB, 0.01 * i, param(0.1 + 0.001 * i), 1.0).cost;
+      sink += sweep.evaluate_cost(nidmpc::testing::kPoseA, 0.0, param(0.2), 2.0);
+    }
+    Eigen::internal::set_is_malloc_allowed(true);
+    EXPECT_EQ(g_allocations.load() - before, 0) << "mode " << static_cast<int>(mode);
+    EXPECT_GT(sink, 0.0);
   }
-  Eigen::internal::set_is_malloc_allowed(true);
-  EXPECT_EQ(g_allocations.load() - before, 0);
-  EXPECT_GT(sink, 0.0);
 }
 
 // Dynamic sizes (as a problem of any dimension has): the sweep's work vectors are then the
-// members sized in its constructor.
+// members sized in its constructor. DecayProblem has no stage_tangent, so kTangent runs on its
+// full derivatives.
 using DynamicDecay = nidmpc::testing::DecayProblem<Eigen::Dynamic, Eigen::Dynamic>;
 
 TEST(Rk4Sweep, MakesNoHeapAllocationPerCallWithDynamicSizes) {
   const DynamicDecay problem;
-  Rk4Sweep<DynamicDecay> sweep(problem, 20);
-  const Eigen::VectorXd x0 = Eigen::VectorXd::LinSpaced(5, 0.1, 0.5);
-  const Eigen::VectorXd p = Eigen::VectorXd::Constant(1, 0.3);
-  const auto first = sweep.evaluate(x0, 0.0, p, 1.0);  // warm-up (a copy)
-  const long before = g_allocations.load();
-  double sink = 0.0;
-  Eigen::internal::set_is_malloc_allowed(false);
-  for (int i = 0; i < 100; ++i) {
-    const auto& r = sweep.evaluate(x0, 0.0, p, 1.0);
-    sink += r.cost + r.grad_p(0) + r.grad_dt;
-    sink += sweep.evaluate_cost(x0, 0.0, p, 2.0);
+  for (Rk4Gradient mode : kModes) {
+    Rk4Sweep<DynamicDecay> sweep(problem, 20, mode);
+    const Eigen::VectorXd x0 = Eigen::VectorXd::LinSpaced(5, 0.1, 0.5);
+    const Eigen::VectorXd p = Eigen::VectorXd::Constant(1, 0.3);
+    const auto first = sweep.evaluate(x0, 0.0, p, 1.0);  // warm-up (a copy)
+    const long before = g_allocations.load();
+    double sink = 0.0;
+    Eigen::internal::set_is_malloc_allowed(false);
+    for (int i = 0; i < 100; ++i) {
+      const auto& r = sweep.evaluate(x0, 0.0, p, 1.0);
+      sink += r.cost + r.grad_p(0) + r.grad_dt;
+      sink += sweep.evaluate_cost(x0, 0.0, p, 2.0);
+    }
+    Eigen::internal::set_is_malloc_allowed(true);
+    EXPECT_EQ(g_allocations.load() - before, 0) << "mode " << static_cast<int>(mode);
+    // The same values as the first call: the work vectors are reused, not stale.
+    const auto& again = sweep.evaluate(x0, 0.0, p, 1.0);
+    EXPECT_EQ(again.cost, first.cost);
+    EXPECT_EQ(again.grad_p(0), first.grad_p(0));
+    EXPECT_EQ(again.grad_dt, first.grad_dt);
+    EXPECT_GT(sink, 0.0);
   }
-  Eigen::internal::set_is_malloc_allowed(true);
-  EXPECT_EQ(g_allocations.load() - before, 0);
-  // The same values as the first call: the work vectors are reused, not stale.
-  const auto& again = sweep.evaluate(x0, 0.0, p, 1.0);
-  EXPECT_EQ(again.cost, first.cost);
-  EXPECT_EQ(again.grad_p(0), first.grad_p(0));
-  EXPECT_EQ(again.grad_dt, first.grad_dt);
-  EXPECT_GT(sink, 0.0);
 }
 
 TEST(Solver, OnlineStepWithRk4MakesNoHeapAllocation) {

@@ -8,12 +8,16 @@ namespace {
 
 using nidmpc::CvodesSettings;
 using nidmpc::CvodesSweep;
+using nidmpc::Rk4Gradient;
 using nidmpc::Rk4Sweep;
 using nidmpc::TrackingProblem;
 using nidmpc::testing::kPoseA;
 using nidmpc::testing::kPoseB;
 using nidmpc::testing::param;
 using Paper = TrackingProblem<>;
+
+using Oscillator = nidmpc::AutoDiffProblem<nidmpc::testing::OscillatorModel>;
+using DynamicOscillator = nidmpc::AutoDiffProblem<nidmpc::testing::DynamicOscillatorModel>;
 
 Paper paper_problem() { return Paper(nidmpc::RobotProfile::gritsbot(), {}); }
 
@@ -107,17 +111,66 @@ TEST(CvodesSweep, GradientMatchesCentralDifferencesOnThePaperProblem) {
   }
 }
 
-TEST(Rk4Sweep, DiscreteAdjointMatchesDifferencesOfItsOwnCost) {
+constexpr Rk4Gradient kModes[] = {Rk4Gradient::kAdjoint, Rk4Gradient::kTangent};
+
+// Both gradient modes are derivatives of the discrete J (t0 = 3, so the reference's time
+// derivatives enter through ∂J/∂Δt).
+TEST(Rk4Sweep, BothGradientModesMatchDifferencesOfTheirOwnCost) {
   const Paper problem = paper_problem();
-  for (int steps : {1, 7, 50}) {
-    Rk4Sweep<Paper> sweep(problem, steps);
-    for (const auto& c : kGolden) {
-      const auto p = param(c.l);
-      const Eigen::VectorXd adjoint = gradient_of(sweep.evaluate(c.x0, 3.0, p, c.dt));
-      const Eigen::VectorXd fd = central_differences(sweep, c.x0, 3.0, p, c.dt, 1e-5);
-      EXPECT_LT(relative_error(adjoint, fd), 1e-8) << "steps " << steps;
+  for (Rk4Gradient mode : kModes) {
+    for (int steps : {1, 7, 50}) {
+      Rk4Sweep<Paper> sweep(problem, steps, mode);
+      for (const auto& c : kGolden) {
+        const auto p = param(c.l);
+        const Eigen::VectorXd g = gradient_of(sweep.evaluate(c.x0, 3.0, p, c.dt));
+        const Eigen::VectorXd fd = central_differences(sweep, c.x0, 3.0, p, c.dt, 1e-5);
+        EXPECT_LT(relative_error(g, fd), 1e-8)
+            << "mode " << static_cast<int>(mode) << ", steps " << steps;
+      }
     }
   }
+}
+
+// The adjoint and the tangent differ only in how the same products are summed: to rounding.
+template <class Problem, class State, class Param>
+void expect_modes_agree(const Problem& problem, int steps, const State& x0, double t0,
+                        const Param& p, double dt) {
+  Rk4Sweep<Problem> adjoint(problem, steps, Rk4Gradient::kAdjoint);
+  Rk4Sweep<Problem> tangent(problem, steps, Rk4Gradient::kTangent);
+  ASSERT_EQ(adjoint.gradient(), Rk4Gradient::kAdjoint);
+  ASSERT_EQ(tangent.gradient(), Rk4Gradient::kTangent);
+  const auto& a = adjoint.evaluate(x0, t0, p, dt);
+  const auto& b = tangent.evaluate(x0, t0, p, dt);
+  EXPECT_NEAR(b.cost, a.cost, 1e-14 * std::abs(a.cost));
+  EXPECT_LT(relative_error(gradient_of(b), gradient_of(a)), 1e-12)
+      << gradient_of(b).transpose() << " vs " << gradient_of(a).transpose();
+  EXPECT_GT(gradient_of(a).norm(), 1e-3);
+}
+
+TEST(Rk4Sweep, TangentAndAdjointGiveTheSameGradient) {
+  const Paper paper = paper_problem();
+  for (const auto& c : kGolden) expect_modes_agree(paper, 50, c.x0, 7.3, param(c.l), c.dt);
+  // Without stage_tangent (full derivatives), two parameters, fixed and dynamic sizes.
+  const Oscillator oscillator;
+  expect_modes_agree(oscillator, 40, Eigen::Vector2d(1.0, -0.5), 0.4, Eigen::Vector2d(2.0, 0.3),
+                     2.5);
+  const DynamicOscillator dynamic_oscillator;
+  expect_modes_agree(dynamic_oscillator, 40, Eigen::VectorXd(Eigen::Vector2d(1.0, -0.5)), 0.4,
+                     Eigen::VectorXd(Eigen::Vector2d(2.0, 0.3)), 2.5);
+  const nidmpc::testing::DecayProblem<5, 1> decay;
+  expect_modes_agree(decay, 13, Eigen::Matrix<double, 5, 1>::LinSpaced(5, -0.3, 0.5), 0.1,
+                     param(0.7), 2.0);
+}
+
+TEST(Rk4Sweep, AutoPicksTheTangentForOneParameterWithAStageTangent) {
+  EXPECT_EQ(Rk4Sweep<Paper>::kAutoGradient, Rk4Gradient::kTangent);
+  EXPECT_EQ(Rk4Sweep<Oscillator>::kAutoGradient, Rk4Gradient::kAdjoint);  // m = 2, no tangent
+  using Decay = nidmpc::testing::DecayProblem<5, 1>;
+  EXPECT_EQ(Rk4Sweep<Decay>::kAutoGradient,
+            Rk4Gradient::kAdjoint);  // no stage_tangent
+  const Paper problem = paper_problem();
+  EXPECT_EQ(Rk4Sweep<Paper>(problem, 10).gradient(), Rk4Gradient::kTangent);
+  EXPECT_EQ(Rk4Sweep<Paper>(problem, 10, Rk4Gradient::kAdjoint).gradient(), Rk4Gradient::kAdjoint);
 }
 
 TEST(Rk4Sweep, CostConvergesToTheCvodesCostAtFourthOrder) {
@@ -163,29 +216,28 @@ TEST(Rk4Sweep, FixedAndDynamicSizesGiveTheSameSweep) {
   using Dynamic = nidmpc::testing::DecayProblem<Eigen::Dynamic, Eigen::Dynamic>;
   const Fixed fixed_problem;
   const Dynamic dynamic_problem;
-  Rk4Sweep<Fixed> fixed(fixed_problem, 13);
-  Rk4Sweep<Dynamic> dynamic(dynamic_problem, 13);
-  const Eigen::VectorXd x0 = Eigen::VectorXd::LinSpaced(5, -0.3, 0.5);
-  for (double l : {0.2, 0.7}) {
-    const Eigen::VectorXd p = Eigen::VectorXd::Constant(1, l);
-    for (double dt : {0.5, 2.0}) {
-      const auto a = fixed.evaluate(Fixed::Types::State(x0), 0.1, Fixed::Types::Param(p), dt);
-      const double cost_a =
-          fixed.evaluate_cost(Fixed::Types::State(x0), 0.1, Fixed::Types::Param(p), dt);
-      const auto b = dynamic.evaluate(x0, 0.1, p, dt);
-      const double cost_b = dynamic.evaluate_cost(x0, 0.1, p, dt);
-      EXPECT_NEAR(a.cost, b.cost, 1e-14 * std::abs(b.cost));
-      EXPECT_NEAR(a.grad_p(0), b.grad_p(0), 1e-13 * std::abs(b.grad_p(0)));
-      EXPECT_NEAR(a.grad_dt, b.grad_dt, 1e-13 * std::abs(b.grad_dt));
-      EXPECT_NEAR(cost_a, a.cost, 1e-14 * std::abs(a.cost));
-      EXPECT_NEAR(cost_b, b.cost, 1e-14 * std::abs(b.cost));
-      EXPECT_GT(std::abs(b.grad_p(0)), 1e-3);  // a gradient that can tell them apart
+  for (Rk4Gradient mode : kModes) {
+    Rk4Sweep<Fixed> fixed(fixed_problem, 13, mode);
+    Rk4Sweep<Dynamic> dynamic(dynamic_problem, 13, mode);
+    const Eigen::VectorXd x0 = Eigen::VectorXd::LinSpaced(5, -0.3, 0.5);
+    for (double l : {0.2, 0.7}) {
+      const Eigen::VectorXd p = Eigen::VectorXd::Constant(1, l);
+      for (double dt : {0.5, 2.0}) {
+        const auto a = fixed.evaluate(Fixed::Types::State(x0), 0.1, Fixed::Types::Param(p), dt);
+        const double cost_a =
+            fixed.evaluate_cost(Fixed::Types::State(x0), 0.1, Fixed::Types::Param(p), dt);
+        const auto b = dynamic.evaluate(x0, 0.1, p, dt);
+        const double cost_b = dynamic.evaluate_cost(x0, 0.1, p, dt);
+        EXPECT_NEAR(a.cost, b.cost, 1e-14 * std::abs(b.cost));
+        EXPECT_NEAR(a.grad_p(0), b.grad_p(0), 1e-13 * std::abs(b.grad_p(0)));
+        EXPECT_NEAR(a.grad_dt, b.grad_dt, 1e-13 * std::abs(b.grad_dt));
+        EXPECT_NEAR(cost_a, a.cost, 1e-14 * std::abs(a.cost));
+        EXPECT_NEAR(cost_b, b.cost, 1e-14 * std::abs(b.cost));
+        EXPECT_GT(std::abs(b.grad_p(0)), 1e-3);  // a gradient that can tell them apart
+      }
     }
   }
 }
-
-using Oscillator = nidmpc::AutoDiffProblem<nidmpc::testing::OscillatorModel>;
-using DynamicOscillator = nidmpc::AutoDiffProblem<nidmpc::testing::DynamicOscillatorModel>;
 
 TEST(SecondSystem, BothBackendsMatchDifferencesWithTwoStatesAndTwoParameters) {
   const Oscillator problem;
@@ -264,6 +316,37 @@ TEST(TrackingProblem, StageAdjointEqualsTheJacobianProducts) {
       EXPECT_TRUE(bar_x.isApprox(expected_x, 1e-12)) << bar_x.transpose();
       EXPECT_NEAR(bar_p(0), expected_p, 1e-12 * std::abs(expected_p));
       EXPECT_NEAR(bar_t, d.df_dt.dot(bar_f) + bar_cost * d.dcost_dt, 1e-12);
+    }
+  }
+}
+
+TEST(TrackingProblem, StageTangentEqualsTheJacobianProducts) {
+  const Paper problem(nidmpc::RobotProfile::gritsbot_x(), {0.2, 1.5, 0.8});
+  Paper::Tangents dx;
+  dx << 0.3, -0.4, -1.2, 0.9, 0.7, 0.25;
+  const double dtime = 1.7;
+  for (double t : {0.0, 3.3}) {
+    for (const Eigen::Vector3d& x : {kPoseA, kPoseB, Eigen::Vector3d(0.2, -0.1, 2.5)}) {
+      Paper::Derivs d;
+      problem.derivatives(x, param(0.06), t, d);
+      Paper::TimeTerms tt;
+      problem.time_terms(t, tt);
+      Paper::StageData data;
+      Eigen::Vector3d f;
+      double cost = 0.0;
+      problem.dynamics(x, param(0.06), tt, f, cost, data);
+      Paper::Tangents df;
+      Paper::Decision dcost;
+      problem.stage_tangent(data, param(0.06), dx, dtime, df, dcost);
+      // Column 0: along l (p' = 1, T' = 0); column 1: along Δt (p' = 0, T' = dtime).
+      const Eigen::Vector3d expected_l = d.df_dx * dx.col(0) + d.df_dp.col(0);
+      const Eigen::Vector3d expected_t = d.df_dx * dx.col(1) + dtime * d.df_dt;
+      EXPECT_TRUE(df.col(0).isApprox(expected_l, 1e-12)) << df.col(0).transpose();
+      EXPECT_TRUE(df.col(1).isApprox(expected_t, 1e-12)) << df.col(1).transpose();
+      const double cost_l = d.dcost_dx.dot(dx.col(0)) + d.dcost_dp(0);
+      const double cost_t = d.dcost_dx.dot(dx.col(1)) + dtime * d.dcost_dt;
+      EXPECT_NEAR(dcost(0), cost_l, 1e-12 * (1 + std::abs(cost_l)));
+      EXPECT_NEAR(dcost(1), cost_t, 1e-12 * (1 + std::abs(cost_t)));
     }
   }
 }

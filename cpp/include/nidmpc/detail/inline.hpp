@@ -24,3 +24,17 @@
 #ifndef NIDMPC_COLD
 #define NIDMPC_COLD NIDMPC_COLD_ATTRIBUTES_
 #endif
+
+// NIDMPC_UNROLL_STAGES before a loop over the four stages of an RK4 step asks for it to be
+// unrolled: GCC -O3 keeps a loop whose body holds the inline sin and cos and the forward-mode
+// products, and unrolled, the stage constants fold and one stage's products overlap the next
+// stage's chain.
+#ifndef NIDMPC_UNROLL_STAGES
+#if defined(__clang__)
+#define NIDMPC_UNROLL_STAGES _Pragma("unroll 4")
+#elif defined(__GNUC__)
+#define NIDMPC_UNROLL_STAGES _Pragma("GCC unroll 4")
+#else
+#define NIDMPC_UNROLL_STAGES
+#endif
+#endif
