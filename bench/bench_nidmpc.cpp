@@ -253,6 +253,25 @@ void BM_Rk4SweepChained(benchmark::State& st) {
 }
 BENCHMARK(BM_Rk4SweepChained)->ArgNames({"x0"})->Arg(0)->Arg(1);
 
+// Rk4Sweep with the gradient by the discrete adjoint (Rk4Gradient::kAdjoint; the paper's problem
+// gets the forward mode by default), against the floor's adjoint.
+void BM_Rk4SweepAdjoint(benchmark::State& st) {
+  Rk4 sweep(problem(), kRk4Steps, nidmpc::Rk4Gradient::kAdjoint);
+  const State x0 = state_of(static_cast<int>(st.range(0)));
+  Param p = param(kChainL);
+  const bool chained = st.range(1) != 0;
+  for (auto _ : st) {
+    const auto& r = sweep.evaluate(x0, 0.0, p, 1.0);
+    if (chained) {
+      p(0) = kChainL + 0.0 * r.grad_dt;
+    } else {
+      benchmark::DoNotOptimize(r.cost);
+    }
+  }
+  benchmark::DoNotOptimize(p);
+}
+BENCHMARK(BM_Rk4SweepAdjoint)->ArgNames({"x0", "chained"})->Args({0, 0})->Args({0, 1});
+
 // One value-and-gradient sweep from state x0 (l = 0.1, dt = 1), with the given settings.
 void time_cvodes_sweep(benchmark::State& st, const nidmpc::CvodesSettings& settings) {
   Cvodes sweep(problem(), settings);
@@ -279,32 +298,40 @@ void BM_CvodesSweepQuadErrConOff(benchmark::State& st) {
 BENCHMARK(BM_CvodesSweepQuadErrConOff)->ArgNames({"x0"})->Arg(0)->Arg(1);
 
 // The hand-written floor (floor_rk4.hpp), timed here too so that the ratio to it is taken in
-// the same process with interleaved repetitions.
-void BM_FloorRk4(benchmark::State& st) {
-  nidmpc_bench::FloorRk4 floor(kRk4Steps);
-  const State x = state_of(static_cast<int>(st.range(0)));
-  const double x0[3] = {x(0), x(1), x(2)};
-  double l = 0.1;
-  for (auto _ : st) {
-    benchmark::DoNotOptimize(l);
-    auto g = floor.evaluate(x0, 0.0, l, 1.0);
-    benchmark::DoNotOptimize(g);
-  }
-}
-BENCHMARK(BM_FloorRk4)->ArgNames({"x0"})->Arg(0)->Arg(1);
-
-void BM_FloorRk4Chained(benchmark::State& st) {
+// the same process with interleaved repetitions: its adjoint (evaluate) or its forward mode
+// (evaluate_tangent), for independent or dependent calls.
+using FloorEvaluate = nidmpc_bench::Gradient (nidmpc_bench::FloorRk4::*)(const double*, double,
+                                                                         double, double);
+void time_floor(benchmark::State& st, FloorEvaluate evaluate, bool chained) {
   nidmpc_bench::FloorRk4 floor(kRk4Steps);
   const State x = state_of(static_cast<int>(st.range(0)));
   const double x0[3] = {x(0), x(1), x(2)};
   double l = kChainL;
   for (auto _ : st) {
-    const auto g = floor.evaluate(x0, 0.0, l, 1.0);
-    l = kChainL + 0.0 * g.d_dt;
+    if (!chained) benchmark::DoNotOptimize(l);
+    const auto g = (floor.*evaluate)(x0, 0.0, l, 1.0);
+    if (chained) {
+      l = kChainL + 0.0 * g.d_dt;
+    } else {
+      benchmark::DoNotOptimize(g);
+    }
   }
   benchmark::DoNotOptimize(l);
 }
+void BM_FloorRk4(benchmark::State& st) { time_floor(st, &nidmpc_bench::FloorRk4::evaluate, false); }
+BENCHMARK(BM_FloorRk4)->ArgNames({"x0"})->Arg(0)->Arg(1);
+void BM_FloorRk4Chained(benchmark::State& st) {
+  time_floor(st, &nidmpc_bench::FloorRk4::evaluate, true);
+}
 BENCHMARK(BM_FloorRk4Chained)->ArgNames({"x0"})->Arg(0)->Arg(1);
+void BM_FloorRk4Tangent(benchmark::State& st) {
+  time_floor(st, &nidmpc_bench::FloorRk4::evaluate_tangent, false);
+}
+BENCHMARK(BM_FloorRk4Tangent)->ArgNames({"x0"})->Arg(0);
+void BM_FloorRk4TangentChained(benchmark::State& st) {
+  time_floor(st, &nidmpc_bench::FloorRk4::evaluate_tangent, true);
+}
+BENCHMARK(BM_FloorRk4TangentChained)->ArgNames({"x0"})->Arg(0);
 
 #ifdef NIDMPC_BENCH_CASADI_RK4
 // CasADi's generated C for value and gradient; chained: each call's l depends on the previous

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
 // Checks the hand-written RK4 floor (floor_rk4.hpp) against central differences of its own
-// discrete J and against the reference values (stderr), then benchmarks it.
+// discrete J and against the reference values, and its forward-mode gradient against its
+// adjoint (stderr), then benchmarks it.
 
 #include "floor_rk4.hpp"
 
@@ -51,36 +52,53 @@ bool verify() {
                   std::fmax(std::abs(g.d_l - ref.d_l), std::abs(g.d_dt - ref.d_dt)));
     const bool fd_ok = rel_l < 1e-8 && rel_dt < 1e-8;
     const bool ref_ok = ref_err < 1e-5;
-    ok = ok && fd_ok && ref_ok;
+    const Gradient t = floor.evaluate_tangent(ref.x0, 0.0, ref.l, ref.dt);
+    const double tan_err = std::fmax(std::abs(t.cost - g.cost) / std::abs(g.cost),
+                                     std::fmax(std::abs(t.d_l - g.d_l) / std::abs(g.d_l),
+                                               std::abs(t.d_dt - g.d_dt) / std::abs(g.d_dt)));
+    const bool tan_ok = tan_err < 1e-12;
+    ok = ok && fd_ok && ref_ok && tan_ok;
     std::fprintf(stderr,
                  "floor rk4-50 x0=%s l=%.1f dt=%.1f: J=%.9f dJ/dl=%.9f dJ/ddt=%.9f | central "
-                 "differences rel err %.1e, %.1e %s | reference max abs err %.1e %s\n",
+                 "differences rel err %.1e, %.1e %s | reference max abs err %.1e %s | "
+                 "tangent against adjoint max rel err %.1e %s\n",
                  ref.name, ref.l, ref.dt, g.cost, g.d_l, g.d_dt, rel_l, rel_dt,
-                 fd_ok ? "OK" : "FAIL", ref_err, ref_ok ? "OK" : "FAIL");
+                 fd_ok ? "OK" : "FAIL", ref_err, ref_ok ? "OK" : "FAIL", tan_err,
+                 tan_ok ? "OK" : "FAIL");
   }
   return ok;
 }
 
-void BM_FloorRk4ValueGrad(benchmark::State& state, const double* x0) {
-  FloorRk4 floor(static_cast<int>(state.range(0)));
-  double l = 0.1;
-  for (auto _ : state) {
-    benchmark::DoNotOptimize(l);
-    Gradient g = floor.evaluate(x0, 0.0, l, 1.0);
-    benchmark::DoNotOptimize(g);
-  }
-}
+using Evaluate = Gradient (FloorRk4::*)(const double*, double, double, double);
 
-// Each call's l depends on the previous call's gradient (l = 0.1 + 0 * dJ/ddt), as in a solver:
-// no overlap of one call's backward pass with the next call's forward pass.
-void BM_FloorRk4ValueGradChained(benchmark::State& state, const double* x0) {
+// Value and gradient by the adjoint (evaluate) or forward mode (evaluate_tangent). Chained: each
+// call's l depends on the previous call's gradient (l = 0.1 + 0 * dJ/ddt), as in a solver, so
+// one call's work cannot overlap the next call's.
+void time_value_grad(benchmark::State& state, const double* x0, Evaluate evaluate, bool chained) {
   FloorRk4 floor(static_cast<int>(state.range(0)));
   double l = 0.1;
   for (auto _ : state) {
-    const Gradient g = floor.evaluate(x0, 0.0, l, 1.0);
-    l = 0.1 + 0.0 * g.d_dt;
+    if (!chained) benchmark::DoNotOptimize(l);
+    const Gradient g = (floor.*evaluate)(x0, 0.0, l, 1.0);
+    if (chained) {
+      l = 0.1 + 0.0 * g.d_dt;
+    } else {
+      benchmark::DoNotOptimize(g);
+    }
   }
   benchmark::DoNotOptimize(l);
+}
+void BM_FloorRk4ValueGrad(benchmark::State& state, const double* x0) {
+  time_value_grad(state, x0, &FloorRk4::evaluate, false);
+}
+void BM_FloorRk4ValueGradChained(benchmark::State& state, const double* x0) {
+  time_value_grad(state, x0, &FloorRk4::evaluate, true);
+}
+void BM_FloorRk4TangentValueGrad(benchmark::State& state, const double* x0) {
+  time_value_grad(state, x0, &FloorRk4::evaluate_tangent, false);
+}
+void BM_FloorRk4TangentValueGradChained(benchmark::State& state, const double* x0) {
+  time_value_grad(state, x0, &FloorRk4::evaluate_tangent, true);
 }
 
 void BM_FloorRk4Value(benchmark::State& state, const double* x0) {
@@ -97,6 +115,8 @@ BENCHMARK_CAPTURE(BM_FloorRk4ValueGrad, A, kStateA)->Arg(50);
 BENCHMARK_CAPTURE(BM_FloorRk4ValueGrad, B, kStateB)->Arg(50);
 BENCHMARK_CAPTURE(BM_FloorRk4ValueGradChained, A, kStateA)->Arg(50);
 BENCHMARK_CAPTURE(BM_FloorRk4ValueGradChained, B, kStateB)->Arg(50);
+BENCHMARK_CAPTURE(BM_FloorRk4TangentValueGrad, A, kStateA)->Arg(50);
+BENCHMARK_CAPTURE(BM_FloorRk4TangentValueGradChained, A, kStateA)->Arg(50);
 BENCHMARK_CAPTURE(BM_FloorRk4Value, A, kStateA)->Arg(50);
 
 }  // namespace

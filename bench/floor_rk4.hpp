@@ -1,10 +1,11 @@
 // SPDX-License-Identifier: MIT
 #pragma once
 
-// The floor: a plain RK4 forward sweep plus its exact discrete adjoint, written by hand for the
-// paper's problem only (Sec. V, corrected forms), with fixed arrays and no library but nidmpc's
-// inline sin and cos (nidmpc/detail/sin_cos.hpp, a self-contained header), so that it bounds
-// what any RK4 backend with those can reach on this problem. Used by floor_rk4.cpp (checks and
+// The floor: a plain RK4 forward sweep plus its exact discrete adjoint (evaluate), and the same
+// gradient in forward mode (evaluate_tangent), written by hand for the paper's problem only
+// (Sec. V, corrected forms), with fixed arrays and no library but nidmpc's inline sin and cos
+// (nidmpc/detail/sin_cos.hpp, a self-contained header), so that it bounds what any RK4 backend
+// with those can reach on this problem in either mode. Used by floor_rk4.cpp (checks and
 // benchmark) and by bench_nidmpc.cpp (timed beside nidmpc in the same process).
 
 #include <algorithm>
@@ -78,6 +79,25 @@ NIDMPC_ALWAYS_INLINE double stage_vjp(const Stage& st, double l, double inv_l, c
   return be1 * st.de1 + be2 * st.de2;
 }
 
+// Two doubles in one SSE2 register (GCC's and Clang's vector extension): the forward mode's two
+// directions, l and dt, side by side.
+typedef double Pair __attribute__((vector_size(16)));
+
+// Jacobian-vector products of g at a stage along the two directions: dy (3) the state's
+// tangents, l' = (1, 0), t' = (0, dt_dt); writes df (3) and returns dL.
+NIDMPC_ALWAYS_INLINE Pair stage_jvp(const Stage& st, double l, double inv_l, const Pair* dy,
+                                    double dt_dt, Pair* df) {
+  const Pair along = st.c * dy[0] + st.s * dy[1], across = st.c * dy[1] - st.s * dy[0];
+  const double rho = st.v + l, sigma = st.w * l;  // c e1 + s e2 and -s e1 + c e2
+  const Pair dv = sigma * dy[2] - along + Pair{-1.0, dt_dt * (st.c * st.de1 + st.s * st.de2)};
+  const Pair dw =
+      (Pair{-st.w, dt_dt * (st.c * st.de2 - st.s * st.de1)} - rho * dy[2] - across) * inv_l;
+  df[0] = st.c * dv - (st.v * st.s) * dy[2];
+  df[1] = st.s * dv + (st.v * st.c) * dy[2];
+  df[2] = dw;
+  return (2 * (1 - kBeta) * kGain * kGain * st.w) * dw + Pair{2 * kBeta * l, 0.0};
+}
+
 // RK4 with N steps over [t0, t0 + dt] plus its exact discrete adjoint.
 class FloorRk4 {
  public:
@@ -133,6 +153,60 @@ class FloorRk4 {
       lam[2] = bx[2] + by[2];
     }
     return {j, bl, bh / n - 1 / (dt * dt)};
+  }
+
+  // The same cost and gradient in forward mode: dx/dl and dx/ddt carried beside the forward
+  // sweep, nothing stored. Along dt, h' = 1/N and each stage's time t0 + (k + c_i) h moves by
+  // (k + c_i)/N.
+  Gradient evaluate_tangent(const double* x0, double t0, double l, double dt) {
+    const int n = steps_;
+    const double h = dt / n, dh = 1.0 / n, inv_l = 1 / l;
+    constexpr double kC4[4] = {0, 0.5, 0.5, 1.0}, kW[4] = {1, 2, 2, 1};
+    const Pair along_dt = {0.0, 1.0};
+    double x[3] = {x0[0], x0[1], x0[2]};
+    Pair sx[3] = {{0, 0}, {0, 0}, {0, 0}};  // (dx/dl, dx/ddt) per state
+    double q = 0;
+    Pair dq = {0, 0};
+    double cos_a, sin_a;
+    nidmpc::detail::sin_cos(kOmega * t0, sin_a, cos_a);
+    for (int k = 0; k < n; ++k) {
+      const double tk = t0 + k * h;
+      const double tm = tk + h / 2, te = tk + h;
+      double cos_m, sin_m, cos_e, sin_e;
+      nidmpc::detail::sin_cos(kOmega * tm, sin_m, cos_m);
+      nidmpc::detail::sin_cos(kOmega * te, sin_e, cos_e);
+      const double cs[4][2] = {{cos_a, sin_a}, {cos_m, sin_m}, {cos_m, sin_m}, {cos_e, sin_e}};
+      double y[3] = {x[0], x[1], x[2]};
+      Pair sy[3] = {sx[0], sx[1], sx[2]};
+      double acc[3] = {0, 0, 0};
+      Pair sacc[3] = {{0, 0}, {0, 0}, {0, 0}};
+      NIDMPC_UNROLL_STAGES
+      for (int i = 0; i < 4; ++i) {
+        Stage st;
+        double f[3];
+        Pair df[3];
+        q += kW[i] * stage_eval(y, l, inv_l, cs[i][0], cs[i][1], f, st);
+        dq += kW[i] * stage_jvp(st, l, inv_l, sy, (k + kC4[i]) * dh, df);
+        for (int d = 0; d < 3; ++d) {
+          acc[d] += kW[i] * f[d];
+          sacc[d] += kW[i] * df[d];
+        }
+        if (i < 3) {
+          const double ch = kC4[i + 1] * h;
+          for (int d = 0; d < 3; ++d) {
+            y[d] = x[d] + ch * f[d];
+            sy[d] = sx[d] + ch * df[d] + (kC4[i + 1] * dh * f[d]) * along_dt;
+          }
+        }
+      }
+      for (int d = 0; d < 3; ++d) {
+        x[d] += h / 6 * acc[d];
+        sx[d] += h / 6 * sacc[d] + (dh / 6 * acc[d]) * along_dt;
+      }
+      cos_a = cos_e;
+      sin_a = sin_e;
+    }
+    return {h / 6 * q + 1 / dt, h / 6 * dq[0], dh / 6 * q + h / 6 * dq[1] - 1 / (dt * dt)};
   }
 
  private:

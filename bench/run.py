@@ -188,8 +188,9 @@ def median_over_rounds(rounds: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 RK4_FILTER = (
-    "--benchmark_filter=^BM_(Rk4Sweep|Rk4SweepValue|Rk4SweepChained|CasadiGeneratedRk4"
-    "|CasadiGeneratedRk4Chained|FloorRk4|FloorRk4Chained)/"
+    "--benchmark_filter=^BM_(Rk4Sweep|Rk4SweepValue|Rk4SweepChained|Rk4SweepAdjoint"
+    "|CasadiGeneratedRk4|CasadiGeneratedRk4Chained|FloorRk4|FloorRk4Chained|FloorRk4Tangent"
+    "|FloorRk4TangentChained)/"
 )
 RK4_ROUNDS = 4  # further runs of the RK4 sweep rows alone (none with --quick)
 # (table row, nidmpc's benchmark, CasADi's generated C's) whose per-run ratios the notes give
@@ -557,6 +558,35 @@ SOLVE_ROWS = (
 )
 
 
+# (table row, nidmpc's benchmark, the floor's in bench_nidmpc, the floor's in its own binary)
+FLOOR_ROWS = (
+    (
+        "RK4-50 value+gradient against the floor, forward mode (the default here), x0 = A",
+        "BM_Rk4Sweep/steps:50/x0:0",
+        "BM_FloorRk4Tangent/x0:0",
+        "BM_FloorRk4TangentValueGrad/A/50",
+    ),
+    (
+        "  same, dependent calls",
+        "BM_Rk4SweepChained/x0:0",
+        "BM_FloorRk4TangentChained/x0:0",
+        "BM_FloorRk4TangentValueGradChained/A/50",
+    ),
+    (
+        "  Rk4Gradient::kAdjoint against the floor's adjoint",
+        "BM_Rk4SweepAdjoint/x0:0/chained:0",
+        "BM_FloorRk4/x0:0",
+        "BM_FloorRk4ValueGrad/A/50",
+    ),
+    (
+        "  same, dependent calls",
+        "BM_Rk4SweepAdjoint/x0:0/chained:1",
+        "BM_FloorRk4Chained/x0:0",
+        "BM_FloorRk4ValueGradChained/A/50",
+    ),
+)
+
+
 def build_table(
     nid: dict[str, Any] | None,
     floor: dict[str, Any],
@@ -570,7 +600,6 @@ def build_table(
     nr = nid["rows"] if nid else {}
     # The floor and CasADi's generated C timed inside bench_nidmpc (same process, interleaved
     # repetitions) when present; else the floor's own binary and CasADi's C loop.
-    floor_ns = nr.get("BM_FloorRk4/x0:0", fr["BM_FloorRk4ValueGrad/A/50"])["cpu_ns"]
 
     def ns(name: str) -> float | None:
         return nr[name]["cpu_ns"] if name in nr else None
@@ -650,21 +679,10 @@ def build_table(
             "≥ 2x",
             verdict(r >= 2, f"{r:.2f}x"),
         )
-    if ours:
-        r = ours / floor_ns
-        t.add(
-            "RK4-50 value+gradient against the floor",
-            fmt_t(ours),
-            f"hand-written floor {fmt_t(floor_ns)}",
-            f"{r:.2f}x the floor",
-            "≤ 1.5x",
-            verdict(r <= 1.5, f"{r:.2f}x; needs {r / 1.5:.2f}x less time"),
-        )
     # 2b. The same with each call's input depending on the previous call's output, as in a
     # solver (no overlap of consecutive calls in the processor).
     ours = ns("BM_Rk4SweepChained/x0:0")
     gen_c = ns("BM_CasadiGeneratedRk4Chained/x0:0")
-    floor_chained = ns("BM_FloorRk4Chained/x0:0")
     if ours and gen_c:
         add_speedup(
             t,
@@ -676,16 +694,21 @@ def build_table(
             2,
             digits=2,
         )
-    if ours and floor_chained:
-        r = ours / floor_chained
-        t.add(
-            "  same, against the floor (dependent calls)",
-            fmt_t(ours),
-            f"hand-written floor {fmt_t(floor_chained)}",
-            f"{r:.2f}x the floor",
-            "≤ 1.5x",
-            verdict(r <= 1.5, f"{r:.2f}x; needs {r / 1.5:.2f}x less time"),
-        )
+    # 2c. Against the floor in the same mode: the default (forward mode, for this problem) against
+    # the floor's forward mode, Rk4Gradient::kAdjoint against the floor's adjoint.
+    for what, name, floor_name, own_name in FLOOR_ROWS:
+        ours = ns(name)
+        fl = nr.get(floor_name, fr.get(own_name, {})).get("cpu_ns")
+        if ours and fl:
+            r = ours / fl
+            t.add(
+                what,
+                fmt_t(ours),
+                f"hand-written floor {fmt_t(fl)}",
+                f"{r:.2f}x the floor",
+                "≤ 1.5x",
+                verdict(r <= 1.5, f"{r:.2f}x; needs {r / 1.5:.2f}x less time"),
+            )
     # 3. Cold solve and 4. online tick, per state (SOLVE_ROWS).
     solves = cas["solves"] if cas else {}
     for spec in SOLVE_ROWS:
@@ -1288,34 +1311,52 @@ def notes(
         if profiled:
             out += ["```", profile, "```", ""]
     rk = cpu("BM_Rk4Sweep/steps:50/x0:0")
-    fl = nr.get("BM_FloorRk4/x0:0", floor["rows"].get("BM_FloorRk4ValueGrad/A/50", {})).get(
-        "cpu_ns"
-    )
+    own_rows = floor["rows"]
+
+    def floor_cpu(in_process: str, own: str) -> float | None:
+        return nr.get(in_process, own_rows.get(own, {})).get("cpu_ns")
+
+    fl = floor_cpu("BM_FloorRk4Tangent/x0:0", "BM_FloorRk4TangentValueGrad/A/50")
+    fl_adjoint = floor_cpu("BM_FloorRk4/x0:0", "BM_FloorRk4ValueGrad/A/50")
     gen_c = nr.get("BM_CasadiGeneratedRk4/x0:0", {}).get(
         "cpu_ns", ev.get("rk4_value_grad_generated_c_loop")
     )
     rk_chained = cpu("BM_Rk4SweepChained/x0:0")
-    fl_chained = cpu("BM_FloorRk4Chained/x0:0")
+    fl_chained = cpu("BM_FloorRk4TangentChained/x0:0")
     gen_chained = cpu("BM_CasadiGeneratedRk4Chained/x0:0")
+    rk_adjoint = cpu("BM_Rk4SweepAdjoint/x0:0/chained:0")
     if rk and fl:
         text = (
-            f"- **RK4 sweep.** nidmpc's Rk4Sweep takes {fmt_t(rk)} against the hand-written"
-            f" floor's {fmt_t(fl)} for back-to-back independent calls. Both are bound by the"
-            " chain of dependent operations from one RK4 stage to the next (each of the 200"
-            " stages needs sin and cos of its θ, and the next stage's θ needs this stage's w)"
-            " and by how many instructions a stage takes: about 330 for nidmpc's, forward and"
-            " backward, a third of them in sin and cos (callgrind, measured once). Both compute"
+            f"- **RK4 sweep.** For the paper's problem (one parameter, and a stage_tangent)"
+            " Rk4Sweep computes the gradient in forward mode (Rk4Gradient::kAuto picks"
+            " kTangent): the tangents of x along l and Δt, both in one SIMD register, are"
+            " carried beside the forward pass and nothing is stored, where the adjoint stores"
+            " every stage and runs a second, serial pass backward. Both give the derivative of"
+            f" the same discrete J to rounding. It takes {fmt_t(rk)} against the hand-written"
+            f" floor's forward mode at {fmt_t(fl)} for back-to-back independent calls"
+        )
+        if rk_adjoint and fl_adjoint:
+            text += (
+                f"; with Rk4Gradient::kAdjoint it takes {fmt_t(rk_adjoint)} against the"
+                f" floor's adjoint at {fmt_t(fl_adjoint)}"
+            )
+        text += (
+            ". Both modes are bound by the chain of dependent operations from one RK4 stage to"
+            " the next (each of the 200 stages needs sin and cos of its θ, and the next stage's"
+            " θ needs this stage's w) and by how many instructions a stage takes (callgrind,"
+            " measured once: about 330 per stage for the adjoint, forward and backward, and"
+            " about 330 for the forward mode, a third of them in sin and cos; the forward"
+            " mode's run beside the chain instead of after it). nidmpc and the floor compute"
             " sin and cos with nidmpc's inline sin_cos (detail/sin_cos.hpp: FreeBSD's kernels"
             " after a Cody-Waite reduction, within 2^-52 of libm's), where CasADi's C calls"
             " libm's (about 110 instructions, around which the compiler saves and reloads every"
             " live floating-point register), keep the work vectors in locals (which the"
-            " compiler can hold in registers) and keep 1/l"
+            " compiler can hold in registers), unroll the four stages of a step, and keep 1/l"
             " and the reference's phase off that chain. For independent calls the processor"
-            " overlaps the next call's"
-            " forward pass with the previous backward pass, by an amount that depends on how"
-            " the compiler laid out each loop; a solver's sweeps wait for each other, so the"
-            " *Chained benchmarks, whose calls depend on the previous result, show the latency a"
-            " solver sees"
+            " overlaps the next call's start with the end of the previous one, by an amount"
+            " that depends on how the compiler laid out each loop; a solver's sweeps wait for"
+            " each other, so the *Chained benchmarks, whose calls depend on the previous"
+            " result, show the latency a solver sees"
         )
         if rk_chained and fl_chained:
             text += (
@@ -1335,21 +1376,26 @@ def notes(
                 f" {runs - 1} of the RK4 rows alone); per run, CasADi's C took this many times"
                 f" nidmpc's time: {spread}."
             )
-        own = floor["rows"].get("BM_FloorRk4ValueGrad/A/50", {}).get("cpu_ns")
-        own_chained = floor["rows"].get("BM_FloorRk4ValueGradChained/A/50", {}).get("cpu_ns")
+        own = own_rows.get("BM_FloorRk4TangentValueGrad/A/50", {}).get("cpu_ns")
+        own_chained = own_rows.get("BM_FloorRk4TangentValueGradChained/A/50", {}).get("cpu_ns")
         if own and own_chained:
             text += (
                 f" The floor's own binary (bench_floor_rk4) gives {fmt_t(own)} for independent"
-                f" calls and {fmt_t(own_chained)} for dependent ones: the same source, compiled"
-                " into another binary, overlaps independent calls by another amount, which is why"
-                " the ratios are taken against the floor timed in the same process."
+                f" calls and {fmt_t(own_chained)} for dependent ones in forward mode: the same"
+                " source, compiled into another binary, overlaps independent calls by another"
+                " amount, which is why the ratios are taken against the floor timed in the same"
+                " process."
             )
         if gen_c:
             text += (
                 f" CasADi's generated C, called from C, takes {fmt_t(gen_c)}, {gen_c / fl:.2f}x"
-                " the floor: gcc -O3 on CasADi's straight-line SX code comes close to the"
-                f" hand-written sweep. 2x faster than it means {fmt_t(gen_c / 2)}, which is"
-                f" {gen_c / 2 / fl:.2f}x the floor's time"
+                " the floor's forward mode"
+            )
+            if fl_adjoint:
+                text += f" and {gen_c / fl_adjoint:.2f}x its adjoint"
+            text += (
+                f". 2x faster than it means {fmt_t(gen_c / 2)}, which is"
+                f" {gen_c / 2 / fl:.2f}x the floor's forward mode"
             )
             text += (
                 ": below the floor, so no RK4-50 backend doing the floor's work can meet that"
@@ -1360,25 +1406,22 @@ def notes(
             value_only = cpu("BM_Rk4SweepValue/x0:0")
             if value_only:
                 text += (
-                    f" The forward pass alone (evaluate_cost, nothing recorded) takes"
-                    f" {fmt_t(value_only)} (independent calls), {value_only / (gen_c / 2):.2f}x"
-                    " that budget"
-                    + (
-                        f", which leaves {fmt_t(gen_c / 2 - value_only)} for all of the"
-                        f" gradient's work against the {fmt_t(rk - value_only)} that recording"
-                        " the stages and the backward pass add now"
-                        if value_only < gen_c / 2
-                        else " before any of the gradient's work"
+                    f" The forward pass alone (evaluate_cost) takes {fmt_t(value_only)}"
+                    f" (independent calls), {value_only / (gen_c / 2):.2f}x that budget; the"
+                    f" forward mode adds {fmt_t(rk - value_only)} to it for the gradient"
+                )
+                if rk_adjoint:
+                    text += (
+                        ", where recording the stages and the adjoint add"
+                        f" {fmt_t(rk_adjoint - value_only)}"
                     )
-                    + "; no gradient built on this forward pass, not even a forward-mode one"
-                    " running beside the forward chain instead of after it, can take less than"
-                    " the forward pass itself. Of a prototype specialised to this problem and its"
-                    " ellipse reference (its own binary), the library took the inline sin and"
-                    " cos; it did not take the reference's time terms by a rotation recurrence"
-                    " (they drift from the exact ones by about 1e-16 per half step) or a"
-                    " reassociation of θ's stage update inside the sweep (it crosses the line"
-                    " between the problem and the sweep, whose stage interface stays generic)."
-                    " The prototype with all three reached 0.42-0.46x CasADi's C, on one day."
+                text += (
+                    ". Of a prototype specialised to this problem and its ellipse reference (its"
+                    " own binary), the library took the inline sin and cos and the forward mode;"
+                    " it did not take the reference's time terms by a rotation recurrence (they"
+                    " drift from the exact ones by about 1e-16 per half step) or a reassociation"
+                    " of θ's stage update inside the sweep (it crosses the line between the"
+                    " problem and the sweep, whose stage interface stays generic)."
                 )
             text += (
                 " Against CasADi's generated C called from Python"

@@ -362,7 +362,7 @@ void bind_solvers(py::module_& m) {
            py::arg("atol") = 1e-9, py::arg("cvodes_method") = CvodesMethod::kAdams,
            py::arg("max_steps") = 20000,
            "backend 'cvodes' (adaptive, tolerances rtol/atol) or 'rk4' (rk4_steps fixed steps, "
-           "exact discrete adjoint, allocation-free).")
+           "exact derivative of the discrete cost, allocation-free).")
       .def(
           "evaluate",
           [](PySolver& s, const Eigen::VectorXd& x0, double t0, const py::handle& p, double dt) {

@@ -425,7 +425,7 @@ class Solver:
     """
     def __init__(self, problem: typing.Any, settings: SolverSettings = ..., *, backend: str = 'cvodes', rk4_steps: typing.SupportsInt | typing.SupportsIndex = 50, rtol: typing.SupportsFloat | typing.SupportsIndex = 1e-06, atol: typing.SupportsFloat | typing.SupportsIndex = 1e-09, cvodes_method: CvodesMethod = CvodesMethod.adams, max_steps: typing.SupportsInt | typing.SupportsIndex = 20000) -> None:
         """
-        backend 'cvodes' (adaptive, tolerances rtol/atol) or 'rk4' (rk4_steps fixed steps, exact discrete adjoint, allocation-free).
+        backend 'cvodes' (adaptive, tolerances rtol/atol) or 'rk4' (rk4_steps fixed steps, exact derivative of the discrete cost, allocation-free).
         """
     def __repr__(self) -> str:
         ...
