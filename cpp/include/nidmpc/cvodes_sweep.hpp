@@ -73,6 +73,9 @@ using NonlinearSolverPtr =
 // serial module factors it (a = ±b), and its other special cases (a or b = ±1) round the same.
 // N_VClone copies the table, so every vector CVODES clones from these inherits the kernels; the
 // data layout stays N_Vector_Serial's, so N_VGetArrayPointer and the serial constructors apply.
+// A vector of 1 to kMaxFixedLength components gets kernels compiled for its length (straight-line
+// code: a loop over a run-time length of 3 costs more in its checks than in its arithmetic);
+// longer ones get the same kernels over a run-time length.
 // The library is compiled with the user's flags: contraction of a x + b y into a fused
 // multiply-add (GCC's default with -march=native or -mfma, Clang's within an expression) would
 // round differently from the serial module, so it is switched off for these functions.
@@ -85,7 +88,8 @@ using NonlinearSolverPtr =
 #else
 #define NIDMPC_NO_FP_CONTRACT
 #endif
-struct SmallVectorKernels {
+template <int N>  // the vectors' length, or 0 for any length (read from the vector)
+struct SizedVectorKernels {
   static void install(N_Vector v) {
     N_Vector_Ops ops = v->ops;
     ops->nvlinearsum = &linear_sum;
@@ -106,7 +110,7 @@ struct SmallVectorKernels {
   }
 
   static sunrealtype* data(N_Vector v) { return NV_DATA_S(v); }
-  static sunindextype size(N_Vector v) { return NV_LENGTH_S(v); }
+  static sunindextype size(N_Vector v) { return N > 0 ? N : NV_LENGTH_S(v); }
 
   // z = a x + b y.
   static void linear_sum(sunrealtype a, N_Vector x, sunrealtype b, N_Vector y, N_Vector z) {
@@ -114,13 +118,15 @@ struct SmallVectorKernels {
     const sunindextype n = size(z);
     const sunrealtype *xd = data(x), *yd = data(y);
     sunrealtype* zd = data(z);
-    if (a == -1.0 && b == 1.0) {
-      // The serial module's y - x (not -(x - y)): +0, not -0, where x = y.
-      for (sunindextype i = 0; i < n; ++i) zd[i] = yd[i] - xd[i];
-    } else if (a == b) {
+    if (a == b) {  // the most frequent: CVODES's prediction sums with a = b = 1
       for (sunindextype i = 0; i < n; ++i) zd[i] = a * (xd[i] + yd[i]);
     } else if (a == -b) {
-      for (sunindextype i = 0; i < n; ++i) zd[i] = a * (xd[i] - yd[i]);
+      if (a == -1.0) {
+        // The serial module's y - x (not -(x - y)): +0, not -0, where x = y.
+        for (sunindextype i = 0; i < n; ++i) zd[i] = yd[i] - xd[i];
+      } else {
+        for (sunindextype i = 0; i < n; ++i) zd[i] = a * (xd[i] - yd[i]);
+      }
     } else {
       for (sunindextype i = 0; i < n; ++i) zd[i] = a * xd[i] + b * yd[i];
     }
@@ -220,6 +226,25 @@ struct SmallVectorKernels {
   static int scale_vector_array(int nvec, sunrealtype* c, N_Vector* X, N_Vector* Z) {
     for (int i = 0; i < nvec; ++i) scale(c[i], X[i], Z[i]);
     return 0;
+  }
+};
+
+struct SmallVectorKernels {
+  static constexpr int kMaxFixedLength = 4;
+  /// Installs the kernels for v's length in v's operation table.
+  static void install(N_Vector v) {
+    switch (NV_LENGTH_S(v)) {
+      case 1:
+        return SizedVectorKernels<1>::install(v);
+      case 2:
+        return SizedVectorKernels<2>::install(v);
+      case 3:
+        return SizedVectorKernels<3>::install(v);
+      case 4:
+        return SizedVectorKernels<4>::install(v);
+      default:
+        return SizedVectorKernels<0>::install(v);
+    }
   }
 };
 #undef NIDMPC_NO_FP_CONTRACT
