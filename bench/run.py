@@ -567,7 +567,7 @@ FLOOR_ROWS = (
         "BM_FloorRk4TangentValueGrad/A/50",
     ),
     (
-        "  same, dependent calls",
+        "  same, forward mode, dependent calls",
         "BM_Rk4SweepChained/x0:0",
         "BM_FloorRk4TangentChained/x0:0",
         "BM_FloorRk4TangentValueGradChained/A/50",
@@ -579,7 +579,7 @@ FLOOR_ROWS = (
         "BM_FloorRk4ValueGrad/A/50",
     ),
     (
-        "  same, dependent calls",
+        "  same, Rk4Gradient::kAdjoint, dependent calls",
         "BM_Rk4SweepAdjoint/x0:0/chained:1",
         "BM_FloorRk4Chained/x0:0",
         "BM_FloorRk4ValueGradChained/A/50",
@@ -1271,8 +1271,10 @@ def notes(
             " dpkg-buildflags puts into CFLAGS, so all of CVODES runs as -O0 code (its"
             " disassembly keeps every argument and local on the stack). The sweep replaces the"
             " serial N_Vector module's operations with its own loops, compiled with the caller's"
-            " flags, which halved the time against that build; the rest of CVODES cannot be"
-            " replaced from outside the library."
+            " flags and, for vectors of 1 to 4 components, for their length (straight-line"
+            " code), which halved the time against that build; the rest of CVODES, including"
+            " the -O0 N_VLinearSum wrapper through which it calls those loops about 2000 times"
+            " per sweep, cannot be replaced from outside the library."
         )
         if cv_rel and rel:
             ours_printed = [ln for ln in rel["checks"] if ln.startswith("nidmpc sweeps")]
@@ -1346,9 +1348,9 @@ def notes(
             " θ needs this stage's w) and by how many instructions a stage takes (callgrind,"
             " measured once: about 330 per stage for the adjoint, forward and backward, and"
             " about 330 for the forward mode, a third of them in sin and cos; the forward"
-            " mode's run beside the chain instead of after it). nidmpc and the floor compute"
-            " sin and cos with nidmpc's inline sin_cos (detail/sin_cos.hpp: FreeBSD's kernels"
-            " after a Cody-Waite reduction, within 2^-52 of libm's), where CasADi's C calls"
+            " mode's products run beside the chain instead of after it). nidmpc and the floor"
+            " compute sin and cos with nidmpc's inline sin_cos (detail/sin_cos.hpp: FreeBSD's"
+            " kernels after a Cody-Waite reduction, within 2^-52 of libm's), where CasADi's C calls"
             " libm's (about 110 instructions, around which the compiler saves and reloads every"
             " live floating-point register), keep the work vectors in locals (which the"
             " compiler can hold in registers), unroll the four stages of a step, and keep 1/l"
