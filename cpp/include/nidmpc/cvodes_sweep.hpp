@@ -69,8 +69,9 @@ using NonlinearSolverPtr =
 // vector operations, and the serial module's dispatch (a generic wrapper, then special cases
 // through a second static call) costs several times the arithmetic; these are single loops.
 // Each computes what the serial module (or, for the fused operations, the generic fallback over
-// it) computes, with the same roundings: a x + b y is factored as a (x ± y) exactly when the
-// serial module factors it (a = ±b), and its other special cases (a or b = ±1) round the same.
+// it) computes, with the same roundings and the same signs of zero: a x + b y is factored as
+// a (x ± y) where the serial module factors it (a = ±b, except a = b = -1 and a = -b = -1, which
+// it computes as (-y) - x and y - x), and its other special cases (a or b = ±1) round the same.
 // N_VClone copies the table, so every vector CVODES clones from these inherits the kernels; the
 // data layout stays N_Vector_Serial's, so N_VGetArrayPointer and the serial constructors apply.
 // A vector of 1 to kMaxFixedLength components gets kernels compiled for its length (straight-line
@@ -119,7 +120,12 @@ struct SizedVectorKernels {
     const sunrealtype *xd = data(x), *yd = data(y);
     sunrealtype* zd = data(z);
     if (a == b) {  // the most frequent: CVODES's prediction sums with a = b = 1
-      for (sunindextype i = 0; i < n; ++i) zd[i] = a * (xd[i] + yd[i]);
+      if (a == -1.0) {
+        // The serial module's (-y) - x (not -(x + y)): +0, not -0, where x = -y.
+        for (sunindextype i = 0; i < n; ++i) zd[i] = -yd[i] - xd[i];
+      } else {
+        for (sunindextype i = 0; i < n; ++i) zd[i] = a * (xd[i] + yd[i]);
+      }
     } else if (a == -b) {
       if (a == -1.0) {
         // The serial module's y - x (not -(x - y)): +0, not -0, where x = y.

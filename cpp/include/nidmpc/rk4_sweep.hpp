@@ -16,8 +16,8 @@ namespace nidmpc {
 /// How Rk4Sweep::evaluate computes the gradient. Both give the derivative of the same discrete J,
 /// to rounding.
 enum class Rk4Gradient {
-  /// kTangent when the problem declares stage_tangent and has m + 1 <= 2 decision variables
-  /// (the paper's problem: l and Δt), else kAdjoint.
+  /// kTangent when the problem declares stage_tangent and has at most one parameter (the paper's
+  /// problem: l, and Δt), else kAdjoint.
   kAuto,
   /// Reverse mode: the forward pass stores each stage, the backward pass runs the discrete
   /// adjoint. One vector-Jacobian product per stage whatever m is.
@@ -55,12 +55,12 @@ class Rk4Sweep {
   /// Most steps a sweep may take (with kAdjoint its stage storage grows linearly with them).
   static constexpr int kMaxSteps = 1000000;
 
-  /// What kAuto resolves to for this problem type.
-  static constexpr Rk4Gradient kAutoGradient = HasStageTangent<Problem>::value &&
-                                                       Types::kParamDim != Eigen::Dynamic &&
-                                                       Types::kParamDim + 1 <= 2
-                                                   ? Rk4Gradient::kTangent
-                                                   : Rk4Gradient::kAdjoint;
+  /// What kAuto resolves to for this problem type: kTangent with stage_tangent and at most one
+  /// parameter (fixed at compile time), else kAdjoint.
+  static constexpr Rk4Gradient kAutoGradient =
+      HasStageTangent<Problem>::value && Types::kParamDim != Eigen::Dynamic && Types::kParamDim <= 1
+          ? Rk4Gradient::kTangent
+          : Rk4Gradient::kAdjoint;
 
   /// steps >= 1: number of RK4 steps over the horizon.
   Rk4Sweep(const Problem& problem, int steps, Rk4Gradient gradient = Rk4Gradient::kAuto)
@@ -70,6 +70,10 @@ class Rk4Sweep {
     if (steps < 1 || steps > kMaxSteps) {
       detail::throw_invalid("steps", std::to_string(steps),
                             "an integer in [1, " + std::to_string(kMaxSteps) + "]");
+    }
+    if (gradient_ != Rk4Gradient::kAdjoint && gradient_ != Rk4Gradient::kTangent) {
+      detail::throw_invalid("gradient", std::to_string(static_cast<int>(gradient)),
+                            "Rk4Gradient::kAuto, kAdjoint or kTangent");
     }
     const int n = problem.state_dim(), m = problem.param_dim();
     if (gradient_ == Rk4Gradient::kAdjoint) {
@@ -245,19 +249,29 @@ class Rk4Sweep {
       typename Problem::StageData data;
       problem_.dynamics(x, p, time, f, cost, data);
       problem_.stage_tangent(data, p, dx, dtime, df, dcost);
+    } else if constexpr (kFixedDerivs) {
+      Derivs d;
+      tangent_from_derivatives(x, p, time, dtime, dx, f, cost, df, dcost, d);
     } else {
-      const int m = problem_.param_dim();
-      WorkDerivs d(derivs_);
-      problem_.derivatives(x, p, time, d);
-      f = d.f;
-      cost = d.running_cost;
-      df.noalias() = d.df_dx * dx;
-      df.leftCols(m) += d.df_dp;
-      df.col(m) += dtime * d.df_dt;
-      dcost.noalias() = dx.transpose() * d.dcost_dx;
-      dcost.head(m) += d.dcost_dp;
-      dcost(m) += dtime * d.dcost_dt;
+      tangent_from_derivatives(x, p, time, dtime, dx, f, cost, df, dcost, derivs_);
     }
+  }
+
+  // The same from the problem's full derivatives (into d). The products are coefficient-wise
+  // (lazyProduct): Eigen's blocked product would take a heap workspace for large n and m.
+  void tangent_from_derivatives(const State& x, const Param& p, const Time& time, double dtime,
+                                const Tangents& dx, State& f, double& cost, Tangents& df,
+                                Decision& dcost, Derivs& d) const {
+    const int m = problem_.param_dim();
+    problem_.derivatives(x, p, time, d);
+    f = d.f;
+    cost = d.running_cost;
+    df.noalias() = d.df_dx.lazyProduct(dx);
+    df.leftCols(m) += d.df_dp;
+    df.col(m) += dtime * d.df_dt;
+    dcost.noalias() = dx.transpose().lazyProduct(d.dcost_dx);
+    dcost.head(m) += d.dcost_dp;
+    dcost(m) += dtime * d.dcost_dt;
   }
 
   static constexpr double kC[4] = {0.0, 0.5, 0.5, 1.0};
@@ -276,9 +290,8 @@ class Rk4Sweep {
   using TangentSlopes = std::array<Tangents, 4>;
   using WorkTangentSlopes = std::conditional_t<Tangents::SizeAtCompileTime != Eigen::Dynamic,
                                                TangentSlopes, TangentSlopes&>;
-  using WorkDerivs =
-      std::conditional_t<Types::kStateDim != Eigen::Dynamic && Types::kParamDim != Eigen::Dynamic,
-                         Derivs, Derivs&>;
+  static constexpr bool kFixedDerivs =
+      Types::kStateDim != Eigen::Dynamic && Types::kParamDim != Eigen::Dynamic;
 
   void record(const State& x, const Param& p, const Time& time, Stage& stage) const {
     if constexpr (HasStageAdjoint<Problem>::value) {

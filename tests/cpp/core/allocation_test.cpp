@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <cmath>
 #include <cstdlib>
 #include <new>
 
@@ -85,6 +86,55 @@ TEST(Rk4Sweep, MakesNoHeapAllocationPerCallWithDynamicSizes) {
     EXPECT_EQ(again.grad_dt, first.grad_dt);
     EXPECT_GT(sink, 0.0);
   }
+}
+
+// f = -x + B p cos t and L = x.x + p.p with n = 300 states and m = 16 parameters, dynamic sizes:
+// large enough that an Eigen blocked product of the n x n Jacobian with the n x (m + 1) tangents
+// would take its workspace from the heap.
+struct WideLinearProblem {
+  static constexpr int kStateDim = Eigen::Dynamic;
+  static constexpr int kParamDim = Eigen::Dynamic;
+  using Types = nidmpc::ProblemTypes<Eigen::Dynamic, Eigen::Dynamic>;
+  static constexpr int kN = 300, kM = 16;
+  Eigen::MatrixXd b = Eigen::MatrixXd::Constant(kN, kM, 0.01);
+  int state_dim() const { return kN; }
+  int param_dim() const { return kM; }
+  void check_parameters(const Eigen::VectorXd&) const {}
+  void dynamics(const Eigen::VectorXd& x, const Eigen::VectorXd& p, double t, Eigen::VectorXd& f,
+                double& cost) const {
+    f.noalias() = b * p;
+    f *= std::cos(t);
+    f -= x;
+    cost = x.squaredNorm() + p.squaredNorm();
+  }
+  void derivatives(const Eigen::VectorXd& x, const Eigen::VectorXd& p, double t,
+                   Types::Derivs& d) const {
+    dynamics(x, p, t, d.f, d.running_cost);
+    d.df_dx.setZero();
+    d.df_dx.diagonal().setConstant(-1.0);
+    d.df_dp = std::cos(t) * b;
+    d.df_dt.noalias() = b * p;
+    d.df_dt *= -std::sin(t);
+    d.dcost_dx = 2.0 * x;
+    d.dcost_dp = 2.0 * p;
+    d.dcost_dt = 0.0;
+  }
+  double horizon_cost(double dt) const { return 1.0 / dt; }
+  double horizon_cost_derivative(double dt) const { return -1.0 / (dt * dt); }
+};
+
+TEST(Rk4Sweep, TangentFromFullDerivativesMakesNoHeapAllocationAtLargeSizes) {
+  const WideLinearProblem problem;
+  Rk4Sweep<WideLinearProblem> sweep(problem, 4, Rk4Gradient::kTangent);
+  const Eigen::VectorXd x0 = Eigen::VectorXd::LinSpaced(WideLinearProblem::kN, -1.0, 1.0);
+  const Eigen::VectorXd p = Eigen::VectorXd::LinSpaced(WideLinearProblem::kM, 0.1, 0.4);
+  sweep.evaluate(x0, 0.0, p, 1.0);  // warm-up
+  const long before = g_allocations.load();
+  Eigen::internal::set_is_malloc_allowed(false);
+  const auto& r = sweep.evaluate(x0, 0.5, p, 1.0);
+  Eigen::internal::set_is_malloc_allowed(true);
+  EXPECT_EQ(g_allocations.load() - before, 0);
+  EXPECT_TRUE(r.grad_p.allFinite());
 }
 
 TEST(Solver, OnlineStepWithRk4MakesNoHeapAllocation) {

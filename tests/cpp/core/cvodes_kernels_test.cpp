@@ -44,8 +44,10 @@ struct Vectors {
 constexpr int kLengths[] = {1, 2, 3, 4, 5};
 static_assert(nidmpc::detail::SmallVectorKernels::kMaxFixedLength == 4);
 const std::vector<double> kX = {0.3, -1.7, 2.0 / 3.0, -1e-3, 4.25};
-// x_0 = y_0 and x_3 = y_3, so that the sign of a zero difference is checked too.
+// x_0 = y_0 and x_3 = y_3, so that the sign of a zero difference is checked too; in kMinusX,
+// x_0 = -y_0 and x_4 = -y_4, for the sign of a zero sum.
 const std::vector<double> kY = {0.3, 5.5, -0.1, -1e-3, -7.0};
+const std::vector<double> kMinusX = {-0.3, 5.5, -0.1, 1.0, -4.25};
 const std::vector<double> kW = {1e6 / 3.0, 0.9, 1.0 / 11.0, 2.0, 1e-4};
 const std::vector<double> kFill = {9, 9, 9, 9, 9};
 
@@ -57,23 +59,26 @@ bool identical(N_Vector a, N_Vector b) {
 
 // Runs op(x, y, z) on serial vectors and on kernel vectors, with z separate, z = x and z = y.
 void expect_same(const std::function<void(N_Vector, N_Vector, N_Vector)>& op) {
-  for (int n : kLengths) {
-    for (int alias = 0; alias < 3; ++alias) {
-      Vectors v(n);
-      N_Vector out[2];
-      for (int k = 0; k < 2; ++k) {
-        N_Vector x = v.make(k == 1, kX), y = v.make(k == 1, kY), z = v.make(k == 1, kFill);
-        N_Vector target = alias == 0 ? z : alias == 1 ? x : y;
-        op(x, y, target);
-        out[k] = target;
+  for (const std::vector<double>* ys : {&kY, &kMinusX}) {
+    for (int n : kLengths) {
+      for (int alias = 0; alias < 3; ++alias) {
+        Vectors v(n);
+        N_Vector out[2];
+        for (int k = 0; k < 2; ++k) {
+          N_Vector x = v.make(k == 1, kX), y = v.make(k == 1, *ys), z = v.make(k == 1, kFill);
+          N_Vector target = alias == 0 ? z : alias == 1 ? x : y;
+          op(x, y, target);
+          out[k] = target;
+        }
+        EXPECT_TRUE(identical(out[0], out[1])) << "y " << (ys == &kY ? "kY" : "kMinusX")
+                                               << ", length " << n << ", alias case " << alias;
       }
-      EXPECT_TRUE(identical(out[0], out[1])) << "length " << n << ", alias case " << alias;
     }
   }
 }
 
 TEST(SmallVectorKernels, LinearSumMatchesTheSerialModuleInEverySpecialCase) {
-  const double coefficients[] = {1.0, -1.0, 0.0, 0.25, -0.25, 3.0 / 7.0, -2.5};
+  const double coefficients[] = {1.0, -1.0, 0.0, -0.0, 0.25, -0.25, 3.0 / 7.0, -2.5};
   for (double a : coefficients) {
     for (double b : coefficients) {
       SCOPED_TRACE(::testing::Message() << "a=" << a << " b=" << b);

@@ -157,6 +157,9 @@ TEST(Rk4Sweep, TangentAndAdjointGiveTheSameGradient) {
   const DynamicOscillator dynamic_oscillator;
   expect_modes_agree(dynamic_oscillator, 40, Eigen::VectorXd(Eigen::Vector2d(1.0, -0.5)), 0.4,
                      Eigen::VectorXd(Eigen::Vector2d(2.0, 0.3)), 2.5);
+  // ∂t f and ∂t L from a time-dependent reference, through the full derivatives.
+  const nidmpc::AutoDiffProblem<nidmpc::testing::TrackingModel> tracking;
+  expect_modes_agree(tracking, 50, kPoseA, 7.3, param(0.1), 1.0);
   const nidmpc::testing::DecayProblem<5, 1> decay;
   expect_modes_agree(decay, 13, Eigen::Matrix<double, 5, 1>::LinSpaced(5, -0.3, 0.5), 0.1,
                      param(0.7), 2.0);
@@ -171,6 +174,7 @@ TEST(Rk4Sweep, AutoPicksTheTangentForOneParameterWithAStageTangent) {
   const Paper problem = paper_problem();
   EXPECT_EQ(Rk4Sweep<Paper>(problem, 10).gradient(), Rk4Gradient::kTangent);
   EXPECT_EQ(Rk4Sweep<Paper>(problem, 10, Rk4Gradient::kAdjoint).gradient(), Rk4Gradient::kAdjoint);
+  EXPECT_THROW(Rk4Sweep<Paper>(problem, 10, static_cast<Rk4Gradient>(7)), std::invalid_argument);
 }
 
 TEST(Rk4Sweep, CostConvergesToTheCvodesCostAtFourthOrder) {
