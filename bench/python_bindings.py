@@ -4,7 +4,9 @@
   tick, and steps until converged), against the 0.033 s control period;
 * the same call for N = 1 to 10000 robots;
 * single-robot call overhead: Solver.evaluate and Solver.step from Python, to be set against the
-  C++ figures of the same run (bench/run.py takes the difference).
+  C++ figures of the same run (bench/run.py takes the difference); and, in this process, the
+  Python call of one robot's online step against the same step made by C++ (FleetSolver's loop,
+  per robot), in alternating rounds, so that both see the same phase of a noisy machine.
 
 Run: PYTHONPATH=python python bench/python_bindings.py [--out bench/out/python_bindings.json]
 """
@@ -85,6 +87,37 @@ def fleet_tick_ns(
     }
 
 
+def overhead_rounds(nidmpc: Any, rounds: int, reps: int, robots: int = 100) -> dict[str, Any]:
+    """What a call from Python adds to the C++ call, both in this process, in alternating rounds:
+    Solver.step(max_iterations=0) of one robot from Python (one RK4-50 value and gradient at its
+    last solution), and the same step of each of `robots` identical robots inside one
+    FleetSolver.step, whose loop over the robots is C++ (its time divided by `robots`). The
+    overhead is the median over rounds of each round's difference."""
+    problem = nidmpc.TrackingProblem(nidmpc.RobotProfile.gritsbot(), beta=0.01)
+    x_a = np.array([0.4, 0.0, math.pi / 2])
+    solver = nidmpc.Solver(problem, settings(nidmpc), backend="rk4", rk4_steps=50)
+    solver.solve(x_a, 0.0, 0.1, 1.0)
+    fleet = nidmpc.FleetSolver(problem, settings(nidmpc), count=robots, backend="rk4", rk4_steps=50)
+    poses = np.tile(x_a, (robots, 1))
+    fleet.solve(poses, 0.0, l0=0.1, dt0=1.0)
+    python_ns, cpp_ns = [], []
+    for _ in range(rounds):
+        python_ns.append(median_ns(lambda: solver.step(x_a, 0.0, max_iterations=0), reps, 20).cpu)
+        fleet_ns = median_ns(lambda: fleet.step(poses, 0.0, max_iterations=0), reps // 10, 1).cpu
+        cpp_ns.append(fleet_ns / robots)
+    return {
+        "python_ns": statistics.median(python_ns),
+        "cpp_ns": statistics.median(cpp_ns),
+        "overhead_ns": statistics.median(p - c for p, c in zip(python_ns, cpp_ns)),
+        "overhead_range_ns": [
+            min(p - c for p, c in zip(python_ns, cpp_ns)),
+            max(p - c for p, c in zip(python_ns, cpp_ns)),
+        ],
+        "rounds": rounds,
+        "robots": robots,
+    }
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=HERE / "out" / "python_bindings.json")
@@ -117,6 +150,13 @@ def main() -> int:
         )
     out["single_ns"] = single
     out["single_wall_ns"] = single_wall
+    out["overhead"] = overhead_rounds(nidmpc, 3 if args.quick else 9, reps)
+    print(
+        "Python step against the same step from C++, alternating rounds (median):",
+        f"{out['overhead']['python_ns'] / 1e3:.2f} us against"
+        f" {out['overhead']['cpp_ns'] / 1e3:.2f} us per robot,"
+        f" +{out['overhead']['overhead_ns'] / 1e3:.2f} us",
+    )
     print("single robot from Python (median):", {k: f"{v / 1e3:.2f} us" for k, v in single.items()})
 
     ticks = 10 if args.quick else 30

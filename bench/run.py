@@ -766,17 +766,30 @@ def build_table(
                 "≤ 1 period",
                 verdict(f <= PERIOD * 1e9, f"{f / (PERIOD * 1e9):.2f} periods"),
             )
+        over = py.get("overhead")
+        if over:
+            d = over["overhead_ns"]
+            t.add(
+                "Python single-robot call overhead (online step, RK4-50, same process)",
+                fmt_t(over["python_ns"]),
+                f"the same step from C++ (FleetSolver's loop, per robot) {fmt_t(over['cpp_ns'])},"
+                f" {over['rounds']} alternating rounds",
+                f"{d / 1e3:+.1f} µs",
+                "≤ +5 µs",
+                verdict(d <= 5e3, f"{d / 1e3:+.1f} µs"),
+            )
         ours = ns("BM_Rk4Sweep/steps:50/x0:0")
         p_ns = py["single_ns"]["rk4_evaluate"]
         if ours:
             d = p_ns - ours
             t.add(
-                "Python single-robot call overhead (RK4-50 evaluate)",
+                "  same, Python evaluate against bench_nidmpc's C++ sweep (another process and"
+                " time)",
                 fmt_t(p_ns),
                 f"C++ Rk4Sweep::evaluate {fmt_t(ours)}",
                 f"{d / 1e3:+.1f} µs",
-                "≤ +5 µs",
-                verdict(d <= 5e3, f"{d / 1e3:+.1f} µs"),
+                "≤ +5 µs" if not over else "(for information)",
+                verdict(d <= 5e3, f"{d / 1e3:+.1f} µs") if not over else "n/a",
             )
         ours = ns("BM_CvodesSweep/x0:0")
         p_ns = py["single_ns"]["cvodes_evaluate"]
