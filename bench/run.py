@@ -1534,7 +1534,8 @@ def notes(
     n100 = cpu("BM_StateDimRk4/n:100")
     if n100:
         out += [
-            "- **State dimension.** Rk4Sweep keeps dense ∂f/∂x for each of the 200 stages"
+            "- **State dimension.** With the adjoint (kAuto's choice for this chain, which has no"
+            " stage_tangent), Rk4Sweep keeps dense ∂f/∂x for each of the 200 stages"
             " (n² doubles each: 16 MB at n = 100) and multiplies with it, so its time grows"
             f" like n² to n³ ({fmt_t(n100)} at n = 100, where CVODES, which forms products with"
             " the Jacobian only at its own steps, overtakes it). The chain here has no stage"
