@@ -213,14 +213,33 @@ void verify() {
 
 // ---- value and gradient -------------------------------------------------------------------
 
-void BM_Rk4Sweep(benchmark::State& st) {
-  Rk4 sweep(problem(), static_cast<int>(st.range(0)));
-  const State x0 = state_of(static_cast<int>(st.range(1)));
-  const Param p = param(0.1);
+// The *Chained benchmarks make each call's l depend on the previous call's gradient (l = 0.1 +
+// 0 * dJ/ddt, so the value stays 0.1), as in a solver, where every sweep waits for the one
+// before. Back-to-back independent calls let the processor start the next sweep's forward pass
+// while the previous backward pass is still running, which flatters code with long dependency
+// chains and differs between implementations; a solver never sees that overlap.
+constexpr double kChainL = 0.1;
+
+// One Rk4Sweep value and gradient per iteration from state x0 (l = 0.1, dt = 1).
+void time_rk4_sweep(benchmark::State& st, int steps, int x0, nidmpc::Rk4Gradient gradient,
+                    bool chained) {
+  Rk4 sweep(problem(), steps, gradient);
+  const State x = state_of(x0);
+  Param p = param(kChainL);
   for (auto _ : st) {
-    const auto& r = sweep.evaluate(x0, 0.0, p, 1.0);
-    benchmark::DoNotOptimize(r.cost);
+    const auto& r = sweep.evaluate(x, 0.0, p, 1.0);
+    if (chained) {
+      p(0) = kChainL + 0.0 * r.grad_dt;
+    } else {
+      benchmark::DoNotOptimize(r.cost);
+    }
   }
+  benchmark::DoNotOptimize(p);
+}
+
+void BM_Rk4Sweep(benchmark::State& st) {
+  time_rk4_sweep(st, static_cast<int>(st.range(0)), static_cast<int>(st.range(1)),
+                 nidmpc::Rk4Gradient::kAuto, false);
 }
 BENCHMARK(BM_Rk4Sweep)->ArgNames({"steps", "x0"})->Args({kRk4Steps, 0})->Args({kRk4Steps, 1});
 
@@ -234,41 +253,16 @@ void BM_Rk4SweepValue(benchmark::State& st) {
 }
 BENCHMARK(BM_Rk4SweepValue)->ArgNames({"x0"})->Arg(0);
 
-// The *Chained benchmarks make each call's l depend on the previous call's gradient (l = 0.1 +
-// 0 * dJ/ddt, so the value stays 0.1), as in a solver, where every sweep waits for the one
-// before. Back-to-back independent calls let the processor start the next sweep's forward pass
-// while the previous backward pass is still running, which flatters code with long dependency
-// chains and differs between implementations; a solver never sees that overlap.
-constexpr double kChainL = 0.1;
-
 void BM_Rk4SweepChained(benchmark::State& st) {
-  Rk4 sweep(problem(), kRk4Steps);
-  const State x0 = state_of(static_cast<int>(st.range(0)));
-  Param p = param(kChainL);
-  for (auto _ : st) {
-    const auto& r = sweep.evaluate(x0, 0.0, p, 1.0);
-    p(0) = kChainL + 0.0 * r.grad_dt;
-  }
-  benchmark::DoNotOptimize(p);
+  time_rk4_sweep(st, kRk4Steps, static_cast<int>(st.range(0)), nidmpc::Rk4Gradient::kAuto, true);
 }
 BENCHMARK(BM_Rk4SweepChained)->ArgNames({"x0"})->Arg(0)->Arg(1);
 
 // Rk4Sweep with the gradient by the discrete adjoint (Rk4Gradient::kAdjoint; the paper's problem
 // gets the forward mode by default), against the floor's adjoint.
 void BM_Rk4SweepAdjoint(benchmark::State& st) {
-  Rk4 sweep(problem(), kRk4Steps, nidmpc::Rk4Gradient::kAdjoint);
-  const State x0 = state_of(static_cast<int>(st.range(0)));
-  Param p = param(kChainL);
-  const bool chained = st.range(1) != 0;
-  for (auto _ : st) {
-    const auto& r = sweep.evaluate(x0, 0.0, p, 1.0);
-    if (chained) {
-      p(0) = kChainL + 0.0 * r.grad_dt;
-    } else {
-      benchmark::DoNotOptimize(r.cost);
-    }
-  }
-  benchmark::DoNotOptimize(p);
+  time_rk4_sweep(st, kRk4Steps, static_cast<int>(st.range(0)), nidmpc::Rk4Gradient::kAdjoint,
+                 st.range(1) != 0);
 }
 BENCHMARK(BM_Rk4SweepAdjoint)->ArgNames({"x0", "chained"})->Args({0, 0})->Args({0, 1});
 

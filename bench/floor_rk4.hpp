@@ -98,6 +98,14 @@ NIDMPC_ALWAYS_INLINE Pair stage_jvp(const Stage& st, double l, double inv_l, con
   return (2 * (1 - kBeta) * kGain * kGain * st.w) * dw + Pair{2 * kBeta * l, 0.0};
 }
 
+// cos and sin of the ellipse's angle at the middle and the end of step k (of length h from t0).
+NIDMPC_ALWAYS_INLINE void step_reference(double t0, double h, int k, double& cos_m, double& sin_m,
+                                         double& cos_e, double& sin_e) {
+  const double tk = t0 + k * h;
+  nidmpc::detail::sin_cos(kOmega * (tk + h / 2), sin_m, cos_m);
+  nidmpc::detail::sin_cos(kOmega * (tk + h), sin_e, cos_e);
+}
+
 // RK4 with N steps over [t0, t0 + dt] plus its exact discrete adjoint.
 class FloorRk4 {
  public:
@@ -170,11 +178,8 @@ class FloorRk4 {
     double cos_a, sin_a;
     nidmpc::detail::sin_cos(kOmega * t0, sin_a, cos_a);
     for (int k = 0; k < n; ++k) {
-      const double tk = t0 + k * h;
-      const double tm = tk + h / 2, te = tk + h;
       double cos_m, sin_m, cos_e, sin_e;
-      nidmpc::detail::sin_cos(kOmega * tm, sin_m, cos_m);
-      nidmpc::detail::sin_cos(kOmega * te, sin_e, cos_e);
+      step_reference(t0, h, k, cos_m, sin_m, cos_e, sin_e);
       const double cs[4][2] = {{cos_a, sin_a}, {cos_m, sin_m}, {cos_m, sin_m}, {cos_e, sin_e}};
       double y[3] = {x[0], x[1], x[2]};
       Pair sy[3] = {sx[0], sx[1], sx[2]};
@@ -218,11 +223,8 @@ class FloorRk4 {
     double cos_a, sin_a;
     nidmpc::detail::sin_cos(kOmega * t0, sin_a, cos_a);
     for (int k = 0; k < n; ++k) {
-      const double tk = t0 + k * h;
-      const double tm = tk + h / 2, te = tk + h;
       double cos_m, sin_m, cos_e, sin_e;
-      nidmpc::detail::sin_cos(kOmega * tm, sin_m, cos_m);
-      nidmpc::detail::sin_cos(kOmega * te, sin_e, cos_e);
+      step_reference(t0, h, k, cos_m, sin_m, cos_e, sin_e);
       Stage* st = &stages_[4 * k];
       double kk[16];  // this step's slopes, copied to slopes_ for the adjoint after the step
       double y[3];

@@ -339,8 +339,8 @@ class Rk4Sweep {
   std::vector<Stage> stages_;  // kAdjoint only
   State x_, stage_x_, lambda_, bar_x_, bar_k_;
   Slopes slopes_;  // k_i in evaluate_cost and evaluate_tangent, k̄_i in evaluate_adjoint
-  // kTangent only: S_k, X'_i, k'_i, Σ b_i k'_i, L'_i, Σ b_i L'_i, Σ b_i k_i, and the
-  // derivatives of a problem without stage_tangent.
+  // kTangent only: S_k, X'_i, the stages' k'_i, L'_i, Σ b_i L'_i, Σ b_i k_i, and the derivatives
+  // of a problem without stage_tangent.
   Tangents tangents_, stage_tangents_;
   TangentSlopes tangent_slopes_;
   Decision cost_tangent_, sum_cost_tangent_;

@@ -295,26 +295,37 @@ TEST(CvodesSweep, DefaultToleranceGradientIsCloseToTight) {
 
 namespace {
 
+// At (x, l = 0.06, t): the full derivatives, and the StageData, f and L that dynamics() records.
+struct RecordedStage {
+  Paper::Derivs d;
+  Paper::StageData data;
+  Eigen::Vector3d f;
+  double cost = 0.0;
+};
+
+RecordedStage record_stage(const Paper& problem, const Eigen::Vector3d& x, double t) {
+  RecordedStage r;
+  problem.derivatives(x, param(0.06), t, r.d);
+  Paper::TimeTerms tt;
+  problem.time_terms(t, tt);
+  problem.dynamics(x, param(0.06), tt, r.f, r.cost, r.data);
+  return r;
+}
+
 TEST(TrackingProblem, StageAdjointEqualsTheJacobianProducts) {
   const Paper problem(nidmpc::RobotProfile::gritsbot_x(), {0.2, 1.5, 0.8});
   const Eigen::Vector3d bar_f(0.3, -1.2, 0.7);
   const double bar_cost = 0.45;
   for (double t : {0.0, 3.3}) {
     for (const Eigen::Vector3d& x : {kPoseA, kPoseB, Eigen::Vector3d(0.2, -0.1, 2.5)}) {
-      Paper::Derivs d;
-      problem.derivatives(x, param(0.06), t, d);
-      Paper::TimeTerms tt;
-      problem.time_terms(t, tt);
-      Paper::StageData data;
-      Eigen::Vector3d f;
-      double cost = 0.0;
-      problem.dynamics(x, param(0.06), tt, f, cost, data);
-      EXPECT_TRUE(f.isApprox(d.f, 1e-14));
-      EXPECT_DOUBLE_EQ(cost, d.running_cost);
+      const RecordedStage r = record_stage(problem, x, t);
+      const Paper::Derivs& d = r.d;
+      EXPECT_TRUE(r.f.isApprox(d.f, 1e-14));
+      EXPECT_DOUBLE_EQ(r.cost, d.running_cost);
       Eigen::Vector3d bar_x;
       Eigen::Matrix<double, 1, 1> bar_p = param(0.25);  // accumulates onto what is there
       double bar_t = 0.0;
-      problem.stage_adjoint(data, param(0.06), bar_f, bar_cost, bar_x, bar_p, bar_t);
+      problem.stage_adjoint(r.data, param(0.06), bar_f, bar_cost, bar_x, bar_p, bar_t);
       const Eigen::Vector3d expected_x = d.df_dx.transpose() * bar_f + bar_cost * d.dcost_dx;
       const double expected_p = 0.25 + d.df_dp.col(0).dot(bar_f) + bar_cost * d.dcost_dp(0);
       EXPECT_TRUE(bar_x.isApprox(expected_x, 1e-12)) << bar_x.transpose();
@@ -331,17 +342,11 @@ TEST(TrackingProblem, StageTangentEqualsTheJacobianProducts) {
   const double dtime = 1.7;
   for (double t : {0.0, 3.3}) {
     for (const Eigen::Vector3d& x : {kPoseA, kPoseB, Eigen::Vector3d(0.2, -0.1, 2.5)}) {
-      Paper::Derivs d;
-      problem.derivatives(x, param(0.06), t, d);
-      Paper::TimeTerms tt;
-      problem.time_terms(t, tt);
-      Paper::StageData data;
-      Eigen::Vector3d f;
-      double cost = 0.0;
-      problem.dynamics(x, param(0.06), tt, f, cost, data);
+      const RecordedStage r = record_stage(problem, x, t);
+      const Paper::Derivs& d = r.d;
       Paper::Tangents df;
       Paper::Decision dcost;
-      problem.stage_tangent(data, param(0.06), dx, dtime, df, dcost);
+      problem.stage_tangent(r.data, param(0.06), dx, dtime, df, dcost);
       // Column 0: along l (p' = 1, T' = 0); column 1: along Δt (p' = 0, T' = dtime).
       const Eigen::Vector3d expected_l = d.df_dx * dx.col(0) + d.df_dp.col(0);
       const Eigen::Vector3d expected_t = d.df_dx * dx.col(1) + dtime * d.df_dt;
