@@ -1,87 +1,85 @@
-"""The control loop: N robots on serial boards, poses from a tracker, one tick every period.
+"""The loop: the one tick every period, for N robots, in real time or as fast as it computes.
 
-See DESIGN.md ("The control loop") and docs/loop.md. :class:`ControlLoop` runs a
-:class:`Controller` (the paper's :class:`ReferenceTracker` with PMPC or a static ``l``,
-:class:`GoToPose`, or any single-integrator law through :class:`SingleIntegratorController`)
-against a :class:`PoseSource` and a :class:`CommandSink` (usually :class:`TrackerPoses` and
-:class:`BoardFleet`); :func:`simulate` runs the same in-process. Logs are read back with
-:func:`read_log`, summarised with :func:`summarize` and drawn with :func:`save_figures`.
+:class:`ControlLoop` runs a :class:`nidmpc.control.base.Controller` against a real-time plant
+(a :class:`nidmpc.plant.base.PoseSource` and a :class:`nidmpc.plant.base.CommandSink`, usually
+:class:`nidmpc.plant.boards.TrackerPoses` and :class:`nidmpc.plant.boards.BoardFleet`);
+:func:`run_simulated` runs the same tick on a :class:`nidmpc.plant.sim.SimPlant`; a
+:class:`Stepper` is driven step by step by a script. All three write one log schema
+(:mod:`nidmpc.loop.log`), read back with :func:`read_log` and summarised with :func:`summarize`.
+See docs/loop.md.
 """
 
 from __future__ import annotations
 
-from nidmpc.loop.clock import Deadlines, Timing, describe
-from nidmpc.loop.controllers import (
-    TRACKER_MODES,
-    Controller,
-    ControllerGroups,
-    ControlOutput,
-    GoToPose,
-    Reference,
-    ReferenceSet,
-    ReferenceTracker,
-    SingleIntegratorController,
-    consensus,
-    nid_points,
-    nid_to_unicycle,
-)
-from nidmpc.loop.log import (
-    LOG_COLUMNS,
-    LoopLog,
-    TickLog,
-    format_summary,
-    read_log,
-    save_figures,
-    summarize,
-)
-from nidmpc.loop.runner import (
-    SATURATIONS,
-    BoardFleet,
-    CommandSink,
-    ControlLoop,
-    LoopResult,
-    LoopSettings,
-    PoseSample,
-    PoseSource,
-    ProgressLine,
-    TrackerPoses,
-    simulate,
-    wheel_commands,
-)
+import importlib
+import warnings
+from typing import Any
+
+from nidmpc.loop.clock import Deadlines, describe
+from nidmpc.loop.log import LOG_COLUMNS, LoopLog, TickLog, format_summary, read_log, summarize
+from nidmpc.loop.progress import Progress
+from nidmpc.loop.runner import ControlLoop, run_simulated, simulate
+from nidmpc.loop.settings import LoopResult, LoopSettings, Saturation
+from nidmpc.loop.stepper import Stepper
+from nidmpc.loop.tick import tick, wheel_commands
 
 __all__ = [
     "LOG_COLUMNS",
-    "SATURATIONS",
-    "TRACKER_MODES",
-    "BoardFleet",
-    "CommandSink",
     "ControlLoop",
-    "ControlOutput",
-    "Controller",
-    "ControllerGroups",
     "Deadlines",
-    "GoToPose",
     "LoopLog",
     "LoopResult",
     "LoopSettings",
-    "PoseSample",
-    "PoseSource",
-    "ProgressLine",
-    "Reference",
-    "ReferenceSet",
-    "ReferenceTracker",
-    "SingleIntegratorController",
+    "Progress",
+    "Saturation",
+    "Stepper",
     "TickLog",
-    "Timing",
-    "TrackerPoses",
-    "consensus",
     "describe",
     "format_summary",
-    "nid_points",
-    "nid_to_unicycle",
     "read_log",
-    "save_figures",
+    "run_simulated",
     "simulate",
     "summarize",
+    "tick",
     "wheel_commands",
 ]
+
+_MOVED = {
+    "BoardFleet": "nidmpc.plant.boards",
+    "TrackerPoses": "nidmpc.plant.boards",
+    "CommandSink": "nidmpc.plant.base",
+    "PoseSample": "nidmpc.plant.base",
+    "PoseSource": "nidmpc.plant.base",
+    "TRACKER_MODES": "nidmpc.control.tracking",
+    "Controller": "nidmpc.control.base",
+    "ControllerGroups": "nidmpc.control.base",
+    "ControlOutput": "nidmpc.control.base",
+    "nid_points": "nidmpc.control.base",
+    "nid_to_unicycle": "nidmpc.control.base",
+    "GoToPose": "nidmpc.control.goto",
+    "Reference": "nidmpc.control.references",
+    "ReferenceSet": "nidmpc.control.references",
+    "ReferenceTracker": "nidmpc.control.tracking",
+    "SingleIntegratorController": "nidmpc.control.single_integrator",
+    "consensus": "nidmpc.control.single_integrator",
+    "save_figures": "nidmpc.analysis.plots",
+}
+
+
+def __getattr__(name: str) -> Any:
+    """Names that moved out of :mod:`nidmpc.loop`, for one release (with a DeprecationWarning)."""
+    if name == "SATURATIONS":
+        warnings.warn(
+            "nidmpc.loop.SATURATIONS is deprecated: use nidmpc.loop.Saturation",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return ("scaled", "clipped", "none")
+    if name in _MOVED:
+        warnings.warn(
+            f"nidmpc.loop.{name} is deprecated: use {_MOVED[name]}.{name}",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return getattr(importlib.import_module(_MOVED[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -12,11 +12,10 @@ import math
 import threading
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Deadlines", "Timing", "describe"]
+__all__ = ["Deadlines", "describe"]
 
 
 class Deadlines:
@@ -91,35 +90,3 @@ def describe(values: Iterable[float], scale: float = 1.0) -> dict[str, float]:
         "p99": float(np.percentile(array, 99)),
         "max": float(np.max(array)),
     }
-
-
-@dataclass
-class Timing:
-    """Per-tick timings of a run, all real seconds: how late each tick woke after its deadline
-    (``lateness``, the period jitter), the controller's compute time (``solve``), the time from
-    the pose's arrival to the commands' acknowledgement (``latency``), and the whole tick's work
-    (``work``). ``overruns`` counts ticks whose work ran past the next deadline; ``missed`` the
-    deadlines skipped because of them."""
-
-    lateness: list[float]
-    solve: list[float]
-    latency: list[float]
-    work: list[float]
-    overruns: int = 0
-    missed: int = 0
-
-    @classmethod
-    def empty(cls) -> Timing:
-        """No ticks yet."""
-        return cls([], [], [], [])
-
-    def summary(self) -> dict[str, dict[str, float] | int]:
-        """Statistics in milliseconds, and the overrun and missed counts."""
-        return {
-            "jitter_ms": describe(self.lateness, 1e3),
-            "solve_ms": describe(self.solve, 1e3),
-            "latency_ms": describe(self.latency, 1e3),
-            "work_ms": describe(self.work, 1e3),
-            "overruns": self.overruns,
-            "missed": self.missed,
-        }

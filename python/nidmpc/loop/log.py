@@ -5,7 +5,7 @@ period, time scale, references), ``ticks.csv`` (one row per robot per tick, colu
 :data:`LOG_COLUMNS`, the whole tick written with one ``write`` and flushed, so a crash of the loop
 loses at most the tick it was in) and, after a run that ended normally or by an exception or a
 signal, ``summary.json``. :func:`read_log` reads a log up to its last complete tick, so the log of
-a killed run is readable; :func:`summarize` and :func:`save_figures` work from it alone.
+a killed run is readable; :func:`summarize` and :mod:`nidmpc.analysis` work from it alone.
 
 Column meanings (units): ``tick`` index of the deadline (gaps are missed deadlines), ``t`` the
 controller's time ``tick * period`` (s, emulated), ``wall`` real seconds since the first deadline,
@@ -16,10 +16,12 @@ before saturation and ``wheel_*`` as sent (rad/s), ``wheel_*_meas`` the true whe
 emulator's tracker feed (NaN from a real tracker), ``saturated`` 1 if saturation changed the
 command, ``sent`` 1 if a command was sent, ``link`` the link's state (``ok``, ``stale`` = not sent,
 ``busy`` = previous command still unanswered, ``pending`` = not acknowledged within the tick, or the
-error's name), ``body_error = ||xbar - r||`` and ``nid_error = ||x_si - r||`` (m), ``iterations``
-of the solver, and per tick: ``solve_time`` (s, real) of the controller, ``lateness`` (s, real)
-after the deadline, ``latency`` (s, real) from the pose's arrival to the commands'
-acknowledgement, ``overrun`` 1 if the tick's work ran past the next deadline.
+error's name), ``body_error = ||xbar - r||`` and ``nid_error = ||x_si - r||`` (m) of the pose the
+controller acted on, ``iterations`` of the solver, ``x_true, y_true, theta_true`` the true pose of
+a simulated plant (NaN for real robots), and per tick: ``solve_time`` (s, real) of the
+controller, ``lateness`` (s, real) after the deadline, ``latency`` (s, real) from the pose's
+arrival to the commands' acknowledgement, ``overrun`` 1 if the tick's work ran past the next
+deadline.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ import io
 import json
 import math
 import os
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,10 +40,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+import nidmpc
+from nidmpc._types import FloatArray
+from nidmpc.control.base import Controller, ControllerGroups
+from nidmpc.control.goto import GoToPose
+from nidmpc.control.tracking import ReferenceTracker
 from nidmpc.driver.lifetime import Closing
 from nidmpc.loop.clock import describe
-
-FloatArray = NDArray[np.float64]
+from nidmpc.loop.settings import LoopSettings
 
 __all__ = [
     "LOG_COLUMNS",
@@ -51,8 +58,9 @@ __all__ = [
     "TickLog",
     "format_summary",
     "read_log",
-    "save_figures",
+    "run_meta",
     "summarize",
+    "write_json",
 ]
 
 LOG_NAME = "ticks.csv"
@@ -92,6 +100,9 @@ LOG_COLUMNS = (
     "body_error",
     "nid_error",
     "iterations",
+    "x_true",
+    "y_true",
+    "theta_true",
     "solve_time",
     "lateness",
     "latency",
@@ -210,6 +221,15 @@ class LoopLog:
             return str(names[index])
         rows = np.flatnonzero(self.columns["robot"] == index)
         return self.controller[int(rows[0])] if rows.size else ""
+
+    def run_names(self, max_robots: int = 8) -> dict[int, str]:
+        """A name per robot that has rows (at most ``max_robots``, the first ones): its
+        controller's name when every robot runs its own, else ``robot <i> <controller>``."""
+        indices = [i for i in range(min(self.robots, max_robots)) if self.robot(i)["t"].size]
+        names = [self.robot_controller(i) for i in indices]
+        if len(set(names)) == len(names):
+            return dict(zip(indices, names))
+        return {i: f"robot {i} {name}" for i, name in zip(indices, names)}
 
     def robot_links(self, index: int) -> list[str]:
         """The ``link`` column of robot ``index``."""
@@ -407,41 +427,75 @@ def format_summary(summary: Mapping[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def save_figures(
-    log: LoopLog,
-    folder: Path | str,
-    *,
-    max_robots: int = 8,
-) -> list[Path]:
-    """The paper experiment's figures (:func:`nidmpc.plots.save_all_figures`) from a log.
+def _tracker_parts(controller: Controller) -> list[ReferenceTracker]:
+    if isinstance(controller, ReferenceTracker):
+        return [controller]
+    if isinstance(controller, ControllerGroups):
+        return [part for c, _ in controller.parts for part in _tracker_parts(c)]
+    return []
 
-    One run per robot (at most ``max_robots``, the first ones), named ``robot <i> <controller>``.
-    Limits and bounds come from ``run.json``. The wheel figure's "applied" lines are the speeds
-    sent after saturation. Returns the PNG paths.
-    """
-    from nidmpc import plots
 
-    meta = log.meta
-    runs: dict[str, dict[str, FloatArray]] = {}
-    for index in range(min(log.robots, max_robots)):
-        run = log.robot(index)
-        if run["t"].size == 0:
-            continue
-        runs[f"robot {index} {log.robot_controller(index)}"] = run
-    if not runs:
-        return []
-    profile = meta.get("profile", {})
-    limit = float(profile.get("wheel_speed_limit", math.nan))
-    if not math.isfinite(limit):
-        limit = float(max(np.nanmax(np.abs(r["wheel_left"])) for r in runs.values()))
-    l_bounds = meta.get("l_bounds")
-    dt_bounds = meta.get("dt_bounds")
-    static_l = meta.get("static_l")
-    return plots.save_all_figures(
-        runs,
-        folder,
-        limit,
-        float(static_l) if static_l is not None else None,
-        (float(l_bounds[0]), float(l_bounds[1])) if l_bounds else None,
-        (float(dt_bounds[0]), float(dt_bounds[1])) if dt_bounds else None,
-    )
+def _reference_meta(controller: Controller) -> list[dict[str, Any]]:
+    refs: list[dict[str, Any]] = [{"kind": "none"} for _ in range(controller.count)]
+    parts: list[tuple[Controller, NDArray[np.intp]]]
+    if isinstance(controller, ControllerGroups):
+        parts = list(controller.parts)
+    else:
+        parts = [(controller, np.arange(controller.count))]
+    for part, rows in parts:
+        if isinstance(part, ReferenceTracker):
+            for row, ref in zip(rows.tolist(), part.references.references):
+                if isinstance(ref, nidmpc.EllipseReference):
+                    refs[row] = {
+                        "kind": "ellipse",
+                        "a": ref.a,
+                        "b": ref.b,
+                        "omega": ref.omega,
+                        "phase": ref.phase,
+                        "center_x": ref.center_x,
+                        "center_y": ref.center_y,
+                    }
+                else:
+                    refs[row] = {"kind": "callable", "repr": repr(ref)}
+        elif isinstance(part, GoToPose):
+            for row, goal in zip(rows.tolist(), np.asarray(part.goals).tolist()):
+                refs[row] = {"kind": "goal", "pose": goal}
+    return refs
+
+
+def run_meta(
+    controller: Controller,
+    robot: nidmpc.RobotProfile,
+    settings: LoopSettings,
+    extra: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """What ``run.json`` records about a run."""
+    trackers = _tracker_parts(controller)
+    meta: dict[str, Any] = {
+        "robots": controller.count,
+        "controllers": controller.robot_names(),
+        "period": settings.period,
+        "time_scale": settings.time_scale,
+        "duration": settings.duration,
+        "saturation": settings.saturation.value,
+        "max_pose_age": settings.max_pose_age,
+        "profile": {
+            "wheel_radius": robot.wheel_radius,
+            "base_length": robot.base_length,
+            "max_speed": robot.max_speed,
+            "wheel_speed_limit": robot.wheel_speed_limit,
+        },
+        "static_l": trackers[0].static_l if trackers else None,
+        "l_bounds": list(trackers[0].l_bounds) if trackers else None,
+        "dt_bounds": list(trackers[0].dt_bounds) if trackers else None,
+        "references": _reference_meta(controller),
+        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    if extra:
+        meta.update(extra)
+    return meta
+
+
+def write_json(path: Path, data: Mapping[str, Any]) -> None:
+    """Write ``data`` as indented JSON (``run.json``, ``summary.json``)."""
+    path.write_text(json.dumps(data, indent=2, default=str) + "\n", encoding="utf-8")

@@ -1,11 +1,11 @@
 """The ``Robotarium`` class's plant through :mod:`nidmpc.loop`: the emulator or real boards.
 
 :class:`LoopPlant` holds what a loop run holds, from :mod:`nidmpc.loop` and :mod:`nidmpc.driver`:
-a :class:`~nidmpc.loop.BoardFleet` (one worker per board, ``wheels`` writes with the driver's
-``motor`` fallback), poses from :class:`~nidmpc.loop.TrackerPoses` on a
+a :class:`~nidmpc.plant.boards.BoardFleet` (one worker per board, ``wheels`` writes with the
+driver's ``motor`` fallback), poses from :class:`~nidmpc.plant.boards.TrackerPoses` on a
 :class:`~nidmpc.driver.Tracker`, and the loop's absolute-deadline clock
-(:class:`~nidmpc.loop.Deadlines`) at ``period / time_scale`` real seconds. With the emulator it
-also owns a ``gritsbot-sim`` process (:class:`~nidmpc.driver.Emulator`) unless given one.
+(:class:`~nidmpc.loop.clock.Deadlines`) at ``period / time_scale`` real seconds. With the emulator
+it also owns a ``gritsbot-sim`` process (:class:`~nidmpc.driver.Emulator`) unless given one.
 
 :meth:`LoopPlant.close` stops every robot (in parallel, retried once) and then closes the boards,
 the tracker and an owned emulator; it runs once, whether called, or at garbage collection, or at
@@ -30,7 +30,9 @@ from nidmpc.driver import (
     Tracker,
     TrackerError,
 )
-from nidmpc.loop import BoardFleet, Deadlines, PoseSample, TrackerPoses
+from nidmpc.loop.clock import Deadlines
+from nidmpc.plant.base import PoseSample
+from nidmpc.plant.boards import BoardFleet, TrackerPoses
 from nidmpc.robotarium._arrays import FloatArray
 
 __all__ = ["LoopPlant", "StalePoseError", "emulator_pose_args", "parse_address"]
@@ -138,7 +140,7 @@ class LoopPlant:
         """The final stop's result per robot (``""`` = confirmed), once closed."""
         self.link_states = ["ok"] * self.count
         """Each robot's link state after the last command (``ok``, ``pending``, ``busy``, or an
-        error name; see :meth:`nidmpc.loop.CommandSink.send`)."""
+        error name; see :meth:`nidmpc.plant.base.CommandSink.send`)."""
         self.link_errors = np.zeros(self.count, dtype=np.int64)
         """Per robot, the commands whose link state was neither ``ok`` nor ``pending``."""
         self.overruns = 0

@@ -3,14 +3,13 @@
 Same constructor, methods and constants as classic ``rps`` (GRITSbot X): ``get_poses()`` once per
 ``step()``, ``set_velocities(ids, dxu)``, ``step()``, ``call_at_scripts_end()``. ``step()`` does
 what ``rps`` does (reference notes, Sec. 2.2): count boundary, collision and actuator-limit
-violations on the commanded (unsaturated) velocities, clip each wheel to
-``max_wheel_velocity``, advance the unicycle one ``time_step`` by forward Euler, wrap ``theta``.
-``plant="sim"`` advances each robot with :class:`nidmpc.sim.DifferentialDriveSim` instead (exact
-arcs, optional pose noise and actuation delay). ``plant="emulator"`` and ``plant="boards"`` run
-the robots through :mod:`nidmpc.loop` (:mod:`nidmpc.robotarium.hardware`): poses from the
-tracker, each robot's clipped wheel speeds to its board, ``step()`` paced to ``time_step`` over
-the time scale with absolute deadlines, every robot stopped at the end, on an error and at
-interpreter exit.
+violations on the commanded (unsaturated) velocities, clip each wheel to ``max_wheel_velocity``,
+advance the unicycle one ``time_step`` by forward Euler, wrap ``theta``. ``plant="sim"`` advances
+each robot with :class:`nidmpc.plant.sim.DifferentialDriveSim` instead (exact arcs, optional pose
+noise and actuation delay). ``plant="emulator"`` and ``plant="boards"`` run the robots through
+:mod:`nidmpc.loop` (:mod:`nidmpc.robotarium.hardware`): poses from the tracker, each robot's clipped
+wheel speeds to its board, ``step()`` paced to ``time_step`` over the time scale with absolute
+deadlines, every robot stopped at the end, on an error and at interpreter exit.
 
 Where ``rps`` misbehaves silently this class raises: integer or non-finite
 ``initial_conditions``, wrong shapes, unknown robot ids, calling ``step()`` without
@@ -31,9 +30,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from nidmpc.robotarium._arrays import FloatArray, as_columns
-from nidmpc.robotarium.misc import generate_initial_conditions
-from nidmpc.sim import (
+from nidmpc.plant.sim import (
     DifferentialDriveSim,
     PlantProfile,
     SimSettings,
@@ -41,6 +38,8 @@ from nidmpc.sim import (
     unicycle_from_wheels,
     wheels_from_unicycle,
 )
+from nidmpc.robotarium._arrays import FloatArray, as_columns
+from nidmpc.robotarium.misc import generate_initial_conditions
 
 if TYPE_CHECKING:
     from nidmpc.driver import Emulator
@@ -51,7 +50,7 @@ __all__ = ["PLANTS", "Robotarium", "RunSummary"]
 logger = logging.getLogger(__name__)
 
 PLANTS = ("euler", "sim", "emulator", "boards")
-"""``euler`` (rps's step), ``sim`` (:mod:`nidmpc.sim`), ``emulator`` (``gritsbot-sim`` through
+"""``euler`` (rps's step), ``sim`` (:mod:`nidmpc.plant.sim`), ``emulator`` (``gritsbot-sim`` through
 :mod:`nidmpc.loop`), ``boards`` (real boards and a tracker feed through :mod:`nidmpc.loop`)."""
 
 #: How far (m, rad) measured start poses may be from ``initial_conditions`` on real boards
@@ -123,7 +122,7 @@ class Robotarium:
     to ``time_step`` of wall time (as rps; headless runs are never paced);
     ``initial_conditions``: float poses (3, N) ``[x; y; theta]``, or empty/None for random ones
     (``seed``). Keyword-only: ``plant`` one of :data:`PLANTS`, ``"euler"`` (rps's forward
-    Euler, default), ``"sim"`` (:mod:`nidmpc.sim`, exact arcs; ``sim_settings`` for noise and
+    Euler, default), ``"sim"`` (:mod:`nidmpc.plant.sim`, exact arcs; ``sim_settings`` for noise and
     delay), ``"emulator"`` (``gritsbot-sim`` started at ``initial_conditions``, ``time_scale``
     times faster than real time, extra flags ``emulator_args``; or a running ``emulator``, left
     running) or ``"boards"`` (one serial port per robot in ``ports``, poses from the tracker feed

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 import nidmpc._core as core
+from nidmpc.control.base import nid_points, nid_to_unicycle
 from nidmpc.robotarium._arrays import FloatArray, as_columns, as_positive, require_same_count
 
 __all__ = [
@@ -78,17 +79,17 @@ def _limit(name: str, value: float) -> float:
 def nid_si_to_uni(dxi: FloatArray, poses: FloatArray, l: FloatArray | float) -> FloatArray:
     """``[v; w] = R_l(theta)^-1 dxi`` column by column (paper Eq. (9)); ``l`` scalar or ``(N,)``.
 
-    ``dxi`` ``(2, N)`` (m/s), ``poses`` ``(3, N)``; no validation (internal building block).
+    ``dxi`` ``(2, N)`` (m/s), ``poses`` ``(3, N)``; the column-major face of
+    :func:`nidmpc.control.base.nid_to_unicycle`, without validation (internal building block).
     """
-    c = np.cos(poses[2])
-    s = np.sin(poses[2])
-    v = c * dxi[0] + s * dxi[1]
-    w = (-s * dxi[0] + c * dxi[1]) / l
+    v, w = nid_to_unicycle(poses.T, dxi.T, l)
     return np.vstack((v, w))
 
 
 def _nid_points(poses: FloatArray, l: FloatArray | float) -> FloatArray:
-    return poses[:2] + l * np.vstack((np.cos(poses[2]), np.sin(poses[2])))
+    """NID points ``(2, N)`` of poses ``(3, N)`` (:func:`nidmpc.control.base.nid_points`)."""
+    points: FloatArray = nid_points(poses.T, l).T
+    return points
 
 
 def create_si_to_uni_dynamics(
@@ -205,7 +206,7 @@ def create_uni_to_si_mapping(
         x = as_columns("uni_states", uni_states, 3, POSES_ROWS)
         p = as_columns("si_states", si_states, 2, SI_ROWS)
         require_same_count("uni_states", x, "si_states", p)
-        return p - l * np.vstack((np.cos(x[2]), np.sin(x[2])))
+        return p - (_nid_points(x, l) - x[:2])
 
     return uni_to_si_dyn, si_to_uni_states
 

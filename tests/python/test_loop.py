@@ -1,7 +1,7 @@
 """The control loop through the whole stack: emulated boards over ptys, poses from the tracker.
 
 Every test runs the emulator faster than real time (``--time-scale``); the loop's period follows.
-The subprocess tests run ``nidmpc run`` with this interpreter (``python -m nidmpc.cli``) against an
+The subprocess tests run ``nidmpc run`` with this interpreter (``python -m nidmpc``) against an
 emulator the test starts itself, so killing the loop leaves the emulator running to observe.
 """
 
@@ -22,17 +22,31 @@ import pytest
 
 import nidmpc
 from conftest import EmulatorFactory
+from nidmpc.control import ReferenceTracker
 from nidmpc.driver import GRITSBOT, Emulator, Tracker
-from nidmpc.loop import (
-    BoardFleet,
-    ControlLoop,
-    LoopResult,
-    LoopSettings,
-    ReferenceTracker,
-    TrackerPoses,
-    read_log,
-    simulate,
-)
+from nidmpc.loop import ControlLoop, LoopResult, LoopSettings, read_log, run_simulated
+from nidmpc.plant.boards import BoardFleet, TrackerPoses
+from nidmpc.plant.sim import PlantProfile, Saturation, SimPlant, SimSettings
+
+
+def simulate(
+    controller: Any, robot: nidmpc.RobotProfile, starts: Any, settings: LoopSettings, folder: Path
+) -> LoopResult:
+    """The loop on a simulated plant started at ``starts`` whose wheels clip like a board."""
+    profile = PlantProfile.of(robot)
+    plant = SimPlant(
+        PlantProfile(
+            profile.wheel_radius,
+            profile.base_length,
+            profile.max_speed,
+            profile.wheel_speed_limit,
+            settings.period,
+        ),
+        np.asarray(starts, dtype=np.float64).reshape(controller.count, 3),
+        SimSettings(saturation=Saturation.CLIPPED),
+    )
+    return run_simulated(controller, robot, plant, settings, folder)
+
 
 ROBOT = nidmpc.RobotProfile.gritsbot()
 PACKAGE_ROOT = str(Path(nidmpc.__file__).resolve().parents[1])
@@ -85,10 +99,10 @@ def test_one_gritsbot_tracks_the_ellipse_like_the_in_process_simulation(
     settings = LoopSettings(time_scale=scale, duration=25.0)
     ref = nidmpc.EllipseReference()
     stack = _run_loop(
-        emu, ReferenceTracker(ROBOT, [ref], mode="pmpc"), settings, tmp_path / "stack"
+        emu, ReferenceTracker(ROBOT, [ref], mode="pmpc_paper"), settings, tmp_path / "stack"
     )
     same = simulate(
-        ReferenceTracker(ROBOT, [ref], mode="pmpc"), ROBOT, start, settings, tmp_path / "sim"
+        ReferenceTracker(ROBOT, [ref], mode="pmpc_paper"), ROBOT, start, settings, tmp_path / "sim"
     )
     assert stack.end == "completed" and stack.stops == [""]
     ours, theirs = stack.summary["per_robot"][0], same.summary["per_robot"][0]
@@ -111,7 +125,7 @@ def test_five_robots_each_with_its_own_reference_are_all_tracked(
     scale = 5.0
     emu = emulator(5, scale, _pose_flags(starts))
     settings = LoopSettings(time_scale=scale, duration=15.0)
-    result = _run_loop(emu, ReferenceTracker(ROBOT, refs, mode="pmpc"), settings, tmp_path)
+    result = _run_loop(emu, ReferenceTracker(ROBOT, refs, mode="pmpc_paper"), settings, tmp_path)
     log = read_log(tmp_path)
     for i, robot in enumerate(result.summary["per_robot"]):
         assert robot["sent"] >= 0.95 * settings.ticks, i
@@ -151,7 +165,7 @@ def test_a_board_that_stops_answering_is_reported_and_the_others_keep_running(
 
 def _start_cli(emu: Emulator, folder: Path, scale: float) -> subprocess.Popen[bytes]:
     host, port = emu.tracker_address
-    command = [sys.executable, "-m", "nidmpc.cli", "run"]
+    command = [sys.executable, "-m", "nidmpc", "run"]
     for device in emu.devices:
         command += ["--port", device]
     command += [
@@ -278,23 +292,23 @@ def test_run_command_races_static_against_pmpc_on_the_emulator(
     env["PYTHONPATH"] = PACKAGE_ROOT + os.pathsep + env.get("PYTHONPATH", "")
     env["NIDMPC_GRITSBOT_SIM"] = gritsbot_sim
     out = tmp_path / "race"
-    command = [sys.executable, "-m", "nidmpc.cli", "run", "--emulate", "2"]
-    command += ["--compare", "static,pmpc", "--time-scale", "8", "--duration", "4"]
+    command = [sys.executable, "-m", "nidmpc", "run", "--emulate", "2"]
+    command += ["--compare", "static,pmpc_paper", "--time-scale", "8", "--duration", "4"]
     done = subprocess.run(
         [*command, "--output", str(out)], env=env, capture_output=True, timeout=80, check=False
     )
     assert done.returncode == 0, done.stderr.decode()
     summary = json.loads((out / "summary.json").read_text())
-    assert [r["controller"] for r in summary["per_robot"]] == ["static", "pmpc"]
+    assert [r["controller"] for r in summary["per_robot"]] == ["static", "pmpc_paper"]
     assert summary["end"] == "completed"
     assert "tick" in done.stderr.decode()  # the progress line
     for name in ("path.png", "parameter_and_horizon.png", "tracking_error.png", "metrics.md"):
         assert (out / name).stat().st_size > 0, name
     again = subprocess.run(
-        [sys.executable, "-m", "nidmpc.cli", "run", "--from-log", str(out), "--no-figures"],
+        [sys.executable, "-m", "nidmpc", "run", "--from-log", str(out), "--no-figures"],
         env=env,
         capture_output=True,
         timeout=60,
         check=False,
     )
-    assert again.returncode == 0 and b"robot 1 pmpc" in again.stdout
+    assert again.returncode == 0 and b"pmpc_paper" in again.stdout

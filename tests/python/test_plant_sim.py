@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from nidmpc.sim import (
+from nidmpc.plant.sim import (
     DifferentialDriveSim,
     PlantProfile,
     Saturation,

@@ -1,0 +1,7 @@
+"""``python -m nidmpc.cli``: the ``nidmpc`` command."""
+
+import sys
+
+from nidmpc.cli import main
+
+sys.exit(main())

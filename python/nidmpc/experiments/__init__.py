@@ -1,0 +1,1 @@
+"""Experiments built on the loop: the paper's Sec. V (:mod:`nidmpc.experiments.paper`)."""

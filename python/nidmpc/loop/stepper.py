@@ -1,0 +1,218 @@
+"""The loop driven step by step by a script (an rps-style ``get_poses``/``step`` program).
+
+A :class:`Stepper` is the loop turned inside out: instead of calling a controller every period,
+it hands the script the poses (:meth:`Stepper.poses`), takes the script's unicycle inputs
+(:meth:`Stepper.step`) and runs them through the same tick as every other front end
+(:func:`nidmpc.loop.tick.tick`: wheel speeds, saturation, the plant, the log row). The plant is a
+real-time one (:class:`nidmpc.plant.base.Plant`: boards and a tracker, a network) paced by
+absolute deadlines, or a simulated one (:class:`nidmpc.plant.base.SteppedPlant`) advanced one
+period per step. With a ``folder`` the steps are logged as a loop run (``run.json``,
+``ticks.csv``, ``summary.json`` at :meth:`Stepper.close`).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+import nidmpc
+from nidmpc._types import BoolArray, FloatArray
+from nidmpc.control.base import ControlOutput
+from nidmpc.driver.lifetime import Closing
+from nidmpc.loop.clock import Deadlines
+from nidmpc.loop.log import (
+    LOG_NAME,
+    META_NAME,
+    SUMMARY_NAME,
+    TickLog,
+    read_log,
+    summarize,
+    write_json,
+)
+from nidmpc.loop.settings import LoopSettings
+from nidmpc.loop.tick import LinkMonitor, Observation, Sent, TickRecord, first_sample, observe, tick
+from nidmpc.plant.base import Plant, SteppedPlant
+
+__all__ = ["Stepper"]
+
+
+class Stepper(Closing):
+    """Step ``count`` robots of ``plant`` on the script's inputs, one period per :meth:`step`.
+
+    ``robot``: the :class:`nidmpc.RobotProfile` (wheel geometry and limit) of every robot;
+    ``settings``: period, time scale, saturation, pose age and timeouts (``duration`` is unused:
+    the script decides when to stop); ``folder``: where to log (None: no log); ``name``: the
+    controller name logged for every robot. :meth:`close` stops every robot of a real-time
+    plant and finishes the log; it is safe to call twice.
+    """
+
+    def __init__(
+        self,
+        robot: nidmpc.RobotProfile,
+        plant: Plant | SteppedPlant,
+        count: int,
+        settings: LoopSettings | None = None,
+        *,
+        folder: Path | str | None = None,
+        name: str = "script",
+        meta: Mapping[str, Any] | None = None,
+    ) -> None:
+        """Wait for the first complete poses of a real-time plant; open the log."""
+        if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+            raise ValueError(f"count = {count!r}: expected a positive number of robots")
+        self.robot = robot
+        self.plant = plant
+        self.count = count
+        self.settings = settings if settings is not None else LoopSettings()
+        self.tick_index = 0
+        self.records: list[TickRecord] = []
+        self.closed = False
+        self.stops: list[str] = []
+        self._stepped = not hasattr(plant, "newest")
+        self._clock: Deadlines | None = None
+        self._links: LinkMonitor | None = None
+        self.folder = Path(folder) if folder is not None else None
+        self._log: TickLog | None = None
+        if self._stepped:
+            self._last_good = self._simulated().true_poses()
+        else:
+            sample = first_sample(self._real(), count, self.settings.first_pose_timeout)
+            self._last_good = np.asarray(sample.poses, dtype=np.float64).copy()
+            self._links = LinkMonitor(self._real(), self.settings.max_pose_age, self._warn)
+        self._seen = self._observe()
+        if self.folder is not None:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            info: dict[str, Any] = {
+                "robots": count,
+                "controllers": [name] * count,
+                "period": self.settings.period,
+                "time_scale": self.settings.time_scale,
+                "saturation": self.settings.saturation.value,
+                "source": "stepper",
+            }
+            info.update(meta or {})
+            write_json(self.folder / META_NAME, info)
+            self._log = TickLog(self.folder / LOG_NAME, [name] * count, fsync=self.settings.fsync)
+
+    def _warn(self, text: str) -> None:
+        sys.stderr.write(text + "\n")
+
+    def _real(self) -> Plant:
+        assert not self._stepped
+        real: Plant = self.plant  # type: ignore[assignment]
+        return real
+
+    def _simulated(self) -> SteppedPlant:
+        assert self._stepped
+        stepped: SteppedPlant = self.plant  # type: ignore[assignment]
+        return stepped
+
+    def _observe(self) -> Observation:
+        if self._stepped:
+            plant = self._simulated()
+            true = plant.true_poses()
+            poses = plant.measure()
+            return Observation(
+                poses,
+                poses,
+                np.zeros(self.count),
+                np.ones(self.count, dtype=bool),
+                np.full((self.count, 2), np.nan),
+                true,
+            )
+        return observe(self._real().newest(), self._last_good, self.settings)
+
+    @property
+    def t(self) -> float:
+        """The controller time of the next step (s): ``tick_index * period``."""
+        return self.tick_index * self.settings.period
+
+    def poses(self) -> FloatArray:
+        """The poses (N, 3) the next step acts on (the newest fresh pose of each robot)."""
+        self._require_open()
+        return self._seen.controlled.copy()
+
+    def fresh(self) -> BoolArray:
+        """Which robots' poses are fresh (stale ones are not sent their command)."""
+        return self._seen.fresh.copy()
+
+    def step(self, v: ArrayLike, w: ArrayLike, l: ArrayLike = math.nan) -> TickRecord:
+        """Send ``(v, w)`` (m/s, rad/s; shape (N,) each) through the tick, log it, then wait for
+        the next deadline (real-time plant) or advance the plant one period (simulated)."""
+        self._require_open()
+        out = ControlOutput.blank(self.count)
+        out.v = np.broadcast_to(np.asarray(v, dtype=np.float64), (self.count,)).copy()
+        out.w = np.broadcast_to(np.asarray(w, dtype=np.float64), (self.count,)).copy()
+        out.l = np.broadcast_to(np.asarray(l, dtype=np.float64), (self.count,)).copy()
+
+        def decide(poses: FloatArray, t: float, active: BoolArray) -> ControlOutput:
+            return out
+
+        if self._stepped:
+            plant = self._simulated()
+
+            def send(wheels: FloatArray, mask: BoolArray) -> Sent:
+                return Sent(["ok"] * self.count, plant.step(wheels))
+
+        else:
+            if self._clock is None:
+                self._clock = Deadlines(self.settings.real_period)
+                self._clock.start()
+            budget = self.settings.send_budget * self._clock.period
+            sink = self._real()
+
+            def send(wheels: FloatArray, mask: BoolArray) -> Sent:
+                return Sent(sink.send(wheels, mask, time.monotonic() + budget))
+
+        t = self.t
+        began = time.monotonic()
+        record = tick(t, self._seen, decide, self.robot, self.settings.saturation, send)
+        if self._links is not None:
+            self._links.report(t, record.states, self._seen.age)
+        if self._clock is not None:
+            following = self._clock.next_index(self.tick_index, time.monotonic())
+            overrun = following > self.tick_index + 1
+        else:
+            following, overrun = self.tick_index + 1, False
+        if self._log is not None:
+            self._log.write_tick(
+                self.tick_index,
+                t,
+                began - (self._clock.deadline(0) if self._clock is not None else began),
+                record.values,
+                record.states,
+                record.solve_time,
+                0.0,
+                math.nan,
+                overrun,
+            )
+        if self._clock is not None:
+            self._clock.wait(following)
+        self.tick_index = following
+        self._seen = self._observe()
+        return record
+
+    def _require_open(self) -> None:
+        if self.closed:
+            raise RuntimeError("the stepper is closed: its robots were stopped")
+
+    def close(self) -> None:
+        """Stop every robot of a real-time plant, finish the log (once)."""
+        if self.closed:
+            return
+        self.closed = True
+        try:
+            if not self._stepped:
+                self.stops = self._real().stop_all(self.settings.stop_timeout)
+        finally:
+            if self._log is not None and self.folder is not None:
+                self._log.close()
+                summary = summarize(read_log(self.folder / LOG_NAME), extra={"stops": self.stops})
+                write_json(self.folder / SUMMARY_NAME, summary)

@@ -1,0 +1,249 @@
+"""The one tick of every front end: poses -> controller -> wheel speeds -> saturation -> plant,
+and the tick's log row.
+
+:func:`tick` is called once per control period by the real-time loop
+(:class:`nidmpc.loop.runner.ControlLoop`), by the as-fast-as-possible loop
+(:func:`nidmpc.loop.runner.run_simulated`, which ``nidmpc paper`` and ``nidmpc run --simulate``
+use) and by the script-driven :class:`nidmpc.loop.stepper.Stepper`. What differs between them is
+only where poses come from and where the wheel speeds go: the caller passes the
+:class:`Observation` and a ``send`` function.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+import nidmpc
+from nidmpc._types import BoolArray, FloatArray
+from nidmpc.control.base import ControlOutput, nid_points
+from nidmpc.driver.errors import DriverError
+from nidmpc.loop.settings import LoopSettings, Saturation
+from nidmpc.plant.base import CommandSink, PoseSample, PoseSource
+
+__all__ = [
+    "LinkMonitor",
+    "Observation",
+    "Sent",
+    "TickRecord",
+    "first_sample",
+    "observe",
+    "tick",
+    "wheel_commands",
+]
+
+
+def wheel_commands(
+    out: ControlOutput, robot: nidmpc.RobotProfile, saturation: Saturation | str = "scaled"
+) -> tuple[FloatArray, FloatArray, BoolArray, BoolArray]:
+    """Wheel speeds from a controller output: ``(commanded, sent, saturated, finite)``.
+
+    ``commanded`` (N, 2) ``[left, right]`` (rad/s) realises ``(v, w)``; ``sent`` is it after
+    ``saturation``; ``saturated`` marks rows the saturation changed; ``finite`` is False where
+    the controller gave a non-finite input, whose row is zero (stop).
+    """
+    try:
+        mode = Saturation(saturation)
+    except ValueError:
+        raise ValueError(
+            f"saturation = {saturation!r}: expected one of {[s.value for s in Saturation]}"
+        ) from None
+    u = np.column_stack([out.v, out.w]).astype(np.float64)
+    finite = np.all(np.isfinite(u), axis=1)
+    u[~finite] = 0.0
+    commanded = np.asarray(nidmpc.unicycle_to_wheels(u, robot), dtype=np.float64).reshape(-1, 2)
+    limit = float(robot.wheel_speed_limit)
+    if mode is Saturation.SCALED:
+        sent = np.asarray(nidmpc.saturate_scaled(commanded, limit), dtype=np.float64)
+    elif mode is Saturation.CLIPPED:
+        sent = np.asarray(nidmpc.saturate_clipped(commanded, limit), dtype=np.float64)
+    else:
+        sent = commanded.copy()
+    saturated = np.any(sent != commanded, axis=1)
+    return commanded, sent.reshape(-1, 2), saturated, finite
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the plant reported at a tick, one row per robot."""
+
+    poses: FloatArray
+    """(N, 3) poses as the tracker reported them (NaN rows for robots it lacks)."""
+    controlled: FloatArray
+    """(N, 3) poses the controller acts on: the newest fresh pose of each robot."""
+    age: FloatArray
+    """(N,) age of each pose (s, controller time)."""
+    fresh: BoolArray
+    """(N,) True where the pose is fresh enough to act on."""
+    wheels: FloatArray
+    """(N, 2) measured wheel speeds (rad/s; NaN where the plant does not report them)."""
+    true_poses: FloatArray | None = None
+    """(N, 3) true poses of a simulated plant (None for real robots)."""
+
+
+@dataclass(frozen=True)
+class Sent:
+    """What became of the tick's commands: each robot's link ``states`` (``ok``, ``stale``,
+    ``busy``, ...; see :meth:`nidmpc.plant.base.CommandSink.send`) and, for a simulated plant,
+    the wheel speeds ``applied`` (N, 2) at the end of the tick."""
+
+    states: list[str]
+    applied: FloatArray | None = None
+
+
+@dataclass(frozen=True)
+class TickRecord:
+    """One tick done: the controller's output, the log row's per-robot values, the link states,
+    the controller's wall time (s)."""
+
+    out: ControlOutput
+    values: dict[str, FloatArray]
+    states: list[str]
+    solve_time: float
+
+
+def tick(
+    t: float,
+    seen: Observation,
+    decide: Callable[[FloatArray, float, BoolArray], ControlOutput],
+    robot: nidmpc.RobotProfile,
+    saturation: Saturation | str,
+    send: Callable[[FloatArray, BoolArray], Sent],
+) -> TickRecord:
+    """Run one tick at controller time ``t`` (s): ``decide(poses, t, fresh)`` (a controller's
+    :meth:`~nidmpc.control.base.Controller.compute`), wheel speeds and saturation, ``send(sent,
+    fresh)``, and the log row (:data:`nidmpc.loop.log.LOG_COLUMNS`)."""
+    began = time.perf_counter()
+    out = decide(seen.controlled.copy(), t, seen.fresh)
+    solve_time = time.perf_counter() - began
+    commanded, sent, saturated, _finite = wheel_commands(out, robot, saturation)
+    result = send(sent, seen.fresh)
+    count = len(result.states)
+    sent_mask = np.array([s not in ("stale", "busy") for s in result.states], dtype=bool)
+    measured = seen.wheels if result.applied is None else result.applied
+    xsi = nid_points(seen.controlled, out.l)
+    fresh = seen.fresh
+    true = seen.true_poses if seen.true_poses is not None else np.full((count, 3), np.nan)
+    values = {
+        "x": seen.poses[:, 0],
+        "y": seen.poses[:, 1],
+        "theta": seen.poses[:, 2],
+        "pose_age": seen.age,
+        "stale": (~fresh).astype(np.float64),
+        "r_x": out.reference[:, 0],
+        "r_y": out.reference[:, 1],
+        "rdot_x": out.reference_rate[:, 0],
+        "rdot_y": out.reference_rate[:, 1],
+        "l": out.l,
+        "dt": out.dt,
+        "xsi_x": xsi[:, 0],
+        "xsi_y": xsi[:, 1],
+        "v": out.v,
+        "w": out.w,
+        "wheel_left_cmd": commanded[:, 0],
+        "wheel_right_cmd": commanded[:, 1],
+        "wheel_left": sent[:, 0],
+        "wheel_right": sent[:, 1],
+        "wheel_left_meas": measured[:, 0],
+        "wheel_right_meas": measured[:, 1],
+        "saturated": saturated.astype(np.float64),
+        "sent": sent_mask.astype(np.float64),
+        "body_error": np.where(
+            fresh, np.hypot(*(seen.controlled[:, :2] - out.reference).T), np.nan
+        ),
+        "nid_error": np.where(fresh, np.hypot(*(xsi - out.reference).T), np.nan),
+        "iterations": out.iterations,
+        "x_true": true[:, 0],
+        "y_true": true[:, 1],
+        "theta_true": true[:, 2],
+    }
+    return TickRecord(out, values, result.states, solve_time)
+
+
+def first_sample(
+    source: PoseSource, count: int, timeout: float, stop: threading.Event | None = None
+) -> PoseSample:
+    """Wait (at most ``timeout`` real seconds) for a sample with a pose of every robot;
+    DriverError naming the robots that have none, or if ``stop`` is set first."""
+    deadline = time.monotonic() + timeout
+    while True:
+        sample = source.newest()
+        if sample is not None and np.all(np.isfinite(sample.poses)):
+            return sample
+        if time.monotonic() > deadline:
+            missing = (
+                list(range(count))
+                if sample is None
+                else np.flatnonzero(~np.all(np.isfinite(sample.poses), axis=1)).tolist()
+            )
+            raise DriverError(
+                f"no complete pose of all {count} robots within {timeout:g} s "
+                f"(none of robots {missing})"
+            )
+        if stop is not None and stop.wait(0.005):
+            raise DriverError("stopped before the first pose")
+        if stop is None:
+            time.sleep(0.002)
+
+
+def observe(
+    sample: PoseSample | None, last_good: FloatArray, settings: LoopSettings
+) -> Observation:
+    """The tick's view of a real-time plant's newest ``sample``: each pose's age (receive time to
+    now, times the time scale, plus the tracker's own latency), which poses are fresh (younger
+    than ``settings.max_pose_age``), and ``last_good`` (updated in place) for the controller."""
+    count = last_good.shape[0]
+    if sample is None:
+        poses = np.full((count, 3), np.nan)
+        age = np.full(count, np.inf)
+        wheels = np.full((count, 2), np.nan)
+    else:
+        poses = sample.poses
+        age = np.full(
+            count, (time.monotonic() - sample.received) * settings.time_scale + sample.age_offset
+        )
+        wheels = sample.wheels if sample.wheels is not None else np.full((count, 2), np.nan)
+    fresh = np.all(np.isfinite(poses), axis=1) & (age <= settings.max_pose_age)
+    last_good[fresh] = poses[fresh]
+    return Observation(poses, last_good.copy(), age, fresh, wheels)
+
+
+class LinkMonitor:
+    """Reports each robot's change of state (stale pose, link problem, back to normal) once, not
+    every tick, through ``warn``, and counts stale skips and link problems."""
+
+    def __init__(self, sink: CommandSink, max_pose_age: float, warn: Callable[[str], None]) -> None:
+        """Watch the links of ``sink``."""
+        self.sink = sink
+        self.max_pose_age = max_pose_age
+        self.warn = warn
+        self.stale_total = 0
+        self.link_total = 0
+        self._was_problem: dict[int, bool] = {}
+
+    def report(self, t: float, states: list[str], age: FloatArray) -> None:
+        """Look at one tick's link ``states`` at time ``t`` (s) with the poses' ``age``."""
+        for index, state in enumerate(states):
+            # A late acknowledgement ("pending") is counted in the log, not announced.
+            problem = state not in ("ok", "pending")
+            was = self._was_problem.get(index, False)
+            if problem and not was:
+                detail = self.sink.last_error(index) if state != "stale" else ""
+                what = (
+                    f"pose stale ({age[index]:.3f} s old > {self.max_pose_age:g} s); "
+                    "not acting on it"
+                    if state == "stale"
+                    else f"link {state}" + (f" ({detail})" if detail else "")
+                )
+                self.warn(f"t={t:.2f} s robot {index}: {what}; the others keep running")
+            elif not problem and was:
+                self.warn(f"t={t:.2f} s robot {index}: back to normal")
+            self._was_problem[index] = problem
+            if state == "stale":
+                self.stale_total += 1
+            elif problem:
+                self.link_total += 1

@@ -1,0 +1,125 @@
+"""The ``nidmpc`` command (nidmpc.cli): the registry, ``paper`` and ``run --simulate``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import pytest
+
+from nidmpc.cli import COMMANDS, Command, build_parser, main
+from nidmpc.loop.log import LOG_COLUMNS, read_log
+
+# The columns of ticks.csv that do not depend on the wall clock.
+TIMELESS = [c for c in LOG_COLUMNS if c not in ("wall", "solve_time", "lateness", "latency")]
+
+
+def _rows(folder: Path) -> list[list[str]]:
+    lines = (folder / "ticks.csv").read_text(encoding="utf-8").splitlines()
+    header = lines[0].split(",")
+    keep = [header.index(c) for c in TIMELESS]
+    return [[cells[i] for i in keep] for cells in (line.split(",") for line in lines[1:])]
+
+
+def test_paper_and_run_simulate_give_the_same_ticks_bit_for_bit(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """One tick serves both: the same controllers through the paper experiment and through
+    ``nidmpc run --simulate`` log the same numbers, to the last bit."""
+    paper, run = tmp_path / "paper", tmp_path / "run"
+    assert (
+        main(["paper", "--duration", "2", "--no-figures", "--quiet", "--output", str(paper)]) == 0
+    )
+    command = ["run", "--simulate", "3", "--compare", "static,pmpc_paper,pmpc_converged"]
+    command += ["--duration", "2", "--saturation", "none", "--plant-saturation", "clipped"]
+    command += ["--pose", "0.4,0,1.5707963267948966"] * 3
+    assert main([*command, "--no-figures", "--quiet", "--output", str(run)]) == 0
+    ours, theirs = _rows(paper), _rows(run)
+    assert len(ours) == 3 * 61
+    assert ours == theirs
+    capsys.readouterr()
+
+
+def test_paper_command_writes_the_loops_files_and_its_metrics(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "paper"
+    status = main(["paper", "--duration", "1.0", "--output", str(out)])
+    assert status == 0
+    printed = capsys.readouterr()
+    assert str(out.resolve()) in printed.out
+    assert "mean ||xbar - r|| (m)" in printed.out
+    names = ["static", "pmpc_paper", "pmpc_converged"]
+    log = read_log(out)
+    assert log.ticks == 31 and [log.robot_controller(i) for i in range(3)] == names
+    assert float(log.robot(0)["t"][0]) == 0.0
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["end"] == "completed" and summary["ticks"] == 31
+    meta = json.loads((out / "run.json").read_text(encoding="utf-8"))
+    assert meta["experiment"]["beta"] == 0.01
+    table = (out / "metrics.md").read_text(encoding="utf-8")
+    assert "| mean l (m) |" in table and "| pmpc_converged |" in table.splitlines()[0] + " |"
+    import matplotlib.image
+
+    for figure in ["angular_velocity", "path", "tracking_error", "wheel_speeds"]:
+        image = matplotlib.image.imread(out / f"{figure}.png")
+        assert image.ndim == 3 and image.shape[0] > 100
+    image = matplotlib.image.imread(out / "parameter_and_horizon.png")
+    assert image.shape[0] > 100
+
+
+def test_progress_display_reports_the_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    main(["paper", "--duration", "0.5", "--controllers", "static", "--no-figures",
+          "--output", str(tmp_path)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert "16/16" in err and "[####################]" in err
+
+
+def test_options_have_one_syntax(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    parser = build_parser()
+    for command in ("paper", "sweep"):
+        args = parser.parse_args([command, "--l-bounds", "0.02,0.4", "--pose", "1,2,3"])
+        assert args.l_bounds == (0.02, 0.4) and args.pose == (1.0, 2.0, 3.0)
+    args = parser.parse_args(["run", "--simulate", "1", "--l-bounds", "0.02,0.4"])
+    assert args.l_bounds == (0.02, 0.4) and args.profile == "gritsbot"
+    for command in ("paper", "run"):
+        args = parser.parse_args([command, "--simulate", "1"] if command == "run" else [command])
+        assert {"alpha", "beta", "dt_bounds", "backend", "output", "quiet", "profile"} <= set(
+            vars(args)
+        )
+    with pytest.raises(SystemExit):
+        parser.parse_args(["paper", "--l-bounds", "0.01"])
+    assert "LO,HI" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        parser.parse_args(["paper", "--profile", "gritsbot_x"])
+    capsys.readouterr()
+    assert parser.parse_args(["paper", "--profile", "gternal"]).profile == "gternal"
+
+
+def test_a_new_subcommand_is_one_registration() -> None:
+    calls: list[int] = []
+
+    def add(parser: argparse.ArgumentParser) -> None:
+        parser.add_argument("--count", type=int, default=1)
+
+    def handler(args: argparse.Namespace) -> int:
+        calls.append(args.count)
+        return 0
+
+    parser = build_parser([*COMMANDS, Command("count", "count things", add, handler)])
+    args = parser.parse_args(["count", "--count", "3"])
+    assert args.handler(args) == 0
+    assert calls == [3]
+    assert {c.name for c in COMMANDS} >= {"paper", "sweep", "run"}
+
+
+def test_bad_options_exit_2_with_a_message(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["paper", "--beta", "2", "--output", str(tmp_path)]) == 2
+    assert "beta" in capsys.readouterr().err
+    assert main(["run", "--simulate", "0", "--output", str(tmp_path)]) == 2
+    assert "1..64" in capsys.readouterr().err

@@ -1,0 +1,111 @@
+"""Controllers (nidmpc.control): the tracker, go-to-pose, single integrators, groups."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import nidmpc
+from nidmpc.control import (
+    ControllerGroups,
+    GoToPose,
+    ReferenceTracker,
+    SingleIntegratorController,
+    consensus,
+)
+from nidmpc.loop import (
+    LoopResult,
+    LoopSettings,
+    read_log,
+    run_simulated,
+)
+from nidmpc.plant.sim import PlantProfile, Saturation, SimPlant, SimSettings
+
+
+def simulate(
+    controller: Any, robot: nidmpc.RobotProfile, starts: Any, settings: LoopSettings, folder: Path
+) -> LoopResult:
+    """The loop on a simulated plant started at ``starts`` whose wheels clip like a board."""
+    profile = PlantProfile.of(robot)
+    plant = SimPlant(
+        PlantProfile(
+            profile.wheel_radius,
+            profile.base_length,
+            profile.max_speed,
+            profile.wheel_speed_limit,
+            settings.period,
+        ),
+        np.asarray(starts, dtype=np.float64).reshape(controller.count, 3),
+        SimSettings(saturation=Saturation.CLIPPED),
+    )
+    return run_simulated(controller, robot, plant, settings, folder)
+
+
+ROBOT = nidmpc.RobotProfile.gritsbot()
+
+
+@pytest.mark.timeout(10)
+def test_static_tracker_is_the_paper_law_for_every_robot() -> None:
+    refs = [nidmpc.EllipseReference(), nidmpc.EllipseReference(phase=1.0, center_x=0.5)]
+    tracker = ReferenceTracker(ROBOT, refs, mode="static")
+    poses = np.array([[0.3, 0.1, 0.4], [0.6, -0.2, 2.0]])
+    out = tracker.compute(poses, 2.5, np.ones(2, bool))
+    l_star = nidmpc.optimal_static_l(0.99, ROBOT)
+    for i, ref in enumerate(refs):
+        problem = nidmpc.TrackingProblem(ROBOT, reference=ref)
+        expected = problem.control(poses[i], l_star, 2.5)
+        assert [out.v[i], out.w[i]] == pytest.approx(list(expected), rel=1e-12, abs=1e-12)
+    assert np.all(out.l == pytest.approx(l_star))
+    assert np.all(np.isnan(out.dt))
+
+
+@pytest.mark.timeout(20)
+def test_pmpc_tracker_steps_every_robot_in_one_batch_and_skips_inactive() -> None:
+    refs = [nidmpc.EllipseReference(phase=0.3 * i) for i in range(3)]
+    tracker = ReferenceTracker(ROBOT, refs, mode="pmpc_paper")
+    poses = np.array([[0.4, 0.0, math.pi / 2], [0.35, 0.1, 2.0], [0.3, 0.15, 2.5]])
+    tracker.start(poses, 0.0)
+    out = tracker.compute(poses, 0.033, np.array([True, False, True]))
+    assert np.all((out.l >= 0.01) & (out.l <= 0.5))
+    assert np.all((out.dt >= 0.05) & (out.dt <= 5.0))
+    assert out.iterations[1] == 0 and out.iterations[0] >= 1
+    # The NID map of the chosen l is the paper's law.
+    problem = nidmpc.TrackingProblem(ROBOT, reference=refs[2])
+    expected = problem.control(poses[2], float(out.l[2]), 0.033)
+    assert [out.v[2], out.w[2]] == pytest.approx(list(expected), rel=1e-9, abs=1e-12)
+
+
+@pytest.mark.timeout(30)
+def test_go_to_pose_and_single_integrator_controllers_reach_their_targets(tmp_path: Path) -> None:
+    goals = np.array([[0.3, 0.2, math.pi / 2], [-0.2, -0.1, 0.0]])
+    starts = np.array([[0.0, 0.0, 0.0], [0.1, 0.1, math.pi]])
+    goto = GoToPose(ROBOT, goals)
+    settings = LoopSettings(duration=40.0)
+    result = simulate(goto, ROBOT, starts, settings, tmp_path / "goto")
+    log = read_log(tmp_path / "goto")
+    for i in range(2):
+        final = log.robot(i)
+        assert np.hypot(final["x"][-1] - goals[i, 0], final["y"][-1] - goals[i, 1]) < 0.03
+    assert result.end == "completed"
+    starts = np.array([[0.4 * math.cos(a), 0.4 * math.sin(a), a] for a in (0.0, 2.0, 4.0)])
+    si = SingleIntegratorController(ROBOT, 3, consensus)
+    simulate(si, ROBOT, starts, LoopSettings(duration=10.0), tmp_path / "si")
+    log = read_log(tmp_path / "si")
+    points = np.array([[log.robot(i)["xsi_x"][-1], log.robot(i)["xsi_y"][-1]] for i in range(3)])
+    assert np.max(np.ptp(points, axis=0)) < 0.02  # the NID points met
+
+
+@pytest.mark.timeout(10)
+def test_controller_groups_cover_every_robot_once() -> None:
+    static = ReferenceTracker(ROBOT, [nidmpc.EllipseReference()], mode="static")
+    goto = GoToPose(ROBOT, [[0.0, 0.0, 0.0]])
+    group = ControllerGroups([(goto, [1]), (static, [0])])
+    assert group.robot_names() == ["static", "goto"]
+    out = group.compute(np.array([[0.4, 0.0, 1.5], [0.5, 0.5, 0.0]]), 0.0, np.ones(2, bool))
+    assert np.isfinite(out.l[0]) and np.isnan(out.l[1])
+    with pytest.raises(ValueError, match=r"each of 0\.\.N-1 once"):
+        ControllerGroups([(goto, [1]), (static, [1])])

@@ -1,0 +1,148 @@
+"""The real-time loop (nidmpc.loop.runner.ControlLoop) against in-process pose sources and sinks."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import nidmpc
+from nidmpc.control import (
+    Controller,
+    ControlOutput,
+    ReferenceTracker,
+)
+from nidmpc.loop import (
+    ControlLoop,
+    LoopSettings,
+    read_log,
+)
+from nidmpc.plant.base import PoseSample
+
+ROBOT = nidmpc.RobotProfile.gritsbot()
+
+
+class FakePoses:
+    """Poses that are always fresh unless ``age`` (real s) says otherwise."""
+
+    def __init__(self, poses: np.ndarray, age: float = 0.0) -> None:
+        self.poses = poses
+        self.age = age
+
+    def newest(self) -> PoseSample:
+        return PoseSample(self.poses.copy(), time.monotonic() - self.age)
+
+
+class FakeSink:
+    """Records every send and stop."""
+
+    def __init__(self, count: int) -> None:
+        self.count = count
+        self.sent: list[tuple[np.ndarray, np.ndarray]] = []
+        self.stops = 0
+
+    def send(self, wheels: np.ndarray, mask: np.ndarray, deadline: float) -> list[str]:
+        self.sent.append((wheels.copy(), mask.copy()))
+        return ["ok" if m else "stale" for m in mask]
+
+    def stop_all(self, timeout: float) -> list[str]:
+        self.stops += 1
+        return [""] * self.count
+
+    def last_error(self, index: int) -> str:
+        return ""
+
+
+class Exploding(Controller):
+    """Fails at tick ``at``."""
+
+    def __init__(self, at: int) -> None:
+        super().__init__("exploding", 1)
+        self.at = at
+        self.calls = 0
+
+    def compute(self, poses: np.ndarray, t: float, active: np.ndarray) -> ControlOutput:
+        self.calls += 1
+        if self.calls > self.at:
+            raise RuntimeError("controller failed")
+        return ControlOutput.blank(1)
+
+
+class Slow(Controller):
+    """Sleeps ``delay`` real seconds at tick ``at``."""
+
+    def __init__(self, at: int, delay: float) -> None:
+        super().__init__("slow", 1)
+        self.at, self.delay, self.calls = at, delay, 0
+
+    def compute(self, poses: np.ndarray, t: float, active: np.ndarray) -> ControlOutput:
+        self.calls += 1
+        if self.calls == self.at:
+            time.sleep(self.delay)
+        return ControlOutput.blank(1)
+
+
+@pytest.mark.timeout(20)
+def test_stale_pose_is_skipped_and_reported(tmp_path: Path) -> None:
+    tracker = ReferenceTracker(ROBOT, [nidmpc.EllipseReference()] * 2, mode="static")
+    poses = FakePoses(np.array([[0.4, 0.0, 1.5], [0.4, 0.0, 1.5]]), age=1.0)
+    sink = FakeSink(2)
+    warnings: list[str] = []
+    loop = ControlLoop(
+        tracker,
+        ROBOT,
+        poses,
+        sink,
+        LoopSettings(time_scale=10.0, duration=0.33, first_pose_timeout=0.2),
+        tmp_path,
+        warn=warnings.append,
+    )
+    result = loop.run()
+    assert all(not mask.any() for _, mask in sink.sent)  # nothing acted on a stale pose
+    log = read_log(tmp_path)
+    assert np.all(log.columns["stale"] == 1) and np.all(log.columns["sent"] == 0)
+    assert set(log.link) == {"stale"}
+    assert any("robot 0: pose stale" in w for w in warnings)
+    assert result.summary["per_robot"][1]["stale"] == log.ticks
+    assert sink.stops == 1
+
+
+@pytest.mark.timeout(20)
+def test_exception_stops_every_robot_and_keeps_the_log(tmp_path: Path) -> None:
+    sink = FakeSink(1)
+    loop = ControlLoop(
+        Exploding(at=5),
+        ROBOT,
+        FakePoses(np.array([[0.0, 0.0, 0.0]])),
+        sink,
+        LoopSettings(time_scale=10.0, duration=1.0),
+        tmp_path,
+    )
+    with pytest.raises(RuntimeError, match="controller failed"):
+        loop.run()
+    assert sink.stops == 1
+    assert read_log(tmp_path).ticks == 5
+    summary = (tmp_path / "summary.json").read_text()
+    assert "error: RuntimeError" in summary
+
+
+@pytest.mark.timeout(20)
+def test_overrun_is_counted_and_deadlines_do_not_drift(tmp_path: Path) -> None:
+    settings = LoopSettings(period=0.02, duration=0.6)
+    loop = ControlLoop(
+        Slow(at=5, delay=0.065),
+        ROBOT,
+        FakePoses(np.array([[0.0, 0.0, 0.0]])),
+        FakeSink(1),
+        settings,
+        tmp_path,
+    )
+    result = loop.run()
+    ticks = read_log(tmp_path).per_tick("tick")
+    assert result.summary["overruns"] >= 1
+    assert result.summary["missed"] >= 2  # the slow tick covered three deadlines
+    assert ticks[-1] == settings.ticks - 1  # the schedule kept its end, no drift
+    wall = read_log(tmp_path).per_tick("wall")
+    assert wall[-1] == pytest.approx(ticks[-1] * 0.02, abs=0.015)
