@@ -17,7 +17,7 @@ export PATH := $(abspath $(VENV))/bin:$(PATH)
 # The paper's ellipse through the whole stack (emulated boards on ptys, JSON protocol, tracker),
 # static l* against PMPC, then the paper's Sec. V experiment in-process.
 demo: $(STAMPS)/install
-	$(VENV)/bin/nidmpc run --emulate 2 --compare static,pmpc --time-scale 4 --duration 63 \
+	$(VENV)/bin/nidmpc run --emulate 2 --compare static,pmpc_paper --time-scale 4 --duration 63 \
 	  --output $(OUT)/run
 	$(VENV)/bin/nidmpc paper --output $(OUT)/paper
 

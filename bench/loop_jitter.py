@@ -21,15 +21,9 @@ from typing import Any
 
 import nidmpc
 from nidmpc.driver import GRITSBOT, Emulator
-from nidmpc.loop import (
-    BoardFleet,
-    ControlLoop,
-    LoopSettings,
-    ReferenceTracker,
-    TrackerPoses,
-    describe,
-    read_log,
-)
+from nidmpc.control import ReferenceTracker
+from nidmpc.loop import ControlLoop, LoopSettings, describe, read_log
+from nidmpc.plant.boards import BoardFleet, TrackerPoses
 
 
 def run_fleet(count: int, duration: float, mode: str, folder: Path) -> dict[str, Any]:
@@ -74,7 +68,7 @@ def main() -> None:
         "--robots", type=lambda s: [int(n) for n in s.split(",")], default=[1, 5, 20]
     )
     parser.add_argument(
-        "--controller", choices=("pmpc", "pmpc_converged", "static"), default="pmpc"
+        "--controller", choices=("pmpc_paper", "pmpc_converged", "static"), default="pmpc_paper"
     )
     args = parser.parse_args()
     rows = []

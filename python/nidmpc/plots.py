@@ -3,19 +3,8 @@
 from __future__ import annotations
 
 from nidmpc._deprecated import moved
+from nidmpc.analysis import plots as _new
 
 __getattr__ = moved(
-    __name__,
-    {
-        name: "nidmpc.analysis.plots"
-        for name in (
-            "plot_angular_velocity",
-            "plot_parameter_and_horizon",
-            "plot_path",
-            "plot_sweep",
-            "plot_tracking_errors",
-            "plot_wheel_speeds",
-            "save_all_figures",
-        )
-    },
+    __name__, {name: _new.__name__ for name in _new.__all__ if name != "save_figures"}
 )

@@ -3,24 +3,6 @@
 from __future__ import annotations
 
 from nidmpc._deprecated import moved
+from nidmpc.plant import sim as _new
 
-__getattr__ = moved(
-    __name__,
-    {
-        name: "nidmpc.plant.sim"
-        for name in (
-            "ActuationSample",
-            "DifferentialDriveSim",
-            "PlantProfile",
-            "ProfileLike",
-            "Saturation",
-            "SimSettings",
-            "arc_step",
-            "clip_wheels",
-            "rk4_step",
-            "scale_wheels",
-            "unicycle_from_wheels",
-            "wheels_from_unicycle",
-        )
-    },
-)
+__getattr__ = moved(__name__, {name: _new.__name__ for name in _new.__all__})

@@ -4,15 +4,23 @@
 ``$NIDMPC_GRITSBOT_SIM``, beside the interpreter, or on PATH) and stops every process it started
 when the test ends. A test that needs the emulator is skipped only when the executable cannot be
 found and ``NIDMPC_REQUIRE_EMULATOR`` is unset or empty; with it set, a missing emulator fails.
+:func:`simulate` runs the loop on a simulated plant whose wheels clip like a board's.
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Iterator, Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
+import numpy as np
 import pytest
+
+import nidmpc
+from nidmpc.control.base import Controller
+from nidmpc.loop import LoopResult, LoopSettings, run_simulated
+from nidmpc.plant.sim import PlantProfile, Saturation, SimPlant, SimSettings
 
 if TYPE_CHECKING:
     from nidmpc.driver.emulator import Emulator
@@ -68,3 +76,19 @@ def emulator(gritsbot_sim: str) -> Iterator[EmulatorFactory]:
     bad = [(command, code) for command, code in codes if code != 0]
     if bad:
         pytest.fail(f"gritsbot-sim did not exit 0 on SIGTERM: {bad}")
+
+
+def simulate(
+    controller: Controller,
+    robot: nidmpc.RobotProfile,
+    starts: Any,
+    settings: LoopSettings,
+    folder: Path,
+) -> LoopResult:
+    """The loop on a simulated plant started at ``starts`` whose wheels clip like a board."""
+    plant = SimPlant(
+        PlantProfile.of(robot, settings.period),
+        np.asarray(starts, dtype=np.float64).reshape(controller.count, 3),
+        SimSettings(saturation=Saturation.CLIPPED),
+    )
+    return run_simulated(controller, robot, plant, settings, folder)

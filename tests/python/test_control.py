@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
 
 import nidmpc
+from conftest import simulate
 from nidmpc.control import (
     ControllerGroups,
     GoToPose,
@@ -18,32 +18,9 @@ from nidmpc.control import (
     consensus,
 )
 from nidmpc.loop import (
-    LoopResult,
     LoopSettings,
     read_log,
-    run_simulated,
 )
-from nidmpc.plant.sim import PlantProfile, Saturation, SimPlant, SimSettings
-
-
-def simulate(
-    controller: Any, robot: nidmpc.RobotProfile, starts: Any, settings: LoopSettings, folder: Path
-) -> LoopResult:
-    """The loop on a simulated plant started at ``starts`` whose wheels clip like a board."""
-    profile = PlantProfile.of(robot)
-    plant = SimPlant(
-        PlantProfile(
-            profile.wheel_radius,
-            profile.base_length,
-            profile.max_speed,
-            profile.wheel_speed_limit,
-            settings.period,
-        ),
-        np.asarray(starts, dtype=np.float64).reshape(controller.count, 3),
-        SimSettings(saturation=Saturation.CLIPPED),
-    )
-    return run_simulated(controller, robot, plant, settings, folder)
-
 
 ROBOT = nidmpc.RobotProfile.gritsbot()
 

@@ -21,32 +21,11 @@ import numpy as np
 import pytest
 
 import nidmpc
-from conftest import EmulatorFactory
+from conftest import EmulatorFactory, simulate
 from nidmpc.control import ReferenceTracker
 from nidmpc.driver import GRITSBOT, Emulator, Tracker
-from nidmpc.loop import ControlLoop, LoopResult, LoopSettings, read_log, run_simulated
+from nidmpc.loop import ControlLoop, LoopResult, LoopSettings, read_log
 from nidmpc.plant.boards import BoardFleet, TrackerPoses
-from nidmpc.plant.sim import PlantProfile, Saturation, SimPlant, SimSettings
-
-
-def simulate(
-    controller: Any, robot: nidmpc.RobotProfile, starts: Any, settings: LoopSettings, folder: Path
-) -> LoopResult:
-    """The loop on a simulated plant started at ``starts`` whose wheels clip like a board."""
-    profile = PlantProfile.of(robot)
-    plant = SimPlant(
-        PlantProfile(
-            profile.wheel_radius,
-            profile.base_length,
-            profile.max_speed,
-            profile.wheel_speed_limit,
-            settings.period,
-        ),
-        np.asarray(starts, dtype=np.float64).reshape(controller.count, 3),
-        SimSettings(saturation=Saturation.CLIPPED),
-    )
-    return run_simulated(controller, robot, plant, settings, folder)
-
 
 ROBOT = nidmpc.RobotProfile.gritsbot()
 PACKAGE_ROOT = str(Path(nidmpc.__file__).resolve().parents[1])

@@ -28,7 +28,6 @@ import math
 import shlex
 import sys
 from collections.abc import Sequence
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -378,7 +377,7 @@ def _run_simulated(args: argparse.Namespace, folder: Path) -> LoopResult:
     starts = _start_poses(args, count, controller.robot_names())
     settings = _settings(args, 1.0)
     plant = SimPlant(
-        replace(PlantProfile.of(robot), period=settings.period),
+        PlantProfile.of(robot, settings.period),
         starts,
         SimSettings(
             saturation=Saturation(args.plant_saturation),

@@ -11,10 +11,7 @@ See docs/loop.md.
 
 from __future__ import annotations
 
-import importlib
-import warnings
-from typing import Any
-
+from nidmpc._deprecated import moved
 from nidmpc.loop.clock import Deadlines, describe
 from nidmpc.loop.log import LOG_COLUMNS, LoopLog, TickLog, format_summary, read_log, summarize
 from nidmpc.loop.progress import Progress
@@ -66,20 +63,8 @@ _MOVED = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    """Names that moved out of :mod:`nidmpc.loop`, for one release (with a DeprecationWarning)."""
-    if name == "SATURATIONS":
-        warnings.warn(
-            "nidmpc.loop.SATURATIONS is deprecated: use nidmpc.loop.Saturation",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return ("scaled", "clipped", "none")
-    if name in _MOVED:
-        warnings.warn(
-            f"nidmpc.loop.{name} is deprecated: use {_MOVED[name]}.{name}",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return getattr(importlib.import_module(_MOVED[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = moved(
+    __name__,
+    _MOVED,
+    values={"SATURATIONS": ("nidmpc.loop.Saturation", ("scaled", "clipped", "none"))},
+)

@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 import nidmpc
+from nidmpc._deprecated import moved
 from nidmpc._types import BoolArray, FloatArray
 from nidmpc.control.base import Controller
 from nidmpc.loop.clock import Deadlines
@@ -301,15 +302,8 @@ def simulate(
         DeprecationWarning,
         stacklevel=2,
     )
-    profile = PlantProfile.of(robot)
     plant = SimPlant(
-        PlantProfile(
-            profile.wheel_radius,
-            profile.base_length,
-            profile.max_speed,
-            profile.wheel_speed_limit,
-            settings.period,
-        ),
+        PlantProfile.of(robot, settings.period),
         np.asarray(start_poses, dtype=np.float64).reshape(controller.count, 3),
         SimSettings(saturation=Saturation(plant_saturation), delay=delay),
     )
@@ -326,22 +320,8 @@ _MOVED = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    """Names that moved out of this module, for one release (with a DeprecationWarning)."""
-    import importlib
-
-    if name == "SATURATIONS":
-        warnings.warn(
-            "nidmpc.loop.runner.SATURATIONS is deprecated: use nidmpc.loop.settings.Saturation",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return ("scaled", "clipped", "none")
-    if name in _MOVED:
-        warnings.warn(
-            f"nidmpc.loop.runner.{name} is deprecated: use {_MOVED[name]}.{name}",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return getattr(importlib.import_module(_MOVED[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = moved(
+    __name__,
+    _MOVED,
+    values={"SATURATIONS": ("nidmpc.loop.settings.Saturation", ("scaled", "clipped", "none"))},
+)

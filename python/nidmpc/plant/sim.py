@@ -102,14 +102,15 @@ class PlantProfile:
         return cls.named("gritsbot-x")
 
     @classmethod
-    def of(cls, profile: ProfileLike) -> PlantProfile:
-        """Copy any profile-like object (duck-typed) into a :class:`PlantProfile`."""
+    def of(cls, profile: ProfileLike, period: float | None = None) -> PlantProfile:
+        """Copy any profile-like object (duck-typed) into a :class:`PlantProfile`, with another
+        control ``period`` (s) if given."""
         return cls(
             float(profile.wheel_radius),
             float(profile.base_length),
             float(profile.max_speed),
             float(profile.wheel_speed_limit),
-            float(profile.period),
+            float(profile.period if period is None else period),
         )
 
 
