@@ -20,8 +20,8 @@ from pathlib import Path
 from typing import Any
 
 import nidmpc
-from nidmpc.driver import GRITSBOT, Emulator
 from nidmpc.control import ReferenceTracker
+from nidmpc.driver import GRITSBOT, Emulator
 from nidmpc.loop import ControlLoop, LoopSettings, describe, read_log
 from nidmpc.plant.boards import BoardFleet, TrackerPoses
 
