@@ -323,5 +323,6 @@ _MOVED = {
 __getattr__ = moved(
     __name__,
     _MOVED,
+    {"ProgressLine": "use nidmpc.loop.progress.Progress (update(done, text))"},
     values={"SATURATIONS": ("nidmpc.loop.settings.Saturation", ("scaled", "clipped", "none"))},
 )

@@ -7,6 +7,11 @@ driver's ``motor`` fallback), poses from :class:`~nidmpc.plant.boards.TrackerPos
 (:class:`~nidmpc.loop.clock.Deadlines`) at ``period / time_scale`` real seconds. With the emulator
 it also owns a ``gritsbot-sim`` process (:class:`~nidmpc.driver.Emulator`) unless given one.
 
+Its first-pose wait, pose age and link warnings are still its own copies of the loop's
+(:func:`nidmpc.loop.tick.first_sample`, :func:`nidmpc.loop.tick.observe`,
+:class:`nidmpc.loop.tick.LinkMonitor`); the script-driven loop that should replace this class is
+:class:`nidmpc.loop.stepper.Stepper`.
+
 :meth:`LoopPlant.close` stops every robot (in parallel, retried once) and then closes the boards,
 the tracker and an owned emulator; it runs once, whether called, or at garbage collection, or at
 interpreter exit (a :func:`weakref.finalize`).
