@@ -77,3 +77,17 @@ def test_figures_are_drawn_from_a_log(tmp_path: Path) -> None:
     for path in written:
         image = matplotlib.image.imread(path)
         assert image.ndim == 3 and image.shape[0] > 100
+
+
+def test_stale_ticks_are_left_out_of_the_error_statistics(tmp_path: Path) -> None:
+    run_experiment(ExperimentSettings(duration=1.0, controllers=("static",)), tmp_path)
+    run = dict(read_log(tmp_path).robot(0))
+    for name in ("x_true", "body_error", "nid_error"):
+        run[name] = run[name].copy()
+    run["x_true"][:] = np.nan  # a real plant: no true pose, errors of the pose seen
+    run["body_error"][3] = np.nan  # a stale tick
+    run["nid_error"][3] = np.nan
+    values = compute_metrics(run, 0.1, 20.0)
+    kept = np.delete(run["body_error"], 3)
+    assert values["body_error_mean"] == pytest.approx(float(np.mean(kept)))
+    assert values["nid_error_max"] == pytest.approx(float(np.max(np.delete(run["nid_error"], 3))))

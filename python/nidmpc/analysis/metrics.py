@@ -56,7 +56,8 @@ METRICS: tuple[tuple[str, str], ...] = (
 )
 """Metric keys and their labels, in table order. Commanded ``w`` and wheel speeds are used (what
 the controller asks for); flat and sharp parts are split by :func:`sharp_mask`; the solve time is
-the tick's controller time (every robot of the run) and its max includes the first tick."""
+the tick's controller time (every robot of the run) and its max includes the first tick. Ticks
+without an error (a stale pose) are left out of the error statistics."""
 
 
 def sharp_mask(t: ArrayLike, omega: float) -> BoolArray:
@@ -106,15 +107,19 @@ def compute_metrics(
         chosen = values[mask & np.isfinite(values)]
         return float(np.mean(chosen)) if chosen.size else math.nan
 
+    def max_finite(values: FloatArray) -> float:
+        chosen = values[np.isfinite(values)]
+        return float(np.max(chosen)) if chosen.size else math.nan
+
     solve_ms = run["solve_time"] * 1e3
     is_pmpc = bool(np.any(np.isfinite(dt)))
     upper = l_upper if l_upper is not None else float(np.nanmax(ell))
     return {
-        "body_error_mean": float(np.mean(body)),
-        "body_error_max": float(np.max(body)),
+        "body_error_mean": mean_where(body, np.ones_like(late)),
+        "body_error_max": max_finite(body),
         "body_error_mean_after_10s": mean_where(body, late),
-        "nid_error_mean": float(np.mean(nid)),
-        "nid_error_max": float(np.max(nid)),
+        "nid_error_mean": mean_where(nid, np.ones_like(late)),
+        "nid_error_max": max_finite(nid),
         "w_rms": float(np.sqrt(np.mean(w * w))),
         "w_peak": float(np.max(np.abs(w))),
         "wheel_diff_peak": float(np.max(np.abs(wheels[:, 1] - wheels[:, 0]))),
