@@ -280,7 +280,7 @@ def test_run_command_races_static_against_pmpc_on_the_emulator(
     summary = json.loads((out / "summary.json").read_text())
     assert [r["controller"] for r in summary["per_robot"]] == ["static", "pmpc_paper"]
     assert summary["end"] == "completed"
-    assert "tick" in done.stderr.decode()  # the progress line
+    assert "/122 t=" in done.stderr.decode()  # the progress display: done/total ticks
     for name in ("path.png", "parameter_and_horizon.png", "tracking_error.png", "metrics.md"):
         assert (out / name).stat().st_size > 0, name
     again = subprocess.run(
