@@ -3,7 +3,9 @@
 set -euo pipefail
 
 packages=(build-essential make git libeigen3-dev libsundials-dev libgtest-dev libgmock-dev
-          libbenchmark-dev)
+          libbenchmark-dev
+          # The MQTT broker the network tests and bench/network_fleet.py start on 127.0.0.1.
+          mosquitto)
 # A bare Debian python3 lacks venv and the headers that the bindings compile against.
 if ! python3 -c 'import ensurepip, venv' >/dev/null 2>&1; then packages+=(python3-venv); fi
 if ! python3 -c 'import os, sysconfig; raise SystemExit(not os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")))' >/dev/null 2>&1; then

@@ -68,3 +68,21 @@ def emulator(gritsbot_sim: str) -> Iterator[EmulatorFactory]:
     bad = [(command, code) for command, code in codes if code != 0]
     if bad:
         pytest.fail(f"gritsbot-sim did not exit 0 on SIGTERM: {bad}")
+
+
+@pytest.fixture
+def mosquitto() -> Iterator[Any]:
+    """A started mosquitto broker on 127.0.0.1 on a free port (nidmpc.network.launch.Mosquitto),
+    stopped when the test ends. Skipped when mosquitto is not installed, unless
+    ``NIDMPC_REQUIRE_EMULATOR`` is set (then it fails: ``./dev`` installs it)."""
+    from nidmpc.network.launch import Mosquitto, find_mosquitto
+
+    if find_mosquitto() is None:
+        if os.environ.get(REQUIRE_EMULATOR_VAR):
+            pytest.fail(f"mosquitto not found and {REQUIRE_EMULATOR_VAR} is set")
+        pytest.skip("mosquitto not found (apt-get install mosquitto)")
+    broker = Mosquitto().start()
+    try:
+        yield broker
+    finally:
+        broker.close()

@@ -1,0 +1,173 @@
+"""Benchmark of a fleet over MQTT in real time (not a test): the Robotarium topology on loopback.
+
+For each fleet size (``--robots``, default 20), starts mosquitto on 127.0.0.1 (a free port), the
+emulator with that many robots, one agent process per robot (``python -m
+nidmpc.network.agent``) on its pty, and the tracker bridge; runs the control loop
+(``nidmpc.loop.ControlLoop``, static-l ellipse tracking) on the MQTT plant at the real 0.033 s
+period (time scale 1) for ``--duration`` seconds; then prints, per fleet size:
+
+- commands: published by the loop, received by the agents, written to the boards, superseded
+  (a newer one arrived within the agent's 16 ms write interval) and lost (published, never
+  received), summed over the agents' own counters;
+- command latency, from the loop's publication (``time.monotonic()`` stamped into the message)
+  to the end of the board's write (the agent's clock: the same host), p50 / p99 / max;
+- the plant's ``send`` (the network path's share of a tick: N publishes) p50 / p99 / max, the
+  loop's overruns, and the ticks whose link state was not ``ok``.
+
+Run::
+
+    PYTHONPATH=python .venv/bin/python bench/network_fleet.py --robots 20,50 --duration 60
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import nidmpc
+from nidmpc.driver import Emulator
+from nidmpc.loop import ControlLoop, LoopSettings, ReferenceTracker, read_log
+from nidmpc.network.client import BrokerOptions
+from nidmpc.network.launch import Child, Mosquitto, start_agent, start_bridge
+from nidmpc.plant.mqtt import MqttPlant
+
+
+def _stats(values: Any, scale: float = 1e3) -> dict[str, float]:
+    data = np.asarray(values, dtype=np.float64) * scale
+    if data.size == 0:
+        return {"p50": math.nan, "p99": math.nan, "max": math.nan}
+    return {
+        "p50": float(np.percentile(data, 50)),
+        "p99": float(np.percentile(data, 99)),
+        "max": float(np.max(data)),
+    }
+
+
+def run_fleet(count: int, duration: float, folder: Path) -> dict[str, Any]:
+    """One real-time run of ``count`` robots over MQTT; the figures of the table."""
+    folder.mkdir(parents=True, exist_ok=True)
+    robot = nidmpc.RobotProfile.gritsbot()
+    refs = [nidmpc.EllipseReference(phase=2 * math.pi * i / count) for i in range(count)]
+    ids = [str(10 + i) for i in range(count)]
+    flags = ["--profile", "gritsbot"]
+    for ref in refs:
+        r, rdot = ref(0.0)
+        heading = math.atan2(float(rdot[1]), float(rdot[0]))
+        flags += ["--pose", f"{float(r[0])!r},{float(r[1])!r},{heading!r}"]
+    agents: list[Child] = []
+    bridge: Child | None = None
+    with Mosquitto() as broker, Emulator(count, 1.0, flags, ready_timeout=30.0) as emu:
+        try:
+            for index, robot_id in enumerate(ids):
+                agents.append(
+                    start_agent(
+                        emu.devices[index],
+                        broker.address,
+                        robot_id,
+                        "--profile",
+                        "gritsbot",
+                        "--stats",
+                        str(folder / f"agent-{robot_id}.json"),
+                    )
+                )
+            host, port = emu.tracker_address
+            bridge = start_bridge(f"{host}:{port}", broker.address, ids)
+            with MqttPlant(BrokerOptions.parse(broker.address), ids, robot, stamp=True) as plant:
+                plant.wait_ready(30.0)
+                loop = ControlLoop(
+                    ReferenceTracker(robot, refs, mode="static"),
+                    robot,
+                    plant.poses,
+                    plant.commands,
+                    LoopSettings(time_scale=1.0, duration=duration),
+                    folder / "run",
+                    warn=lambda text: None,
+                )
+                result = loop.run()
+                time.sleep(0.3)  # the last commands reach the agents
+                published = plant.commands.published
+                send_times = list(plant.commands.send_times)
+                pose_counters = plant.poses.counters.as_dict()
+        finally:
+            for child in agents:
+                child.stop()
+            if bridge is not None:
+                bridge.stop()
+    received = written = superseded = 0
+    latencies: list[float] = []
+    for robot_id in ids:
+        stats = json.loads((folder / f"agent-{robot_id}.json").read_text())
+        # The final zero commands of the loop's stop are counted too; so is "stop_all".
+        received += stats["commands"]["accepted"]
+        written += stats["written"]
+        superseded += stats["superseded"]
+        latencies += stats["latencies"]
+    log = read_log(folder / "run")
+    summary = result.summary
+    return {
+        "robots": count,
+        "ticks": summary["ticks"],
+        "end": result.end,
+        "published": published,
+        "received": received,
+        "written": written,
+        "superseded": superseded,
+        "lost": published + 2 * count - received,
+        "latency_ms": _stats(latencies),
+        "send_ms": _stats(send_times),
+        "overruns": summary["overruns"],
+        "link_not_ok": sum(state != "ok" for state in log.link),
+        "pose_frames": pose_counters,
+        "pose_age_ms": _stats(log.columns["pose_age"]),
+        "jitter_ms": summary["jitter_ms"],
+    }
+
+
+def main() -> None:
+    """Run every fleet size and print the table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=60.0, help="seconds per fleet size")
+    parser.add_argument("--robots", type=lambda s: [int(n) for n in s.split(",")], default=[20])
+    parser.add_argument("--json", type=Path, help="also write the figures here")
+    args = parser.parse_args()
+    rows = []
+    with tempfile.TemporaryDirectory() as scratch:
+        for count in args.robots:
+            row = run_fleet(count, args.duration, Path(scratch) / str(count))
+            rows.append(row)
+            print(f"done: {count} robots, {row['ticks']} ticks ({row['end']})", flush=True)
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=2) + "\n", encoding="utf-8")
+
+    def triple(stats: dict[str, float]) -> str:
+        return f"{stats['p50']:.2f} / {stats['p99']:.2f} / {stats['max']:.2f}"
+
+    print()
+    print(
+        f"fleet over MQTT (mosquitto, agents, bridge on loopback), real time, 0.033 s period, "
+        f"{args.duration:g} s per fleet; times in ms, p50 / p99 / max"
+    )
+    print()
+    print(
+        "| robots | ticks | published | received | written | superseded | lost | "
+        "publish-to-board-write latency | plant send | pose age | overruns | link not ok |"
+    )
+    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    for r in rows:
+        print(
+            f"| {r['robots']} | {r['ticks']} | {r['published']} | {r['received']} | "
+            f"{r['written']} | {r['superseded']} | {r['lost']} | {triple(r['latency_ms'])} | "
+            f"{triple(r['send_ms'])} | {triple(r['pose_age_ms'])} | {r['overruns']} | "
+            f"{r['link_not_ok']} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
