@@ -102,6 +102,7 @@ def run_fleet(count: int, duration: float, folder: Path) -> dict[str, Any]:
                 bridge.stop()
     received = written = superseded = 0
     latencies: list[float] = []
+    deliveries: list[float] = []
     for robot_id in ids:
         stats = json.loads((folder / f"agent-{robot_id}.json").read_text())
         # The final zero commands of the loop's stop are counted too; so is "stop_all".
@@ -109,6 +110,7 @@ def run_fleet(count: int, duration: float, folder: Path) -> dict[str, Any]:
         written += stats["written"]
         superseded += stats["superseded"]
         latencies += stats["latencies"]
+        deliveries += stats["deliveries"]
     log = read_log(folder / "run")
     summary = result.summary
     return {
@@ -121,6 +123,7 @@ def run_fleet(count: int, duration: float, folder: Path) -> dict[str, Any]:
         "superseded": superseded,
         "lost": published + 2 * count - received,
         "latency_ms": _stats(latencies),
+        "delivery_ms": _stats(deliveries),
         "send_ms": _stats(send_times),
         "overruns": summary["overruns"],
         "link_not_ok": sum(state != "ok" for state in log.link),
@@ -157,13 +160,15 @@ def main() -> None:
     print()
     print(
         "| robots | ticks | published | received | written | superseded | lost | "
-        "publish-to-board-write latency | plant send | pose age | overruns | link not ok |"
+        "publish-to-board-write latency | of it: delivery to the agent | plant send | pose age | "
+        "overruns | link not ok |"
     )
-    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    print("| ---: " * 13 + "|")
     for r in rows:
         print(
             f"| {r['robots']} | {r['ticks']} | {r['published']} | {r['received']} | "
             f"{r['written']} | {r['superseded']} | {r['lost']} | {triple(r['latency_ms'])} | "
+            f"{triple(r['delivery_ms'])} | "
             f"{triple(r['send_ms'])} | {triple(r['pose_age_ms'])} | {r['overruns']} | "
             f"{r['link_not_ok']} |"
         )

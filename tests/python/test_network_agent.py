@@ -159,7 +159,7 @@ def test_malformed_oversized_duplicated_and_unknown_id_messages_are_counted_and_
             client.publish("5/requests", b'{"id": 3, "method": "GET"}')
             time.sleep(0.033)
         now = tracker.wait_for_frame(1.0)[0].t
-        times, peaks = _peaks(tracker, now - 0.5, now)
+        _times, peaks = _peaks(tracker, now - 0.5, now)
     # Robot 5 follows its good commands; robot 6 never moved.
     assert np.all(np.abs(peaks[:, 0] - 6.25) < 0.3)
     assert np.all(peaks[:, 1] == 0.0)

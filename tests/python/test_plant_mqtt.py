@@ -238,9 +238,7 @@ def test_a_restarted_broker_is_reconnected_and_the_run_goes_on(
     assert any("back to normal" in w for w in warnings)
 
 
-def test_a_killed_agent_is_marked_and_the_others_keep_going(
-    stack: Stack, tmp_path: Path
-) -> None:
+def test_a_killed_agent_is_marked_and_the_others_keep_going(stack: Stack, tmp_path: Path) -> None:
     warnings: list[str] = []
     loop = _loop(stack, tmp_path, 6.0, warnings)
     with stack.emu.tracker(history=5000) as tracker:

@@ -64,8 +64,9 @@ _MAX_LATENCIES = 200_000
 class AgentStats:
     """What the agent counted: command messages (``commands``: accepted and refused by kind),
     ``written`` board writes of a command, ``superseded`` commands replaced by a newer one before
-    they were written, ``stops`` by reason, ``write_errors``, and the latencies (s) from a
-    stamped command's publication to the end of its board write (bounded list)."""
+    they were written, ``stops`` by reason, ``write_errors``, the latencies (s) from a stamped
+    command's publication to the end of its board write, and ``deliveries``, from publication
+    to its arrival in the agent (bounded lists)."""
 
     commands: Counters = field(default_factory=Counters)
     written: int = 0
@@ -73,6 +74,7 @@ class AgentStats:
     write_errors: int = 0
     stops: dict[str, int] = field(default_factory=dict)
     latencies: list[float] = field(default_factory=list)
+    deliveries: list[float] = field(default_factory=list)
 
     def as_dict(self, *, with_latencies: bool = False) -> dict[str, Any]:
         """The counts (and latencies) as a JSON-ready dictionary."""
@@ -86,6 +88,7 @@ class AgentStats:
         }
         if with_latencies:
             data["latencies"] = list(self.latencies)
+            data["deliveries"] = list(self.deliveries)
         return data
 
 
@@ -254,12 +257,13 @@ class Agent:
                         self._moving = command.v != 0.0 or command.w != 0.0
                         if command.stamp is not None and len(self.stats.latencies) < _MAX_LATENCIES:
                             self.stats.latencies.append(done - command.stamp)
+                            self.stats.deliveries.append(received - command.stamp)
                     last_write = now
                     if status_due:
                         last_status = now
                     continue
                 if self._moving and now - self._last_command > self.command_timeout:
-                    self._stop_board("no command for %g s" % self.command_timeout)
+                    self._stop_board(f"no command for {self.command_timeout:g} s")
                 if status_due:
                     self._write(None, True)
                     last_status = now

@@ -120,9 +120,7 @@ class Bridge:
                 frame = got[0]
                 last_seq = frame.seq
                 poses = {}
-                for robot_id, pose, (batt, charge) in zip(
-                    self.robot_ids, frame.poses, self.status
-                ):
+                for robot_id, pose, (batt, charge) in zip(self.robot_ids, frame.poses, self.status):
                     poses[robot_id] = RobotPose(pose[0], pose[1], pose[2], batt, charge)
                 if self.connection.publish(TRACKER_TOPIC, encode_frame(poses, pad_to=self.pad_to)):
                     self.published += 1

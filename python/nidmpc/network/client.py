@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import paho.mqtt.client as mqtt
+from paho.mqtt.enums import CallbackAPIVersion
 
 __all__ = ["BrokerOptions", "Connection", "parse_broker"]
 
@@ -154,7 +155,7 @@ class Connection:
         self.last_reason = "not connected yet"
         self.lost_at: float | None = None
         client = mqtt.Client(
-            mqtt.CallbackAPIVersion.VERSION2,
+            CallbackAPIVersion.VERSION2,
             client_id=self.client_id,
             clean_session=True,
             protocol=mqtt.MQTTv311,
@@ -197,9 +198,7 @@ class Connection:
         self.last_reason = "connected"
         self.lost_at = None
         self._connected.set()
-        logger.info(
-            "connected to %s (%d subscriptions renewed)", self.options.address, len(topics)
-        )
+        logger.info("connected to %s (%d subscriptions renewed)", self.options.address, len(topics))
         for listener in self._listeners:
             listener(True, "connected")
 

@@ -56,8 +56,16 @@ def _wait_listening(port: int, timeout: float) -> bool:
 class Mosquitto:
     """A mosquitto broker on ``127.0.0.1:port`` (a free port unless given)."""
 
-    def __init__(self, executable: str | None = None, port: int | None = None) -> None:
-        """Configure; :meth:`start` runs it."""
+    def __init__(
+        self,
+        executable: str | None = None,
+        port: int | None = None,
+        *,
+        password_file: str | None = None,
+        tls: tuple[str, str] | None = None,
+    ) -> None:
+        """Configure; :meth:`start` runs it. ``password_file`` (made by ``mosquitto_passwd``)
+        turns anonymous access off; ``tls`` is ``(certfile, keyfile)`` of the server."""
         found = executable or find_mosquitto()
         if found is None:
             raise FileNotFoundError("mosquitto not found (apt-get install mosquitto)")
@@ -67,6 +75,29 @@ class Mosquitto:
         self.config = Path(self._folder.name) / "mosquitto.conf"
         self.log = Path(self._folder.name) / "mosquitto.log"
         self._process: subprocess.Popen[bytes] | None = None
+        # mosquitto started as root runs as the user "mosquitto": it reads its files from this
+        # folder, made readable, not from where they were (a test's folder is private).
+        os.chmod(self._folder.name, 0o755)
+        self.password_file = self._readable(password_file) if password_file else None
+        self.tls = (self._readable(tls[0]), self._readable(tls[1])) if tls else None
+
+    def _readable(self, path: str) -> str:
+        copy = Path(self._folder.name) / Path(path).name
+        shutil.copyfile(path, copy)
+        os.chmod(copy, 0o644)
+        return str(copy)
+
+    def config_text(self) -> str:
+        """The generated configuration: one listener on 127.0.0.1 only."""
+        lines = [f"listener {self.port} 127.0.0.1"]
+        if self.password_file is not None:
+            lines += ["allow_anonymous false", f"password_file {self.password_file}"]
+        else:
+            lines.append("allow_anonymous true")
+        if self.tls is not None:
+            lines += [f"certfile {self.tls[0]}", f"keyfile {self.tls[1]}"]
+        lines += ["persistence false", "log_dest stderr", "log_type error", "log_type warning"]
+        return "\n".join(lines) + "\n"
 
     @property
     def address(self) -> str:
@@ -77,11 +108,7 @@ class Mosquitto:
         """Start (again, on the same port) and wait until it accepts connections."""
         if self.running:
             raise RuntimeError("mosquitto already running")
-        self.config.write_text(
-            f"listener {self.port} 127.0.0.1\nallow_anonymous true\npersistence false\n"
-            "log_dest stderr\nlog_type error\nlog_type warning\n",
-            encoding="utf-8",
-        )
+        self.config.write_text(self.config_text(), encoding="utf-8")
         with self.log.open("ab") as log:
             self._process = subprocess.Popen(
                 [self.executable, "-c", str(self.config)],

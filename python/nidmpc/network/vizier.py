@@ -135,7 +135,9 @@ class DataServer:
         self.connection.publish(f"{self.node}/responses/{request_id}", response)
 
 
-def get(connection: Connection, link: str, *, timeout: float = 0.2, attempts: int = 5) -> str | None:
+def get(
+    connection: Connection, link: str, *, timeout: float = 0.2, attempts: int = 5
+) -> str | None:
     """GET ``link`` (as vizier's ``Node.get``: up to ``attempts`` requests, each waiting
     ``timeout`` seconds); the body text, or None if no answer came."""
     node = link.split("/", 1)[0]

@@ -147,9 +147,7 @@ def _loads(payload: bytes, limit: int, what: str) -> Any:
         )
     try:
         text = bytes(payload).decode("utf-8")
-        return json.loads(
-            text, object_pairs_hook=_no_duplicates, parse_constant=_reject_constant
-        )
+        return json.loads(text, object_pairs_hook=_no_duplicates, parse_constant=_reject_constant)
     except _Duplicate as exc:
         raise _Refusal(Rejected("duplicate", f"{what}: {exc}")) from None
     except (UnicodeDecodeError, ValueError, RecursionError) as exc:
@@ -201,9 +199,7 @@ def _led(value: object, key: str) -> tuple[int, int, int]:
     if (
         not isinstance(value, list)
         or len(value) != 3
-        or not all(
-            not isinstance(c, bool) and isinstance(c, int) and 0 <= c <= 255 for c in value
-        )
+        or not all(not isinstance(c, bool) and isinstance(c, int) and 0 <= c <= 255 for c in value)
     ):
         raise _Refusal(Rejected("invalid", f"{key} is {value!r}, expected [r, g, b] in 0..255"))
     return (value[0], value[1], value[2])
