@@ -7,6 +7,7 @@ The emulator runs at time scale 1: the agents' limits are real seconds.
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import threading
@@ -23,7 +24,7 @@ import nidmpc
 from conftest import EmulatorFactory
 from nidmpc.driver import DriverError, Emulator, Tracker
 from nidmpc.loop import ControlLoop, LoopSettings, ReferenceTracker, read_log
-from nidmpc.network import vizier
+from nidmpc.network import commands, vizier
 from nidmpc.network.client import BrokerOptions, Connection
 from nidmpc.network.launch import Child, Mosquitto, start_agent, start_bridge
 from nidmpc.network.wire import TRACKER_TOPIC
@@ -260,3 +261,30 @@ def test_a_killed_agent_is_marked_and_the_others_keep_going(stack: Stack, tmp_pa
     assert links[-1, row] == "LinkTimeout" and np.all(links[-30:, 1 - row] == "ok")
     assert any(f"robot {row}: link LinkTimeout" in w for w in warnings)
     assert result.summary["per_robot"][1 - row]["nid_error_mean"] < 0.05
+
+
+def test_run_over_broker_parses_the_run_options_and_drives_the_fleet(
+    stack: Stack, tmp_path: Path
+) -> None:
+    parser = argparse.ArgumentParser()
+    sources = parser.add_mutually_exclusive_group(required=True)
+    sources.add_argument("--port", action="append")
+    commands.add_run_arguments(sources, parser.add_argument_group("broker"))
+    args = parser.parse_args(["--broker", stack.broker.address, "--robot-ids", ",".join(LOOP_IDS)])
+    assert args.robot_ids == LOOP_IDS and args.status_timeout == 1.5 and not args.broker_tls
+    result = commands.run_over_broker(
+        args, stack.controller(), ROBOT, LoopSettings(duration=2.0), tmp_path
+    )
+    assert result.end == "completed" and result.stops == ["", ""]
+    meta = json.loads((tmp_path / "run.json").read_text())
+    assert meta["source"] == "mqtt" and meta["robot_ids"] == LOOP_IDS
+    with pytest.raises(ValueError, match="lists 1 robots"):
+        commands.run_over_broker(
+            parser.parse_args(["--broker", stack.broker.address, "--robot-ids", "3"]),
+            stack.controller(),
+            ROBOT,
+            LoopSettings(duration=1.0),
+            tmp_path / "again",
+        )
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--broker", "h:1", "--robot-ids", "3,3"])

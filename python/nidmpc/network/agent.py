@@ -285,7 +285,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def add_broker_arguments(parser: argparse.ArgumentParser) -> None:
+def add_broker_arguments(parser: argparse._ActionsContainer) -> None:
     """``--broker-tls``, ``--broker-ca``, ``--broker-cert``, ``--broker-key``,
     ``--broker-user``, ``--broker-password-file`` (shared by every network command)."""
     parser.add_argument("--broker-tls", action="store_true", help="connect with TLS")
