@@ -94,6 +94,7 @@ def run_fleet(count: int, duration: float, folder: Path) -> dict[str, Any]:
                 time.sleep(0.3)  # the last commands reach the agents
                 published = plant.commands.published
                 send_times = list(plant.commands.send_times)
+                send_cpu = list(plant.commands.send_cpu)
                 pose_counters = plant.poses.counters.as_dict()
         finally:
             for child in agents:
@@ -103,6 +104,7 @@ def run_fleet(count: int, duration: float, folder: Path) -> dict[str, Any]:
     received = written = superseded = 0
     latencies: list[float] = []
     deliveries: list[float] = []
+    agent_cpu = 0.0
     for robot_id in ids:
         stats = json.loads((folder / f"agent-{robot_id}.json").read_text())
         # The final zero commands of the loop's stop are counted too; so is "stop_all".
@@ -111,6 +113,7 @@ def run_fleet(count: int, duration: float, folder: Path) -> dict[str, Any]:
         superseded += stats["superseded"]
         latencies += stats["latencies"]
         deliveries += stats["deliveries"]
+        agent_cpu += stats["cpu_s"]
     log = read_log(folder / "run")
     summary = result.summary
     return {
@@ -125,6 +128,9 @@ def run_fleet(count: int, duration: float, folder: Path) -> dict[str, Any]:
         "latency_ms": _stats(latencies),
         "delivery_ms": _stats(deliveries),
         "send_ms": _stats(send_times),
+        "send_cpu_ms": _stats(send_cpu),
+        # CPU of the agents' run (start-up excluded) per command written, over all agents.
+        "agent_cpu_ms_per_write": 1e3 * agent_cpu / max(written, 1),
         "overruns": summary["overruns"],
         "link_not_ok": sum(state != "ok" for state in log.link),
         "pose_frames": pose_counters,
@@ -164,6 +170,7 @@ def main() -> None:
         "overruns | link not ok |"
     )
     print("| ---: " * 13 + "|")
+    cpu_rows = []
     for r in rows:
         print(
             f"| {r['robots']} | {r['ticks']} | {r['published']} | {r['received']} | "
@@ -172,6 +179,16 @@ def main() -> None:
             f"{triple(r['send_ms'])} | {triple(r['pose_age_ms'])} | {r['overruns']} | "
             f"{r['link_not_ok']} |"
         )
+        cpu_rows.append(
+            f"| {r['robots']} | {triple(r['send_cpu_ms'])} | {r['agent_cpu_ms_per_write']:.2f} |"
+        )
+    print()
+    print("CPU time (independent of the machine's load), ms:")
+    print()
+    print("| robots | plant send CPU per tick | agent CPU per board write |")
+    print("| ---: | ---: | ---: |")
+    for line in cpu_rows:
+        print(line)
 
 
 if __name__ == "__main__":

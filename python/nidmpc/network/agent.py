@@ -66,7 +66,8 @@ class AgentStats:
     ``written`` board writes of a command, ``superseded`` commands replaced by a newer one before
     they were written, ``stops`` by reason, ``write_errors``, the latencies (s) from a stamped
     command's publication to the end of its board write, and ``deliveries``, from publication
-    to its arrival in the agent (bounded lists)."""
+    to its arrival in the agent (bounded lists); ``cpu_s`` in :meth:`as_dict` is the process's
+    CPU time since :meth:`Agent.run` began (s)."""
 
     commands: Counters = field(default_factory=Counters)
     written: int = 0
@@ -74,6 +75,7 @@ class AgentStats:
     write_errors: int = 0
     stops: dict[str, int] = field(default_factory=dict)
     latencies: list[float] = field(default_factory=list)
+    cpu_start: float = field(default_factory=time.process_time)
     deliveries: list[float] = field(default_factory=list)
 
     def as_dict(self, *, with_latencies: bool = False) -> dict[str, Any]:
@@ -85,6 +87,7 @@ class AgentStats:
             "write_errors": self.write_errors,
             "stops": dict(self.stops),
             "stamped": len(self.latencies),
+            "cpu_s": time.process_time() - self.cpu_start,
         }
         if with_latencies:
             data["latencies"] = list(self.latencies)
@@ -186,6 +189,7 @@ class Agent:
                 reason,
                 exc,
             )
+            self._stop.wait(0.05)  # retried from the loop, not in a tight spin
             return
         self._moving = False
         logger.info("robot %s: stopped (%s)", self.robot_id, reason)
@@ -219,6 +223,7 @@ class Agent:
         """Serve commands until :meth:`request_stop`; the board is stopped on the way out."""
         last_write = -math.inf
         last_status = -math.inf
+        self.stats.cpu_start = time.process_time()
         try:
             self._stop_board("start")
             while not self._stop.is_set():

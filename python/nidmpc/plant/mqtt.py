@@ -134,7 +134,8 @@ class MqttCommands:
     ``stamp`` puts the publication time (``time.monotonic()``) in each message as ``"t_pub"``,
     for measuring latency (the real robots ignore the key). ``poller`` (a running
     :class:`StatusPoller`) gives the agents' freshness; without it the link state only follows
-    the broker connection.
+    the broker connection. :attr:`send_times` and :attr:`send_cpu` hold each :meth:`send`'s
+    wall and CPU time (s; the first million).
     """
 
     def __init__(
@@ -158,6 +159,7 @@ class MqttCommands:
         self.published = 0
         self.failed = 0
         self.send_times: list[float] = []
+        self.send_cpu: list[float] = []
         self._errors = [""] * len(self.robot_ids)
         self._started = time.monotonic()
 
@@ -176,6 +178,7 @@ class MqttCommands:
     def send(self, wheels: FloatArray, mask: Any, deadline: float) -> list[str]:
         """Publish every masked robot's command; return the link states (see the module)."""
         began = time.perf_counter()
+        began_cpu = time.thread_time()
         count = len(self.robot_ids)
         states = ["stale"] * count
         uv = np.asarray(
@@ -213,6 +216,7 @@ class MqttCommands:
                 self._errors[index] = self.connection.last_reason
         if len(self.send_times) < 1_000_000:
             self.send_times.append(time.perf_counter() - began)
+            self.send_cpu.append(time.thread_time() - began_cpu)
         return states
 
     def stop_all(self, timeout: float = 0.5) -> list[str]:
