@@ -123,8 +123,7 @@ def test_a_non_finite_or_out_of_range_command_stops_the_robot(
     _start(agents, emu, mosquitto.address, ["5"])
     with emu.tracker(history=2000) as tracker:
         _drive(client, "5", 0.1, 0.0, 0.6)
-        client.publish(command_topic("5"), payload)
-        _drive(client, "5", 0.1, 0.0, 0.0)
+        client.publish(command_topic("5"), payload)  # the last message: nothing follows it
         refused = tracker.wait_for_frame(1.0)[0].t
         times, peaks = _peaks(tracker, refused - 0.2, refused + 0.35)
     assert peaks[0, 0] > 5.0

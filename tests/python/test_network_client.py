@@ -64,7 +64,7 @@ def test_a_restarted_broker_is_reconnected_and_the_subscriptions_renewed(
         assert pub.publish("matlab_api/1", b"one") and event.wait(5.0)
         mosquitto.kill()
         deadline = time.monotonic() + 5.0
-        while sub.connected and time.monotonic() < deadline:
+        while (sub.connected or pub.connected) and time.monotonic() < deadline:
             time.sleep(0.01)
         assert not sub.connected and "lost" in sub.last_reason
         assert not pub.publish("matlab_api/1", b"dropped")  # QoS 0: never queued for later

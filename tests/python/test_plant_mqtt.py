@@ -77,7 +77,11 @@ def stack(emulator: EmulatorFactory, mosquitto: Mosquitto) -> Iterator[Stack]:
         host, port = emu.tracker_address
         bridge = start_bridge(f"{host}:{port}", mosquitto.address, EMULATOR_IDS)
         plant = MqttPlant(
-            BrokerOptions.parse(mosquitto.address), LOOP_IDS, ROBOT, broker_timeout=3.0
+            BrokerOptions.parse(mosquitto.address),
+            LOOP_IDS,
+            ROBOT,
+            broker_timeout=3.0,
+            status_timeout=2.0,  # a starved shared machine answers GETs late
         ).start()
         plant.wait_ready(10.0)
         yield Stack(emu, mosquitto, agents, bridge, plant, refs)
