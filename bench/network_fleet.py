@@ -32,8 +32,9 @@ from typing import Any
 import numpy as np
 
 import nidmpc
+from nidmpc.control import ReferenceTracker
 from nidmpc.driver import Emulator
-from nidmpc.loop import ControlLoop, LoopSettings, ReferenceTracker, read_log
+from nidmpc.loop import ControlLoop, LoopSettings, read_log
 from nidmpc.network.client import BrokerOptions
 from nidmpc.network.launch import Child, Mosquitto, start_agent, start_bridge
 from nidmpc.plant.mqtt import MqttPlant

@@ -22,8 +22,9 @@ import pytest
 
 import nidmpc
 from conftest import EmulatorFactory
+from nidmpc.control import ReferenceTracker
 from nidmpc.driver import DriverError, Emulator, Tracker
-from nidmpc.loop import ControlLoop, LoopSettings, ReferenceTracker, read_log
+from nidmpc.loop import ControlLoop, LoopSettings, read_log
 from nidmpc.network import commands, vizier
 from nidmpc.network.client import BrokerOptions, Connection
 from nidmpc.network.launch import Child, Mosquitto, start_agent, start_bridge
@@ -267,28 +268,22 @@ def test_a_killed_agent_is_marked_and_the_others_keep_going(stack: Stack, tmp_pa
     assert result.summary["per_robot"][1 - row]["nid_error_mean"] < 0.05
 
 
-def test_run_over_broker_parses_the_run_options_and_drives_the_fleet(
-    stack: Stack, tmp_path: Path
-) -> None:
-    parser = argparse.ArgumentParser()
-    sources = parser.add_mutually_exclusive_group(required=True)
-    sources.add_argument("--port", action="append")
-    commands.add_run_arguments(sources, parser.add_argument_group("broker"))
-    args = parser.parse_args(["--broker", stack.broker.address, "--robot-ids", ",".join(LOOP_IDS)])
-    assert args.robot_ids == LOOP_IDS and args.status_timeout == 1.5 and not args.broker_tls
-    result = commands.run_over_broker(
-        args, stack.controller(), ROBOT, LoopSettings(duration=2.0), tmp_path
-    )
-    assert result.end == "completed" and result.stops == ["", ""]
-    meta = json.loads((tmp_path / "run.json").read_text())
+def test_nidmpc_run_over_a_broker_drives_the_fleet(stack: Stack, tmp_path: Path) -> None:
+    from nidmpc.cli import main
+
+    out = tmp_path / "run"
+    args = ["run", "--broker", stack.broker.address, "--robot-ids", ",".join(LOOP_IDS)]
+    args += ["--profile", "gritsbot", "--controller", "static", "--duration", "2"]
+    assert main([*args, "--output", str(out), "--no-figures", "--quiet"]) == 0
+    meta = json.loads((out / "run.json").read_text())
     assert meta["source"] == "mqtt" and meta["robot_ids"] == LOOP_IDS
-    with pytest.raises(ValueError, match="lists 1 robots"):
-        commands.run_over_broker(
-            parser.parse_args(["--broker", stack.broker.address, "--robot-ids", "3"]),
-            stack.controller(),
-            ROBOT,
-            LoopSettings(duration=1.0),
-            tmp_path / "again",
-        )
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["end"] == "completed" and summary["stops"] == ["", ""]
+    for robot in summary["per_robot"]:
+        assert robot["link_errors"] == 0 and robot["nid_error_mean"] < 0.05
+    # Bad options: exit 2 with the reason.
+    assert main(["run", "--broker", stack.broker.address, "--output", str(tmp_path / "x")]) == 2
+    parser = argparse.ArgumentParser()
+    commands.add_run_arguments(parser, parser)
     with pytest.raises(SystemExit):
         parser.parse_args(["--broker", "h:1", "--robot-ids", "3,3"])

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from nidmpc.driver import GRITSBOT, GRITSBOT_X, Board, DriverError, Profile
+from nidmpc.driver import Board, DriverError, Profile
 from nidmpc.driver.protocol import led_entry, motor_entry, read_entry
 from nidmpc.network.client import BrokerOptions, Connection
 from nidmpc.network.vizier import DataServer
@@ -46,16 +46,11 @@ from nidmpc.network.wire import (
     encode_status,
     status_link,
 )
+from nidmpc.profiles import PRESETS, driver_profile
 
-__all__ = ["PROFILES", "Agent", "AgentStats", "build_parser", "main"]
+__all__ = ["Agent", "AgentStats", "build_parser", "main"]
 
 logger = logging.getLogger("nidmpc.agent")
-
-#: Board geometry and wheel limit (rad/s) by profile name; the limits bound accepted commands.
-PROFILES: dict[str, tuple[Profile, float]] = {
-    "gritsbot-x": (GRITSBOT_X, 12.5),
-    "gritsbot": (GRITSBOT, 20.0),
-}
 
 _MAX_LATENCIES = 200_000
 
@@ -322,7 +317,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--port", required=True, help="the board's serial device")
     parser.add_argument("--broker", required=True, metavar="HOST:PORT", help="the MQTT broker")
     parser.add_argument("--id", required=True, dest="robot_id", help="the robot's id")
-    parser.add_argument("--profile", choices=sorted(PROFILES), default="gritsbot-x")
+    parser.add_argument(
+        "--profile",
+        choices=sorted(PRESETS),
+        default="gritsbot-x",
+        help="the robot (wheel geometry and limit: bounds the accepted commands)",
+    )
     parser.add_argument("--period", type=float, default=0.016, help="min s between writes")
     parser.add_argument(
         "--command-timeout",
@@ -363,7 +363,8 @@ def _open_board(args: argparse.Namespace, profile: Profile) -> Board:
 
 def run(args: argparse.Namespace) -> int:
     """Run the agent of parsed ``args``; the exit status."""
-    profile, wheel_limit = PROFILES[args.profile]
+    profile = driver_profile(args.profile)
+    wheel_limit = PRESETS[args.profile].wheel_speed_limit
     max_v = args.max_v if args.max_v is not None else wheel_limit * profile.r_w * (1 + 1e-9)
     max_w = (
         args.max_w
@@ -433,11 +434,15 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m nidmpc.network.agent``: parse ``argv`` and run; the exit status."""
-    args = build_parser().parse_args(argv)
+def command(args: argparse.Namespace) -> int:
+    """``nidmpc agent``'s handler: log to stderr and :func:`run`; the exit status."""
     logging.basicConfig(level=logging.INFO, format="%(asctime)s agent %(message)s")
     return run(args)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m nidmpc.network.agent``: parse ``argv`` and run; the exit status."""
+    return command(build_parser().parse_args(argv))
 
 
 if __name__ == "__main__":

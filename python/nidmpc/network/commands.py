@@ -25,7 +25,7 @@ AGENT: tuple[
     "agent",
     "drive one robot's board from its MQTT command topic (the robot-side agent)",
     agent.add_arguments,
-    agent.run,
+    agent.command,
 )
 """``nidmpc agent --port DEV --broker HOST:PORT --id ID``."""
 

@@ -38,7 +38,6 @@ import numpy as np
 
 import nidmpc
 from nidmpc.driver import DriverError
-from nidmpc.loop.runner import PoseSample
 from nidmpc.network.client import BrokerOptions, Connection
 from nidmpc.network.vizier import StatusPoller
 from nidmpc.network.wire import (
@@ -51,6 +50,7 @@ from nidmpc.network.wire import (
     decode_status,
     encode_command,
 )
+from nidmpc.plant.base import PoseSample
 
 __all__ = ["MqttCommands", "MqttPlant", "MqttPoses"]
 
