@@ -3,8 +3,8 @@
 Used by the tests and ``bench/network_fleet.py`` (and by anyone trying the network stack on one
 machine). :class:`Mosquitto` runs Debian's ``mosquitto`` on 127.0.0.1 only, on a free port,
 with a generated configuration (anonymous access, no persistence); it can be killed and
-restarted on the same port. :class:`Child` starts ``python -m nidmpc.network.agent`` or
-``...bridge`` and waits for its ready line.
+restarted on the same port. :class:`Child` starts ``nidmpc agent`` (as ``python -m nidmpc``) or
+``python -m nidmpc.network.bridge`` and waits for its ready line.
 """
 
 from __future__ import annotations
@@ -238,10 +238,8 @@ class Child:
 
 
 def start_agent(port: str, broker: str, robot_id: str, *extra: str) -> Child:
-    """``python -m nidmpc.network.agent --port PORT --broker BROKER --id ID EXTRA...``."""
-    return Child(
-        "nidmpc.network.agent", ["--port", port, "--broker", broker, "--id", robot_id, *extra]
-    )
+    """``nidmpc agent --port PORT --broker BROKER --id ID EXTRA...`` (as ``python -m nidmpc``)."""
+    return Child("nidmpc", ["agent", "--port", port, "--broker", broker, "--id", robot_id, *extra])
 
 
 def start_bridge(tracker: str, broker: str, ids: Sequence[str], *extra: str) -> Child:
