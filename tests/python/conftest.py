@@ -92,3 +92,21 @@ def simulate(
         SimSettings(saturation=Saturation.CLIPPED),
     )
     return run_simulated(controller, robot, plant, settings, folder)
+
+
+@pytest.fixture
+def mosquitto() -> Iterator[Any]:
+    """A started mosquitto broker on 127.0.0.1 on a free port (nidmpc.network.launch.Mosquitto),
+    stopped when the test ends. Skipped when mosquitto is not installed, unless
+    ``NIDMPC_REQUIRE_EMULATOR`` is set (then it fails: ``./dev`` installs it)."""
+    from nidmpc.network.launch import Mosquitto, find_mosquitto
+
+    if find_mosquitto() is None:
+        if os.environ.get(REQUIRE_EMULATOR_VAR):
+            pytest.fail(f"mosquitto not found and {REQUIRE_EMULATOR_VAR} is set")
+        pytest.skip("mosquitto not found (apt-get install mosquitto)")
+    broker = Mosquitto().start()
+    try:
+        yield broker
+    finally:
+        broker.close()

@@ -4,7 +4,9 @@ Subcommands are registered in :data:`COMMANDS` as :class:`Command` entries (name
 function that adds its arguments, a handler that returns the exit status). Adding a subcommand is
 adding one entry. ``nidmpc paper`` reruns the experiment of the paper's Sec. V, ``nidmpc sweep``
 runs the PMPC over a grid of ``beta`` and bounds on ``l`` (:mod:`nidmpc.cli.paper`), and
-``nidmpc run`` runs the loop on emulated or real boards, or in-process (:mod:`nidmpc.cli.run`).
+``nidmpc run`` runs the loop on emulated or real boards, over an MQTT broker, or in-process
+(:mod:`nidmpc.cli.run`), and ``nidmpc agent`` drives one robot's board from its MQTT command
+topic (:mod:`nidmpc.network.agent`).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from dataclasses import dataclass
 
 from nidmpc.cli.paper import add_paper_arguments, add_sweep_arguments, paper_main, sweep_main
 from nidmpc.cli.run import add_run_arguments, run_main
+from nidmpc.network.commands import AGENT
 
 __all__ = ["COMMANDS", "Command", "build_parser", "main"]
 
@@ -49,6 +52,7 @@ COMMANDS: list[Command] = [
         add_run_arguments,
         run_main,
     ),
+    Command(*AGENT),
 ]
 """The registered subcommands, in help order."""
 

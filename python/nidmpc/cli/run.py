@@ -43,6 +43,7 @@ from nidmpc.control.tracking import TRACKER_MODES, ReferenceTracker, tracker_mod
 from nidmpc.loop.log import format_summary, read_log, summarize
 from nidmpc.loop.runner import ControlLoop, run_simulated
 from nidmpc.loop.settings import LoopResult, LoopSettings, Saturation
+from nidmpc.network import commands as network
 from nidmpc.plant.boards import BoardFleet, TrackerPoses
 from nidmpc.plant.sim import PlantProfile, SimPlant, SimSettings
 from nidmpc.profiles import driver_profile, robot_profile
@@ -90,6 +91,9 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
         type=Path,
         metavar="DIR",
         help="no run: summary and figures of the log in DIR (ticks.csv)",
+    )
+    network.add_run_arguments(
+        exclusive, parser.add_argument_group("robots over MQTT (with --broker)")
     )
     source.add_argument("--tracker", type=_address, help="tracker feed HOST:PORT (with --port)")
     source.add_argument(
@@ -370,6 +374,15 @@ def _run_boards(args: argparse.Namespace, folder: Path) -> LoopResult:
         fleet.close()
 
 
+def _run_broker(args: argparse.Namespace, folder: Path) -> LoopResult:
+    robot = robot_profile(args.profile)
+    controller = build_controller(args, len(args.robot_ids or ()) or 1, robot)
+    result: LoopResult = network.run_over_broker(
+        args, controller, robot, _settings(args, args.time_scale), folder
+    )
+    return result
+
+
 def _run_simulated(args: argparse.Namespace, folder: Path) -> LoopResult:
     count = int(args.simulate)
     robot = robot_profile(args.profile)
@@ -407,6 +420,8 @@ def run_main(args: argparse.Namespace) -> int:
             result = _run_emulated(args, folder)
         elif args.simulate is not None:
             result = _run_simulated(args, folder)
+        elif args.broker is not None:
+            result = _run_broker(args, folder)
         else:
             result = _run_boards(args, folder)
     except ValueError as error:
