@@ -20,7 +20,7 @@ import numpy as np
 from mappings import make_mapping
 
 from nidmpc.robotarium import (
-    Robotarium,
+    ClassicRobotarium as Robotarium,
     RunSummary,
 )
 

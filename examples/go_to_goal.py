@@ -21,7 +21,7 @@ import numpy as np
 from mappings import make_mapping
 
 from nidmpc.robotarium import (
-    Robotarium,
+    ClassicRobotarium as Robotarium,
     RunSummary,
     at_position,
     create_si_position_controller,

@@ -1,8 +1,13 @@
-"""Robotarium front end: run ``rps``-style scripts on nidmpc, with an adaptive NID by PMPC.
+"""Robotarium front end: run ``rps`` scripts on nidmpc, with an adaptive NID by PMPC.
 
-``from nidmpc.robotarium import Robotarium, create_si_to_uni_mapping`` in place of the
-Robotarium Python simulator's imports; ``create_pmpc_si_to_uni_mapping`` returns the same pair of
-functions as ``create_si_to_uni_mapping`` but chooses each robot's projection distance online.
+rps 2.1 scripts swap the package of their imports: ``rps.robotarium`` ->
+``nidmpc.robotarium.robotarium``, ``rps.robotarium_abc`` -> ``nidmpc.robotarium.robotarium_abc``,
+``rps.utilities.{transformations,controllers,misc}`` ->
+``nidmpc.robotarium.utilities.{...}``. ``Robotarium`` is rps 2.1's; ``Robotarium(...,
+rps_version="0.0.0")`` (:class:`ClassicRobotarium`) is classic rps's, and the names of this
+package besides ``Robotarium`` keep classic rps's semantics (``w`` clipped at pi).
+``create_pmpc_si_to_uni_mapping`` returns the same pair of functions as
+``create_si_to_uni_mapping`` but chooses each robot's projection distance online.
 See ``docs/robotarium.md``.
 """
 
@@ -14,7 +19,7 @@ from nidmpc.robotarium.misc import (
     create_si_position_controller,
     generate_initial_conditions,
 )
-from nidmpc.robotarium.robotarium import Robotarium, RunSummary
+from nidmpc.robotarium.robotarium import ClassicRobotarium, Robotarium, RunSummary
 from nidmpc.robotarium.transformations import (
     PmpcMapping,
     PmpcSettings,
@@ -29,6 +34,7 @@ from nidmpc.robotarium.transformations import (
 )
 
 __all__ = [
+    "ClassicRobotarium",
     "PmpcMapping",
     "PmpcSettings",
     "PmpcSiToUniDynamics",

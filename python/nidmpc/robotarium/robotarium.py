@@ -1,4 +1,9 @@
-"""A ``Robotarium`` with the API of the Robotarium Python simulator (``rps``), on nidmpc's plant.
+"""The Robotarium simulator: rps 2.1's ``Robotarium`` (default) and classic rps's.
+
+``Robotarium`` is rps 2.1's (:mod:`nidmpc.robotarium.robotarium21`); ``Robotarium(...,
+rps_version="0.0.0")`` returns a :class:`ClassicRobotarium`, described below.
+
+``ClassicRobotarium``: the API of classic ``rps`` (0.0.0), on nidmpc's plant.
 
 Same constructor, methods and constants as classic ``rps`` (GRITSbot X): ``get_poses()`` once per
 ``step()``, ``set_velocities(ids, dxu)``, ``step()``, ``call_at_scripts_end()``. ``step()`` does
@@ -46,7 +51,7 @@ if TYPE_CHECKING:
     from nidmpc.driver import Emulator
     from nidmpc.robotarium.hardware import LoopPlant
 
-__all__ = ["PLANTS", "Robotarium", "RunSummary"]
+__all__ = ["PLANTS", "ClassicRobotarium", "Robotarium", "RunSummary"]
 
 logger = logging.getLogger(__name__)
 
@@ -115,8 +120,8 @@ def _require_bool(name: str, value: object) -> bool:
     return bool(value)
 
 
-class Robotarium:
-    """The Robotarium simulator's interface on nidmpc's in-process plant.
+class ClassicRobotarium:
+    """Classic rps (0.0.0)'s Robotarium on nidmpc's plants (``Robotarium(rps_version="0.0.0")``).
 
     ``number_of_robots``: N in [0, 50]; ``show_figure``: draw the arena with matplotlib (with
     ``False`` nothing graphical is imported); ``sim_in_real_time``: with a figure, pace ``step()``
@@ -550,7 +555,7 @@ class Robotarium:
     def _stopping_on_error(self) -> _StopOnError:
         return _StopOnError(self)
 
-    def __enter__(self) -> Robotarium:
+    def __enter__(self) -> ClassicRobotarium:
         """Return the Robotarium; leaving the block stops the robots (:meth:`close`)."""
         return self
 
@@ -660,7 +665,7 @@ class Robotarium:
 class _StopOnError:
     """Context manager: an exception inside stops the robot's plant before it propagates."""
 
-    def __init__(self, owner: Robotarium) -> None:
+    def __init__(self, owner: ClassicRobotarium) -> None:
         self.owner = owner
 
     def __enter__(self) -> None:
@@ -674,3 +679,6 @@ class _StopOnError:
     ) -> None:
         if exc is not None:
             self.owner.close()
+
+
+from nidmpc.robotarium.robotarium21 import Robotarium  # noqa: E402  (needs ClassicRobotarium)
