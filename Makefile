@@ -14,9 +14,12 @@ export PATH := $(abspath $(VENV))/bin:$(PATH)
 
 .PHONY: demo test test-cpp test-python lint bench setup clean stubs
 
-# The paper's ellipse through the whole stack (emulated boards on ptys, JSON protocol, tracker),
-# static l* against PMPC, then the paper's Sec. V experiment in-process.
+# First a Robotarium-style script of six robots on emulated boards, the fixed NID against PMPC
+# (out/robotarium: table and l per robot); then the paper's ellipse through the whole stack
+# (emulated boards on ptys, JSON protocol, tracker), static l* against PMPC, and the paper's
+# Sec. V experiment in-process.
 demo: $(STAMPS)/install
+	$(PY) examples/robotarium_demo.py --output $(OUT)/robotarium
 	$(VENV)/bin/nidmpc run --emulate 2 --compare static,pmpc --time-scale 4 --duration 63 \
 	  --output $(OUT)/run
 	$(VENV)/bin/nidmpc paper --output $(OUT)/paper
@@ -50,8 +53,13 @@ $(STAMPS)/ctest-build: $(STAMPS)/venv $(SOURCES) $(shell find tests/cpp tests/pa
 test-cpp: $(STAMPS)/ctest-build
 	$(VENV)/bin/ctest --test-dir $(CTEST_BUILD) --output-on-failure -j2 --no-tests=error
 
+# rps 2.1 (the Robotarium simulator), when a copy sits beside the checkout, for the tests that
+# judge examples/rps2 by rps's own counters; without it those tests are skipped.
+RPS_PATH ?= $(wildcard $(abspath ../shared/reference/rps-2.1.0))
+
 test-python: $(STAMPS)/install
-	NIDMPC_REQUIRE_EMULATOR=1 MPLBACKEND=Agg $(PY) -m pytest -q
+	NIDMPC_REQUIRE_EMULATOR=1 MPLBACKEND=Agg $(if $(RPS_PATH),NIDMPC_RPS_PATH=$(RPS_PATH)) \
+	  $(PY) -m pytest -q
 
 lint: $(STAMPS)/install
 	$(VENV)/bin/ruff check python tests/python bench

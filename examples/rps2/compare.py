@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import io
+import json
 import os
 import re
 import sys
@@ -68,10 +70,11 @@ def add_rps_path(path: str | None = None) -> bool:
     if folder and folder not in sys.path:
         sys.path.insert(0, folder)
     try:
-        import rps.robotarium_abc  # noqa: F401
+        import rps.robotarium_abc
     except ImportError:
         return False
-    return True
+    # rps 2.1 (the GTernal's 0.11 m base length), not classic rps under the same name.
+    return bool(getattr(rps.robotarium_abc.ARobotarium, "BASE_LENGTH", None) == 0.11)
 
 
 def script_text(script: str, robotarium: str, mapping: str, iterations: int | None) -> str:
@@ -157,23 +160,39 @@ def counts(x: Run) -> tuple[int, int, int]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("scripts", nargs="*", default=list(SCRIPTS), choices=[*SCRIPTS, []])
+    parser.add_argument("scripts", nargs="*", help=f"some of {', '.join(SCRIPTS)} (default all)")
     parser.add_argument("--rps-path", help="folder holding rps 2.1's 'rps' package")
     parser.add_argument("--iterations", type=int, help="override each script's iterations")
     parser.add_argument("--markdown", action="store_true", help="print the table only")
-    parser.add_argument("--rps-only", action="store_true", help="skip nidmpc's Robotarium")
+    parser.add_argument(
+        "--ways",
+        default="rps:fixed,rps:pmpc,nidmpc:fixed,nidmpc:pmpc",
+        help="comma-separated ROBOTARIUM:MAPPING runs per script (default all four)",
+    )
+    parser.add_argument("--json", action="store_true", help="print the runs as JSON only")
     args = parser.parse_args(argv)
+    unknown = sorted(set(args.scripts) - set(SCRIPTS))
+    if unknown:
+        parser.error(f"unknown scripts {unknown}: expected some of {', '.join(SCRIPTS)}")
+    scripts = args.scripts or list(SCRIPTS)
+    ways = args.ways.split(",")
+    valid = {f"{a}:{b}" for a in ROBOTARIUMS for b in MAPPINGS}
+    if not set(ways) <= valid or not {"rps:fixed", "rps:pmpc"} <= set(ways):
+        parser.error(f"--ways {args.ways!r}: expected rps:fixed, rps:pmpc and some of {sorted(valid)}")
     if not add_rps_path(args.rps_path):
         parser.error("rps 2.1 is not importable: pass --rps-path or set NIDMPC_RPS_PATH")
     runs = []
-    for script in args.scripts:
-        for robotarium in ("rps",) if args.rps_only else ROBOTARIUMS:
-            for mapping in MAPPINGS:
-                result = run(script, robotarium, mapping, args.iterations)
-                runs.append(result)
-                if not args.markdown:
-                    print(result, flush=True)
-    print(markdown(runs))
+    for script in scripts:
+        for way in ways:
+            robotarium, mapping = way.split(":")
+            result = run(script, robotarium, mapping, args.iterations)
+            runs.append(result)
+            if not (args.markdown or args.json):
+                print(result, flush=True)
+    if args.json:
+        print(json.dumps([dataclasses.asdict(x) for x in runs]))
+    else:
+        print(markdown(runs))
     return 0
 
 

@@ -17,11 +17,11 @@ iterations = 900
 np.random.seed(15)
 initial_conditions = generate_random_poses(N, spacing=0.45, width=2.0, height=1.4)
 
-# Grid slots 0 1 2 / 3 4 5 with side d; the graph is rigid (all edges of the grid plus the
-# diagonals of both squares).
+# Grid slots 0 1 2 / 3 4 5 with side d; every pair is an edge (the complete graph), so the
+# only formations with all distances right are the grid, moved, turned or mirrored.
 d = 0.5
 slots = np.array([[-d, 0, d, -d, 0, d], [d / 2, d / 2, d / 2, -d / 2, -d / 2, -d / 2]])
-edges = [(0, 1), (1, 2), (3, 4), (4, 5), (0, 3), (1, 4), (2, 5), (0, 4), (1, 3), (1, 5), (2, 4)]
+edges = [(i, j) for i in range(N) for j in range(i + 1, N)]
 L = np.zeros((N, N))
 weights = np.zeros((N, N))
 for i, j in edges:
@@ -35,7 +35,7 @@ r = robotarium.Robotarium(
 )
 si_to_uni_dyn = create_si_to_uni_dynamics(linear_velocity_gain=1.0, angular_velocity_limit=np.pi)
 barrier = create_si_barrier_certificate_with_boundary()
-gain = 4.0
+gain = 2.0
 
 for _ in range(iterations):
     x = r.get_poses()

@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from nidmpc.robotarium import Robotarium
+from nidmpc.robotarium import ClassicRobotarium as Robotarium
 from nidmpc.sim import SimSettings, arc_step
 
 R_W, L_W, WHEEL_LIMIT, T = 0.016, 0.105, 12.5, 0.033

@@ -17,7 +17,7 @@ import nidmpc
 from conftest import EmulatorFactory
 from nidmpc.driver import Emulator, Tracker
 from nidmpc.robotarium import (
-    Robotarium,
+    ClassicRobotarium as Robotarium,
     create_si_position_controller,
     create_si_to_uni_mapping,
 )
@@ -168,7 +168,7 @@ def test_boards_and_tracker_stop_at_interpreter_exit(emulator: EmulatorFactory) 
     script = textwrap.dedent(
         f"""
         import numpy as np
-        from nidmpc.robotarium import Robotarium
+        from nidmpc.robotarium import ClassicRobotarium as Robotarium
         r = Robotarium(number_of_robots={N}, show_figure=False, plant="boards",
                        ports={emu.devices!r}, tracker="{host}:{port}")
         for _ in range(20):

@@ -193,11 +193,13 @@ class SafePmpcMapping(PmpcMapping):
         inside = np.clip(moved, low, high)
         forced = rise | (inside != moved)
         self._l = inside
+        guarded = high <= low
         self.last_forced = forced
-        self.last_guarded = high <= low
+        self.last_guarded = guarded
         dxu = nid_si_to_uni(u, x, self._l)
         if st.compensate:
-            step = np.where(forced, 0.0, self._l - previous_l)
+            # Never inside the guard distance: there the commands are the fixed mapping's.
+            step = np.where(forced | guarded, 0.0, self._l - previous_l)
             dxu[0] -= step / self.robot.period
         limit = st.angular_velocity_limit
         dxu[1] = np.clip(dxu[1], -limit, limit)

@@ -195,8 +195,9 @@ def create_pmpc_si_to_uni_mapping(
 
 class PmpcHeadingMap:
     """``si_to_uni(dxi (2, N), states (3, N)) -> [v; w]``: rps's heading map for robots within
-    the guard distance of another, the NID with PMPC's ``l`` (and its wheel-limit floor) for
-    the others. ``.l``: each robot's ``l`` (m); ``.mapping``: the :class:`SafePmpcMapping`."""
+    the guard distance of another and wherever its command is within the wheel limit, the NID
+    with PMPC's ``l`` (and its wheel-limit floor) for the others (commands the heading map would
+    saturate). ``.l``: each robot's ``l`` (m); ``.mapping``: the :class:`SafePmpcMapping`."""
 
     def __init__(
         self,
@@ -218,10 +219,15 @@ class PmpcHeadingMap:
     def __call__(self, dxi: ArrayLike, states: ArrayLike) -> FloatArray:
         u, x = _pair(dxi, states)
         nid = self.mapping.si_to_uni_dyn(self.gain * u, x)
+        heading = self.heading_map(u, x)
+        robot = self.mapping.robot
+        feasible = np.abs(heading[0]) + 0.5 * robot.base_length * np.abs(heading[1]) <= (
+            robot.wheel_radius * robot.wheel_speed_limit
+        )
         near = nearest_distance(x) < self.mapping.settings.inner_distance
-        self.last_heading = near
-        if np.any(near):
-            nid[:, near] = self.heading_map(u[:, near], x[:, near])
+        keep = near | feasible
+        self.last_heading = keep
+        nid[:, keep] = heading[:, keep]
         return nid
 
 
@@ -235,8 +241,8 @@ def create_pmpc_si_to_uni_dynamics(
 ) -> PmpcHeadingMap:
     """A PMPC drop-in for :func:`create_si_to_uni_dynamics` (``backwards=True``: for
     :func:`create_si_to_uni_dynamics_with_backwards_motion`): near other robots (body distance
-    below the guard distance, 0.4 m by default) exactly the heading map the script asked for,
-    elsewhere the NID ``[e.u; n.u / l]`` of ``u = linear_velocity_gain dxi`` with ``l`` chosen
+    below the guard distance, 0.4 m by default) and wherever its command is within the wheel
+    limit, exactly the heading map the script asked for; elsewhere the NID ``[e.u; n.u / l]`` of ``u = linear_velocity_gain dxi`` with ``l`` chosen
     by PMPC above the wheel-limit floor. ``settings``: fields of ``SafePmpcSettings``."""
     gain = _number("linear_velocity_gain", linear_velocity_gain)
     factory = (

@@ -1,0 +1,67 @@
+"""The rps 2.1 scripts of ``examples/rps2``, judged by rps 2.1's own counters.
+
+Skipped unless ``NIDMPC_RPS_PATH`` names a folder holding rps 2.1 (``make test`` sets it when
+the library is found beside the checkout). Each script runs, shortened, in a fresh interpreter
+(``examples/rps2/compare.py --json``) with rps 2.1's ``Robotarium``, once with the script's own
+mapping and once with its PMPC drop-in, and once more with nidmpc's ``Robotarium`` and the fixed
+mapping. Asserted: PMPC has no more steps with robots too close (none where the fixed mapping
+has none), no more steps outside the arena or over the actuator limits, and no larger task
+error than the fixed mapping, as rps 2.1 counts them; and nidmpc's ``Robotarium`` counts exactly
+what rps 2.1 counts for the same script.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+COMPARE = ROOT / "examples" / "rps2" / "compare.py"
+RPS = os.environ.get("NIDMPC_RPS_PATH", "")
+HAVE_RPS = bool(RPS) and (Path(RPS) / "rps" / "utilities" / "sensors.py").is_file()
+SCRIPTS = sorted(p.stem for p in COMPARE.parent.glob("*.py") if p.stem != "compare")
+ITERATIONS = 200
+pytestmark = pytest.mark.skipif(not HAVE_RPS, reason="NIDMPC_RPS_PATH does not name rps 2.1")
+
+
+def test_the_set_covers_rps_2_1s_example_topics() -> None:
+    topics = {
+        "barrier certificates": "si_barriers",
+        "consensus": "consensus",
+        "data saving": "leader_follower_save_data",
+        "formation control": "formation_control",
+        "go to goal (point, single integrator and unicycle)": "go_to_point_uni",
+        "go to goal (pose), plotting": "go_to_pose",
+        "leader-follower": "leader_follower",
+        "sensors": "distance_sensors",
+        "state estimation": "dead_reckoning",
+    }
+    assert set(topics.values()) <= set(SCRIPTS) and len(SCRIPTS) >= 8
+
+
+@pytest.mark.parametrize("script", SCRIPTS)
+def test_pmpc_is_no_worse_than_the_fixed_mapping_counted_by_rps(script: str) -> None:
+    out = subprocess.run(
+        [sys.executable, str(COMPARE), "--json", "--iterations", str(ITERATIONS), "--rps-path",
+         RPS, "--ways", "rps:fixed,rps:pmpc,nidmpc:fixed", script],
+        capture_output=True, text=True, timeout=600, check=False,
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    runs = {(x["robotarium"], x["mapping"]): x for x in json.loads(out.stdout)}
+    fixed, pmpc = runs[("rps", "fixed")], runs[("rps", "pmpc")]
+    assert fixed["iterations"] == pmpc["iterations"] == ITERATIONS + 1
+    assert pmpc["robots_too_close"] <= fixed["robots_too_close"]
+    if fixed["robots_too_close"] == 0:
+        assert pmpc["robots_too_close"] == 0
+    assert pmpc["robots_outside_boundaries"] <= fixed["robots_outside_boundaries"]
+    assert pmpc["exceeded_actuator_limits"] <= fixed["exceeded_actuator_limits"]
+    assert pmpc["task_error"] <= fixed["task_error"] + 1e-9
+    ours = runs[("nidmpc", "fixed")]
+    for key in ("robots_too_close", "robots_outside_boundaries", "exceeded_actuator_limits"):
+        assert ours[key] == fixed[key], key
+    assert abs(ours["task_error"] - fixed["task_error"]) < 1e-6
