@@ -108,8 +108,13 @@ def figure(runs: list[dict[str, Any]], path: Path) -> None:
         l = np.array(x["l"])
         t = 0.033 * np.arange(l.shape[0])
         for i in range(l.shape[1]):
-            ax.plot(t, l[:, i], "--" if x["mapping"] == "fixed" else "-", linewidth=1,
-                    label=f"{x['mapping']} robot {i}")
+            ax.plot(
+                t,
+                l[:, i],
+                "--" if x["mapping"] == "fixed" else "-",
+                linewidth=1,
+                label=f"{x['mapping']} robot {i}",
+            )
     ax.set_xlabel("time (s)")
     ax.set_ylabel("l (m)")
     ax.set_title("NID distance per robot: fixed (dashed) and PMPC")

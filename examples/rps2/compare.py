@@ -82,7 +82,8 @@ def script_text(script: str, robotarium: str, mapping: str, iterations: int | No
     text = (HERE / f"{script}.py").read_text()
     if robotarium == "rps":
         text = text.replace(
-            "import nidmpc.robotarium.robotarium as robotarium", "import rps.robotarium as robotarium"
+            "import nidmpc.robotarium.robotarium as robotarium",
+            "import rps.robotarium as robotarium",
         )
         if mapping == "fixed":
             text = text.replace("from nidmpc.robotarium.utilities.", "from rps.utilities.")
@@ -91,7 +92,9 @@ def script_text(script: str, robotarium: str, mapping: str, iterations: int | No
         text = re.sub(r"\bcreate_si_to_uni_dynamics\b", "create_pmpc_si_to_uni_dynamics", text)
     text = text.replace("show_figure=True", "show_figure=False")
     text = text.replace("sim_in_real_time=True", "sim_in_real_time=False")
-    text = text.replace("robotarium.Robotarium(", "robotarium.Robotarium(skip_initialization=True, ")
+    text = text.replace(
+        "robotarium.Robotarium(", "robotarium.Robotarium(skip_initialization=True, "
+    )
     if iterations is not None:
         text = re.sub(r"^iterations = \d+$", f"iterations = {iterations}", text, flags=re.M)
     return text
@@ -141,8 +144,11 @@ def markdown(runs: list[Run]) -> str:
                 for m in MAPPINGS
                 if (script, "nidmpc", m) in by
             )
-            same = "yes" if ok else "no: " + "; ".join(
-                f"{m} {counts(by[(script, 'nidmpc', m)])}" for m in MAPPINGS
+            same = (
+                "yes"
+                if ok
+                else "no: "
+                + "; ".join(f"{m} {counts(by[(script, 'nidmpc', m)])}" for m in MAPPINGS)
             )
         lines.append(
             f"| {script} | {f.iterations} | {f.robots_too_close} / {p.robots_too_close} | "
@@ -178,7 +184,9 @@ def main(argv: list[str] | None = None) -> int:
     ways = args.ways.split(",")
     valid = {f"{a}:{b}" for a in ROBOTARIUMS for b in MAPPINGS}
     if not set(ways) <= valid or not {"rps:fixed", "rps:pmpc"} <= set(ways):
-        parser.error(f"--ways {args.ways!r}: expected rps:fixed, rps:pmpc and some of {sorted(valid)}")
+        parser.error(
+            f"--ways {args.ways!r}: expected rps:fixed, rps:pmpc and some of {sorted(valid)}"
+        )
     if not add_rps_path(args.rps_path):
         parser.error("rps 2.1 is not importable: pass --rps-path or set NIDMPC_RPS_PATH")
     runs = []

@@ -17,7 +17,10 @@ np.random.seed(14)
 initial_conditions = generate_random_poses(N, spacing=0.5, width=2.8, height=1.7)
 
 r = robotarium.Robotarium(
-    number_of_robots=N, show_figure=True, sim_in_real_time=True, initial_conditions=initial_conditions
+    number_of_robots=N,
+    show_figure=True,
+    sim_in_real_time=True,
+    initial_conditions=initial_conditions,
 )
 si_to_uni_dyn, uni_to_si_states = create_si_to_uni_mapping()
 barrier = create_si_barrier_certificate_with_boundary(safety_radius=0.15)

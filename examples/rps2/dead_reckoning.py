@@ -17,7 +17,10 @@ initial_conditions = np.array([[-1.0, -1.0, -1.0], [-0.6, 0.0, 0.6], [np.pi / 2,
 goals = np.array([[1.0, 0.9, 1.0], [0.5, 0.0, -0.5]])
 
 r = robotarium.Robotarium(
-    number_of_robots=N, show_figure=True, sim_in_real_time=True, initial_conditions=initial_conditions
+    number_of_robots=N,
+    show_figure=True,
+    sim_in_real_time=True,
+    initial_conditions=initial_conditions,
 )
 si_to_uni_dyn, uni_to_si_states = create_si_to_uni_mapping()
 controller = create_si_position_controller(velocity_magnitude_limit=0.15)

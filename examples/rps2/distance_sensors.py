@@ -14,7 +14,9 @@ from rps.utilities.barrier_certificates import create_si_barrier_certificate_wit
 N = 4
 iterations = 900
 np.random.seed(17)
-initial_conditions = np.array([[-1.2, -1.2, -0.8, -0.8], [-0.4, 0.4, -0.2, 0.2], [0.0, 0.0, 0.0, 0.0]])
+initial_conditions = np.array(
+    [[-1.2, -1.2, -0.8, -0.8], [-0.4, 0.4, -0.2, 0.2], [0.0, 0.0, 0.0, 0.0]]
+)
 goals = np.array([[1.2, 1.2, 0.8, 0.8], [0.4, -0.4, 0.2, -0.2]])
 obstacles = np.array([[[0.0, -0.35], [0.0, 0.35]]])
 

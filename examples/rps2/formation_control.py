@@ -31,7 +31,10 @@ for i, j in edges:
     weights[i, j] = weights[j, i] = np.hypot(*(slots[:, i] - slots[:, j]))
 
 r = robotarium.Robotarium(
-    number_of_robots=N, show_figure=True, sim_in_real_time=True, initial_conditions=initial_conditions
+    number_of_robots=N,
+    show_figure=True,
+    sim_in_real_time=True,
+    initial_conditions=initial_conditions,
 )
 si_to_uni_dyn = create_si_to_uni_dynamics(linear_velocity_gain=1.0, angular_velocity_limit=np.pi)
 barrier = create_si_barrier_certificate_with_boundary()

@@ -18,7 +18,10 @@ initial_conditions = generate_random_poses(N, spacing=0.6, width=2.6, height=1.6
 goals = generate_random_positions(N, spacing=0.6, width=2.6, height=1.6)
 
 r = robotarium.Robotarium(
-    number_of_robots=N, show_figure=True, sim_in_real_time=True, initial_conditions=initial_conditions
+    number_of_robots=N,
+    show_figure=True,
+    sim_in_real_time=True,
+    initial_conditions=initial_conditions,
 )
 si_to_uni_dyn = create_si_to_uni_dynamics(linear_velocity_gain=1.0, angular_velocity_limit=np.pi)
 controller = create_si_position_controller(velocity_magnitude_limit=0.15)

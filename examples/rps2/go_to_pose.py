@@ -18,14 +18,19 @@ initial_conditions = generate_random_poses(N, spacing=0.7, width=2.6, height=1.6
 goals = generate_random_poses(N, spacing=0.7, width=2.6, height=1.6)
 
 r = robotarium.Robotarium(
-    number_of_robots=N, show_figure=True, sim_in_real_time=True, initial_conditions=initial_conditions
+    number_of_robots=N,
+    show_figure=True,
+    sim_in_real_time=True,
+    initial_conditions=initial_conditions,
 )
 si_to_uni_dyn, uni_to_si_states = create_si_to_uni_mapping()
 controller = create_si_position_controller(velocity_magnitude_limit=0.15)
 at_position = create_at_position(position_error=0.01)
 if r.show_figure:
     for i in range(N):
-        r._axes_handle.plot(goals[0, i], goals[1, i], "x", color=r.robot_colormap()(i), markersize=12)
+        r._axes_handle.plot(
+            goals[0, i], goals[1, i], "x", color=r.robot_colormap()(i), markersize=12
+        )
 
 rotating = np.zeros(N, dtype=bool)
 for _ in range(iterations):

@@ -20,7 +20,10 @@ waypoints = np.array([[1.0, 1.0, -1.0, -1.0], [0.6, -0.6, -0.6, 0.6]])
 spacing = 0.3
 
 r = robotarium.Robotarium(
-    number_of_robots=N, show_figure=True, sim_in_real_time=True, initial_conditions=initial_conditions
+    number_of_robots=N,
+    show_figure=True,
+    sim_in_real_time=True,
+    initial_conditions=initial_conditions,
 )
 si_to_uni_dyn, uni_to_si_states = create_si_to_uni_mapping()
 leader_controller = create_si_position_controller(velocity_magnitude_limit=0.1)

@@ -15,12 +15,17 @@ from rps.utilities.graph import lineGL, topological_neighbors
 
 N = 4
 iterations = 900
-initial_conditions = np.array([[-0.9, -0.5, -0.1, 0.3], [0.0, 0.0, 0.0, 0.0], [np.pi, np.pi, np.pi, np.pi]])
+initial_conditions = np.array(
+    [[-0.9, -0.5, -0.1, 0.3], [0.0, 0.0, 0.0, 0.0], [np.pi, np.pi, np.pi, np.pi]]
+)
 waypoints = np.array([[-1.0, -1.0, 1.0, 1.0], [0.6, -0.6, -0.6, 0.6]])
 spacing = 0.3
 
 r = robotarium.Robotarium(
-    number_of_robots=N, show_figure=True, sim_in_real_time=True, initial_conditions=initial_conditions
+    number_of_robots=N,
+    show_figure=True,
+    sim_in_real_time=True,
+    initial_conditions=initial_conditions,
 )
 si_to_uni_dyn = create_si_to_uni_dynamics(linear_velocity_gain=0.8)
 leader_controller = create_si_position_controller(velocity_magnitude_limit=0.1)
@@ -52,7 +57,9 @@ file_name = unique_filename("leader_follower_data")
 np.save(file_name, {"poses": poses, "commands": commands})
 gaps = np.hypot(*(poses[-300:, :2, 1:] - poses[-300:, :2, :-1]).transpose(1, 0, 2)) - spacing
 task_error = float(np.sqrt(np.mean(gaps**2)))
-print(f"saved {file_name}; RMS error of the followers' gaps over the last 300 steps: {task_error:.4f} m")
+print(
+    f"saved {file_name}; RMS error of the followers' gaps over the last 300 steps: {task_error:.4f} m"
+)
 x = r.get_poses()
 r.step()
 r.debug()

@@ -18,7 +18,10 @@ initial_conditions = np.vstack((circle, angles + np.pi))
 goals = -circle
 
 r = robotarium.Robotarium(
-    number_of_robots=N, show_figure=True, sim_in_real_time=True, initial_conditions=initial_conditions
+    number_of_robots=N,
+    show_figure=True,
+    sim_in_real_time=True,
+    initial_conditions=initial_conditions,
 )
 si_to_uni_dyn, uni_to_si_states = create_si_to_uni_mapping()
 controller = create_si_position_controller(velocity_magnitude_limit=0.15)

@@ -18,6 +18,8 @@ from conftest import EmulatorFactory
 from nidmpc.driver import Emulator, Tracker
 from nidmpc.robotarium import (
     ClassicRobotarium as Robotarium,
+)
+from nidmpc.robotarium import (
     create_si_position_controller,
     create_si_to_uni_mapping,
 )

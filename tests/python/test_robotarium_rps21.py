@@ -163,8 +163,12 @@ def test_encoders_count_the_wheel_turns() -> None:
 def test_distance_sensors_see_a_wall_and_other_robots() -> None:
     np.random.seed(2)
     wall = np.array([[[0.5, -1.0], [0.5, 1.0]]])
-    r = make(2, np.array([[0.0, -0.5], [0.0, 0.0], [0.0, 0.0]]), use_distance_sensors=True,
-             obstacles=wall)
+    r = make(
+        2,
+        np.array([[0.0, -0.5], [0.0, 0.0], [0.0, 0.0]]),
+        use_distance_sensors=True,
+        obstacles=wall,
+    )
     readings = []
     for _ in range(40):
         r.get_poses()
@@ -226,6 +230,10 @@ def test_misc() -> None:
     done, each = misc.create_at_pose()(np.zeros((3, 2)), np.array([[0.0, 0.1], [0, 0], [0, 0]]))
     assert not done and each.tolist() == [True, False]
     assert misc.rotation_matrix([0.0, np.pi / 2]).shape == (3, 3, 2)
-    assert misc.unique_filename("run").startswith("run_") and misc.unique_filename("x").endswith(".npy")
+    assert misc.unique_filename("run").startswith("run_") and misc.unique_filename("x").endswith(
+        ".npy"
+    )
     chargers = misc.generate_initial_poses(4)
-    assert chargers.shape == (3, 4) and set(np.round(np.abs(chargers[2]), 6)) == {round(np.pi / 2, 6)}
+    assert chargers.shape == (3, 4) and set(np.round(np.abs(chargers[2]), 6)) == {
+        round(np.pi / 2, 6)
+    }

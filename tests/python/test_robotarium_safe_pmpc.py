@@ -35,8 +35,10 @@ def test_near_other_robots_the_commands_are_the_fixed_mappings_exactly() -> None
         guarded += int(near.sum())
         np.testing.assert_array_equal(dxu[:, near], fixed(dxi, poses)[:, near])
         np.testing.assert_array_equal(pmpc.l[near], 0.05)
-        np.testing.assert_allclose(points(poses)[:, near], poses[:2, near] + 0.05 * np.vstack(
-            (np.cos(poses[2, near]), np.sin(poses[2, near]))))
+        np.testing.assert_allclose(
+            points(poses)[:, near],
+            poses[:2, near] + 0.05 * np.vstack((np.cos(poses[2, near]), np.sin(poses[2, near]))),
+        )
         poses = poses + np.vstack((rng.normal(0, 0.05, (2, 8)), rng.normal(0, 0.3, 8)))
     assert guarded > 50
     assert not np.all(pmpc.l == 0.05)  # the robots far from the others did choose their l

@@ -68,8 +68,7 @@ class Verdict:
         actuator = self.exceeded_actuator_limits
         if hard == 0 and actuator == 0:
             out.append(
-                "No errors or warnings in your simulation!  Your script will run on the "
-                "Robotarium!"
+                "No errors or warnings in your simulation!  Your script will run on the Robotarium!"
             )
         elif hard == 0:
             share = 100 * actuator / max(self.iterations, 1)
@@ -77,8 +76,7 @@ class Verdict:
                 "No hard errors detected, your script will run on the Robotarium!",
                 f"WARNING: {actuator} out of {self.iterations} (~{share:.0f}%) timesteps had "
                 "velocity command(s) exceed actuator limits.",
-                "         A large percentage of exceeded actuator commands will cause "
-                "noticeable",
+                "         A large percentage of exceeded actuator commands will cause noticeable",
                 "         differences between this simulation and the physical Robotarium.",
             ]
         else:
@@ -100,7 +98,9 @@ class Verdict:
         return out
 
 
-def _barrier(dxi: FloatArray, points: FloatArray, radius: float, gain: float, limit: float) -> FloatArray:
+def _barrier(
+    dxi: FloatArray, points: FloatArray, radius: float, gain: float, limit: float
+) -> FloatArray:
     """rps's SI barrier certificate's program, ``min |u - dxi|^2`` subject to
     ``-2 dp_ij.(u_i - u_j) <= gain (|dp_ij|^2 - radius^2)^3`` for every pair, solved by dual
     coordinate ascent (Hildreth); commands first scaled to at most ``limit`` (m/s)."""
@@ -170,8 +170,10 @@ class Robotarium(ARobotarium):
         }
         unknown = sorted(set(kwargs) - known)
         if unknown:
-            raise TypeError(f"unknown Robotarium arguments {unknown}: expected some of {sorted(known)}")
-        n = kwargs.get("number_of_robots", -1)
+            raise TypeError(
+                f"unknown Robotarium arguments {unknown}: expected some of {sorted(known)}"
+            )
+        n: int = kwargs.get("number_of_robots", -1)
         for name, default in (
             ("show_figure", False),
             ("sim_in_real_time", True),
@@ -182,7 +184,9 @@ class Robotarium(ARobotarium):
                 raise TypeError(f"{name} = {kwargs[name]!r}: expected a bool")
         initial = kwargs.get("initial_conditions", np.array([]))
         if not isinstance(initial, np.ndarray):
-            raise TypeError(f"initial_conditions is a {type(initial).__name__}: expected a numpy ndarray")
+            raise TypeError(
+                f"initial_conditions is a {type(initial).__name__}: expected a numpy ndarray"
+            )
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 0 <= n <= 50:
             raise ValueError(f"number_of_robots = {n!r}: expected an int from 0 to 50")
         if initial.size:
@@ -206,8 +210,14 @@ class Robotarium(ARobotarium):
             else np.zeros((3, 0))
         )
         if initial.size == 0:
-            initial = generate_random_poses(n, spacing=0.5, width=2.75, height=1.75) if n else np.zeros((3, 0))
-        options = {k: v for k, v in kwargs.items() if k not in ("sim_in_real_time", "skip_initialization")}
+            initial = (
+                generate_random_poses(n, spacing=0.5, width=2.75, height=1.75)
+                if n
+                else np.zeros((3, 0))
+            )
+        options = {
+            k: v for k, v in kwargs.items() if k not in ("sim_in_real_time", "skip_initialization")
+        }
         options["initial_conditions"] = chargers
         super().__init__(**options)
         self._sim_in_real_time = kwargs.get("sim_in_real_time", True)
@@ -257,7 +267,7 @@ class Robotarium(ARobotarium):
             x = self.get_poses()
             dxu = controller(x, initial_conditions)
             done = at_pose(x, initial_conditions)[1]
-            for i in np.flatnonzero(~done):
+            for i in map(int, np.flatnonzero(~done)):
                 moved = float(np.hypot(*(last[:2, i] - x[:2, i])))
                 if waypointing[i]:
                     dxu[:, i] = controller(x[:, i : i + 1], waypoints[:, i : i + 1])[:, 0]
@@ -270,7 +280,13 @@ class Robotarium(ARobotarium):
                     waypointing[i] = True
                     waypoints[:, i] = random_waypoint(i)
                     timers[i] = step
-                elif moved > 0.1 or np.hypot(*controller(x[:, i : i + 1], initial_conditions[:, i : i + 1])[:, 0]) <= 0.1:
+                elif (
+                    moved > 0.1
+                    or np.hypot(
+                        *controller(x[:, i : i + 1], initial_conditions[:, i : i + 1])[:, 0]
+                    )
+                    <= 0.1
+                ):
                     timers[i] = step
                     last[:, i] = x[:, i]
             step += 1
@@ -372,8 +388,10 @@ class Robotarium(ARobotarium):
 
     def _simulate_imu_and_encoders(self) -> None:
         n, dt = self.number_of_robots, self.TIME_STEP
-        counts = self._uni_to_diff(self._velocities) * dt * (
-            self.ENCODER_COUNTS_PER_REVOLUTION * self.MOTOR_GEAR_RATIO / (2 * np.pi)
+        counts = (
+            self._uni_to_diff(self._velocities)
+            * dt
+            * (self.ENCODER_COUNTS_PER_REVOLUTION * self.MOTOR_GEAR_RATIO / (2 * np.pi))
         )
         noise = self.ENCODER_NOISE_STD * np.sqrt(np.maximum(np.abs(counts), 1.0))
         self._encoders += np.round(counts + noise * np.random.randn(2, n))
@@ -394,7 +412,9 @@ class Robotarium(ARobotarium):
                 np.full(n, self.MAGNETOMETER_Z_AVG),
             )
         )
-        self._magnetic_fields = field + self.MAGNETOMETER_NOISE_STDS[:, None] * np.random.randn(3, n)
+        self._magnetic_fields = field + self.MAGNETOMETER_NOISE_STDS[:, None] * np.random.randn(
+            3, n
+        )
         degrees = np.degrees(theta) + self.ORIENTATION_NOISE_STD * np.random.randn(n)
         self._orientations = np.mod(degrees, 360.0)
 

@@ -65,7 +65,9 @@ class ARobotarium(ABC):
     ORIENTATION_NOISE_STD = 0.310830
 
     MAX_WHEEL_VELOCITY = MAX_LINEAR_VELOCITY / WHEEL_RADIUS
-    MAX_ANGULAR_VELOCITY = 2.0 * (WHEEL_RADIUS / ROBOT_DIAMETER) * (MAX_LINEAR_VELOCITY / WHEEL_RADIUS)
+    MAX_ANGULAR_VELOCITY = (
+        2.0 * (WHEEL_RADIUS / ROBOT_DIAMETER) * (MAX_LINEAR_VELOCITY / WHEEL_RADIUS)
+    )
 
     def __init__(self, **kwargs: Any) -> None:
         n = kwargs.get("number_of_robots", 0)
@@ -123,7 +125,7 @@ class ARobotarium(ABC):
         """Advance every robot by ``TIME_STEP``."""
 
     @abstractmethod
-    def debug(self) -> None:
+    def debug(self) -> Any:
         """Print the run's verdict."""
 
     # ------------------------------------------------------------------ what scripts call
@@ -138,7 +140,7 @@ class ARobotarium(ABC):
             )
         if not np.all(np.isfinite(dxu)):
             raise ValueError("velocities has NaN or inf entries")
-        self._velocities[:, ids] = dxu
+        self._velocities[:, np.asarray(ids, dtype=np.intp)] = dxu
 
     def robot_colormap(self) -> Any:
         """matplotlib's ``tab20`` colour map, as rps colours its robots."""
@@ -172,7 +174,10 @@ class ARobotarium(ABC):
 
     def get_encoders(self) -> NDArray[np.int32]:
         """Wheel encoder counts (2, N) ``[left; right]`` since the start."""
-        return np.int32(self._encoders) - np.int32(self._initial_encoders)  # type: ignore[no-any-return]
+        counts: NDArray[np.int32] = self._encoders.astype(np.int32) - self._initial_encoders.astype(
+            np.int32
+        )
+        return counts
 
     # ------------------------------------------------------------------ rules
 
@@ -196,7 +201,9 @@ class ARobotarium(ABC):
             errors["robots_outside_boundaries"] = errors.get("robots_outside_boundaries", 0) + 1
         centres = p[:2] + self.COLLISION_OFFSET * np.vstack((np.cos(p[2]), np.sin(p[2])))
         i, j = np.triu_indices(self.number_of_robots, 1)
-        close = int(np.count_nonzero(np.hypot(*(centres[:, i] - centres[:, j])) <= self.COLLISION_DIAMETER))
+        close = int(
+            np.count_nonzero(np.hypot(*(centres[:, i] - centres[:, j])) <= self.COLLISION_DIAMETER)
+        )
         if close:
             errors["robots_too_close"] = errors.get("robots_too_close", 0) + close
         if np.any(np.abs(self._uni_to_diff(self._velocities)) > self.MAX_WHEEL_VELOCITY):
@@ -230,8 +237,11 @@ class ARobotarium(ABC):
         if self.show_robot_patches:
             for i in range(self.number_of_robots):
                 body = patches.Circle(
-                    tuple(self._poses[:2, i]), 0.5 * self.ROBOT_DIAMETER, facecolor="#FFD700",
-                    edgecolor="k", zorder=2,
+                    tuple(self._poses[:2, i]),
+                    0.5 * self.ROBOT_DIAMETER,
+                    facecolor="#FFD700",
+                    edgecolor="k",
+                    zorder=2,
                 )
                 ax.add_patch(body)
                 (nose,) = ax.plot([], [], "k-", linewidth=2, zorder=3)
@@ -283,7 +293,9 @@ class ARobotarium(ABC):
         starts = self._sensor_starts()
         xs: list[float] = []
         ys: list[float] = []
-        for a, b, c, d in zip(starts[0].ravel(), endpoints[0].ravel(), starts[1].ravel(), endpoints[1].ravel()):
+        for a, b, c, d in zip(
+            starts[0].ravel(), endpoints[0].ravel(), starts[1].ravel(), endpoints[1].ravel()
+        ):
             xs += [a, b, np.nan]
             ys += [c, d, np.nan]
         self._ray_handle.set_data(xs, ys)

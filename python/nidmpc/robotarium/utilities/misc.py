@@ -46,7 +46,9 @@ def generate_initial_poses(N: int, width: float = 3.0, height: float = 1.0) -> F
     upper edge ``+-height/2`` (m), facing into the arena; a random choice (Python's ``random``)."""
     xs = np.linspace(-0.5 * width, 0.5 * width, 11)
     chargers = [
-        [x, y, np.pi / 2 if y < 0 else -np.pi / 2] for x in xs for y in (-0.5 * height, 0.5 * height)
+        [x, y, np.pi / 2 if y < 0 else -np.pi / 2]
+        for x in xs
+        for y in (-0.5 * height, 0.5 * height)
     ]
     if not 0 <= N <= len(chargers):
         raise ValueError(f"N = {N}: expected 0 to {len(chargers)} robots (one per charger)")

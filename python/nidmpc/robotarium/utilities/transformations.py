@@ -112,8 +112,9 @@ def create_si_to_uni_dynamics_with_backwards_motion(
     return si_to_uni
 
 
-def _nid_points(x: FloatArray, d: Any) -> FloatArray:
-    return x[:2] + d * np.vstack((np.cos(x[2]), np.sin(x[2])))
+def _nid_points(x: FloatArray, d: float) -> FloatArray:
+    out: FloatArray = x[:2] + d * np.vstack((np.cos(x[2]), np.sin(x[2])))
+    return out
 
 
 def create_si_to_uni_mapping(
@@ -140,7 +141,9 @@ def create_si_to_uni_mapping(
 
 def create_uni_to_si_mapping(
     projection_distance: float = 0.05,
-) -> tuple[Callable[[ArrayLike, ArrayLike], FloatArray], Callable[[ArrayLike, ArrayLike], FloatArray]]:
+) -> tuple[
+    Callable[[ArrayLike, ArrayLike], FloatArray], Callable[[ArrayLike, ArrayLike], FloatArray]
+]:
     """The inverse pair: ``uni_to_si(dxu (2, N), states (3, N)) -> dxi = R(theta) [v; d w]`` and
     ``si_to_uni(uni_states (3, N), si_states (2, N)) -> si_states - d [cos; sin]`` (2, N)."""
     d = _number("projection_distance", projection_distance)
@@ -242,8 +245,9 @@ def create_pmpc_si_to_uni_dynamics(
     """A PMPC drop-in for :func:`create_si_to_uni_dynamics` (``backwards=True``: for
     :func:`create_si_to_uni_dynamics_with_backwards_motion`): near other robots (body distance
     below the guard distance, 0.4 m by default) and wherever its command is within the wheel
-    limit, exactly the heading map the script asked for; elsewhere the NID ``[e.u; n.u / l]`` of ``u = linear_velocity_gain dxi`` with ``l`` chosen
-    by PMPC above the wheel-limit floor. ``settings``: fields of ``SafePmpcSettings``."""
+    limit, exactly the heading map the script asked for; elsewhere the NID ``[e.u; n.u / l]``
+    of ``u = linear_velocity_gain dxi`` with ``l`` chosen by PMPC above the wheel-limit floor.
+    ``settings``: fields of ``SafePmpcSettings``."""
     gain = _number("linear_velocity_gain", linear_velocity_gain)
     factory = (
         create_si_to_uni_dynamics_with_backwards_motion if backwards else create_si_to_uni_dynamics
