@@ -20,7 +20,7 @@ export PATH := $(abspath $(VENV))/bin:$(PATH)
 # Sec. V experiment in-process.
 demo: $(STAMPS)/install
 	$(PY) examples/robotarium_demo.py --output $(OUT)/robotarium
-	$(VENV)/bin/nidmpc run --emulate 2 --compare static,pmpc --time-scale 4 --duration 63 \
+	$(VENV)/bin/nidmpc run --emulate 2 --compare static,pmpc_paper --time-scale 4 --duration 63 \
 	  --output $(OUT)/run
 	$(VENV)/bin/nidmpc paper --output $(OUT)/paper
 
