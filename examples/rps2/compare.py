@@ -129,12 +129,14 @@ def run(script: str, robotarium: str, mapping: str, iterations: int | None = Non
 
 def markdown(runs: list[Run]) -> str:
     """The table: per script, rps 2.1's counts for the fixed mapping and for PMPC."""
+    by = {(x.script, x.robotarium, x.mapping): x for x in runs}
+    ours = any(x.robotarium == "nidmpc" for x in runs)
     lines = [
         "| script | steps | too close fixed / PMPC | outside fixed / PMPC | actuator-limit steps "
-        "fixed / PMPC | task error (m) fixed / PMPC | same counts with nidmpc's Robotarium |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | --- |",
+        "fixed / PMPC | task error (m) fixed / PMPC |"
+        + (" same counts with nidmpc's Robotarium |" if ours else ""),
+        "| --- | ---: | ---: | ---: | ---: | ---: |" + (" --- |" if ours else ""),
     ]
-    by = {(x.script, x.robotarium, x.mapping): x for x in runs}
     for script in dict.fromkeys(x.script for x in runs):
         f, p = by[(script, "rps", "fixed")], by[(script, "rps", "pmpc")]
         same = ""
@@ -154,7 +156,7 @@ def markdown(runs: list[Run]) -> str:
             f"| {script} | {f.iterations} | {f.robots_too_close} / {p.robots_too_close} | "
             f"{f.robots_outside_boundaries} / {p.robots_outside_boundaries} | "
             f"{f.exceeded_actuator_limits} / {p.exceeded_actuator_limits} | "
-            f"{f.task_error:.4f} / {p.task_error:.4f} | {same} |"
+            f"{f.task_error:.3g} / {p.task_error:.3g} |" + (f" {same} |" if ours else "")
         )
     return "\n".join(lines)
 
