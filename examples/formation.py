@@ -21,6 +21,8 @@ from mappings import make_mapping
 
 from nidmpc.robotarium import (
     ClassicRobotarium as Robotarium,
+)
+from nidmpc.robotarium import (
     RunSummary,
 )
 

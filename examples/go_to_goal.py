@@ -22,6 +22,8 @@ from mappings import make_mapping
 
 from nidmpc.robotarium import (
     ClassicRobotarium as Robotarium,
+)
+from nidmpc.robotarium import (
     RunSummary,
     at_position,
     create_si_position_controller,

@@ -5,11 +5,12 @@ PMPC change ``create_si_to_uni_mapping`` to ``create_pmpc_si_to_uni_mapping``.
 """
 
 import numpy as np
-import nidmpc.robotarium.robotarium as robotarium
-from nidmpc.robotarium.utilities.transformations import create_si_to_uni_mapping
-from nidmpc.robotarium.utilities.misc import generate_random_poses
 from rps.utilities.barrier_certificates import create_si_barrier_certificate_with_boundary
 from rps.utilities.graph import cycleGL, topological_neighbors
+
+import nidmpc.robotarium.robotarium as robotarium
+from nidmpc.robotarium.utilities.misc import generate_random_poses
+from nidmpc.robotarium.utilities.transformations import create_si_to_uni_mapping
 
 N = 12
 iterations = 600

@@ -6,9 +6,10 @@ An rps 2.1 script with its imports swapped for nidmpc's; for PMPC change
 """
 
 import numpy as np
+
 import nidmpc.robotarium.robotarium as robotarium
-from nidmpc.robotarium.utilities.transformations import create_si_to_uni_mapping
 from nidmpc.robotarium.utilities.controllers import create_si_position_controller
+from nidmpc.robotarium.utilities.transformations import create_si_to_uni_mapping
 
 N = 3
 iterations = 600

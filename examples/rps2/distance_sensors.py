@@ -6,10 +6,11 @@ An rps 2.1 script with its imports swapped for nidmpc's; for PMPC change
 """
 
 import numpy as np
-import nidmpc.robotarium.robotarium as robotarium
-from nidmpc.robotarium.utilities.transformations import create_si_to_uni_mapping
-from nidmpc.robotarium.utilities.controllers import create_si_position_controller
 from rps.utilities.barrier_certificates import create_si_barrier_certificate_with_boundary
+
+import nidmpc.robotarium.robotarium as robotarium
+from nidmpc.robotarium.utilities.controllers import create_si_position_controller
+from nidmpc.robotarium.utilities.transformations import create_si_to_uni_mapping
 
 N = 4
 iterations = 900

@@ -6,11 +6,12 @@ change ``create_si_to_uni_dynamics`` to ``create_pmpc_si_to_uni_dynamics``.
 """
 
 import numpy as np
-import nidmpc.robotarium.robotarium as robotarium
-from nidmpc.robotarium.utilities.transformations import create_si_to_uni_dynamics
-from nidmpc.robotarium.utilities.misc import generate_random_poses
 from rps.utilities.barrier_certificates import create_si_barrier_certificate_with_boundary
 from rps.utilities.graph import topological_neighbors
+
+import nidmpc.robotarium.robotarium as robotarium
+from nidmpc.robotarium.utilities.misc import generate_random_poses
+from nidmpc.robotarium.utilities.transformations import create_si_to_uni_dynamics
 
 N = 6
 iterations = 900

@@ -5,11 +5,12 @@ nidmpc's; change ``create_si_to_uni_mapping`` to ``create_pmpc_si_to_uni_mapping
 """
 
 import numpy as np
+from rps.utilities.barrier_certificates import create_si_barrier_certificate_with_boundary
+
 import nidmpc.robotarium.robotarium as robotarium
-from nidmpc.robotarium.utilities.transformations import create_si_to_uni_mapping
 from nidmpc.robotarium.utilities.controllers import create_si_position_controller
 from nidmpc.robotarium.utilities.misc import generate_random_poses, generate_random_positions
-from rps.utilities.barrier_certificates import create_si_barrier_certificate_with_boundary
+from nidmpc.robotarium.utilities.transformations import create_si_to_uni_mapping
 
 N = 6
 iterations = 600

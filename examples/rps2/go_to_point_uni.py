@@ -5,11 +5,12 @@ An rps 2.1 script with its imports swapped for nidmpc's; for PMPC change
 """
 
 import numpy as np
+from rps.utilities.barrier_certificates import create_si_barrier_certificate_with_boundary
+
 import nidmpc.robotarium.robotarium as robotarium
-from nidmpc.robotarium.utilities.transformations import create_si_to_uni_dynamics
 from nidmpc.robotarium.utilities.controllers import create_si_position_controller
 from nidmpc.robotarium.utilities.misc import generate_random_poses, generate_random_positions
-from rps.utilities.barrier_certificates import create_si_barrier_certificate_with_boundary
+from nidmpc.robotarium.utilities.transformations import create_si_to_uni_dynamics
 
 N = 6
 iterations = 600

@@ -6,10 +6,11 @@ its imports swapped for nidmpc's; for PMPC change ``create_si_to_uni_mapping`` t
 """
 
 import numpy as np
+
 import nidmpc.robotarium.robotarium as robotarium
-from nidmpc.robotarium.utilities.transformations import create_si_to_uni_mapping
 from nidmpc.robotarium.utilities.controllers import create_si_position_controller
 from nidmpc.robotarium.utilities.misc import create_at_position, generate_random_poses
+from nidmpc.robotarium.utilities.transformations import create_si_to_uni_mapping
 
 N = 4
 iterations = 600

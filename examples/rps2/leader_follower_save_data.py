@@ -6,12 +6,13 @@ PMPC change ``create_si_to_uni_dynamics`` to ``create_pmpc_si_to_uni_dynamics``.
 """
 
 import numpy as np
-import nidmpc.robotarium.robotarium as robotarium
-from nidmpc.robotarium.utilities.transformations import create_si_to_uni_dynamics
-from nidmpc.robotarium.utilities.controllers import create_si_position_controller
-from nidmpc.robotarium.utilities.misc import create_at_position, unique_filename
 from rps.utilities.barrier_certificates import create_uni_barrier_certificate_with_boundary
 from rps.utilities.graph import lineGL, topological_neighbors
+
+import nidmpc.robotarium.robotarium as robotarium
+from nidmpc.robotarium.utilities.controllers import create_si_position_controller
+from nidmpc.robotarium.utilities.misc import create_at_position, unique_filename
+from nidmpc.robotarium.utilities.transformations import create_si_to_uni_dynamics
 
 N = 4
 iterations = 900

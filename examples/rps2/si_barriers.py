@@ -5,10 +5,11 @@ for PMPC change ``create_si_to_uni_mapping`` to ``create_pmpc_si_to_uni_mapping`
 """
 
 import numpy as np
-import nidmpc.robotarium.robotarium as robotarium
-from nidmpc.robotarium.utilities.transformations import create_si_to_uni_mapping
-from nidmpc.robotarium.utilities.controllers import create_si_position_controller
 from rps.utilities.barrier_certificates import create_si_barrier_certificate_with_boundary
+
+import nidmpc.robotarium.robotarium as robotarium
+from nidmpc.robotarium.utilities.controllers import create_si_position_controller
+from nidmpc.robotarium.utilities.transformations import create_si_to_uni_mapping
 
 N = 10
 iterations = 900
