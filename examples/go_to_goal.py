@@ -21,7 +21,9 @@ import numpy as np
 from mappings import make_mapping
 
 from nidmpc.robotarium import (
-    Robotarium,
+    ClassicRobotarium as Robotarium,
+)
+from nidmpc.robotarium import (
     RunSummary,
     at_position,
     create_si_position_controller,

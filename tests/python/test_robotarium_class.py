@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from nidmpc.plant.sim import SimSettings, arc_step
-from nidmpc.robotarium import Robotarium
+from nidmpc.robotarium import ClassicRobotarium as Robotarium
 
 R_W, L_W, WHEEL_LIMIT, T = 0.016, 0.105, 12.5, 0.033
 
