@@ -76,6 +76,8 @@ void bind_models(py::module_& m) {
                   "The paper's GRITSbot: r_w 0.005 m, l_w 0.03 m, v̄ 0.1 m/s, 20 rad/s.")
       .def_static("gritsbot_x", &RobotProfile::gritsbot_x,
                   "The GRITSbot X: r_w 0.016 m, l_w 0.105 m, 0.2 m/s, 12.5 rad/s.")
+      .def_static("gternal", &RobotProfile::gternal,
+                  "The GTernal: r_w 0.016 m, l_w 0.11 m, 0.2 m/s, 12.5 rad/s.")
       .def_readwrite("wheel_radius", &RobotProfile::wheel_radius, "r_w (m)")
       .def_readwrite("base_length", &RobotProfile::base_length, "l_w (m)")
       .def_readwrite("max_speed", &RobotProfile::max_speed, "v̄ (m/s)")

@@ -30,6 +30,8 @@ void append_fixed(std::string& out, double value, int decimals) {
 
 BoardConfig board_config(const Options& o) {
   BoardConfig c;
+  c.variant = o.board;
+  c.boot_time = o.boot_time;
   c.profile = *profile_by_name(o.profile);
   c.wheel_model = o.wheel_model;
   c.extensions = o.extensions;
@@ -86,6 +88,10 @@ void Emulator::start() {
   line += options_.extensions ? "true" : "false";
   line += R"(,"profile":)";
   append_json_string(line, options_.profile);
+  line += R"(,"board":)";
+  append_json_string(line, variant_name(options_.board));
+  line += R"(,"boot_time":)";
+  line += to_json(JsonValue::make_number(options_.boot_time, false));
   line += '}';
   start_real_ = real_now();
   next_frame_t_ = 0.0;

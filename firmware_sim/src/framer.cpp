@@ -5,8 +5,15 @@
 
 namespace gritsbot_sim {
 
+namespace {
+
+bool is_space(char ch) { return ch == ' ' || ch == '\t' || ch == '\r' || ch == '\n'; }
+
+}  // namespace
+
 void Framer::reset() {
-  in_message_ = false;
+  parsing_ = false;
+  in_object_ = false;
   oversize_ = false;
   in_string_ = false;
   escape_ = false;
@@ -15,11 +22,11 @@ void Framer::reset() {
 }
 
 double Framer::idle_deadline() const {
-  return in_message_ ? last_byte_time_ + kIdleTimeout : std::numeric_limits<double>::infinity();
+  return parsing_ ? last_byte_time_ + kIdleTimeout : std::numeric_limits<double>::infinity();
 }
 
 void Framer::poll(double now, std::vector<Frame>& out) {
-  if (in_message_ && now >= idle_deadline()) {
+  if (parsing_ && now >= idle_deadline()) {
     reset();
     out.push_back({FrameKind::kTimeout, {}});
   }
@@ -28,49 +35,66 @@ void Framer::poll(double now, std::vector<Frame>& out) {
 void Framer::feed(std::string_view bytes, double now, std::vector<Frame>& out) {
   if (bytes.empty()) return;
   poll(now, out);
-  for (const char ch : bytes) {
-    if (!in_message_) {
-      if (ch != '{') continue;  // everything between messages is discarded
-      in_message_ = true;
-      depth_ = 1;
-      buffer_.assign(1, ch);
-      continue;
-    }
-    if (!oversize_) {
-      if (buffer_.size() < kMaxMessage) {
-        buffer_.push_back(ch);
+  last_byte_time_ = now;
+  for (std::size_t i = 0; i < bytes.size(); ++i) {
+    const char ch = bytes[i];
+    bool done = false;
+    if (!in_object_) {
+      if (is_space(ch)) {
+        parsing_ = true;  // the parser skips whitespace and waits for the next byte
+        continue;
+      }
+      if (ch != '{') {
+        reset();
+        out.push_back({FrameKind::kGarbage, {}});
+        done = true;
       } else {
-        oversize_ = true;
-        buffer_.clear();
-        buffer_.shrink_to_fit();
+        parsing_ = true;
+        in_object_ = true;
+        depth_ = 1;
+        buffer_.assign(1, ch);
+        continue;
       }
-    }
-    if (in_string_) {
-      if (escape_) {
-        escape_ = false;
-      } else if (ch == '\\') {
-        escape_ = true;
-      } else if (ch == '"') {
-        in_string_ = false;
+    } else {
+      if (!oversize_) {
+        if (buffer_.size() < kMaxMessage) {
+          buffer_.push_back(ch);
+        } else {
+          oversize_ = true;
+          buffer_.clear();
+          buffer_.shrink_to_fit();
+        }
       }
-      continue;
-    }
-    if (ch == '"') {
-      in_string_ = true;
-    } else if (ch == '{') {
-      ++depth_;
-    } else if (ch == '}') {
-      if (--depth_ == 0) {
+      if (in_string_) {
+        if (escape_) {
+          escape_ = false;
+        } else if (ch == '\\') {
+          escape_ = true;
+        } else if (ch == '"') {
+          in_string_ = false;
+        }
+        continue;
+      }
+      if (ch == '"') {
+        in_string_ = true;
+      } else if (ch == '{') {
+        ++depth_;
+      } else if (ch == '}' && --depth_ == 0) {
         if (oversize_) {
           out.push_back({FrameKind::kOversize, {}});
         } else {
           out.push_back({FrameKind::kMessage, std::move(buffer_)});
         }
         reset();
+        done = true;
       }
     }
+    if (done && clear_per_read_) {
+      // The next read starts with Serial3.clear(): what is already buffered is lost.
+      cleared_ += bytes.size() - i - 1;
+      return;
+    }
   }
-  last_byte_time_ = now;
 }
 
 }  // namespace gritsbot_sim

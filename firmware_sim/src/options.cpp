@@ -74,18 +74,22 @@ FaultValue to_fault(const std::string& flag, const std::string& text) {
 
 std::string usage_text() {
   return "usage: gritsbot-sim [options]\n"
-         "Emulates GRITSbot X motor boards, one pseudo-terminal per robot (docs/protocol.md).\n"
+         "Emulates GRITSbot X-family motor boards, one pseudo-terminal per robot\n"
+         "(docs/protocol.md).\n"
+         "  --board gritsbot-x|gritsbot-x3|gternal  the firmware (default gritsbot-x)\n"
+         "  --extensions               serve nidmpc's wheels, encoders and nidmpc_ext\n"
+         "  --no-extensions            a real board (the default)\n"
+         "  --boot-time SECONDS        boot silence (default 2.56, gternal 5.12)\n"
          "  --robots N                 number of robots (1-64, default 1)\n"
          "  --time-scale K             run K times faster than real time (default 1)\n"
          "  --pose X,Y,THETA           initial pose, repeatable, one per robot in order\n"
-         "  --profile gritsbot-x|gritsbot\n"
-         "  --wheel-model lag|pi\n"
+         "  --profile gritsbot-x|gternal|gritsbot  (default: the board's)\n"
+         "  --wheel-model lag|pi       (default: lag, gternal pi)\n"
          "  --seed S\n"
          "  --tracker-rate HZ          frames per emulated second (default 100)\n"
          "  --tracker-noise SXY,STHETA Gaussian noise on published poses (m, rad)\n"
          "  --tracker-latency SECONDS  published poses are this old (emulated)\n"
          "  --tracker-port P           TCP port on 127.0.0.1 (default 0: ephemeral)\n"
-         "  --no-extensions            wheels and encoders are unknown ifaces\n"
          "  --charging                 charge_status true, battery charging\n"
          "  --battery-soc S            initial state of charge 0..1 (default 1)\n"
          "  --duration SECONDS         exit 0 after this emulated time\n"
@@ -97,6 +101,9 @@ std::string usage_text() {
 
 Options parse_options(const std::vector<std::string>& args) {
   Options o;
+  std::optional<std::string> profile;
+  std::optional<WheelModel> wheel_model;
+  std::optional<double> boot_time;
   std::vector<Pose> poses;
   std::vector<std::pair<std::string, FaultValue>> faults;
   for (std::size_t i = 0; i < args.size(); ++i) {
@@ -119,15 +126,26 @@ Options parse_options(const std::vector<std::string>& args) {
     } else if (flag == "--profile") {
       const std::string& name = value();
       if (!profile_by_name(name)) {
-        throw UsageError("--profile: '" + name + "' is not gritsbot-x or gritsbot");
+        throw UsageError("--profile: '" + name + "' is not gritsbot-x, gternal or gritsbot");
       }
-      o.profile = name;
+      profile = name;
+    } else if (flag == "--board") {
+      const std::string& name = value();
+      const std::optional<Variant> variant = variant_by_name(name);
+      if (!variant) {
+        throw UsageError("--board: '" + name + "' is not gritsbot-x, gritsbot-x3 or gternal");
+      }
+      o.board = *variant;
+    } else if (flag == "--boot-time") {
+      boot_time = in_range(flag, to_double(flag, value()), 0.0, 60.0);
+    } else if (flag == "--extensions") {
+      o.extensions = true;
     } else if (flag == "--wheel-model") {
       const std::string& name = value();
       if (name == "lag") {
-        o.wheel_model = WheelModel::kLag;
+        wheel_model = WheelModel::kLag;
       } else if (name == "pi") {
-        o.wheel_model = WheelModel::kPi;
+        wheel_model = WheelModel::kPi;
       } else {
         throw UsageError("--wheel-model: '" + name + "' is not lag or pi");
       }
@@ -163,6 +181,9 @@ Options parse_options(const std::vector<std::string>& args) {
       throw UsageError("unknown argument '" + flag + "' (see --help)");
     }
   }
+  o.profile = profile ? *profile : default_profile(o.board).name;
+  o.wheel_model = wheel_model ? *wheel_model : default_wheel_model(o.board);
+  o.boot_time = boot_time ? *boot_time : default_boot_time(o.board);
   if (poses.size() > o.robots) {
     throw UsageError("--pose given " + std::to_string(poses.size()) + " times for " +
                      std::to_string(o.robots) + " robots");

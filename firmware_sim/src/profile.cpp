@@ -5,6 +5,14 @@ namespace gritsbot_sim {
 
 RobotProfile gritsbot_x_profile() { return RobotProfile{}; }
 
+RobotProfile gternal_profile() {
+  RobotProfile p;
+  p.name = "gternal";
+  p.axle_length = 0.11;
+  p.counts_per_rev = 28.0 * 100.0;
+  return p;
+}
+
 RobotProfile gritsbot_profile() {
   RobotProfile p;
   p.name = "gritsbot";
@@ -16,6 +24,7 @@ RobotProfile gritsbot_profile() {
 
 std::optional<RobotProfile> profile_by_name(std::string_view name) {
   if (name == "gritsbot-x") return gritsbot_x_profile();
+  if (name == "gternal") return gternal_profile();
   if (name == "gritsbot") return gritsbot_profile();
   return std::nullopt;
 }

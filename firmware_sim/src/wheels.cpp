@@ -37,6 +37,13 @@ void WheelController::step(double set_point) {
   speed_ = std::clamp(speed_, -limit, limit);
 }
 
+void WheelController::coast() {
+  command_ = 0.0;
+  prev_error_ = 0.0;
+  speed_ *= std::exp(-WheelParams::kTick / WheelParams::kCoastTau);
+  if (std::abs(speed_) < WheelParams::kCoastRest) speed_ = 0.0;
+}
+
 void WheelController::brake() {
   speed_ = 0.0;
   command_ = 0.0;

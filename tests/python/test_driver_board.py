@@ -32,6 +32,7 @@ VALUES: dict[str, object] = {
     "bus_current": 150.0,
     "power": 615.0,
     "encoders": [10, 20],
+    "nidmpc_ext": 1,
 }
 
 
@@ -46,7 +47,7 @@ def firmware(extensions: bool = True) -> Responder:
         status: list[int] = []
         body: list[dict[str, object]] = []
         for method, iface in zip(request["request"], request["iface"]):
-            known = extensions or iface not in ("wheels", "encoders")
+            known = extensions or iface not in ("wheels", "encoders", "nidmpc_ext")
             if method == "read" and iface in VALUES and known:
                 status.append(1)
                 body.append({iface: VALUES[iface]})
@@ -162,8 +163,8 @@ def test_driver_vector(vector: dict[str, Any], peers: Callable[..., PtyPeer]) ->
         reply = json.dumps(fill_wildcards(vector["reply"]), separators=(",", ":")).encode()
     answers = [reply]
     good = firmware()
-    peer = peers(lambda message: answers.pop() if answers else good(message))
-    with Board(peer.path, timeout=1.0, extensions=True) as board:
+    peer = peers(lambda m: answers.pop() if answers and b"nidmpc_ext" not in m else good(m))
+    with Board(peer.path, timeout=1.0) as board:
         if spec.get("error"):
             assert spec["error"] == "ProtocolError"
             with pytest.raises(ProtocolError):
@@ -173,7 +174,8 @@ def test_driver_vector(vector: dict[str, Any], peers: Callable[..., PtyPeer]) ->
             if "result" in spec:
                 expected = spec["result"]
                 assert (list(result) if isinstance(result, tuple) else result) == expected
-        assert peer.requests[0] == vector["request"].encode("ascii")
+        sent = [m for m in peer.requests if b"nidmpc_ext" not in m]
+        assert sent[0] == vector["request"].encode("ascii")
 
 
 @pytest.mark.timeout(10)
@@ -194,10 +196,11 @@ def test_every_typed_call_round_trips(peers: Callable[..., PtyPeer]) -> None:
         i_batt, i_motor, i_enc = tx.read_battery(), tx.set_motor(0, 0), tx.read_encoders()
         values = tx.send()
         assert (values[i_batt], values[i_motor], values[i_enc]) == (4.1, None, (10, 20))
+    # stop() is a motor zero, which every firmware knows, on an extended board too.
     assert json.loads(peer.requests[-1]) == {
         "request": ["write"],
-        "iface": ["wheels"],
-        "body": [{"left": 0.0, "right": 0.0}],
+        "iface": ["motor"],
+        "body": [{"v": 0.0, "w": 0.0}],
     }
 
 
@@ -274,14 +277,16 @@ def test_unextended_board_is_driven_with_motor(peers: Callable[..., PtyPeer]) ->
     with Board(peer.path) as board:
         assert board.supports_extensions() is False
         assert board.supports_extensions() is False  # cached: probed once
-        assert peer.requests == [b'{"request":["read"],"iface":["encoders"],"body":[{}]}']
+        assert peer.requests == [b'{"request":["read"],"iface":["nidmpc_ext"],"body":[{}]}']
         board.set_wheels(5.0, 3.0)
         sent = json.loads(peer.requests[-1])
         assert sent["iface"] == ["motor"]
         assert sent["body"][0]["v"] == pytest.approx(0.016 * (5.0 + 3.0) / 2)
         assert sent["body"][0]["w"] == pytest.approx(0.016 * (3.0 - 5.0) / 0.105)
+        sent_before = len(peer.requests)
         with pytest.raises(UnsupportedIface, match="encoders"):
             board.read_encoders()
+        assert len(peer.requests) == sent_before  # an extension is never sent unacknowledged
     stop = b'{"request":["write"],"iface":["motor"],"body":[{"v":0.0,"w":0.0}]}'
     assert peer.requests[-1] == stop
 
@@ -353,12 +358,118 @@ def test_reopening_is_bounded_with_exponential_backoff(peers: Callable[..., PtyP
 
     board = Board(peer.path, port_provider=provider, reopen_attempts=4, backoff=0.02)
     peer.close_link()
+    start = time.monotonic()
+    with pytest.raises(LinkClosed):
+        board.read_battery()
+    assert time.monotonic() - start < 0.5  # the reopen runs in the background
+    deadline = time.monotonic() + 5.0
+    while len(asked) < 4 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    time.sleep(0.05)
     with pytest.raises(LinkClosed, match="4 reopen attempts failed"):
         board.read_battery()
     gaps = [b - a for a, b in zip(asked, asked[1:])]
-    assert len(asked) == 4
+    assert len(asked) >= 4
     assert [round(g, 2) >= d for g, d in zip(gaps, [0.02, 0.04, 0.08])] == [True] * 3
     assert gaps[2] > gaps[0] * 2
+    board.close()
+
+
+@pytest.mark.timeout(10)
+def test_a_slow_reopen_never_holds_the_board(peers: Callable[..., PtyPeer]) -> None:
+    # A provider that waits 3 s per attempt (as the emulator's does for a link that never
+    # comes back): calls fail fast with LinkClosed and close() returns at once.
+    peer = peers()
+    release = threading.Event()
+
+    def provider() -> str:
+        release.wait(3.0)
+        return "/nonexistent/tty-for-nidmpc-tests"
+
+    board = Board(peer.path, port_provider=provider, timeout=0.1)
+    peer.close_link()
+    for _ in range(3):
+        start = time.monotonic()
+        with pytest.raises(LinkClosed, match="down"):
+            board.set_wheels(1.0, 1.0)
+        assert time.monotonic() - start < 0.5
+    start = time.monotonic()
+    board.close()
+    assert time.monotonic() - start < 0.5
+    release.set()
+    with pytest.raises(LinkClosed, match="closed"):
+        board.read_battery()
+
+
+@pytest.mark.timeout(10)
+def test_reopen_onto_a_board_without_extensions_never_sends_wheels(
+    peers: Callable[..., PtyPeer],
+) -> None:
+    extended, real = peers(), peers(firmware(extensions=False))
+    board = Board(extended.path, port_provider=lambda: real.path, timeout=0.5)
+    board.set_wheels(1.0, 2.0)
+    assert json.loads(extended.requests[-1])["iface"] == ["wheels"]
+    extended.close_link()
+    board.set_wheels(1.0, 2.0)  # reopened onto the real board: probed again, sent as motor
+    assert board.reopen_count == 1
+    ifaces = [json.loads(m)["iface"] for m in real.requests]
+    assert ifaces == [["nidmpc_ext"], ["motor"]]
+    board.stop()
+    assert json.loads(real.requests[-1])["iface"] == ["motor"]
+    board.close()
+
+
+@pytest.mark.timeout(10)
+def test_a_damaged_probe_reply_is_asked_again_not_cached(peers: Callable[..., PtyPeer]) -> None:
+    good = firmware()
+    damaged = [b'{"status":[],"body":[{"nidmpc_ext":1}]}', b'{"status":[1],"body":[{"nidmpc_']
+
+    def respond(message: bytes) -> Reply:
+        if b"nidmpc_ext" in message and damaged:
+            return damaged.pop(0)
+        return good(message)
+
+    peer = peers(respond)
+    with Board(peer.path, timeout=0.1) as board:
+        assert board.supports_extensions() is True
+        assert sum(b"nidmpc_ext" in m for m in peer.requests) == 3
+
+
+@pytest.mark.timeout(10)
+def test_extensions_true_refuses_a_board_that_lacks_them(peers: Callable[..., PtyPeer]) -> None:
+    peer = peers(firmware(extensions=False))
+    with Board(peer.path, extensions=True) as board:
+        with pytest.raises(UnsupportedIface, match="extensions=True"):
+            board.set_wheels(1.0, 1.0)
+        assert all(b"wheels" not in m for m in peer.requests)
+
+
+@pytest.mark.timeout(10)
+def test_stop_that_is_not_acknowledged_fails_loudly(
+    peers: Callable[..., PtyPeer], caplog: pytest.LogCaptureFixture
+) -> None:
+    peer = peers(lambda m: firmware()(m) if b"motor" not in m else b'{"status":[],"body":[{}]}')
+    board = Board(peer.path, timeout=0.1)
+    with pytest.raises(UnsupportedIface):
+        board.stop()
+    assert "NOT confirmed stopped" in caplog.text
+    board.close()
+
+
+@pytest.mark.timeout(10)
+def test_prepare_waits_for_a_booting_board(peers: Callable[..., PtyPeer]) -> None:
+    up = time.monotonic() + 0.6
+    peer = peers(lambda m: firmware()(m) if time.monotonic() > up else None)
+    board = Board(peer.path, timeout=0.05)
+    assert board.prepare(boot_timeout=3.0) is True
+    assert json.loads(peer.requests[-1])["iface"] == ["motor"]
+    board.close()
+    silent = peers(lambda _m: None)
+    board = Board(silent.path, timeout=0.05)
+    start = time.monotonic()
+    with pytest.raises(LinkTimeout, match=r"within 0.5 s.*booting.*fast-charge"):
+        board.prepare(boot_timeout=0.5)
+    assert 0.5 <= time.monotonic() - start < 1.5
     board.close()
 
 
@@ -393,7 +504,7 @@ def test_concurrent_calls_are_serialised(peers: Callable[..., PtyPeer]) -> None:
     for thread in threads:
         thread.join()
     assert errors == []
-    assert len(peer.requests) == 160
+    assert len(peer.requests) == 161  # and one extension probe, before the first encoders read
     board.close()
 
 

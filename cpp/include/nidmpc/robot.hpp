@@ -21,6 +21,9 @@ struct RobotProfile {
   /// The GRITSbot X of today's Robotarium: r_w = 0.016 m, l_w = 0.105 m, 0.2 m/s, 12.5 rad/s.
   static RobotProfile gritsbot_x() { return {0.016, 0.105, 0.2, 12.5, 0.033}; }
 
+  /// The GTernal, the current Robotarium robot: r_w = 0.016 m, l_w = 0.11 m, 0.2 m/s, 12.5 rad/s.
+  static RobotProfile gternal() { return {0.016, 0.11, 0.2, 12.5, 0.033}; }
+
   /// Throws std::invalid_argument naming the first field that is not finite and positive.
   void validate() const {
     detail::require_positive("wheel_radius", wheel_radius);

@@ -28,15 +28,17 @@ struct Options {
   std::size_t robots = 1;
   double time_scale = 1.0;
   std::vector<Pose> poses;  ///< one per robot after parse_options
-  std::string profile = "gritsbot-x";
-  WheelModel wheel_model = WheelModel::kLag;
+  Variant board = Variant::kGritsbotX;
+  std::string profile = "gritsbot-x";         ///< --profile, else the board's
+  WheelModel wheel_model = WheelModel::kLag;  ///< --wheel-model, else the board's
+  double boot_time = 2.56;                    ///< --boot-time, else the board's
   std::uint64_t seed = 1;
   double tracker_rate = 100.0;
   double tracker_noise_xy = 0.0;
   double tracker_noise_theta = 0.0;
   double tracker_latency = 0.0;
   int tracker_port = 0;
-  bool extensions = true;
+  bool extensions = false;  ///< nidmpc's extensions (--extensions); a real board has none
   bool charging = false;
   double battery_soc = 1.0;
   std::optional<double> duration;

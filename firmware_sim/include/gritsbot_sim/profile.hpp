@@ -18,9 +18,11 @@ struct RobotProfile {
 
 /// GRITSbot X (gritsbot_2 / gritsbot_3 firmware).
 RobotProfile gritsbot_x_profile();
+/// GTernal (the current Robotarium robot): r_w 0.016 m, l_w 0.11 m, 12.5 rad/s, 28 x 100 counts.
+RobotProfile gternal_profile();
 /// The paper's original GRITSbot: r_w 0.005 m, l_w 0.03 m, 20 rad/s.
 RobotProfile gritsbot_profile();
-/// Profile by its command-line name ("gritsbot-x", "gritsbot"), or nullopt.
+/// Profile by its command-line name ("gritsbot-x", "gternal", "gritsbot"), or nullopt.
 std::optional<RobotProfile> profile_by_name(std::string_view name);
 
 /// Wheel set-points for a unicycle command: left = (v - w l_w/2)/r_w, right = (v + w l_w/2)/r_w.

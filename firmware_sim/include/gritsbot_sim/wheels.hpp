@@ -10,6 +10,8 @@ struct WheelParams {
   static constexpr double kTick = 0.01;     ///< wheel loop period (s)
   static constexpr double kPwmMax = 255.0;  ///< PWM full scale (counts)
   static constexpr double kPwmSlew = 50.0;  ///< max PWM change per tick (counts), GTernal
+  static constexpr double kCoastTau = 0.02;   ///< s, run-down of an undriven geared wheel (model)
+  static constexpr double kCoastRest = 0.05;  ///< rad/s below which a coasting wheel is at rest
   double limit = 12.5;                      ///< rad/s
   double lag_tau = 0.05;                    ///< lag model time constant (s)
   double motor_tau = 0.03;                  ///< PI model plant time constant (s)
@@ -29,6 +31,9 @@ class WheelController {
   void step(double set_point);
   /// Brake: speed, command and controller state to zero at once.
   void brake();
+  /// One 10 ms tick with the drive disabled: command and controller state to zero, the wheel
+  /// runs down with kCoastTau and is at rest below kCoastRest.
+  void coast();
 
   double speed() const { return speed_; }
   /// Lag model: the slew-limited speed command (rad/s). PI model: the PWM duty (counts).

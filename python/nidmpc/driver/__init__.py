@@ -5,7 +5,16 @@ The driver needs only pyserial; it does not import the solver (``nidmpc._core``)
 
 from __future__ import annotations
 
-from nidmpc.driver.board import GRITSBOT, GRITSBOT_X, Board, PortProvider, Profile, Transaction
+from nidmpc.driver.board import (
+    GRITSBOT,
+    GRITSBOT_X,
+    GTERNAL,
+    PROFILES,
+    Board,
+    PortProvider,
+    Profile,
+    Transaction,
+)
 from nidmpc.driver.emulator import Emulator, find_emulator
 from nidmpc.driver.errors import (
     DriverError,
@@ -22,6 +31,8 @@ from nidmpc.driver.tracker import Frame, Tracker
 __all__ = [
     "GRITSBOT",
     "GRITSBOT_X",
+    "GTERNAL",
+    "PROFILES",
     "Board",
     "DriverError",
     "Emulator",

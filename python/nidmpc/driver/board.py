@@ -21,17 +21,31 @@ from nidmpc.driver.errors import (
     UnsupportedIface,
 )
 from nidmpc.driver.protocol import (
+    COUNTS_PER_REVOLUTION,
+    EXTENSION_IFACES,
     Entry,
     Framer,
+    decode_probe,
     decode_reply,
     encode_request,
     led_entry,
     motor_entry,
+    probe_entry,
     read_entry,
     wheels_entry,
 )
 
-__all__ = ["GRITSBOT", "GRITSBOT_X", "Board", "PortProvider", "Profile", "Transaction"]
+__all__ = [
+    "BOOTING_HINT",
+    "GRITSBOT",
+    "GRITSBOT_X",
+    "GTERNAL",
+    "PROFILES",
+    "Board",
+    "PortProvider",
+    "Profile",
+    "Transaction",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -62,10 +76,26 @@ class Profile:
         return self.r_w * (right + left) / 2.0, self.r_w * (right - left) / self.l_w
 
 
-#: The GRITSbot X (and X3, GTernal) geometry the emulator's default profile uses.
+#: The GRITSbot X and X3 geometry (the emulator's default profile).
 GRITSBOT_X = Profile("gritsbot-x", r_w=0.016, l_w=0.105)
-#: The original GRITSbot of the paper.
+#: The GTernal, the current Robotarium robot: axle 0.11 m.
+GTERNAL = Profile("gternal", r_w=0.016, l_w=0.11)
+#: The original GRITSbot of the paper (its firmware does not speak this protocol).
 GRITSBOT = Profile("gritsbot", r_w=0.005, l_w=0.03)
+#: Every profile by name.
+PROFILES: dict[str, Profile] = {p.name: p for p in (GRITSBOT_X, GTERNAL, GRITSBOT)}
+
+#: What a board that does not answer at start-up may be doing.
+BOOTING_HINT = (
+    "the board may still be booting (a GRITSbot X or X3 is silent for about 2.6 s after power-up "
+    "or a reset, a GTernal for about 5.1 s) or be in fast-charge mode (a GTernal then does not "
+    "answer at all until its battery has recovered)"
+)
+
+#: How often an ambiguous or damaged reply to the extension probe is asked again.
+PROBE_ATTEMPTS = 4
+#: Attempts of the zero ``motor`` write in :meth:`Board.stop`.
+STOP_ATTEMPTS = 3
 
 
 def _check_timeout(name: str, value: object) -> float:
@@ -181,11 +211,21 @@ class Board:
 
     Every transaction writes one request and frames the reply by brace matching. A reply that does
     not arrive complete within ``timeout`` raises :class:`LinkTimeout`; a malformed or mismatched
-    one raises :class:`ProtocolError`. Both are retried ``retries`` times first. When the port
-    fails (:class:`LinkClosed`), the board reopens it, asking ``port_provider`` for the path if
-    given, up to ``reopen_attempts`` times with exponential backoff from ``backoff`` seconds
-    (capped at ``max_backoff``), then resends. All methods are thread-safe (one lock per board).
-    Used as a context manager, the board stops the robot and closes the port on exit.
+    one raises :class:`ProtocolError`. Both are retried ``retries`` times first.
+
+    When the port fails, the transaction raises :class:`LinkClosed` (after waiting at most its
+    timeout for the link to come back) and a background thread reopens the port, asking
+    ``port_provider`` for the path if given, up to ``reopen_attempts`` times with exponential
+    backoff from ``backoff`` seconds (capped at ``max_backoff``); a later transaction after a
+    failed round starts a new one. No lock is held while reopening, so :meth:`close` returns
+    promptly whatever the link does. All methods are thread-safe (one lock per board). Used as a
+    context manager, the board stops the robot and closes the port on exit.
+
+    nidmpc's ``wheels``/``encoders`` extensions are used only once the board has acknowledged the
+    ``nidmpc_ext`` probe on the current connection (the answer is forgotten on every reopen); a
+    real board answers the probe as an unknown iface and is driven with ``motor``. Sending
+    ``wheels`` to a real board would be unsafe: it answers it as unknown, yet the write feeds its
+    watchdog, so the robot keeps its last ``motor`` set-point.
 
     The protocol has no sequence numbers: pending input is flushed before each request, but a
     reply that arrives after its transaction timed out and after the next request was written is
@@ -205,8 +245,15 @@ class Board:
         port_provider: PortProvider | None = None,
         profile: Profile = GRITSBOT_X,
         extensions: bool | None = None,
+        boot_timeout: float = 6.0,
     ) -> None:
-        """Open ``port`` at ``baudrate``; ``extensions`` None means detect on first need."""
+        """Open ``port`` at ``baudrate``.
+
+        ``extensions`` None: use them if the board acknowledges them; False: never; True:
+        require them (a board that does not acknowledge them raises :class:`UnsupportedIface`
+        where they would be used). ``boot_timeout`` is how long :meth:`prepare` waits for a
+        board that does not answer yet.
+        """
         if not isinstance(port, str) or not port:
             raise ValueError(f"port must be a non-empty string, got {port!r}")
         if isinstance(baudrate, bool) or not isinstance(baudrate, int) or baudrate <= 0:
@@ -216,6 +263,7 @@ class Board:
         self.reopen_attempts = _check_count("reopen_attempts", reopen_attempts)
         self.backoff = _check_delay("backoff", backoff)
         self.max_backoff = _check_delay("max_backoff", max_backoff)
+        self.boot_timeout = _check_timeout("boot_timeout", boot_timeout)
         if port_provider is not None and not callable(port_provider):
             raise ValueError(f"port_provider must be callable, got {port_provider!r}")
         if not isinstance(profile, Profile):
@@ -226,10 +274,16 @@ class Board:
         self.profile = profile
         self._port = port
         self._port_provider = port_provider
-        self._extensions = extensions
+        self._want_extensions = extensions
+        # The probe's answer on the current connection: None = not asked yet.
+        self._extensions: bool | None = None
         self._lock = threading.RLock()
+        self._cond = threading.Condition(self._lock)
         self._framer = Framer()
         self._closed = False
+        self._closing = threading.Event()
+        self._reopener: threading.Thread | None = None
+        self._link_error: LinkClosed | None = None
         self.reopen_count = 0
         self._serial: Any = self._open(port)
 
@@ -245,39 +299,88 @@ class Board:
 
     def _close_port(self) -> None:
         port, self._serial = self._serial, None
+        self._extensions = None
         if port is not None:
             try:
                 port.close()
             except _PORT_ERRORS as exc:
                 logger.debug("closing %s failed: %s", self._port, exc)
 
-    def _reopen(self, cause: LinkClosed) -> None:
+    def _link_lost(self, cause: LinkClosed) -> None:
+        """Close the failed port and start a background reopen round (lock held)."""
         self._close_port()
-        if self.reopen_attempts == 0:
-            raise cause
+        if self.reopen_attempts == 0 or self._closed:
+            self._link_error = cause
+            return
+        if self._reopener is None:
+            self._link_error = None
+            self._reopener = threading.Thread(
+                target=self._reopen_round, args=(cause,), name="nidmpc-reopen", daemon=True
+            )
+            self._reopener.start()
+
+    def _reopen_round(self, cause: LinkClosed) -> None:
         delay = self.backoff
         last: Exception = cause
         for attempt in range(self.reopen_attempts):
-            if attempt:
-                time.sleep(min(delay, self.max_backoff))
-                delay *= 2.0
+            if attempt and self._closing.wait(min(delay, self.max_backoff)):
+                break
+            delay *= 2.0
+            if self._closed:
+                break
             try:
                 port = self._port_provider() if self._port_provider is not None else self._port
-                self._serial = self._open(port)
+                opened = self._open(port)
             except DriverError as exc:
                 last = exc
                 logger.info(
                     "reopen attempt %d of %d failed: %s", attempt + 1, self.reopen_attempts, exc
                 )
                 continue
-            self._port = port
-            self._framer.reset()
-            self.reopen_count += 1
+            with self._cond:
+                self._reopener = None
+                if self._closed:
+                    opened.close()
+                    return
+                self._serial = opened
+                self._port = port
+                self._framer.reset()
+                self._extensions = None  # a new connection, perhaps another board: ask again
+                self.reopen_count += 1
+                self._cond.notify_all()
             logger.info("reopened the link on %s (%s)", port, cause)
             return
-        raise LinkClosed(
-            f"link closed ({cause}) and {self.reopen_attempts} reopen attempts failed: {last}"
-        ) from last
+        with self._cond:
+            self._reopener = None
+            self._link_error = LinkClosed(
+                f"link closed ({cause}) and {self.reopen_attempts} reopen attempts failed: {last}"
+            )
+            self._cond.notify_all()
+
+    def _await_link(self, limit: float) -> None:
+        """Return once the port is open; raise LinkClosed after ``limit`` s (lock held)."""
+        if self._serial is not None:
+            return
+        if self._reopener is None:
+            error = self._link_error or LinkClosed(f"{self._port} is not open")
+            if self.reopen_attempts == 0:
+                raise error
+            self._link_lost(error)  # a new round
+            self._link_error = error
+        deadline = time.monotonic() + limit
+        while self._serial is None and not self._closed:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0 or (self._reopener is None and self._serial is None):
+                break
+            self._cond.wait(remaining)
+        if self._closed:
+            raise LinkClosed(f"board on {self._port} is closed")
+        if self._serial is None:
+            failure = self._link_error
+            raise LinkClosed(
+                f"link {self._port} is down"
+                + (f": {failure}" if failure is not None else "; reopening it in the background")
+            )
 
     @property
     def port(self) -> str:
@@ -301,10 +404,16 @@ class Board:
             self._timeout = checked
 
     def close(self) -> None:
-        """Close the port; later calls raise :class:`LinkClosed`. Closing twice is harmless."""
-        with self._lock:
-            self._closed = True
+        """Close the port; later calls raise :class:`LinkClosed`. Closing twice is harmless.
+
+        Returns within about one transaction timeout: a background reopen in progress is told
+        to stop and closes whatever it opens.
+        """
+        self._closed = True
+        self._closing.set()
+        with self._cond:
             self._close_port()
+            self._cond.notify_all()
 
     def __enter__(self) -> Board:
         """Return the board itself."""
@@ -329,7 +438,13 @@ class Board:
 
     # -- transactions ----------------------------------------------------------------------
 
-    def _exchange(self, request: bytes, entries: Sequence[Entry], timeout: float) -> list[object]:
+    def _exchange(
+        self,
+        request: bytes,
+        entries: Sequence[Entry],
+        timeout: float,
+        decode: Callable[[bytes, Sequence[Entry]], Any] = decode_reply,
+    ) -> Any:
         port = self._serial
         if port is None:
             raise LinkClosed(f"{self._port} is not open")
@@ -350,7 +465,7 @@ class Board:
                     late = port.in_waiting
                     messages = framer.feed(port.read(late)) if late > 0 else []
                     if messages:
-                        return decode_reply(messages[0], entries)
+                        return decode(messages[0], entries)
                     raise LinkTimeout(
                         f"no complete reply within {timeout:g} s on {self._port} to "
                         f"{request[:120]!r} (received {len(received)} bytes: "
@@ -364,7 +479,7 @@ class Board:
                 received += chunk
                 messages = framer.feed(chunk)
                 if messages:
-                    return decode_reply(messages[0], entries)
+                    return decode(messages[0], entries)
                 if framer.overflows != overflows:
                     raise ProtocolError(
                         f"reply on {self._port} exceeded {framer.max_bytes} bytes without ending"
@@ -376,46 +491,105 @@ class Board:
         except _PORT_ERRORS as exc:
             raise LinkClosed(f"link {self._port} failed: {exc}") from exc
 
-    def _run(self, entries: Sequence[Entry], timeout: float | None) -> list[object]:
+    def _run(
+        self, entries: Sequence[Entry], timeout: float | None, retries: int | None = None
+    ) -> list[object]:
+        """Resolve ``entries`` for the current connection, send them and decode the reply.
+
+        The resolution (``wheels`` as ``motor`` unless acknowledged) is redone after every
+        reopen, so an extension is never resent onto a connection that has not acknowledged it.
+        """
         limit = self._timeout if timeout is None else _check_timeout("timeout", timeout)
-        request = encode_request(entries)
-        with self._lock:
+        with self._cond:
             if self._closed:
                 raise LinkClosed(f"board on {self._port} is closed")
-            retries_left = self.retries
-            failures_closed = 0
+            retries_left = self.retries if retries is None else retries
+            link_retried = False
             while True:
                 try:
-                    if self._serial is None:
-                        raise LinkClosed(f"{self._port} is not open")
-                    return self._exchange(request, entries, limit)
+                    self._await_link(limit)
+                    resolved = self._resolve(entries, limit)
+                    values: list[object] = self._exchange(encode_request(resolved), resolved, limit)
+                    return values
                 except LinkClosed as exc:
-                    failures_closed += 1
-                    if failures_closed > self.retries + 1:
+                    if self._closed:
                         raise
-                    self._reopen(exc)
-                except (LinkTimeout, ProtocolError) as exc:
+                    lost_now = self._serial is not None
+                    if lost_now:
+                        self._link_lost(exc)
+                    if lost_now and not link_retried:
+                        link_retried = True  # wait up to the timeout for a quick reopen
+                        continue
                     if retries_left == 0:
+                        raise
+                    retries_left -= 1
+                except (LinkTimeout, ProtocolError) as exc:
+                    if isinstance(exc, UnsupportedIface) or retries_left == 0:
                         raise
                     retries_left -= 1
                     logger.debug("retrying after %s", exc)
 
-    def _resolve(self, entries: Sequence[Entry]) -> list[Entry]:
+    def _probe(self, limit: float) -> bool:
+        """Ask the board on this connection for nidmpc's extensions (lock held, link open).
+
+        A damaged or ambiguous answer is asked again (:data:`PROBE_ATTEMPTS` times in all),
+        never taken for "no extensions"; if none is clear, ProtocolError (or LinkTimeout).
+        """
+        entries = [probe_entry()]
+        request = encode_request(entries)
+        last: DriverError | None = None
+        for _attempt in range(PROBE_ATTEMPTS):
+            try:
+                answer = bool(self._exchange(request, entries, limit, decode_probe))
+            except (LinkTimeout, ProtocolError) as exc:
+                last = exc
+                logger.debug("extension probe on %s: %s", self._port, exc)
+                continue
+            self._extensions = answer
+            logger.info("board on %s supports extensions: %s", self._port, answer)
+            return answer
+        assert last is not None
+        raise type(last)(
+            f"no clear answer to the extension probe on {self._port} in {PROBE_ATTEMPTS} "
+            f"attempts: {last}"
+        )
+
+    def _resolve(self, entries: Sequence[Entry], limit: float) -> list[Entry]:
         resolved = list(entries)
-        if any(e.iface == "wheels" and e.method == "write" for e in resolved):
-            if not self.supports_extensions():
-                for index, entry in enumerate(resolved):
-                    if entry.iface == "wheels" and entry.method == "write":
-                        left = float(entry.body["left"])  # type: ignore[arg-type]
-                        right = float(entry.body["right"])  # type: ignore[arg-type]
-                        resolved[index] = motor_entry(*self.profile.wheels_to_motor(left, right))
+        uses = [i for i, e in enumerate(resolved) if e.iface in EXTENSION_IFACES]
+        if not uses:
+            return resolved
+        if self._want_extensions is False:
+            extended = False
+        else:
+            extended = self._extensions if self._extensions is not None else self._probe(limit)
+        if extended:
+            return resolved
+        for index in uses:
+            entry = resolved[index]
+            if entry.iface == "wheels" and entry.method == "write":
+                left = float(entry.body["left"])  # type: ignore[arg-type]
+                right = float(entry.body["right"])  # type: ignore[arg-type]
+                if self._want_extensions:
+                    raise UnsupportedIface(
+                        f"extensions=True but the board on {self._port} does not acknowledge "
+                        "nidmpc's extensions; wheels is not sent"
+                    )
+                resolved[index] = motor_entry(*self.profile.wheels_to_motor(left, right))
+            else:
+                raise UnsupportedIface(
+                    f"the board on {self._port} has not acknowledged nidmpc's extensions: "
+                    f"{entry.method} {entry.iface} is not sent"
+                )
         return resolved
 
     def transact(self, entries: Sequence[Entry], timeout: float | None = None) -> list[object]:
         """Send ``entries`` as one request; return one value per entry (None for writes).
 
-        ``wheels`` writes become ``motor`` writes on a board without the extensions. ``timeout``
-        overrides the board's per-transaction timeout for this call.
+        ``wheels`` writes become ``motor`` writes on a board that has not acknowledged the
+        extensions on this connection; an ``encoders`` read (or any other extension) there
+        raises :class:`UnsupportedIface` without being sent. ``timeout`` overrides the board's
+        per-transaction timeout for this call.
         """
         if timeout is not None:
             _check_timeout("timeout", timeout)
@@ -423,29 +597,81 @@ class Board:
         if not all(isinstance(e, Entry) for e in entries):
             raise ValueError(f"entries must be Entry objects, got {entries!r}")
         encode_request(entries)  # reject empty or oversized requests before probing anything
-        with self._lock:
-            return self._run(self._resolve(entries), timeout)
+        return self._run(entries, timeout)
 
     def transaction(self) -> Transaction:
         """Start a :class:`Transaction` (a batch of reads and writes sent as one request)."""
         return Transaction(self)
 
     def supports_extensions(self) -> bool:
-        """Whether the board knows the ``wheels``/``encoders`` extensions (probed once, cached).
+        """Whether the board on the current connection acknowledges nidmpc's extensions.
 
-        The probe is a read of ``encoders``, which has no side effect (docs/protocol.md, section
-        11); a real board answers it with a short status (status ``[]``, body ``[{}]``).
+        The probe reads ``nidmpc_ext``, a name no firmware uses for anything else, once per
+        connection; a real board answers it as an unknown iface (status ``[]``, body ``[{}]``).
+        A damaged answer is asked again, not taken for "no extensions". With
+        ``extensions=False`` this is False without asking.
         """
-        with self._lock:
+        if self._want_extensions is False:
+            return False
+        with self._cond:
+            if self._closed:
+                raise LinkClosed(f"board on {self._port} is closed")
             if self._extensions is None:
-                try:
-                    self._run([read_entry("encoders")], None)
-                except UnsupportedIface:
-                    self._extensions = False
-                else:
-                    self._extensions = True
-                logger.info("board on %s supports extensions: %s", self._port, self._extensions)
+                limit = self._timeout
+                for attempt in range(self.retries + 2):
+                    try:
+                        self._await_link(limit)
+                        self._probe(limit)
+                        break
+                    except LinkClosed as exc:
+                        if self._closed or attempt == self.retries + 1:
+                            raise
+                        if self._serial is not None:
+                            self._link_lost(exc)
+            assert self._extensions is not None
             return self._extensions
+
+    def prepare(self, boot_timeout: float | None = None) -> bool:
+        """Wait for the board to answer, probe its extensions and stop it; return the probe's
+        answer.
+
+        A board that is silent or answers badly is asked again until ``boot_timeout``
+        (default: the board's, 6 s) has passed; then :class:`LinkTimeout` (or the last error)
+        says that the board may be booting or in fast-charge mode.
+        """
+        wait = (
+            self.boot_timeout
+            if boot_timeout is None
+            else _check_timeout("boot_timeout", boot_timeout)
+        )
+        deadline = time.monotonic() + wait
+        last: DriverError | None = None
+        while True:
+            try:
+                self.read_charge_status()  # every firmware knows it; no side effect
+                break
+            except (LinkTimeout, ProtocolError, LinkClosed) as exc:
+                if self._closed:
+                    raise
+                last = exc
+            if time.monotonic() >= deadline:
+                raise type(last)(
+                    f"board on {self._port} gave no valid answer within {wait:g} s ({last}); "
+                    f"{BOOTING_HINT}"
+                ) from last
+            time.sleep(min(0.05, max(0.0, deadline - time.monotonic())))
+        extended = False
+        while True:
+            try:
+                extended = self.supports_extensions()
+                self.stop()
+                return extended
+            except (LinkTimeout, ProtocolError, LinkClosed) as exc:
+                if self._closed or isinstance(exc, UnsupportedIface):
+                    raise
+                if time.monotonic() >= deadline:
+                    raise
+                logger.debug("prepare on %s: %s", self._port, exc)
 
     # -- typed calls -----------------------------------------------------------------------
 
@@ -514,12 +740,34 @@ class Board:
         tx.send(timeout)
 
     def stop(self, *, timeout: float | None = None) -> None:
-        """Command zero motion (zero ``wheels`` on an extended board, else zero ``motor``)."""
-        with self._lock:
-            if self._extensions:
-                self.transact([wheels_entry(0.0, 0.0)], timeout)
-            else:
-                self.transact([motor_entry(0.0, 0.0)], timeout)
+        """Command zero motion with a ``motor`` zero, which every firmware knows, and check that
+        the board acknowledged it (asked up to :data:`STOP_ATTEMPTS` times).
+
+        Raises the last :class:`DriverError` (and logs an error) if no acknowledgement came: the
+        robot may still be driving until its board's watchdog stops it 0.5 s after the last
+        write.
+        """
+        try:
+            values = self._run([motor_entry(0.0, 0.0)], timeout, retries=STOP_ATTEMPTS - 1)
+        except DriverError as exc:
+            logger.error("robot on %s NOT confirmed stopped: %s", self._port, exc)
+            raise
+        if values != [None]:  # pragma: no cover - decode_reply guarantees it
+            raise ProtocolError(f"stop on {self._port} got {values!r}")
+
+    def read_wheel_speeds(
+        self, interval: float = 0.05, *, timeout: float | None = None
+    ) -> tuple[float, float]:
+        """Wheel speeds (rad/s) from two ``encoders`` reads ``interval`` s apart (extension;
+        :class:`UnsupportedIface` on a board that has not acknowledged it)."""
+        interval = _check_timeout("interval", interval)
+        t0 = time.monotonic()
+        first = self.read_encoders(timeout=timeout)
+        time.sleep(interval)
+        second = self.read_encoders(timeout=timeout)
+        dt = time.monotonic() - t0
+        scale = 2.0 * math.pi / COUNTS_PER_REVOLUTION / dt
+        return (second[0] - first[0]) * scale, (second[1] - first[1]) * scale
 
     def __repr__(self) -> str:
         """Show the port and state."""

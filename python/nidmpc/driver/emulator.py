@@ -19,16 +19,18 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
 
-from nidmpc.driver.board import Board
+from nidmpc.driver.board import GRITSBOT_X, PROFILES, Board
 from nidmpc.driver.errors import EmulatorError, LinkClosed
 from nidmpc.driver.tracker import Tracker
 
-__all__ = ["ENV_VAR", "EXECUTABLE", "Emulator", "find_emulator"]
+__all__ = ["BOARDS", "ENV_VAR", "EXECUTABLE", "Emulator", "find_emulator"]
 
 logger = logging.getLogger(__name__)
 
 #: Environment variable naming the emulator executable; it takes precedence over the search.
 ENV_VAR = "NIDMPC_GRITSBOT_SIM"
+#: The board variants the emulator reproduces (``--board``).
+BOARDS = ("gritsbot-x", "gritsbot-x3", "gternal")
 #: The executable's name, next to the Python interpreter (``pip install .``) or on PATH.
 EXECUTABLE = "gritsbot-sim"
 
@@ -81,10 +83,42 @@ class Emulator:
         ready_timeout: float = 10.0,
         stop_timeout: float = 5.0,
         reopen_wait: float = 3.0,
+        board: str | None = None,
+        extensions: bool | None = None,
+        boot_time: float | None = None,
+        profile: str | None = None,
     ) -> None:
-        """Configure the emulator; nothing runs until :meth:`start`."""
+        """Configure the emulator; nothing runs until :meth:`start`.
+
+        ``board`` (``--board``: ``gritsbot-x``, ``gritsbot-x3`` or ``gternal``), ``extensions``
+        (``--extensions`` / ``--no-extensions``), ``boot_time`` (``--boot-time``, s) and
+        ``profile`` (``--profile``) are passed on when given; the emulator's defaults are a real
+        GRITSbot X without extensions, booting for 2.56 s.
+        """
         if isinstance(robots, bool) or not isinstance(robots, int) or not 1 <= robots <= 64:
             raise ValueError(f"robots must be an integer 1..64, got {robots!r}")
+        if board is not None and board not in BOARDS:
+            raise ValueError(f"board must be one of {list(BOARDS)}, got {board!r}")
+        if profile is not None and not isinstance(profile, str):
+            raise ValueError(f"profile must be a profile name, got {profile!r}")
+        if extensions is not None and not isinstance(extensions, bool):
+            raise ValueError(f"extensions must be None, True or False, got {extensions!r}")
+        if boot_time is not None and (
+            isinstance(boot_time, bool)
+            or not isinstance(boot_time, (int, float))
+            or not math.isfinite(boot_time)
+            or boot_time < 0
+        ):
+            raise ValueError(f"boot_time must be a non-negative number, got {boot_time!r}")
+        flags: list[str] = []
+        if board is not None:
+            flags += ["--board", board]
+        if extensions is not None:
+            flags.append("--extensions" if extensions else "--no-extensions")
+        if boot_time is not None:
+            flags += ["--boot-time", repr(float(boot_time))]
+        if profile is not None:
+            flags += ["--profile", profile]
         for name, value in (
             ("time_scale", time_scale),
             ("ready_timeout", ready_timeout),
@@ -102,7 +136,7 @@ class Emulator:
             raise ValueError(f"extra_args must be a sequence of strings, got {extra_args!r}")
         self.robots = robots
         self.requested_time_scale = float(time_scale)
-        self.extra_args = list(extra_args)
+        self.extra_args = flags + list(extra_args)
         self.executable = executable
         self.ready_timeout = float(ready_timeout)
         self.stop_timeout = float(stop_timeout)
@@ -324,6 +358,16 @@ class Emulator:
         """The robot profile name, e.g. ``gritsbot-x``."""
         return str(self._ready()["profile"])
 
+    @property
+    def board_variant(self) -> str:
+        """The board variant, e.g. ``gternal`` (``gritsbot-x`` if the ready line omits it)."""
+        return str(self._ready().get("board", "gritsbot-x"))
+
+    @property
+    def boot_time(self) -> float:
+        """Emulated seconds after start during which the boards answer nothing."""
+        return float(self._ready().get("boot_time", 0.0))
+
     # -- emulated time ---------------------------------------------------------------------
 
     def real_seconds(self, emulated: float) -> float:
@@ -369,8 +413,10 @@ class Emulator:
         return provide
 
     def board(self, robot: int = 0, **kwargs: Any) -> Board:
-        """A :class:`Board` on ``robot``'s device that follows reopened links."""
+        """A :class:`Board` on ``robot``'s device that follows reopened links (with the
+        emulator's profile unless ``profile`` is given)."""
         provider = self.device_provider(robot)
+        kwargs.setdefault("profile", PROFILES.get(self.profile, GRITSBOT_X))
         return Board(self.devices[robot], port_provider=provider, **kwargs)
 
     def tracker(self, **kwargs: Any) -> Tracker:

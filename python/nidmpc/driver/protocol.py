@@ -21,14 +21,17 @@ __all__ = [
     "COUNTS_PER_REVOLUTION",
     "EXTENSION_IFACES",
     "MAX_MESSAGE_BYTES",
+    "PROBE_IFACE",
     "READ_IFACES",
     "WRITE_IFACES",
     "Entry",
     "Framer",
+    "decode_probe",
     "decode_reply",
     "encode_request",
     "led_entry",
     "motor_entry",
+    "probe_entry",
     "read_entry",
     "wheels_entry",
 ]
@@ -62,6 +65,10 @@ WRITE_IFACES: Mapping[str, tuple[str, ...]] = {
 
 #: nidmpc's extensions; a real, unextended board does not recognise them.
 EXTENSION_IFACES = frozenset({"wheels", "encoders"})
+
+#: The read that asks a board for nidmpc's extensions: a name no firmware uses for anything
+#: else. An extended board answers ``{"nidmpc_ext": 1}`` (the extensions' version).
+PROBE_IFACE = "nidmpc_ext"
 
 _LBRACE = 0x7B
 _RBRACE = 0x7D
@@ -139,6 +146,32 @@ def led_entry(side: Literal["left", "right"], rgb: object) -> Entry:
     if side not in ("left", "right"):
         raise ValueError(f"side must be 'left' or 'right', got {side!r}")
     return Entry("write", f"{side}_led", {"rgb": list(check_rgb(side, rgb))})
+
+
+def probe_entry() -> Entry:
+    """The extension probe: a read of :data:`PROBE_IFACE`."""
+    return Entry("read", PROBE_IFACE, {})
+
+
+def decode_probe(message: bytes, entries: Sequence[Entry] = (probe_entry(),)) -> bool:
+    """Decode the reply to the extension probe: True for an acknowledgement (a version >= 1),
+    False only for the exact answer of a board without them (``{"status":[],"body":[{}]}``).
+
+    Anything else (a damaged reply, a status or body that disagree, a value that is not a
+    version) raises :class:`ProtocolError`, so that the probe is asked again rather than taken
+    for "no extensions".
+    """
+    try:
+        value = decode_reply(message, entries)[0]
+    except UnsupportedIface:
+        if message.replace(b" ", b"") != b'{"status":[],"body":[{}]}':
+            raise ProtocolError(
+                f"ambiguous reply to the extension probe: {message[:120]!r}"
+            ) from None
+        return False
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ProtocolError(f"{PROBE_IFACE} is {value!r}, expected a version >= 1")
+    return True
 
 
 def encode_request(entries: Sequence[Entry]) -> bytes:
