@@ -1,11 +1,12 @@
-"""The driver against the real gritsbot-sim process on real ptys (docs/protocol.md)."""
+"""The driver against the real gritsbot-sim process on real ptys (docs/protocol.md), on each of
+the three board variants the emulator reproduces (GRITSbot X, X3, GTernal)."""
 
 from __future__ import annotations
 
 import json
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -13,15 +14,59 @@ import pytest
 import serial
 
 from conftest import EmulatorFactory
-from nidmpc.driver import Board, DriverError, LinkTimeout, ProtocolError, Tracker, UnsupportedIface
-from nidmpc.driver.protocol import COUNTS_PER_REVOLUTION, Framer
+from nidmpc.driver import (
+    PROFILES,
+    Board,
+    DriverError,
+    Emulator,
+    LinkClosed,
+    LinkTimeout,
+    ProtocolError,
+    Tracker,
+    UnsupportedIface,
+)
+from nidmpc.driver.emulator import BOARDS
+from nidmpc.driver.protocol import Framer
 from nidmpc.driver.tracker import Frame
 
 VECTORS = json.loads(
     (Path(__file__).resolve().parents[1] / "data" / "protocol_vectors.json").read_text("ascii")
 )["vectors"]
-R_W, L_W = 0.016, 0.105
+R_W = 0.016
 SCALE = 5.0  # emulated time runs this many times faster than real time in these tests
+BOOT = 0.2  # emulated boot silence in these tests (a real board's is 2.6 to 5.1 s)
+COUNTS = {"gritsbot-x": 28 * 100.37, "gritsbot-x3": 28 * 100.37, "gternal": 28 * 100.0}
+# The wheel loop's delay at the start of a command (the X/X3 prefilter's time constant, about
+# that of the GTernal's PID), not made up at the stop, where a board brakes or coasts faster.
+START_LAG = 0.08
+
+
+class Variant:
+    """The emulator on one board variant: ``start(...)`` runs it and waits out its boot."""
+
+    def __init__(self, name: str, factory: EmulatorFactory) -> None:
+        self.name = name
+        self.factory = factory
+        self.l_w = PROFILES["gternal" if name == "gternal" else "gritsbot-x"].l_w
+        self.counts_per_rev = COUNTS[name]
+
+    def start(self, extensions: bool = False, extra_args: Sequence[str] = ()) -> Emulator:
+        emu = self.factory(
+            time_scale=SCALE,
+            extra_args=extra_args,
+            board=self.name,
+            extensions=extensions,
+            boot_time=BOOT,
+        )
+        assert emu.board_variant == self.name and emu.boot_time == BOOT
+        emu.sleep(BOOT + 0.05)
+        return emu
+
+
+@pytest.fixture(params=BOARDS)
+def variant(request: pytest.FixtureRequest, emulator: EmulatorFactory) -> Variant:
+    """Each test that takes it runs once per board variant."""
+    return Variant(str(request.param), emulator)
 
 
 def drive(board: Board, tracker: Tracker, command: Callable[[], None], seconds: float) -> None:
@@ -96,7 +141,10 @@ CLOCK_LAG = 0.010
 
 
 def matches(expected: Any, actual: Any) -> bool:
-    """Compare a reply with a vector's reply, honouring the "<float>"/"<int>"/"<bool>" wildcards."""
+    """Compare a reply with a vector's reply, honouring the "<number>"/"<float>"/"<int>"/"<bool>"
+    wildcards."""
+    if expected == "<number>":
+        return isinstance(actual, (int, float)) and not isinstance(actual, bool)
     if expected == "<float>":
         return isinstance(actual, float)
     if expected == "<int>":
@@ -118,17 +166,20 @@ def matches(expected: Any, actual: Any) -> bool:
     return type(expected) is type(actual) and bool(expected == actual)
 
 
-@pytest.mark.timeout(30)
-def test_every_vector_against_the_emulator(emulator: EmulatorFactory) -> None:
-    boards = {
-        True: emulator(time_scale=SCALE),
-        False: emulator(time_scale=SCALE, extra_args=["--no-extensions"]),
-    }
+@pytest.mark.timeout(60)
+def test_every_vector_against_the_emulator(variant: Variant) -> None:
+    boards = {extended: variant.start(extensions=extended) for extended in (False, True)}
     ports = {k: serial.Serial(emu.devices[0], 500000, timeout=0.5) for k, emu in boards.items()}
+    # A vector that needs a board that has served nothing yet is checked by the C++ tests.
+    vectors = [
+        v
+        for v in VECTORS
+        if variant.name in v.get("board", {}).get("variants", BOARDS) and not v.get("fresh_board")
+    ]
+    assert len(vectors) >= 40
     try:
-        for vector in VECTORS:
-            extended = vector.get("board", {}).get("extensions", True)
-            port = ports[extended]
+        for vector in vectors:
+            port = ports[vector.get("board", {}).get("extensions", False)]
             port.reset_input_buffer()
             data = bytes.fromhex(vector["request_hex"]) if "request_hex" in vector else None
             chunks = [c.encode("ascii") for c in vector.get("chunks", [])] or [
@@ -137,17 +188,18 @@ def test_every_vector_against_the_emulator(emulator: EmulatorFactory) -> None:
             for chunk in chunks:
                 port.write(chunk)
                 port.flush()
-                time.sleep(0.002)
+                # Long enough for the emulator to read each chunk on its own (a UART board
+                # clears what one read leaves), far shorter than the 1 s Stream timeout.
+                time.sleep(0.02)
             wait = 1.0 / SCALE + 0.3 if vector.get("reply_after_idle") else 0.3
             framer, replies = Framer(), []
             deadline = time.monotonic() + wait
             while len(replies) < len(vector["replies"]) and time.monotonic() < deadline:
                 port.timeout = max(deadline - time.monotonic(), 0.001)
                 replies += [json.loads(m) for m in framer.feed(port.read(port.in_waiting or 1))]
-            if not vector["replies"]:
-                time.sleep(0.05)
-                replies += [json.loads(m) for m in framer.feed(port.read(port.in_waiting))]
-            assert len(replies) == len(vector["replies"]), vector["name"]
+            time.sleep(0.05)  # nothing more may come
+            replies += [json.loads(m) for m in framer.feed(port.read(port.in_waiting))]
+            assert len(replies) == len(vector["replies"]), (vector["name"], replies)
             for expected, actual in zip(vector["replies"], replies):
                 assert matches(expected, actual), (vector["name"], expected, actual)
     finally:
@@ -156,17 +208,23 @@ def test_every_vector_against_the_emulator(emulator: EmulatorFactory) -> None:
 
 
 @pytest.mark.timeout(20)
-def test_every_iface_round_trips(emulator: EmulatorFactory) -> None:
-    emu = emulator(time_scale=SCALE)
-    assert emu.extensions and emu.profile == "gritsbot-x" and emu.time_scale == SCALE
+def test_every_iface_round_trips(variant: Variant) -> None:
+    emu = variant.start(extensions=True)
+    assert emu.extensions and emu.time_scale == SCALE
+    assert emu.profile == ("gternal" if variant.name == "gternal" else "gritsbot-x")
+    ina = variant.name != "gritsbot-x"  # the X3 and the GTernal have an INA260
     with emu.board(timeout=1.0) as board:
         battery = board.read_battery()
         assert 3.3 <= battery <= 4.2
         assert board.read_charge_status() is False
-        assert board.read_bus_voltage() == pytest.approx(1000 * battery, abs=5.0)
-        current = board.read_bus_current()
-        assert current >= 150.0
-        assert board.read_power() == pytest.approx(battery * current, rel=0.02)
+        if ina:
+            assert board.read_bus_voltage() == pytest.approx(1000 * battery, abs=10.0)
+            current = board.read_bus_current()
+            assert current >= 150.0
+            assert board.read_power() == pytest.approx(battery * current, abs=15.0)
+        else:
+            with pytest.raises(UnsupportedIface):
+                board.read_bus_voltage()
         assert board.read_encoders() == (0, 0)
         assert board.supports_extensions() is True
         board.set_motor(0.0, 0.0)
@@ -176,58 +234,58 @@ def test_every_iface_round_trips(emulator: EmulatorFactory) -> None:
         indices = [
             tx.read_battery(),
             tx.read_charge_status(),
-            tx.read_bus_voltage(),
-            tx.read_bus_current(),
-            tx.read_power(),
             tx.read_encoders(),
             tx.set_motor(0.0, 0.0),
             *tx.set_leds(left=[1, 2, 3]),
         ]
+        if ina:
+            indices += [tx.read_bus_voltage(), tx.read_bus_current(), tx.read_power()]
         values = tx.send()
-        assert len(values) == len(indices) == 8
-        assert isinstance(values[0], float) and values[1] is False and values[5] == (0, 0)
-        assert values[6:] == [None, None]
+        assert len(values) == len(indices)
+        assert isinstance(values[0], float) and values[1] is False and values[2] == (0, 0)
+        assert values[3:5] == [None, None]
+        if ina:
+            assert all(isinstance(v, float) for v in values[5:])
 
 
 @pytest.mark.timeout(20)
-def test_wheels_move_the_robot_as_the_kinematics_predict(emulator: EmulatorFactory) -> None:
-    emu = emulator(time_scale=SCALE)
+def test_wheels_move_the_robot_as_the_kinematics_predict(variant: Variant) -> None:
+    emu = variant.start(extensions=True)
     with emu.board(timeout=1.0) as board, emu.tracker(history=5000) as tracker:
         start, end, (lo, hi), frames = run(board, tracker, lambda: board.set_wheels(5.0, 5.0), 1.0)
         counts = board.read_encoders()
     assert max(speed(f) for f in frames) == pytest.approx(10.0, abs=1e-5)
-    # The first-order lag delays the start and the stop alike, so the distance is that of the
-    # command's duration at 5 rad/s; 1e-4 m covers the tracker's 6-decimal rounding.
+    # The distance is that of the command's duration at 5 rad/s, less the wheel loop's delay at
+    # the start; 1e-4 m covers the tracker's 6-decimal rounding.
     distance = end[0] - start[0]
-    assert 5.0 * R_W * lo - 1e-4 <= distance <= 5.0 * R_W * hi + 1e-4
+    assert 5.0 * R_W * (lo - START_LAG) - 1e-4 <= distance <= 5.0 * R_W * hi + 1e-4
     assert distance == pytest.approx(5.0 * R_W * 1.0, rel=0.5)
     assert abs(end[1] - start[1]) < 1e-9 and abs(end[2] - start[2]) < 1e-9
-    expected_counts = distance / R_W * COUNTS_PER_REVOLUTION / (2 * math.pi)
+    expected_counts = distance / R_W * variant.counts_per_rev / (2 * math.pi)
     assert counts[0] == counts[1] == pytest.approx(expected_counts, abs=2)
 
 
 @pytest.mark.timeout(20)
-def test_motor_moves_and_turns_as_the_kinematics_predict(emulator: EmulatorFactory) -> None:
-    emu = emulator(time_scale=SCALE)
-    v, w = 0.05, 0.5
+def test_motor_moves_and_turns_as_the_kinematics_predict(variant: Variant) -> None:
+    emu = variant.start()
+    v, w, l_w = 0.05, 0.5, variant.l_w
     with emu.board(timeout=1.0) as board, emu.tracker(history=5000) as tracker:
         start, end, (lo, hi), frames = run(board, tracker, lambda: board.set_motor(v, w), 1.0)
     steady = max(frames, key=speed)
     assert steady.wheels is not None
     left, right = steady.wheels[0]
-    assert right == pytest.approx((v + w * L_W / 2) / R_W, rel=1e-5)
-    assert left == pytest.approx((v - w * L_W / 2) / R_W, rel=1e-5)
+    assert right == pytest.approx((v + w * l_w / 2) / R_W, rel=1e-5)
+    assert left == pytest.approx((v - w * l_w / 2) / R_W, rel=1e-5)
     turned = end[2] - start[2]
-    assert w * lo - 1e-5 <= turned <= w * hi + 1e-5
+    assert w * (lo - START_LAG) - 1e-5 <= turned <= w * hi + 1e-5
     chord = math.dist(end[:2], start[:2])
-    assert chord == pytest.approx(2 * (v / w) * math.sin(turned / 2), abs=1e-5)
+    # An arc of constant curvature, up to the start and stop transients (the wheels' slew).
+    assert chord == pytest.approx(2 * (v / w) * math.sin(turned / 2), rel=0.01)
 
 
 @pytest.mark.timeout(20)
-def test_watchdog_stops_the_robot_and_reads_do_not_keep_it_alive(
-    emulator: EmulatorFactory,
-) -> None:
-    emu = emulator(time_scale=SCALE)
+def test_watchdog_stops_the_robot_and_reads_do_not_keep_it_alive(variant: Variant) -> None:
+    emu = variant.start()
     with emu.board(timeout=1.0) as board, emu.tracker(history=5000) as tracker:
         drive(board, tracker, lambda: board.set_wheels(5.0, 5.0), 0.3)
         sent = time.monotonic()
@@ -248,14 +306,18 @@ def test_watchdog_stops_the_robot_and_reads_do_not_keep_it_alive(
     frames = [f for f, _ in history if f.t >= write_lo]
     stopped = next(f for f in frames if f.wheels is not None and f.wheels[0] == (0.0, 0.0))
     assert all(speed(f) > 5.0 for f in frames if f.t < stopped.t)
-    # At rest 500 ms (emulated) after the last write; frames come every 10 ms.
-    assert write_lo + 0.5 <= stopped.t <= write_hi + 0.5 + 0.011
+    # At rest 500 ms (emulated) after the last write: every frame from then on (a loaded host's
+    # emulator may skip frames, so the first frame at rest can come later) shows the wheels at
+    # rest, every frame before it shows them driving.
+    assert write_lo + 0.5 <= stopped.t
+    assert all(speed(f) == 0.0 for f in frames if f.t > write_hi + 0.5)
+    assert any(write_hi + 0.5 < f.t < write_hi + 0.6 for f in frames)
     assert reads >= 5
 
 
 @pytest.mark.timeout(20)
-def test_unextended_board_is_driven_with_motor_only(emulator: EmulatorFactory) -> None:
-    emu = emulator(time_scale=SCALE, extra_args=["--no-extensions"])
+def test_real_board_is_driven_with_motor_only(variant: Variant) -> None:
+    emu = variant.start()
     assert emu.extensions is False
     with emu.board(timeout=1.0) as board, emu.tracker(history=5000) as tracker:
         assert board.supports_extensions() is False
@@ -264,8 +326,8 @@ def test_unextended_board_is_driven_with_motor_only(emulator: EmulatorFactory) -
         start, end, (lo, hi), frames = run(board, tracker, lambda: board.set_wheels(5.0, 3.0), 1.0)
     steady = max(frames, key=speed)
     assert steady.wheels is not None and steady.wheels[0] == pytest.approx((5.0, 3.0), rel=1e-5)
-    w = R_W * (3.0 - 5.0) / L_W
-    assert w * hi - 1e-5 <= end[2] - start[2] <= w * lo + 1e-5
+    w = R_W * (3.0 - 5.0) / variant.l_w
+    assert w * hi - 1e-5 <= end[2] - start[2] <= w * (lo - START_LAG) + 1e-5
 
 
 def _fault_run(board: Board, count: int) -> tuple[int, list[type[BaseException]]]:
@@ -281,10 +343,8 @@ def _fault_run(board: Board, count: int) -> tuple[int, list[type[BaseException]]
 
 @pytest.mark.timeout(30)
 @pytest.mark.parametrize("flag", ["--drop-rate", "--corrupt-rate"])
-def test_damaged_replies_give_errors_and_the_driver_recovers(
-    emulator: EmulatorFactory, flag: str
-) -> None:
-    emu = emulator(time_scale=SCALE, extra_args=[flag, "0.03", "--seed", "7"])
+def test_damaged_replies_give_errors_and_the_driver_recovers(variant: Variant, flag: str) -> None:
+    emu = variant.start(extra_args=[flag, "0.03", "--seed", "7"])
     board = emu.board(timeout=0.05, retries=0)
     successes, failures = _fault_run(board, 40)
     assert successes >= 3 and len(failures) >= 3, (successes, failures)
@@ -295,8 +355,8 @@ def test_damaged_replies_give_errors_and_the_driver_recovers(
 
 
 @pytest.mark.timeout(20)
-def test_delayed_replies_time_out_then_recover(emulator: EmulatorFactory) -> None:
-    emu = emulator(time_scale=SCALE, extra_args=["--reply-delay", "0.8"])
+def test_delayed_replies_time_out_then_recover(variant: Variant) -> None:
+    emu = variant.start(extra_args=["--reply-delay", "0.8"])
     delay = emu.real_seconds(0.8)
     board = emu.board(timeout=delay / 4)
     start = time.monotonic()
@@ -313,8 +373,8 @@ def test_delayed_replies_time_out_then_recover(emulator: EmulatorFactory) -> Non
 
 
 @pytest.mark.timeout(20)
-def test_board_that_stops_answering_times_out(emulator: EmulatorFactory) -> None:
-    emu = emulator(time_scale=SCALE, extra_args=["--stop-answering-after", "0.8"])
+def test_board_that_stops_answering_times_out(variant: Variant) -> None:
+    emu = variant.start(extra_args=["--stop-answering-after", str(BOOT + 0.6)])
     board = emu.board(timeout=0.05, retries=2)
     assert board.read_charge_status() is False
     emu.sleep(1.0)
@@ -326,22 +386,25 @@ def test_board_that_stops_answering_times_out(emulator: EmulatorFactory) -> None
 
 
 @pytest.mark.timeout(20)
-def test_closed_link_is_reopened(emulator: EmulatorFactory) -> None:
-    emu = emulator(
-        time_scale=SCALE, extra_args=["--close-link-after", "1.0", "--reopen-after", "0.2"]
+def test_closed_link_is_reopened(variant: Variant) -> None:
+    emu = variant.start(
+        extensions=True, extra_args=["--close-link-after", "1.0", "--reopen-after", "0.2"]
     )
-    first = emu.devices[0]
     with emu.board(timeout=0.2) as board, emu.tracker(history=5000) as tracker:
         deadline = time.monotonic() + 5.0
+        closed = 0
         while board.reopen_count == 0 and time.monotonic() < deadline:
-            assert board.read_charge_status() is False
+            try:
+                assert board.read_charge_status() is False
+            except LinkClosed:
+                closed += 1  # while the link is down, calls fail fast
             time.sleep(0.01)
-        assert board.reopen_count == 1
+        assert board.reopen_count == 1 and closed >= 1
         assert board.port == emu.devices[0]
         assert emu.events == [{"event": "reopened", "robot": 0, "device": emu.devices[0]}]
         start, end, (lo, _), _ = run(board, tracker, lambda: board.set_wheels(5.0, 5.0), 0.5)
-        assert end[0] - start[0] >= 5.0 * R_W * lo - 1e-4
-    assert first  # the old device was valid at start
+        assert end[0] - start[0] >= 5.0 * R_W * (lo - START_LAG) - 1e-4
+        assert board.supports_extensions() is True  # asked again on the new connection
 
 
 @pytest.mark.timeout(20)

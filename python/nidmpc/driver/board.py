@@ -524,7 +524,7 @@ class Board:
                         raise
                     retries_left -= 1
                 except (LinkTimeout, ProtocolError) as exc:
-                    if isinstance(exc, UnsupportedIface) or retries_left == 0:
+                    if retries_left == 0:
                         raise
                     retries_left -= 1
                     logger.debug("retrying after %s", exc)

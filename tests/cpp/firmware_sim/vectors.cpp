@@ -50,7 +50,17 @@ std::vector<Vector> load() {
     if (const JsonValue* a = v.find("reply_after_idle")) vec.reply_after_idle = a->as_bool();
     if (const JsonValue* b = v.find("board")) {
       if (const JsonValue* e = b->find("extensions")) vec.extensions = e->as_bool();
+      if (const JsonValue* vs = b->find("variants")) {
+        vec.variants.clear();
+        for (const JsonValue& name : vs->as_array()) {
+          const std::optional<Variant> variant = variant_by_name(name.as_string());
+          if (!variant) throw std::runtime_error("unknown variant " + name.as_string());
+          vec.variants.push_back(*variant);
+        }
+      }
     }
+    if (const JsonValue* si = v.find("split_invariant")) vec.split_invariant = si->as_bool();
+    if (const JsonValue* fb = v.find("fresh_board")) vec.fresh_board = fb->as_bool();
     out.push_back(std::move(vec));
   }
   return out;
@@ -70,9 +80,24 @@ const Vector& vector_named(const std::string& name) {
   throw std::runtime_error("no vector named " + name);
 }
 
+std::vector<Case> cases(bool (*keep)(const Vector&, Variant)) {
+  std::vector<Case> out;
+  for (const Vector& v : protocol_vectors()) {
+    for (const Variant variant : v.variants) {
+      if (keep(v, variant)) out.push_back(Case{v, variant});
+    }
+  }
+  return out;
+}
+
 bool json_matches(const JsonValue& actual, const JsonValue& expected, std::string& why) {
   if (expected.is_string()) {
     const std::string& s = expected.as_string();
+    if (s == "<number>") {
+      if (actual.is_number()) return true;
+      why = "expected a number, got " + to_json(actual);
+      return false;
+    }
     if (s == "<float>") {
       if (actual.is_number() && !actual.is_integral()) return true;
       why = "expected a float, got " + to_json(actual);
@@ -137,8 +162,11 @@ bool json_matches(const JsonValue& actual, const JsonValue& expected, std::strin
 }
 
 std::vector<std::string> run_board(const std::vector<std::string>& chunks, bool extensions,
-                                   bool after_idle) {
+                                   bool after_idle, Variant variant) {
   BoardConfig config;
+  config.variant = variant;
+  config.profile = default_profile(variant);
+  config.wheel_model = default_wheel_model(variant);
   config.extensions = extensions;
   Board board(config);
   double t = 1.0;

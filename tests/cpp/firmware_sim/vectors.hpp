@@ -16,19 +16,32 @@ struct Vector {
   std::vector<std::string> chunks;  ///< empty: one write
   std::vector<JsonValue> replies;
   bool reply_after_idle = false;
-  bool extensions = true;
+  bool extensions = false;  ///< board.extensions: the board has nidmpc's extensions
+  std::vector<Variant> variants{Variant::kGritsbotX, Variant::kGritsbotX3, Variant::kGternal};
+  bool split_invariant = true;  ///< the replies do not depend on how bytes fall into reads
+  bool fresh_board = false;     ///< the replies hold on a board that has served nothing yet
+};
+
+/// One vector on one board variant it holds for.
+struct Case {
+  Vector vector;
+  Variant variant;
 };
 
 /// All vectors of the file named by NIDMPC_PROTOCOL_VECTORS; throws std::runtime_error.
 const std::vector<Vector>& protocol_vectors();
 const Vector& vector_named(const std::string& name);
 
-/// True when actual matches expected with the "<float>", "<int>", "<bool>" wildcards; else why.
+/// Every (vector, variant) pair the file lists, filtered by keep.
+std::vector<Case> cases(bool (*keep)(const Vector&, Variant));
+
+/// True when actual matches expected with the "<number>", "<float>", "<int>", "<bool>"
+/// wildcards; else why.
 bool json_matches(const JsonValue& actual, const JsonValue& expected, std::string& why);
 
 /// Feeds chunks into a fresh board (after 1 s of idle running) and returns its replies; idles
 /// 1.5 s more when after_idle.
 std::vector<std::string> run_board(const std::vector<std::string>& chunks, bool extensions,
-                                   bool after_idle);
+                                   bool after_idle, Variant variant = Variant::kGritsbotX);
 
 }  // namespace gritsbot_sim::test
