@@ -464,3 +464,162 @@ def _running(pid: int) -> bool:
     except FileNotFoundError:
         return False
     return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+# -- safety on the real (unextended) boards ---------------------------------------------------
+
+
+@pytest.mark.timeout(20)
+def test_wheels_sent_to_a_real_board_keep_it_driving(variant: Variant) -> None:
+    # The emulator's fidelity: a real board answers wheels as an unknown iface, yet every write
+    # entry feeds its watchdog, so it keeps its last motor set-point for as long as they come.
+    emu = variant.start()
+    motor = b'{"request":["write"],"iface":["motor"],"body":[{"v":0.08,"w":0.0}]}'
+    wheels = b'{"request":["write"],"iface":["wheels"],"body":[{"left":0.0,"right":0.0}]}'
+    with serial.Serial(emu.devices[0], 500000, timeout=0.5) as port, emu.tracker() as tracker:
+        start, _ = tracker.wait_for_frame(2.0)
+        port.write(motor)
+        assert port.read(len(b'{"status":[1],"body":[{}]}')) == b'{"status":[1],"body":[{}]}'
+        replies = []
+        while tracker.wait_for_frame(1.0)[0].t < start.t + 1.5:
+            port.reset_input_buffer()
+            port.write(wheels)
+            replies.append(port.read(len(b'{"status":[],"body":[{}]}')))
+            emu.sleep(0.1)
+        driving, _ = tracker.wait_for_frame(1.0)
+        assert set(replies) == {b'{"status":[],"body":[{}]}'}
+        assert driving.wheels is not None and min(driving.wheels[0]) > 4.0  # 0.08 m/s = 5 rad/s
+        silent, _ = tracker.wait_for_frame(2.0, min_t=driving.t + 0.6)
+        assert silent.wheels == ((0.0, 0.0),)  # the watchdog brakes once the writes stop
+
+
+@pytest.mark.timeout(20)
+def test_the_driver_never_sends_wheels_to_a_real_board(variant: Variant) -> None:
+    emu = variant.start()
+    with emu.board(timeout=0.5) as board, emu.tracker() as tracker:
+        with pytest.raises(UnsupportedIface, match="extensions=True"):
+            Board(emu.devices[0], extensions=True, timeout=0.5).set_wheels(5.0, 5.0)
+        start, _ = tracker.wait_for_frame(2.0)
+        while tracker.wait_for_frame(1.0)[0].t < start.t + 0.5:
+            board.set_wheels(5.0, 5.0)  # sent as motor
+        moving, _ = tracker.wait_for_frame(1.0)
+        assert moving.wheels is not None
+        assert moving.wheels[0] == pytest.approx((5.0, 5.0), rel=0.01), moving
+        board.stop()
+        # Stopped by the zero motor command itself, well before the watchdog's 0.5 s.
+        rest, _ = tracker.wait_for_frame(1.0, min_t=moving.t + 0.25)
+        assert rest.wheels == ((0.0, 0.0),)
+        assert board.supports_extensions() is False
+
+
+@pytest.mark.timeout(20)
+def test_a_booting_board_is_waited_for(variant: Variant) -> None:
+    emu = variant.factory(time_scale=SCALE, board=variant.name, boot_time=1.5)
+    assert emu.boot_time == 1.5
+    with emu.tracker() as tracker:
+        frame, _ = tracker.wait_for_frame(2.0)
+        board = emu.board(timeout=0.05)
+        if frame.t < 1.0:
+            with pytest.raises(LinkTimeout):
+                board.read_charge_status()  # silent while booting
+        assert board.prepare(boot_timeout=10.0) is False
+        after, _ = tracker.wait_for_frame(2.0)
+        assert after.t >= 1.5
+        assert board.read_charge_status() is False
+        board.close()
+
+
+def test_default_boot_times_are_the_firmwares(emulator: EmulatorFactory) -> None:
+    expected = {"gritsbot-x": 2.56, "gritsbot-x3": 2.56, "gternal": 5.12}
+    for name, boot in expected.items():
+        emu = emulator(time_scale=SCALE, board=name)
+        assert (emu.board_variant, emu.boot_time, emu.extensions) == (name, boot, False)
+        emu.stop()
+
+
+HOST = """
+import signal, sys, time
+from nidmpc.driver import Board, PROFILES
+mode, devices = sys.argv[1], sys.argv[2:]
+boards = [Board(d, timeout=0.5) for d in devices]
+def drive(seconds):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        for board in boards:
+            board.set_wheels(5.0, 5.0)
+        time.sleep(0.01)
+drive(0.3)
+print("driving", flush=True)
+if mode in ("sigterm", "sigkill"):
+    drive(60.0)
+elif mode == "stop":
+    for board in boards:
+        board.stop()
+    print("event", flush=True)
+    time.sleep(60.0)  # the ports stay open, nothing more is written
+elif mode == "close":
+    for board in boards:
+        board.close()
+    print("event", flush=True)
+    time.sleep(60.0)
+elif mode == "exception":
+    import contextlib
+    with contextlib.ExitStack() as stack:
+        for board in boards:
+            stack.enter_context(board)
+        print("event", flush=True)
+        raise RuntimeError("the host program failed")
+"""
+
+
+@pytest.mark.timeout(40)
+@pytest.mark.parametrize(
+    ("path", "within"),
+    # How soon after the event the robots must be at rest (emulated s): a stop by the driver
+    # itself (brake, or a coast of about 0.1 s), else the boards' watchdog (0.5 s).
+    [("stop", 0.25), ("exception", 0.25), ("close", 0.5), ("sigterm", 0.5), ("sigkill", 0.5)],
+)
+def test_no_host_path_leaves_a_real_board_driving(
+    emulator: EmulatorFactory, path: str, within: float
+) -> None:
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    # Real time: a host stalled by a loaded machine for 0.1 s must not look like a stop.
+    emus = [emulator(time_scale=1.0, board=name, boot_time=0.0) for name in BOARDS]
+    trackers = [emu.tracker(history=5000) for emu in emus]
+    host = subprocess.Popen(
+        [sys.executable, "-c", HOST, path, *[emu.devices[0] for emu in emus]],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=os.environ.copy(),
+    )
+    try:
+        assert host.stdout is not None
+        assert host.stdout.readline() == "driving\n", host.communicate(timeout=10)
+        if path in ("sigterm", "sigkill"):
+            time.sleep(0.05)
+            event = time.monotonic()
+            host.send_signal(signal.SIGTERM if path == "sigterm" else signal.SIGKILL)
+        else:
+            assert host.stdout.readline() == "event\n"
+            event = time.monotonic()
+        for tracker in trackers:
+            tracker.wait_for_frame(2.0)
+        time.sleep(within + 0.3)
+        for emu, tracker in zip(emus, trackers):
+            history = tracker.frames()
+            offset = min(received - frame.t for frame, received in history)
+            at = event - offset  # the event on the emulator's clock (never early)
+            assert any(speed(f) > 4.0 for f, _ in history if f.t < at), emu.board_variant
+            late = [f for f, _ in history if f.t > at + within + 0.02]
+            assert late, emu.board_variant
+            assert all(speed(f) == 0.0 for f in late), (emu.board_variant, late[0])
+    finally:
+        host.kill()
+        host.communicate()
+        for tracker in trackers:
+            tracker.close()
