@@ -340,9 +340,8 @@ std::optional<std::string> Board::read_iface(const std::string& iface) const {
   } else if (gternal && iface == "orientation") {
     // BNO055 Euler angles (degrees): heading from the wheel angles, level roll and pitch.
     const double r = config_.profile.wheel_radius;
-    double heading = std::fmod(r * (angles_.left - angles_.right) / config_.profile.axle_length *
-                                   180.0 / kPi,
-                               360.0);
+    double heading = std::fmod(
+        r * (angles_.left - angles_.right) / config_.profile.axle_length * 180.0 / kPi, 360.0);
     if (heading < 0) heading += 360.0;
     out += '[';
     append_arduinojson_float(out, heading);
@@ -389,8 +388,8 @@ bool Board::write_iface(const std::string& iface, const JsonValue& body) {
   }
   if (iface == "left_led" || iface == "right_led") {
     const JsonValue* rgb = member(b, "rgb");
-    (iface == "left_led" ? left_led_ : right_led_) =
-        Rgb{led_channel(element(rgb, 0)), led_channel(element(rgb, 1)), led_channel(element(rgb, 2))};
+    (iface == "left_led" ? left_led_ : right_led_) = Rgb{
+        led_channel(element(rgb, 0)), led_channel(element(rgb, 1)), led_channel(element(rgb, 2))};
     return true;
   }
   if (iface == "fast_charge" && config_.variant == Variant::kGternal) {

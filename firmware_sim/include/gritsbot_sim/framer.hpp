@@ -53,8 +53,8 @@ class Framer {
 
  private:
   bool clear_per_read_ = false;
-  bool parsing_ = false;   // a parse is open (whitespace seen, or inside a message)
-  bool in_object_ = false; // the opening '{' has been read
+  bool parsing_ = false;    // a parse is open (whitespace seen, or inside a message)
+  bool in_object_ = false;  // the opening '{' has been read
   bool oversize_ = false;
   bool in_string_ = false;
   bool escape_ = false;

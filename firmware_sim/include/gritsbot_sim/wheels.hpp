@@ -7,15 +7,15 @@ enum class WheelModel { kLag, kPi };
 
 /// Parameters of one wheel's speed loop, derived from the wheel limit (docs/protocol.md §7).
 struct WheelParams {
-  static constexpr double kTick = 0.01;     ///< wheel loop period (s)
-  static constexpr double kPwmMax = 255.0;  ///< PWM full scale (counts)
-  static constexpr double kPwmSlew = 50.0;  ///< max PWM change per tick (counts), GTernal
+  static constexpr double kTick = 0.01;       ///< wheel loop period (s)
+  static constexpr double kPwmMax = 255.0;    ///< PWM full scale (counts)
+  static constexpr double kPwmSlew = 50.0;    ///< max PWM change per tick (counts), GTernal
   static constexpr double kCoastTau = 0.02;   ///< s, run-down of an undriven geared wheel (model)
   static constexpr double kCoastRest = 0.05;  ///< rad/s below which a coasting wheel is at rest
-  double limit = 12.5;                      ///< rad/s
-  double lag_tau = 0.05;                    ///< lag model time constant (s)
-  double motor_tau = 0.03;                  ///< PI model plant time constant (s)
-  double closed_loop_pole = 0.8;            ///< PI model closed-loop pole per tick
+  double limit = 12.5;                        ///< rad/s
+  double lag_tau = 0.05;                      ///< lag model time constant (s)
+  double motor_tau = 0.03;                    ///< PI model plant time constant (s)
+  double closed_loop_pole = 0.8;              ///< PI model closed-loop pole per tick
 
   /// Lag model: max change of the speed command per tick (rad/s) = limit * 50/255.
   double slew_per_tick() const { return limit * kPwmSlew / kPwmMax; }

@@ -98,15 +98,160 @@ TEST(Watchdog, WritesEvery400msKeepTheRobotMoving) {
   }
 }
 
-TEST(Watchdog, RejectedAndUnknownWritesDoNotFeedIt) {
+TEST(Watchdog, EveryWriteEntryFeedsItRecognisedOrNot) {
+  // The firmware resets its timeout after the iface chain for every write entry: a real board
+  // sent nidmpc's wheels (unknown to it) keeps driving on its last motor set-point.
+  for (const Variant variant : {Variant::kGritsbotX, Variant::kGritsbotX3, Variant::kGternal}) {
+    BoardConfig config;
+    config.variant = variant;
+    config.extensions = false;
+    Board board(config);
+    board.advance_to(1.0);
+    transact(board, motor(0.1, 0.0));
+    for (double t = 1.3; t < 4.0; t += 0.3) {
+      board.advance_to(t);
+      const JsonValue reply = transact(board, wheels(0.0, 0.0));
+      EXPECT_TRUE(reply.find("status")->as_array().empty()) << "wheels is unknown";
+      EXPECT_TRUE(moving(board)) << variant_name(variant) << " t=" << t;
+    }
+    board.advance_to(3.9 + 0.5);
+    EXPECT_TRUE(board.braked()) << "and stops 0.5 s after the last of them";
+  }
+}
+
+TEST(Watchdog, DoesNotRunWhileAMessageIsHalfReceived) {
+  // loop() is blocked in parseObject while bytes keep coming (each may wait 1 s).
   Board board;
   board.advance_to(1.0);
   transact(board, motor(0.1, 0.0));
+  board.advance_to(1.4);
+  board.receive(R"({"request":["read"],)");
+  board.advance_to(1.8);
+  board.receive(R"("iface":["batt_volt"],)");
+  board.advance_to(2.3);
+  EXPECT_FALSE(board.braked()) << "1.3 s after the last write, the parse still open";
+  board.receive(R"("body":[{}]})");
+  EXPECT_TRUE(board.braked()) << "checked as soon as the parse returns";
+}
+
+TEST(Variants, ZeroCommandBrakesOnXCoastsOnUartBoards) {
+  for (const Variant variant : {Variant::kGritsbotX, Variant::kGritsbotX3, Variant::kGternal}) {
+    BoardConfig config;
+    config.variant = variant;
+    config.profile = default_profile(variant);
+    config.wheel_model = default_wheel_model(variant);
+    Board board(config);
+    board.advance_to(1.0);
+    transact(board, motor(0.1, 0.0));
+    board.advance_to(1.4);
+    ASSERT_GT(board.wheel_speeds().left, 5.0);
+    transact(board, motor(0.0, 0.0));
+    board.advance_to(1.415);
+    if (variant == Variant::kGritsbotX) {
+      EXPECT_EQ(board.wheel_speeds().left, 0.0) << "brake()";
+    } else {
+      EXPECT_GT(board.wheel_speeds().left, 0.5) << "noMotion(): the wheel runs down";
+    }
+    board.advance_to(1.6);
+    EXPECT_EQ(board.wheel_speeds().left, 0.0) << variant_name(variant);
+  }
+}
+
+TEST(Variants, GternalIgnoresATinyTurnAtStandstill) {
+  BoardConfig config;
+  config.variant = Variant::kGternal;
+  config.profile = gternal_profile();
+  config.wheel_model = WheelModel::kPi;
+  Board board(config);
+  board.advance_to(1.0);
+  transact(board, motor(0.0, 0.009));
   board.advance_to(1.3);
-  transact(board, R"({"request":["write"],"iface":["motor"],"body":[{"v":0.1}]})");
-  transact(board, R"({"request":["write"],"iface":["distances"],"body":[{}]})");
+  EXPECT_FALSE(moving(board)) << "|w| < 0.01: no motion";
+  transact(board, motor(0.0, 0.5));
   board.advance_to(1.5);
-  EXPECT_TRUE(board.braked());
+  EXPECT_TRUE(moving(board));
+}
+
+TEST(Variants, BootSilenceAndUsbBoardReadsWhatCameMeanwhile) {
+  for (const Variant variant : {Variant::kGritsbotX, Variant::kGritsbotX3}) {
+    BoardConfig config;
+    config.variant = variant;
+    config.boot_time = 2.56;
+    Board board(config);
+    board.advance_to(1.0);
+    board.receive(read("charge_status"));
+    std::string reply;
+    EXPECT_FALSE(board.pop_reply(reply)) << "silent while booting";
+    board.advance_to(2.6);
+    EXPECT_EQ(board.pop_reply(reply), variant == Variant::kGritsbotX) << variant_name(variant);
+    EXPECT_EQ(transact(board, read("charge_status")).find("status")->as_array().size(), 1u);
+  }
+}
+
+TEST(Variants, FastChargeStopsServingAndKeepsFollowingTheLastCommand) {
+  BoardConfig config;
+  config.variant = Variant::kGternal;
+  config.profile = gternal_profile();
+  config.wheel_model = WheelModel::kPi;
+  Board board(config);
+  board.advance_to(1.0);
+  transact(board, motor(0.1, 0.0));
+  const JsonValue reply =
+      transact(board, R"({"request":["write"],"iface":["fast_charge"],"body":[{}]})");
+  EXPECT_EQ(reply.find("status")->as_array().size(), 1u);
+  EXPECT_TRUE(board.fast_charging());
+  board.advance_to(3.0);
+  board.receive(read("batt_volt"));
+  std::string none;
+  EXPECT_FALSE(board.pop_reply(none)) << "the loop no longer reads serial";
+  EXPECT_TRUE(moving(board)) << "and no longer runs the watchdog: the ISR follows v, w";
+}
+
+TEST(Variants, ReadsOfEachFirmware) {
+  BoardConfig x;
+  Board board_x(x);
+  EXPECT_TRUE(transact(board_x, read("bus_volt")).find("status")->as_array().empty());
+  BoardConfig g;
+  g.variant = Variant::kGternal;
+  Board board_g(g);
+  EXPECT_EQ(read_number(board_g, "power"), std::round(read_number(board_g, "power") / 10) * 10);
+  const JsonValue d = transact(board_g, read("distances"));
+  EXPECT_EQ(d.find("body")->as_array().at(0).find("distances")->as_array().size(), 7u);
+}
+
+TEST(Numbers, WrittenAsArduinoJson5WritesFloats) {
+  const std::pair<double, const char*> cases[] = {{2410.0, "2410"},
+                                                  {4.187, "4.187"},
+                                                  {0.5, "0.5"},
+                                                  {-1.25, "-1.25"},
+                                                  {0.0, "0"},
+                                                  {1e8, "1e8"},
+                                                  {4.1806451, "4.180645"},
+                                                  {std::nan(""), "NaN"},
+                                                  {-INFINITY, "-Infinity"}};
+  for (const auto& [value, text] : cases) {
+    std::string out;
+    append_arduinojson_float(out, value);
+    EXPECT_EQ(out, text) << value;
+  }
+}
+
+TEST(ParsePool, IsAMemoryPoolNotAByteCount) {
+  std::string many = R"({"request":[)";
+  std::string ifaces = R"("iface":[)";
+  std::string bodies = R"("body":[)";
+  for (int i = 0; i < 60; ++i) {
+    many += std::string(i ? "," : "") + R"("read")";
+    ifaces += std::string(i ? "," : "") + R"("charge_status")";
+    bodies += std::string(i ? "," : "") + "{}";
+  }
+  many += "]," + ifaces + "]," + bodies + "]}";
+  ASSERT_LT(many.size(), 2048u);
+  Board board;
+  EXPECT_TRUE(transact(board, many).find("body")->as_array().empty()) << "pool overflow";
+  const std::string padded =
+      R"({"request":["read"],)" + std::string(3000, ' ') + R"("iface":["batt_volt"],"body":[{}]})";
+  EXPECT_EQ(transact(board, padded).find("status")->as_array().size(), 1u) << "spaces are free";
 }
 
 TEST(Watchdog, WriteAfterBrakeStartsFromRest) {

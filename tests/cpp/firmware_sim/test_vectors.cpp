@@ -89,13 +89,13 @@ std::string case_name(const ::testing::TestParamInfo<Case>& info) {
 INSTANTIATE_TEST_SUITE_P(Vectors, ProtocolVector,
                          ::testing::ValuesIn(cases([](const Vector&, Variant) { return true; })),
                          case_name);
-INSTANTIATE_TEST_SUITE_P(Vectors, ChunkedVector, ::testing::ValuesIn(cases([](const Vector& v,
-                                                                               Variant) {
+INSTANTIATE_TEST_SUITE_P(Vectors, ChunkedVector,
+                         ::testing::ValuesIn(cases([](const Vector& v, Variant) {
                            return !v.chunks.empty();
                          })),
                          case_name);
-INSTANTIATE_TEST_SUITE_P(Vectors, SplitVector, ::testing::ValuesIn(cases([](const Vector& v,
-                                                                             Variant variant) {
+INSTANTIATE_TEST_SUITE_P(Vectors, SplitVector,
+                         ::testing::ValuesIn(cases([](const Vector& v, Variant variant) {
                            // Byte by byte, a UART board reads every byte on its own: nothing is
                            // cleared, so vectors that show a clear do not hold that way.
                            return v.split_invariant || variant == Variant::kGritsbotX;
@@ -103,8 +103,8 @@ INSTANTIATE_TEST_SUITE_P(Vectors, SplitVector, ::testing::ValuesIn(cases([](cons
                          case_name);
 // An unfinished message swallows whatever follows it, so those vectors are not glued; a vector
 // that holds only on a fresh board cannot follow another request.
-INSTANTIATE_TEST_SUITE_P(Vectors, GlueableVector, ::testing::ValuesIn(cases([](const Vector& v,
-                                                                               Variant variant) {
+INSTANTIATE_TEST_SUITE_P(Vectors, GlueableVector,
+                         ::testing::ValuesIn(cases([](const Vector& v, Variant variant) {
                            return variant == Variant::kGritsbotX && !v.reply_after_idle &&
                                   !v.fresh_board && v.split_invariant;
                          })),
