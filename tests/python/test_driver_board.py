@@ -131,7 +131,8 @@ def fill_wildcards(value: Any) -> Any:
     if isinstance(value, list):
         return [fill_wildcards(v) for v in value]
     return (
-        {"<float>": 4.0, "<int>": 0, "<bool>": False}.get(value, value)
+        # An integral "<number>": the boards write 4.0 as 4 (docs/protocol.md section 4).
+        {"<number>": 4, "<float>": 4.0, "<int>": 0, "<bool>": False}.get(value, value)
         if isinstance(value, str)
         else value
     )
@@ -163,7 +164,14 @@ def test_driver_vector(vector: dict[str, Any], peers: Callable[..., PtyPeer]) ->
         reply = json.dumps(fill_wildcards(vector["reply"]), separators=(",", ":")).encode()
     answers = [reply]
     good = firmware()
-    peer = peers(lambda m: answers.pop() if answers and b"nidmpc_ext" not in m else good(m))
+    probe = b"nidmpc_ext" in vector["request"].encode("ascii")
+
+    def respond(message: bytes) -> bytes:
+        if probe and b"nidmpc_ext" in message:  # asked again after a bad answer: every time
+            return reply
+        return answers.pop() if answers and b"nidmpc_ext" not in message else good(message)
+
+    peer = peers(respond)
     with Board(peer.path, timeout=1.0) as board:
         if spec.get("error"):
             assert spec["error"] == "ProtocolError"
@@ -174,7 +182,7 @@ def test_driver_vector(vector: dict[str, Any], peers: Callable[..., PtyPeer]) ->
             if "result" in spec:
                 expected = spec["result"]
                 assert (list(result) if isinstance(result, tuple) else result) == expected
-        sent = [m for m in peer.requests if b"nidmpc_ext" not in m]
+        sent = [m for m in peer.requests if probe or b"nidmpc_ext" not in m]
         assert sent[0] == vector["request"].encode("ascii")
 
 

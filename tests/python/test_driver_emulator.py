@@ -392,14 +392,16 @@ def test_closed_link_is_reopened(variant: Variant) -> None:
     )
     with emu.board(timeout=0.2) as board, emu.tracker(history=5000) as tracker:
         deadline = time.monotonic() + 5.0
-        closed = 0
         while board.reopen_count == 0 and time.monotonic() < deadline:
+            start = time.monotonic()
             try:
                 assert board.read_charge_status() is False
             except LinkClosed:
-                closed += 1  # while the link is down, calls fail fast
+                # While the link is down a call fails within about its timeout (twice: one wait
+                # for a quick reopen, then the error).
+                assert time.monotonic() - start < 1.0
             time.sleep(0.01)
-        assert board.reopen_count == 1 and closed >= 1
+        assert board.reopen_count == 1
         assert board.port == emu.devices[0]
         assert emu.events == [{"event": "reopened", "robot": 0, "device": emu.devices[0]}]
         start, end, (lo, _), _ = run(board, tracker, lambda: board.set_wheels(5.0, 5.0), 0.5)
