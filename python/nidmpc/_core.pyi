@@ -24,6 +24,11 @@ class RobotProfile:
         """
         The GRITSbot X: r_w 0.016 m, l_w 0.105 m, 0.2 m/s, 12.5 rad/s.
         """
+    @staticmethod
+    def gternal() -> RobotProfile:
+        """
+        The GTernal: r_w 0.016 m, l_w 0.11 m, 0.2 m/s, 12.5 rad/s.
+        """
     def __init__(self, *, wheel_radius: typing.SupportsFloat | typing.SupportsIndex, base_length: typing.SupportsFloat | typing.SupportsIndex, max_speed: typing.SupportsFloat | typing.SupportsIndex, wheel_speed_limit: typing.SupportsFloat | typing.SupportsIndex, period: typing.SupportsFloat | typing.SupportsIndex = 0.033) -> None:
         """
         Profile from r_w (m), l_w (m), v̄ (m/s), wheel limit (rad/s) and control period (s); every value must be finite and > 0.
