@@ -516,7 +516,7 @@ def test_the_driver_never_sends_wheels_to_a_real_board(variant: Variant) -> None
 
 @pytest.mark.timeout(20)
 def test_a_booting_board_is_waited_for(variant: Variant) -> None:
-    emu = variant.factory(time_scale=SCALE, board=variant.name, boot_time=1.5)
+    emu = variant.factory(time_scale=SCALE, board=variant.name, boot_time=1.5, wait_boot=False)
     assert emu.boot_time == 1.5
     with emu.tracker() as tracker:
         frame, _ = tracker.wait_for_frame(2.0)
@@ -534,7 +534,7 @@ def test_a_booting_board_is_waited_for(variant: Variant) -> None:
 def test_default_boot_times_are_the_firmwares(emulator: EmulatorFactory) -> None:
     expected = {"gritsbot-x": 2.56, "gritsbot-x3": 2.56, "gternal": 5.12}
     for name, boot in expected.items():
-        emu = emulator(time_scale=SCALE, board=name)
+        emu = emulator(time_scale=SCALE, board=name, wait_boot=False)
         assert (emu.board_variant, emu.boot_time, emu.extensions) == (name, boot, False)
         emu.stop()
 

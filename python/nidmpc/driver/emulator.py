@@ -87,13 +87,15 @@ class Emulator:
         extensions: bool | None = None,
         boot_time: float | None = None,
         profile: str | None = None,
+        wait_boot: bool = True,
     ) -> None:
         """Configure the emulator; nothing runs until :meth:`start`.
 
         ``board`` (``--board``: ``gritsbot-x``, ``gritsbot-x3`` or ``gternal``), ``extensions``
         (``--extensions`` / ``--no-extensions``), ``boot_time`` (``--boot-time``, s) and
         ``profile`` (``--profile``) are passed on when given; the emulator's defaults are a real
-        GRITSbot X without extensions, booting for 2.56 s.
+        GRITSbot X without extensions, booting for 2.56 s. With ``wait_boot`` (the default),
+        :meth:`start` returns once the boards have booted.
         """
         if isinstance(robots, bool) or not isinstance(robots, int) or not 1 <= robots <= 64:
             raise ValueError(f"robots must be an integer 1..64, got {robots!r}")
@@ -141,6 +143,7 @@ class Emulator:
         self.ready_timeout = float(ready_timeout)
         self.stop_timeout = float(stop_timeout)
         self.reopen_wait = float(reopen_wait)
+        self.wait_boot = bool(wait_boot)
         self.ready: dict[str, Any] | None = None
         self.events: list[dict[str, Any]] = []
         self.devices: list[str] = []
@@ -194,6 +197,12 @@ class Emulator:
         self._reader.start()
         try:
             self._wait_ready(command)
+            started = time.monotonic()
+            if self.wait_boot:
+                # The emulated boot started with the ready line; sleep out what is left of it.
+                time.sleep(
+                    max(0.0, self.real_seconds(self.boot_time) - (time.monotonic() - started))
+                )
         except BaseException:
             self.stop()
             raise

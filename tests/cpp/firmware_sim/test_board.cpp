@@ -108,13 +108,15 @@ TEST(Watchdog, EveryWriteEntryFeedsItRecognisedOrNot) {
     Board board(config);
     board.advance_to(1.0);
     transact(board, motor(0.1, 0.0));
-    for (double t = 1.3; t < 4.0; t += 0.3) {
-      board.advance_to(t);
+    double last = 1.0;
+    for (int i = 1; i <= 9; ++i) {
+      last = 1.0 + 0.3 * i;
+      board.advance_to(last);
       const JsonValue reply = transact(board, wheels(0.0, 0.0));
       EXPECT_TRUE(reply.find("status")->as_array().empty()) << "wheels is unknown";
-      EXPECT_TRUE(moving(board)) << variant_name(variant) << " t=" << t;
+      EXPECT_TRUE(moving(board)) << variant_name(variant) << " t=" << last;
     }
-    board.advance_to(3.9 + 0.5);
+    board.advance_to(last + 0.5);
     EXPECT_TRUE(board.braked()) << "and stops 0.5 s after the last of them";
   }
 }
@@ -418,16 +420,21 @@ TEST(Battery, DischargesUnderLoad) {
 }
 
 TEST(Battery, InaReadingsAreConsistent) {
-  Board board;
+  BoardConfig config;
+  config.variant = Variant::kGritsbotX3;  // the GRITSbot X has no INA260
+  Board board(config);
   transact(board, wheels(8.0, -4.0));
   board.advance_to(0.4);
   const double volts = read_number(board, "batt_volt");
   const double millivolts = read_number(board, "bus_volt");
   const double milliamps = read_number(board, "bus_current");
   const double milliwatts = read_number(board, "power");
-  EXPECT_NEAR(millivolts, volts * 1000.0, 0.6);
-  EXPECT_NEAR(milliamps, 150.0 + 20.0 * 12.0, 1.0);
-  EXPECT_NEAR(milliwatts, millivolts * milliamps / 1000.0, 0.5);
+  // Within the quantisation: 4.3 mV per ADC step, 1.25 mV/mA and 10 mW per INA260 step.
+  EXPECT_NEAR(millivolts, volts * 1000.0, 2.2 + 0.7);
+  EXPECT_EQ(std::fmod(millivolts, 1.25), 0.0);
+  EXPECT_NEAR(milliamps, 150.0 + 20.0 * 12.0, 0.7);
+  EXPECT_NEAR(milliwatts, millivolts * milliamps / 1000.0, 5.0 + 0.5);
+  EXPECT_EQ(std::fmod(milliwatts, 10.0), 0.0);
 }
 
 TEST(Battery, ChargingBoardReportsChargeStatusAndCharges) {

@@ -169,13 +169,15 @@ class Fd {
 };
 
 TEST(Executable, AnswersARequestOnItsPtyAndExitsZeroOnSigterm) {
-  Process sim({"--robots", "2"});
+  Process sim({"--robots", "2", "--boot-time", "0"});
   ASSERT_TRUE(sim.started());
   const std::optional<Ready> ready = read_ready(sim);
   ASSERT_TRUE(ready.has_value()) << "no ready line within 10 s";
   EXPECT_EQ(ready->json.find("robots")->as_array().size(), 2u);
   EXPECT_EQ(ready->json.find("profile")->as_string(), "gritsbot-x");
-  EXPECT_TRUE(ready->json.find("extensions")->as_bool());
+  EXPECT_FALSE(ready->json.find("extensions")->as_bool());
+  EXPECT_EQ(ready->json.find("board")->as_string(), "gritsbot-x");
+  EXPECT_EQ(ready->json.find("boot_time")->as_number(), 0.0);
   EXPECT_EQ(ready->json.find("tracker")->find("host")->as_string(), "127.0.0.1");
 
   Fd pty(::open(ready->device.c_str(), O_RDWR | O_NOCTTY | O_NONBLOCK));
@@ -197,7 +199,7 @@ TEST(Executable, AnswersARequestOnItsPtyAndExitsZeroOnSigterm) {
 }
 
 TEST(Executable, TrackerFeedShowsTheRobotMovingThenStoppedByTheWatchdog) {
-  Process sim({"--time-scale", "5", "--pose", "0.5,0.25,0"});
+  Process sim({"--time-scale", "5", "--pose", "0.5,0.25,0", "--boot-time", "0"});
   ASSERT_TRUE(sim.started());
   const std::optional<Ready> ready = read_ready(sim);
   ASSERT_TRUE(ready.has_value());
@@ -265,7 +267,8 @@ TEST(Executable, BadCommandLineExitsTwo) {
 }
 
 TEST(Executable, ClosedLinkIsReopenedOnANewPty) {
-  Process sim({"--close-link-after", "0.2", "--reopen-after", "0.1", "--time-scale", "2"});
+  Process sim({"--close-link-after", "0.2", "--reopen-after", "0.1", "--time-scale", "2",
+               "--boot-time", "0"});
   ASSERT_TRUE(sim.started());
   const std::optional<Ready> ready = read_ready(sim);
   ASSERT_TRUE(ready.has_value());
@@ -286,7 +289,7 @@ TEST(Executable, ClosedLinkIsReopenedOnANewPty) {
 }
 
 TEST(Executable, StopsAnsweringAfterTheGivenTime) {
-  Process sim({"--stop-answering-after", "0.0"});
+  Process sim({"--stop-answering-after", "0.0", "--boot-time", "0"});
   ASSERT_TRUE(sim.started());
   const std::optional<Ready> ready = read_ready(sim);
   ASSERT_TRUE(ready.has_value());

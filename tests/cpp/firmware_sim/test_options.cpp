@@ -13,8 +13,27 @@ TEST(Options, DefaultsMatchTheSpecification) {
   EXPECT_EQ(o.profile, "gritsbot-x");
   EXPECT_DOUBLE_EQ(o.time_scale, 1.0);
   EXPECT_DOUBLE_EQ(o.tracker_rate, 100.0);
-  EXPECT_TRUE(o.extensions);
+  EXPECT_FALSE(o.extensions) << "the default emulator is a real board";
+  EXPECT_EQ(o.board, Variant::kGritsbotX);
+  EXPECT_DOUBLE_EQ(o.boot_time, 2.56);
+  EXPECT_EQ(o.wheel_model, WheelModel::kLag);
   EXPECT_DOUBLE_EQ(o.faults[1].reopen_after, 0.5);
+}
+
+TEST(Options, TheBoardImpliesProfileWheelModelAndBootTime) {
+  const Options g = parse_options({"--board", "gternal"});
+  EXPECT_EQ(g.board, Variant::kGternal);
+  EXPECT_EQ(g.profile, "gternal");
+  EXPECT_EQ(g.wheel_model, WheelModel::kPi);
+  EXPECT_DOUBLE_EQ(g.boot_time, 5.12);
+  const Options x3 = parse_options({"--board", "gritsbot-x3", "--boot-time", "0.2", "--profile",
+                                    "gritsbot", "--wheel-model", "pi", "--extensions"});
+  EXPECT_EQ(x3.board, Variant::kGritsbotX3);
+  EXPECT_EQ(x3.profile, "gritsbot");
+  EXPECT_EQ(x3.wheel_model, WheelModel::kPi);
+  EXPECT_DOUBLE_EQ(x3.boot_time, 0.2);
+  EXPECT_TRUE(x3.extensions);
+  EXPECT_FALSE(parse_options({"--extensions", "--no-extensions"}).extensions);
 }
 
 TEST(Options, PerRobotFaultOverridesTheAllRobotsValue) {
@@ -38,7 +57,9 @@ TEST(Options, BadValuesAreUsageErrors) {
                                              {"--time-scale", "nan"},
                                              {"--time-scale", "0"},
                                              {"--pose", "1,2"},
-                                             {"--profile", "gternal"},
+                                             {"--profile", "gternal-x"},
+                                             {"--board", "gritsbot"},
+                                             {"--boot-time", "-1"},
                                              {"--wheel-model", "pid"},
                                              {"--drop-rate", "1.5"},
                                              {"--drop-rate", "3:0.5"},

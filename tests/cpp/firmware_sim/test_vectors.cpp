@@ -112,7 +112,7 @@ INSTANTIATE_TEST_SUITE_P(Vectors, GlueableVector,
 INSTANTIATE_TEST_SUITE_P(Vectors, SingleReplyVector,
                          ::testing::ValuesIn(cases([](const Vector& v, Variant) {
                            return v.replies.size() == 1 && !v.reply_after_idle &&
-                                  v.bytes.size() > 0 && v.bytes[0] == '{';
+                                  v.split_invariant && v.bytes.size() > 0 && v.bytes[0] == '{';
                          })),
                          case_name);
 

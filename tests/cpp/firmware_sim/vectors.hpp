@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
 #pragma once
 
+#include <ostream>
 #include <string>
 #include <vector>
 
@@ -31,6 +32,11 @@ struct Case {
 /// All vectors of the file named by NIDMPC_PROTOCOL_VECTORS; throws std::runtime_error.
 const std::vector<Vector>& protocol_vectors();
 const Vector& vector_named(const std::string& name);
+
+/// gtest prints a case by its vector's name and variant.
+inline void PrintTo(const Case& c, std::ostream* os) {
+  *os << c.vector.name << " on " << variant_name(c.variant);
+}
 
 /// Every (vector, variant) pair the file lists, filtered by keep.
 std::vector<Case> cases(bool (*keep)(const Vector&, Variant));
