@@ -534,7 +534,7 @@ def test_a_booting_board_is_waited_for(variant: Variant) -> None:
 def test_default_boot_times_are_the_firmwares(emulator: EmulatorFactory) -> None:
     expected = {"gritsbot-x": 2.56, "gritsbot-x3": 2.56, "gternal": 5.12}
     for name, boot in expected.items():
-        emu = emulator(time_scale=SCALE, board=name, wait_boot=False)
+        emu = emulator(time_scale=SCALE, board=name, boot_time=None, wait_boot=False)
         assert (emu.board_variant, emu.boot_time, emu.extensions) == (name, boot, False)
         emu.stop()
 

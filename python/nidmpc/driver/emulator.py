@@ -85,7 +85,7 @@ class Emulator:
         reopen_wait: float = 3.0,
         board: str | None = None,
         extensions: bool | None = None,
-        boot_time: float | None = None,
+        boot_time: float | None = 0.0,
         profile: str | None = None,
         wait_boot: bool = True,
     ) -> None:
@@ -94,8 +94,10 @@ class Emulator:
         ``board`` (``--board``: ``gritsbot-x``, ``gritsbot-x3`` or ``gternal``), ``extensions``
         (``--extensions`` / ``--no-extensions``), ``boot_time`` (``--boot-time``, s) and
         ``profile`` (``--profile``) are passed on when given; the emulator's defaults are a real
-        GRITSbot X without extensions, booting for 2.56 s. With ``wait_boot`` (the default),
-        :meth:`start` returns once the boards have booted.
+        GRITSbot X without extensions. ``boot_time`` defaults to 0 here, so that fault times
+        given in ``extra_args`` count from boards that are up; None keeps the firmware's boot
+        silence (2.56 s, GTernal 5.12 s). With ``wait_boot`` (the default), :meth:`start` returns
+        once the boards have booted.
         """
         if isinstance(robots, bool) or not isinstance(robots, int) or not 1 <= robots <= 64:
             raise ValueError(f"robots must be an integer 1..64, got {robots!r}")
