@@ -64,9 +64,8 @@ def test_ready_line_and_events_are_parsed(tmp_path: Path) -> None:
         pid = emu.pid
         assert pid is not None and alive(pid)
     assert emu.returncode == -signal.SIGTERM and not alive(pid)
-    assert "['--robots', '1', '--time-scale', '2.0', '--exit-with-parent', '--seed', '3']" in (
-        emu.stderr_text()
-    )
+    flags = "['--robots', '1', '--time-scale', '2.0', '--exit-with-parent', '--boot-time', '0.0'"
+    assert flags + ", '--seed', '3']" in emu.stderr_text()
 
 
 @pytest.mark.timeout(20)
