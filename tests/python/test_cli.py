@@ -123,3 +123,24 @@ def test_bad_options_exit_2_with_a_message(
     assert "beta" in capsys.readouterr().err
     assert main(["run", "--simulate", "0", "--output", str(tmp_path)]) == 2
     assert "1..64" in capsys.readouterr().err
+
+
+def test_real_boards_default_to_gritsbot_x_and_refuse_the_papers_gritsbot(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The paper's GRITSbot firmware speaks its own Wi-Fi protocol: on real ports it is refused
+    before any port is opened; ``--board`` goes only with ``--emulate``."""
+    from nidmpc.cli.run import _profile
+
+    parser = build_parser()
+    port = ["run", "--port", "/dev/nonexistent", "--tracker", "127.0.0.1:1"]
+    assert _profile(parser.parse_args(port)) == "gritsbot-x"
+    assert _profile(parser.parse_args(["run", "--emulate", "2", "--board", "gternal"])) == "gternal"
+    assert _profile(parser.parse_args(["run", "--emulate", "2", "--board", "gritsbot-x3"])) == (
+        "gritsbot-x"
+    )
+    assert _profile(parser.parse_args(["run", "--simulate", "2"])) == "gritsbot"
+    assert main([*port, "--profile", "gritsbot", "--output", str(tmp_path / "a")]) == 2
+    assert "its own Wi-Fi protocol" in capsys.readouterr().err
+    assert main(["run", "--simulate", "1", "--board", "gternal", "--output", str(tmp_path)]) == 2
+    assert "--board" in capsys.readouterr().err

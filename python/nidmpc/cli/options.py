@@ -65,14 +65,17 @@ def triple(text: str) -> tuple[float, float, float]:
 
 
 def add_robot(
-    parser: argparse.ArgumentParser | argparse._ArgumentGroup, default: str = "gritsbot"
+    parser: argparse.ArgumentParser | argparse._ArgumentGroup,
+    default: str | None = "gritsbot",
+    default_text: str | None = None,
 ) -> None:
-    """``--profile NAME``."""
+    """``--profile NAME``; ``default`` None leaves the choice to the command (``default_text``
+    says what it picks)."""
     parser.add_argument(
         "--profile",
         choices=sorted(PRESETS),
         default=default,
-        help=f"robot preset; default {default}",
+        help=f"robot preset; default {default_text or default}",
     )
 
 

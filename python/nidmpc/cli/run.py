@@ -36,6 +36,7 @@ import numpy as np
 import nidmpc
 from nidmpc.analysis.metrics import format_metrics_markdown, paper_metrics
 from nidmpc.cli import options
+from nidmpc.driver.emulator import BOARDS
 from nidmpc.control.base import Controller, ControllerGroups
 from nidmpc.control.goto import GoToPose
 from nidmpc.control.single_integrator import SingleIntegratorController, consensus
@@ -107,7 +108,17 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
         default=1.0,
         help="plant runs K times faster than real time (the emulator's factor); default 1",
     )
-    options.add_robot(source)
+    options.add_robot(
+        source,
+        default=None,
+        default_text="gritsbot-x on real boards (--port, --broker), the --board's robot with "
+        "--emulate --board, else gritsbot (the paper's robot)",
+    )
+    source.add_argument(
+        "--board",
+        choices=BOARDS,
+        help="emulated board firmware (with --emulate); default gritsbot-x",
+    )
     source.add_argument("--baudrate", type=int, default=500000, help="serial baud rate")
     source.add_argument(
         "--board-timeout", type=float, default=0.1, help="per-request reply timeout (s, real)"
@@ -322,7 +333,7 @@ def _run_emulated(args: argparse.Namespace, folder: Path) -> LoopResult:
     for pose in starts.tolist():
         flags += ["--pose", ",".join(repr(float(v)) for v in pose)]
     flags += shlex.split(args.emulator_args)
-    with Emulator(count, args.time_scale, flags) as emulator:
+    with Emulator(count, args.time_scale, flags, board=args.board) as emulator:
         fleet = BoardFleet.from_emulator(
             emulator, profile=driver_profile(args.profile), timeout=args.board_timeout
         )
@@ -402,6 +413,27 @@ def _run_simulated(args: argparse.Namespace, folder: Path) -> LoopResult:
     return run_simulated(controller, robot, plant, settings, folder)
 
 
+def _profile(args: argparse.Namespace) -> str:
+    """The robot preset: as given, else the one of the robots in use. The paper's GRITSbot is
+    refused on real boards: its firmware speaks its own Wi-Fi protocol, not this serial one."""
+    real = args.port is not None or args.broker is not None
+    if args.board is not None and args.emulate is None:
+        raise ValueError("--board chooses the emulated firmware: it goes with --emulate")
+    if args.profile is None:
+        if real:
+            return "gritsbot-x"
+        if args.board is not None:
+            return "gternal" if args.board == "gternal" else "gritsbot-x"
+        return "gritsbot"
+    if real and args.profile == "gritsbot":
+        raise ValueError(
+            "--profile gritsbot is the paper's original robot; its firmware speaks its own "
+            "Wi-Fi protocol, not the JSON serial protocol: use gritsbot-x or gternal"
+        )
+    profile: str = args.profile
+    return profile
+
+
 def run_main(args: argparse.Namespace) -> int:
     """Run ``nidmpc run``; returns the exit status (0 completed, 130/143 after SIGINT/SIGTERM,
     1 on a link or solver error, 2 on a bad option)."""
@@ -415,6 +447,7 @@ def run_main(args: argparse.Namespace) -> int:
         for name, count in (("--emulate", args.emulate), ("--simulate", args.simulate)):
             if count is not None and not 1 <= count <= 64:
                 raise ValueError(f"{name} {count}: expected 1..64 robots")
+        args.profile = _profile(args)
         folder = options.output_folder(args, "run")
         if args.emulate is not None:
             result = _run_emulated(args, folder)

@@ -118,16 +118,16 @@ class BoardFleet:
     def __len__(self) -> int:
         return len(self.boards)
 
-    def prepare(self, timeout: float = 2.0) -> None:
-        """Probe every board's extensions and stop it, in parallel; raise DriverError naming the
-        boards that do not answer."""
+    def prepare(self, timeout: float = 6.0) -> None:
+        """Wait for every board to answer (a board is silent for seconds after power-up or a
+        reset), probe its extensions and stop it, in parallel; raise DriverError naming the
+        boards that do not answer within ``timeout`` (s, real)."""
 
         def hello(board: Board) -> None:
-            board.supports_extensions()
-            board.stop()
+            board.prepare(boot_timeout=timeout)
 
         futures = [self._pool.submit(hello, board) for board in self.boards]
-        concurrent.futures.wait(futures, timeout=timeout)
+        concurrent.futures.wait(futures, timeout=timeout + 1.0)
         failed = []
         for index, future in enumerate(futures):
             if not future.done():

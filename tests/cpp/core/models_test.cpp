@@ -39,6 +39,11 @@ TEST(Profiles, PresetsCarryThePublishedConstants) {
   EXPECT_DOUBLE_EQ(x.max_speed, 0.2);
   EXPECT_DOUBLE_EQ(x.wheel_speed_limit, 12.5);
   EXPECT_DOUBLE_EQ(x.period, 0.033);
+  const auto t = RobotProfile::gternal();
+  EXPECT_DOUBLE_EQ(t.wheel_radius, 0.016);
+  EXPECT_DOUBLE_EQ(t.base_length, 0.11);
+  EXPECT_DOUBLE_EQ(t.max_speed, 0.2);
+  EXPECT_DOUBLE_EQ(t.wheel_speed_limit, 12.5);
 }
 
 class RandomSamples : public ::testing::Test {
