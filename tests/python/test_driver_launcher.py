@@ -1,21 +1,17 @@
-"""The Emulator launcher and the tracker client against stand-ins (no gritsbot-sim needed)."""
+"""The Emulator launcher against stand-ins (no gritsbot-sim needed)."""
 
 from __future__ import annotations
 
-import json
 import os
 import signal
-import socket
 import stat
 import sys
-import threading
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
-from nidmpc.driver import Emulator, EmulatorError, LinkTimeout, Tracker, TrackerError
+from nidmpc.driver import Emulator, EmulatorError
 from nidmpc.driver.emulator import ENV_VAR, find_emulator
 
 READY = {
@@ -128,82 +124,3 @@ def test_find_emulator_honours_the_environment(
     monkeypatch.setenv("PATH", str(tmp_path))
     monkeypatch.setattr(sys, "executable", "/nonexistent/python")
     assert find_emulator() == script
-
-
-class FeedServer:
-    """A one-client TCP server that sends the lines it is given."""
-
-    def __init__(self) -> None:
-        self._listener = socket.create_server(("127.0.0.1", 0))
-        self.port = self._listener.getsockname()[1]
-        self._accepted = threading.Event()
-        self._conn: socket.socket | None = None
-        threading.Thread(target=self._accept, daemon=True).start()
-
-    def _accept(self) -> None:
-        self._conn, _ = self._listener.accept()
-        self._accepted.set()
-
-    def send(self, data: bytes) -> None:
-        assert self._accepted.wait(5.0)
-        assert self._conn is not None
-        self._conn.sendall(data)
-
-    def close(self) -> None:
-        if self._conn is not None:
-            self._conn.close()
-        self._listener.close()
-
-
-@pytest.fixture
-def feed() -> Iterator[FeedServer]:
-    server = FeedServer()
-    yield server
-    server.close()
-
-
-def frame_line(seq: int, t: float) -> bytes:
-    return json.dumps({"t": t, "seq": seq, "poses": [[0.1, 0.2, 0.3]]}).encode() + b"\n"
-
-
-@pytest.mark.timeout(10)
-def test_tracker_gives_the_newest_frame_with_its_receive_time(feed: FeedServer) -> None:
-    with Tracker("127.0.0.1", feed.port, history=10) as tracker:
-        assert tracker.newest() is None
-        with pytest.raises(LinkTimeout, match=r"no tracker frame within 0\.05 s"):
-            tracker.wait_for_frame(0.05)
-        before = time.monotonic()
-        feed.send(frame_line(1, 0.01) + frame_line(2, 0.02)[:10])
-        frame, received = tracker.wait_for_frame(2.0, min_t=0.0)
-        assert (frame.seq, frame.t, frame.wheels) == (1, 0.01, None)
-        assert frame.poses == ((0.1, 0.2, 0.3),)
-        assert before <= received <= time.monotonic()
-        feed.send(frame_line(2, 0.02)[10:] + frame_line(3, 0.03))
-        third, _ = tracker.wait_for_frame(2.0, min_t=0.03)
-        assert third.seq == 3
-        newest = tracker.newest()
-        assert newest is not None and newest[0].seq == 3
-        assert [f.seq for f, _ in tracker.frames()] == [1, 2, 3]
-
-
-@pytest.mark.timeout(10)
-def test_tracker_surfaces_a_malformed_frame(feed: FeedServer) -> None:
-    with Tracker("127.0.0.1", feed.port) as tracker:
-        feed.send(b'{"t": 0.1, "seq": 1, "poses": [[0.1, 0.2]]}\n')
-        with pytest.raises(TrackerError, match=r"poses\[0\] is \[0.1, 0.2\], expected \[x, y"):
-            tracker.wait_for_frame(2.0)
-        with pytest.raises(TrackerError):
-            tracker.newest()
-
-
-@pytest.mark.timeout(10)
-def test_tracker_surfaces_a_closed_feed_and_shuts_down_cleanly(feed: FeedServer) -> None:
-    with Tracker("127.0.0.1", feed.port) as tracker:
-        feed.send(frame_line(1, 0.0))
-        tracker.wait_for_frame(2.0, min_t=0.0)
-        feed.close()
-        with pytest.raises(TrackerError, match="closed"):
-            tracker.wait_for_frame(2.0)
-        tracker.close()
-    with pytest.raises(TrackerError, match="could not connect"):
-        Tracker("127.0.0.1", feed.port, connect_timeout=0.5)

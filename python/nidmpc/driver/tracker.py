@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import collections
-import json
 import logging
 import math
+import reprlib
 import socket
 import threading
 import time
@@ -14,12 +14,19 @@ from typing import Any
 
 from nidmpc.driver.errors import LinkTimeout, TrackerError
 from nidmpc.driver.lifetime import Closing
+from nidmpc.driver.wirejson import loads
 
 __all__ = ["Frame", "Tracker"]
 
 logger = logging.getLogger(__name__)
 
 _MAX_LINE_BYTES = 1 << 20
+#: Deepest nesting of objects and arrays accepted in a frame (a frame itself nests 3 deep).
+MAX_FRAME_DEPTH = 32
+
+_brief = reprlib.Repr()
+_brief.maxstring = _brief.maxother = 60
+_brief.maxlist = 6
 
 
 @dataclass(frozen=True)
@@ -39,41 +46,58 @@ class Frame:
 
 
 def _number(value: object, what: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise TrackerError(f"tracker frame {what} is {value!r}, expected a finite number")
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        or not math.isfinite(float(value))
+    ):
+        raise TrackerError(
+            f"tracker frame {what} is {_brief.repr(value)}, expected a finite number"
+        )
     return float(value)
 
 
 def parse_frame(line: bytes) -> Frame:
-    """Decode one feed line into a :class:`Frame`, raising TrackerError if it is malformed."""
+    """Decode one feed line into a :class:`Frame`, raising TrackerError if it is malformed.
+
+    The decoding is bounded (:func:`nidmpc.driver.wirejson.loads`: at most
+    :data:`MAX_FRAME_DEPTH` levels, integers of at most 19 digits, the first of duplicate keys),
+    so any line, however built, gives a Frame or a TrackerError.
+    """
     try:
-        raw = json.loads(line.decode("utf-8"))
-    except (UnicodeDecodeError, ValueError) as exc:
+        raw = loads(line, encoding="utf-8", max_depth=MAX_FRAME_DEPTH)
+    except ValueError as exc:
         raise TrackerError(f"tracker frame is not JSON ({exc}): {line[:120]!r}") from None
     if not isinstance(raw, dict):
         raise TrackerError(f"tracker frame is not an object: {line[:120]!r}")
     seq = raw.get("seq")
     if isinstance(seq, bool) or not isinstance(seq, int):
-        raise TrackerError(f"tracker frame seq is {seq!r}, expected an integer")
+        raise TrackerError(f"tracker frame seq is {_brief.repr(seq)}, expected an integer")
     t = _number(raw.get("t"), "t")
     poses_raw = raw.get("poses")
     if not isinstance(poses_raw, list):
-        raise TrackerError(f"tracker frame poses is {poses_raw!r}, expected an array")
+        raise TrackerError(f"tracker frame poses is {_brief.repr(poses_raw)}, expected an array")
     poses: list[tuple[float, float, float]] = []
     for index, pose in enumerate(poses_raw):
         if not isinstance(pose, list) or len(pose) != 3:
-            raise TrackerError(f"tracker frame poses[{index}] is {pose!r}, expected [x, y, theta]")
+            raise TrackerError(
+                f"tracker frame poses[{index}] is {_brief.repr(pose)}, expected [x, y, theta]"
+            )
         x, y, theta = (_number(c, f"poses[{index}]") for c in pose)
         poses.append((x, y, theta))
     wheels: list[tuple[float, float]] | None = None
     if "wheels" in raw:
         wheels_raw = raw["wheels"]
         if not isinstance(wheels_raw, list) or len(wheels_raw) != len(poses):
-            raise TrackerError(f"tracker frame wheels is {wheels_raw!r}, expected one per robot")
+            raise TrackerError(
+                f"tracker frame wheels is {_brief.repr(wheels_raw)}, expected one per robot"
+            )
         wheels = []
         for index, pair in enumerate(wheels_raw):
             if not isinstance(pair, list) or len(pair) != 2:
-                raise TrackerError(f"tracker frame wheels[{index}] is {pair!r}, expected 2 speeds")
+                raise TrackerError(
+                    f"tracker frame wheels[{index}] is {_brief.repr(pair)}, expected 2 speeds"
+                )
             left, right = (_number(c, f"wheels[{index}]") for c in pair)
             wheels.append((left, right))
     return Frame(t, seq, tuple(poses), None if wheels is None else tuple(wheels), raw)
@@ -83,8 +107,9 @@ class Tracker(Closing):
     """Background reader of a tracker feed on ``host``:``port``.
 
     A daemon thread reads frames as they come; :meth:`newest` returns the latest with the host's
-    ``time.monotonic()`` at its arrival. If the feed fails (connection lost, malformed frame),
-    the thread stops and every later call raises that :class:`TrackerError`. ``history`` > 0
+    ``time.monotonic()`` at its arrival. If the feed fails (connection lost, malformed frame, or
+    any other error in the reader), the thread stops and every later call raises that failure as
+    a :class:`TrackerError`; the last good frame is never served after it. ``history`` > 0
     keeps that many recent frames for :meth:`frames`. Use as a context manager, or call
     :meth:`close`.
     """
@@ -157,12 +182,15 @@ class Tracker(Closing):
                     raise TrackerError(f"tracker line longer than {_MAX_LINE_BYTES} bytes")
         except TrackerError as exc:
             self._fail(exc)
-        except OSError as exc:
+        except BaseException as exc:  # any end of the reader is the feed's failure, never silent
             error = TrackerError(
-                f"tracker feed at {self.address[0]}:{self.address[1]} failed: {exc}"
+                f"tracker feed at {self.address[0]}:{self.address[1]} failed: "
+                f"{type(exc).__name__}: {exc}"
             )
             error.__cause__ = exc
             self._fail(error)
+            if not isinstance(exc, Exception):
+                raise  # SystemExit and the like, once recorded, end the thread as they would
 
     def _fail(self, error: TrackerError) -> None:
         with self._cond:
