@@ -186,3 +186,28 @@ def test_short_status_means_an_unsupported_iface() -> None:
             b'{"status":[1],"body":[{"batt_volt":4.1},{}]}',
             [read_entry("batt_volt"), wheels_entry(1, 1)],
         )
+
+
+# Replies that once raised RecursionError or OverflowError, which are not driver errors.
+DEEP_OR_HUGE = {
+    "body nested 990 deep": b'{"status":[1],"body":[' + b"[" * 990 + b"]" * 990 + b"]}",
+    "body nested 2000 deep": b'{"status":[1],"body":[' + b"[" * 2000 + b"]" * 2000 + b"]}",
+    "status nested 600 deep": b'{"status":' + b"[" * 600 + b"]" * 600 + b',"body":[{}]}',
+    "battery a 310-digit integer": b'{"status":[1],"body":[{"batt_volt":' + b"4" * 310 + b"}]}",
+    "battery a 4000-digit integer": b'{"status":[1],"body":[{"batt_volt":' + b"4" * 4000 + b"}]}",
+    "status a 400-digit integer": b'{"status":[' + b"1" * 400 + b'],"body":[{"batt_volt":4.1}]}',
+}
+
+
+@pytest.mark.parametrize("reply", list(DEEP_OR_HUGE.values()), ids=list(DEEP_OR_HUGE))
+def test_deep_nesting_and_huge_integers_are_protocol_errors(reply: bytes) -> None:
+    framer = Framer()
+    assert framer.feed(reply) == [reply]  # each fits the framer, so it reaches decode_reply
+    with pytest.raises(ProtocolError, match=r"not ASCII JSON \((nested deeper|integer)"):
+        decode_reply(reply, BATTERY)
+
+
+def test_nesting_within_the_limit_still_decodes_to_a_clear_error() -> None:
+    reply = b'{"status":[1],"body":[{"batt_volt":' + b"[" * 10 + b"]" * 10 + b"}]}"
+    with pytest.raises(ProtocolError, match=r"batt_volt is \[\[\[\[\[\[.*expected a number"):
+        decode_reply(reply, BATTERY)

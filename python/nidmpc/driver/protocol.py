@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from nidmpc.driver.errors import ProtocolError, UnsupportedIface
+from nidmpc.driver.wirejson import loads
 
 __all__ = [
     "COUNTS_PER_REVOLUTION",
@@ -62,6 +63,10 @@ WRITE_IFACES: Mapping[str, tuple[str, ...]] = {
 
 #: nidmpc's extensions; a real, unextended board does not recognise them.
 EXTENSION_IFACES = frozenset({"wheels", "encoders"})
+
+#: Deepest nesting of objects and arrays accepted in a reply; the board's parser stops at 16
+#: (docs/protocol.md section 2) and a valid reply nests 4 deep.
+MAX_REPLY_DEPTH = 16
 
 _LBRACE = 0x7B
 _RBRACE = 0x7D
@@ -276,11 +281,13 @@ def decode_reply(message: bytes, entries: Sequence[Entry]) -> list[object]:
 
     Reads give their value (float, bool, or an (left, right) tuple of counts), writes give None.
     Raises :class:`UnsupportedIface` when the board did not recognise an iface (short status)
-    and :class:`ProtocolError` for anything else that is malformed or does not match.
+    and :class:`ProtocolError` for anything else that is malformed or does not match, and
+    nothing else: the decoding is bounded (at most :data:`MAX_REPLY_DEPTH` levels, integers of
+    at most 19 digits) and of a key given twice the first counts, as on the board.
     """
     try:
-        reply = json.loads(message.decode("ascii"))
-    except (UnicodeDecodeError, ValueError) as exc:
+        reply = loads(message, encoding="ascii", max_depth=MAX_REPLY_DEPTH)
+    except ValueError as exc:
         raise ProtocolError(f"reply is not ASCII JSON ({exc}): {message[:120]!r}") from None
     if not isinstance(reply, dict):
         raise ProtocolError(f"reply is not a JSON object: {message[:120]!r}")
