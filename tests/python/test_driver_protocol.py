@@ -211,3 +211,65 @@ def test_nesting_within_the_limit_still_decodes_to_a_clear_error() -> None:
     reply = b'{"status":[1],"body":[{"batt_volt":' + b"[" * 10 + b"]" * 10 + b"}]}"
     with pytest.raises(ProtocolError, match=r"batt_volt is \[\[\[\[\[\[.*expected a number"):
         decode_reply(reply, BATTERY)
+
+
+ENCODERS = [read_entry("encoders")]
+
+
+@pytest.mark.parametrize(
+    ("reply", "entries", "message"),
+    [
+        (b'{"status":[1],"body":[{"batt_volt":-5.0}]}', BATTERY, r"-5\.0, outside the plausible 0"),
+        (b'{"status":[1],"body":[{"batt_volt":1e308}]}', BATTERY, r"outside the plausible 0\.\.10"),
+        (b'{"status":[1],"body":[{"batt_volt":10.5}]}', BATTERY, r"outside the plausible 0\.\.10"),
+        (
+            b'{"status":[1],"body":[{"bus_volt":-1.0}]}',
+            [read_entry("bus_volt")],
+            r"outside the plausible 0\.\.10000",
+        ),
+        (
+            b'{"status":[1],"body":[{"encoders":[9223372036854775808,0]}]}',
+            ENCODERS,
+            r"expected two integer counts \(signed 64-bit\)",
+        ),
+        (
+            b'{"status":[1],"body":[{"encoders":[0,' + b"9" * 19 + b"]}]}",
+            ENCODERS,
+            r"expected two integer counts \(signed 64-bit\)",
+        ),
+        (
+            b'{"status":[1.0],"body":[{"batt_volt":4.1}]}',
+            BATTERY,
+            r"1\.0, expected 1 \(an integer\)",
+        ),
+        (
+            b'{"status":[1e0],"body":[{"batt_volt":4.1}]}',
+            BATTERY,
+            r"1\.0, expected 1 \(an integer\)",
+        ),
+    ],
+)
+def test_implausible_values_and_inexact_status_are_protocol_errors(
+    reply: bytes, entries: list[Entry], message: str
+) -> None:
+    with pytest.raises(ProtocolError, match=message):
+        decode_reply(reply, entries)
+
+
+def test_plausible_extremes_are_accepted() -> None:
+    assert decode_reply(b'{"status":[1],"body":[{"batt_volt":0}]}', BATTERY) == [0.0]
+    assert decode_reply(b'{"status":[1],"body":[{"batt_volt":10.0}]}', BATTERY) == [10.0]
+    low, high = -(2**63), 2**63 - 1
+    reply = f'{{"status":[1],"body":[{{"encoders":[{low},{high}]}}]}}'.encode()
+    assert decode_reply(reply, ENCODERS) == [(low, high)]
+
+
+def test_of_a_key_given_twice_the_first_counts_as_on_the_board() -> None:
+    # docs/protocol.md section 3: the board takes the first occurrence; so does the driver.
+    ok_then_short = b'{"status":[1],"body":[{"batt_volt":4.1}],"status":[]}'
+    assert decode_reply(ok_then_short, BATTERY) == [4.1]
+    short_then_ok = b'{"status":[],"body":[{"batt_volt":4.1}],"status":[1]}'
+    with pytest.raises(UnsupportedIface):
+        decode_reply(short_then_ok, BATTERY)
+    twice_in_body = b'{"status":[1],"body":[{"batt_volt":4.1,"batt_volt":-1}]}'
+    assert decode_reply(twice_in_body, BATTERY) == [4.1]

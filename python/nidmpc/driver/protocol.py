@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import operator
+import reprlib
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -64,9 +65,25 @@ WRITE_IFACES: Mapping[str, tuple[str, ...]] = {
 #: nidmpc's extensions; a real, unextended board does not recognise them.
 EXTENSION_IFACES = frozenset({"wheels", "encoders"})
 
+#: Plausible range of each numeric read (docs/protocol.md section 11): a value outside it is a
+#: corrupted reply, not a measurement. Battery in V, bus voltage in mV, current in mA, power in mW.
+PLAUSIBLE_RANGES: Mapping[str, tuple[float, float]] = {
+    "batt_volt": (0.0, 10.0),
+    "bus_volt": (0.0, 10_000.0),
+    "bus_current": (-10_000.0, 10_000.0),
+    "power": (-100_000.0, 100_000.0),
+}
+
+#: Encoder counts are the board's signed 64-bit integers.
+COUNTS_RANGE = (-(2**63), 2**63 - 1)
+
 #: Deepest nesting of objects and arrays accepted in a reply; the board's parser stops at 16
 #: (docs/protocol.md section 2) and a valid reply nests 4 deep.
 MAX_REPLY_DEPTH = 16
+
+_brief = reprlib.Repr()
+_brief.maxstring = _brief.maxother = 60
+_brief.maxlist = 6
 
 _LBRACE = 0x7B
 _RBRACE = 0x7D
@@ -257,22 +274,31 @@ def _check_value(index: int, iface: str, value: object) -> object:
     kind = READ_IFACES.get(iface)
     if kind is None:
         return value
+    shown = _brief.repr(value)
     if kind == "number":
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ProtocolError(f"body[{index}] {iface} is {value!r}, expected a number")
-        if not math.isfinite(value):
-            raise ProtocolError(f"body[{index}] {iface} is {value!r}, expected a finite number")
-        return float(value)
+            raise ProtocolError(f"body[{index}] {iface} is {shown}, expected a number")
+        number = float(value)
+        if not math.isfinite(number):
+            raise ProtocolError(f"body[{index}] {iface} is {shown}, expected a finite number")
+        low, high = PLAUSIBLE_RANGES.get(iface, (-math.inf, math.inf))
+        if not low <= number <= high:
+            raise ProtocolError(
+                f"body[{index}] {iface} is {shown}, outside the plausible {low:g}..{high:g}"
+            )
+        return number
     if kind == "bool":
         if not isinstance(value, bool):
-            raise ProtocolError(f"body[{index}] {iface} is {value!r}, expected true or false")
+            raise ProtocolError(f"body[{index}] {iface} is {shown}, expected true or false")
         return value
     if (
         not isinstance(value, list)
         or len(value) != 2
-        or not all(isinstance(c, int) and not isinstance(c, bool) for c in value)
+        or not all(type(c) is int and COUNTS_RANGE[0] <= c <= COUNTS_RANGE[1] for c in value)
     ):
-        raise ProtocolError(f"body[{index}] {iface} is {value!r}, expected two integer counts")
+        raise ProtocolError(
+            f"body[{index}] {iface} is {shown}, expected two integer counts (signed 64-bit)"
+        )
     return (value[0], value[1])
 
 
@@ -281,9 +307,9 @@ def decode_reply(message: bytes, entries: Sequence[Entry]) -> list[object]:
 
     Reads give their value (float, bool, or an (left, right) tuple of counts), writes give None.
     Raises :class:`UnsupportedIface` when the board did not recognise an iface (short status)
-    and :class:`ProtocolError` for anything else that is malformed or does not match, and
-    nothing else: the decoding is bounded (at most :data:`MAX_REPLY_DEPTH` levels, integers of
-    at most 19 digits) and of a key given twice the first counts, as on the board.
+    and :class:`ProtocolError` for anything else that is malformed, implausible or does not
+    match, and nothing else: the decoding is bounded (at most :data:`MAX_REPLY_DEPTH` levels,
+    integers of at most 19 digits) and of a key given twice the first counts, as on the board.
     """
     try:
         reply = loads(message, encoding="ascii", max_depth=MAX_REPLY_DEPTH)
@@ -298,9 +324,9 @@ def decode_reply(message: bytes, entries: Sequence[Entry]) -> list[object]:
         raise ProtocolError(f"reply keys are {sorted(keys)}: missing {missing}, unexpected {extra}")
     status, body = reply["status"], reply["body"]
     if not isinstance(status, list):
-        raise ProtocolError(f"reply status is {status!r}, expected an array")
+        raise ProtocolError(f"reply status is {_brief.repr(status)}, expected an array")
     if not isinstance(body, list):
-        raise ProtocolError(f"reply body is {body!r}, expected an array")
+        raise ProtocolError(f"reply body is {_brief.repr(body)}, expected an array")
     count = len(entries)
     ifaces = [e.iface for e in entries]
     if count and not status and not body:
@@ -311,8 +337,8 @@ def decode_reply(message: bytes, entries: Sequence[Entry]) -> list[object]:
     if len(body) != count:
         raise ProtocolError(f"reply body has {len(body)} entries for {count} requested {ifaces}")
     for index, item in enumerate(status):
-        if isinstance(item, bool) or item != 1:
-            raise ProtocolError(f"status[{index}] is {item!r}, expected 1")
+        if type(item) is not int or item != 1:
+            raise ProtocolError(f"status[{index}] is {_brief.repr(item)}, expected 1 (an integer)")
     if len(status) < count:
         unrecognised = [
             e.iface for e, b in zip(entries, body) if e.iface in EXTENSION_IFACES and b == {}
@@ -329,11 +355,11 @@ def decode_reply(message: bytes, entries: Sequence[Entry]) -> list[object]:
     values: list[object] = []
     for index, (entry, item) in enumerate(zip(entries, body)):
         if not isinstance(item, dict):
-            raise ProtocolError(f"body[{index}] is {item!r}, expected an object")
+            raise ProtocolError(f"body[{index}] is {_brief.repr(item)}, expected an object")
         if entry.method == "write":
             if item:
                 raise ProtocolError(
-                    f"body[{index}] for write {entry.iface} is {item!r}, expected {{}}"
+                    f"body[{index}] for write {entry.iface} is {_brief.repr(item)}, expected {{}}"
                 )
             values.append(None)
             continue
