@@ -9,10 +9,13 @@ CTEST_BUILD := build/ctest
 SOURCES := $(shell find cpp firmware_sim python cmake -type f -not -name '*.so' \
              -not -path '*/__pycache__/*' 2>/dev/null) CMakeLists.txt pyproject.toml
 OUT ?= out
+FUZZ_BUILD := build/fuzz
+FUZZER := $(FUZZ_BUILD)/parser_fuzzer
+FUZZ_SECONDS ?= 60
 # The venv's cmake, ninja and tools first: a bare machine has no system ninja.
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test test-cpp test-python lint bench setup clean stubs
+.PHONY: demo test test-cpp test-python test-fuzz fuzz fuzz-corpus lint bench setup clean stubs
 
 # The paper's ellipse through the whole stack (emulated boards on ptys, JSON protocol, tracker),
 # static l* against PMPC, then the paper's Sec. V experiment in-process.
@@ -21,7 +24,7 @@ demo: $(STAMPS)/install
 	  --output $(OUT)/run
 	$(VENV)/bin/nidmpc paper --output $(OUT)/paper
 
-test: lint test-cpp test-python
+test: lint test-cpp test-python test-fuzz
 
 setup: $(STAMPS)/install $(STAMPS)/ctest-build
 
@@ -52,6 +55,39 @@ test-cpp: $(STAMPS)/ctest-build
 
 test-python: $(STAMPS)/install
 	NIDMPC_REQUIRE_EMULATOR=1 MPLBACKEND=Agg $(PY) -m pytest -q
+
+# The emulator's parser under libFuzzer with ASan and UBSan (Debian's clang 14), built in
+# $(FUZZ_BUILD); `make fuzz FUZZ_SECONDS=N` runs it N seconds from the committed seeds (new inputs
+# go to $(FUZZ_BUILD)/corpus) and fails on any crash, sanitizer report, leak or timeout, keeping
+# the input in $(FUZZ_BUILD)/artifacts. `make test` runs it for 60 s.
+$(STAMPS)/fuzz-system: scripts/setup-system.sh
+	@mkdir -p $(STAMPS)
+	scripts/setup-system.sh --fuzz
+	@touch $@
+
+# Every firmware source (the board logic, no OS calls) is instrumented; libFuzzer's main links in.
+FUZZ_SOURCES := firmware_sim/fuzz/parser_fuzzer.cpp $(wildcard firmware_sim/src/*.cpp)
+FUZZ_OBJECTS := $(patsubst %.cpp,$(FUZZ_BUILD)/%.o,$(FUZZ_SOURCES))
+FUZZ_SANITIZE := -fsanitize=address,undefined -fno-sanitize-recover=undefined
+$(FUZZ_BUILD)/%.o: %.cpp $(STAMPS)/fuzz-system $(wildcard firmware_sim/include/gritsbot_sim/*.hpp)
+	@mkdir -p $(dir $@)
+	clang++-14 -std=c++17 -O1 -g -fno-omit-frame-pointer $(FUZZ_SANITIZE) \
+	  -fsanitize=fuzzer-no-link -Ifirmware_sim/include -c $< -o $@
+
+$(FUZZER): $(FUZZ_OBJECTS)
+	clang++-14 $(FUZZ_SANITIZE) -fsanitize=fuzzer $^ -o $@
+
+fuzz: $(FUZZER)
+	@mkdir -p $(FUZZ_BUILD)/corpus $(FUZZ_BUILD)/artifacts
+	$(FUZZER) -max_total_time=$(FUZZ_SECONDS) -timeout=30 -rss_limit_mb=2048 -max_len=8192 \
+	  -dict=firmware_sim/fuzz/parser.dict -artifact_prefix=$(FUZZ_BUILD)/artifacts/ \
+	  -print_final_stats=1 $(FUZZ_BUILD)/corpus firmware_sim/fuzz/corpus
+
+test-fuzz: fuzz
+
+# Regenerates the committed seed corpus from the protocol's byte vectors.
+fuzz-corpus:
+	$(PYTHON) firmware_sim/fuzz/make_corpus.py tests/data/protocol_vectors.json firmware_sim/fuzz/corpus
 
 lint: $(STAMPS)/install
 	$(VENV)/bin/ruff check python tests/python bench

@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages nidmpc builds against, only those that are missing.
+# With --fuzz, also Debian's clang 14 and its sanitizer and libFuzzer runtimes (the fuzz step).
 set -euo pipefail
 
 packages=(build-essential make git libeigen3-dev libsundials-dev libgtest-dev libgmock-dev
           libbenchmark-dev)
+if [ "${1:-}" = "--fuzz" ]; then packages+=(clang-14 libclang-rt-14-dev); fi
 # A bare Debian python3 lacks venv and the headers that the bindings compile against.
 if ! python3 -c 'import ensurepip, venv' >/dev/null 2>&1; then packages+=(python3-venv); fi
 if ! python3 -c 'import os, sysconfig; raise SystemExit(not os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")))' >/dev/null 2>&1; then

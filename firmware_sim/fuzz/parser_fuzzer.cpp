@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: MIT
 // libFuzzer entry: arbitrary bytes, in arbitrary chunks, into a Board (framer, parser, handlers).
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <cstdlib>
@@ -17,7 +18,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   double t = 0.0;
   std::string reply;
   while (pos < size) {
-    const std::size_t chunk = 1 + (data[pos] % 64);
+    // The first byte of a chunk sets its length, cut at the end of the input; the chunk's last
+    // byte, always inside the input, sets how far the clock moves after it.
+    const std::size_t chunk = std::min<std::size_t>(1 + (data[pos] % 64), size - pos);
     board.receive(bytes.substr(pos, chunk));
     pos += chunk;
     t += 0.003 * static_cast<double>(data[pos - 1] % 8);
