@@ -54,9 +54,9 @@ void TrackerServer::accept_clients() {
   while (true) {
     const int fd = ::accept4(listen_fd_, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
     if (fd < 0) return;
-    if (clients_.size() >= kMaxClients) {
-      ::close(fd);
-      continue;
+    if (clients_.size() >= kMaxClients) {  // the longest-connected client makes room
+      ::close(clients_.front().fd);
+      clients_.erase(clients_.begin());
     }
     clients_.push_back({fd, {}});
   }
@@ -71,7 +71,6 @@ void TrackerServer::flush(Client& c) {
 }
 
 void TrackerServer::handle_poll(const std::vector<pollfd>& fds, std::size_t first) {
-  if (fds[first].revents & POLLIN) accept_clients();
   std::vector<bool> drop(clients_.size(), false);
   for (std::size_t i = 0; i < polled_clients_ && i < clients_.size(); ++i) {
     const short ev = fds[first + 1 + i].revents;
@@ -97,6 +96,8 @@ void TrackerServer::handle_poll(const std::vector<pollfd>& fds, std::size_t firs
   }
   clients_ = std::move(kept);
   polled_clients_ = 0;
+  // After the polled clients, whose revents are matched by index: accepting may evict one.
+  if (fds[first].revents & POLLIN) accept_clients();
 }
 
 void TrackerServer::broadcast(const std::string& line) {

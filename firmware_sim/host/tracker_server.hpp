@@ -10,7 +10,9 @@
 namespace gritsbot_sim {
 
 /// TCP server on 127.0.0.1 that sends newline-delimited frames to every client. Bytes from
-/// clients are discarded; a client more than kMaxPending bytes behind is dropped.
+/// clients are discarded; a client more than kMaxPending bytes behind is dropped. At most
+/// kMaxClients are served: a new client beyond that closes the longest-connected one, so a
+/// connection is never refused and forgotten or idle connections cannot lock a new client out.
 class TrackerServer {
  public:
   static constexpr std::size_t kMaxPending = 256 * 1024;

@@ -11,6 +11,7 @@ from collections.abc import Iterator
 import pytest
 
 import nidmpc.driver.tracker as tracker_module
+from conftest import EmulatorFactory
 from nidmpc.driver import LinkTimeout, Tracker, TrackerError
 from nidmpc.driver.tracker import Frame
 
@@ -137,3 +138,25 @@ def test_any_error_in_the_reader_thread_is_recorded_as_the_feeds_failure(
             tracker.wait_for_frame(5.0, min_t=0.2)
         with pytest.raises(TrackerError, match="MemoryError"):
             tracker.newest()
+
+
+@pytest.mark.timeout(60)
+def test_idle_connections_cannot_lock_a_client_out_of_the_emulators_feed(
+    emulator: EmulatorFactory,
+) -> None:
+    emu = emulator(robots=1)
+    idle: list[socket.socket] = []
+    try:
+        for _ in range(64):  # the emulator's client limit, filled by connections that never read
+            idle.append(socket.create_connection(emu.tracker_address, timeout=10.0))
+        with emu.tracker() as tracker:
+            frame, _ = tracker.wait_for_frame(5.0)
+            later, _ = tracker.wait_for_frame(5.0, min_t=frame.t + 0.1)
+            assert later.seq > frame.seq
+        # The longest-connected idle client made room: its connection ends after what it was sent.
+        oldest = idle[0]
+        while oldest.recv(65536):
+            pass
+    finally:
+        for conn in idle:
+            conn.close()
