@@ -68,3 +68,24 @@ def emulator(gritsbot_sim: str) -> Iterator[EmulatorFactory]:
     bad = [(command, code) for command, code in codes if code != 0]
     if bad:
         pytest.fail(f"gritsbot-sim did not exit 0 on SIGTERM: {bad}")
+
+
+def _hypothesis_profile() -> None:
+    """The property tests' one profile: the same examples on every run, a few hundred of them, and
+    a per-example deadline that is the bounded time per call those tests assert."""
+    from datetime import timedelta
+
+    from hypothesis import HealthCheck, settings
+
+    settings.register_profile(
+        "nidmpc",
+        derandomize=True,
+        database=None,
+        max_examples=300,
+        deadline=timedelta(seconds=1),
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+    )
+    settings.load_profile("nidmpc")
+
+
+_hypothesis_profile()

@@ -4,12 +4,17 @@ from __future__ import annotations
 
 import json
 import math
+import time
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from nidmpc.driver.errors import ProtocolError, UnsupportedIface
 from nidmpc.driver.protocol import (
     MAX_MESSAGE_BYTES,
+    PLAUSIBLE_RANGES,
+    READ_IFACES,
     Entry,
     Framer,
     decode_reply,
@@ -273,3 +278,83 @@ def test_of_a_key_given_twice_the_first_counts_as_on_the_board() -> None:
         decode_reply(short_then_ok, BATTERY)
     twice_in_body = b'{"status":[1],"body":[{"batt_volt":4.1,"batt_volt":-1}]}'
     assert decode_reply(twice_in_body, BATTERY) == [4.1]
+
+
+SCALARS = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(min_value=-(10**400), max_value=10**400),
+    st.floats(),
+    st.text(max_size=4),
+)
+IFACE_KEYS = st.sampled_from([*READ_IFACES, "motor", "x"])
+VALUES = st.recursive(
+    SCALARS,
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(IFACE_KEYS, inner, max_size=3),
+    max_leaves=6,
+)
+REPLIES = st.fixed_dictionaries(
+    {
+        "status": st.lists(st.one_of(st.just(1), SCALARS), max_size=3),
+        "body": st.lists(st.dictionaries(IFACE_KEYS, VALUES, max_size=2), max_size=3),
+    },
+    optional={"x": VALUES},
+)
+REQUESTS = st.lists(
+    st.one_of(st.sampled_from(list(READ_IFACES)).map(read_entry), st.just(motor_entry(0.1, 0.0))),
+    min_size=1,
+    max_size=4,
+)
+# Byte strings that broke or stress a JSON decoder: deep nesting (3500: hypothesis raises the
+# recursion limit while it runs a test), huge integers and exponents, lone quotes and escapes,
+# non-ASCII and NUL bytes, stray structure.
+HAZARDS = st.sampled_from(
+    [
+        *(b"[" * 3500, b'{"a":' * 40, b"4" * 400, b"-" + b"1" * 310, b"1e999", b"-1e-999", b"NaN"),
+        *(b'"', b"\\", b"\\u", b"\xff\xfe", b"\x00", b"{", b"}", b"]", b",", b":", b"[[[[", b"1.0"),
+    ]
+)
+
+
+def value_starts(data: bytes) -> list[int]:
+    """Positions where a JSON value may start (after ``:``, ``,`` or ``[``), where a hazard
+    reaches the decoder instead of failing the syntax one byte earlier."""
+    return [0] + [i + 1 for i, byte in enumerate(data) if byte in b":,["]
+
+
+@st.composite
+def byte_streams(draw: st.DrawFn) -> tuple[bytes, list[int]]:
+    """A reply with up to two hazards inserted, or random bytes; and where to split it."""
+    if draw(st.booleans()):
+        data = json.dumps(draw(REPLIES), separators=(",", ":")).encode()
+        for _ in range(draw(st.integers(0, 2))):
+            at = draw(st.one_of(st.integers(0, len(data)), st.sampled_from(value_starts(data))))
+            data = data[:at] + draw(HAZARDS) + data[at:]
+    else:
+        data = draw(st.binary(max_size=512))
+    cuts = sorted(draw(st.lists(st.integers(0, len(data)), max_size=4)))
+    return data, cuts
+
+
+@given(byte_streams(), REQUESTS)
+def test_any_reply_bytes_give_values_or_a_protocol_error_in_bounded_time(
+    stream: tuple[bytes, list[int]], entries: list[Entry]
+) -> None:
+    data, cuts = stream
+    start = time.perf_counter()
+    framer = Framer()
+    messages: list[bytes] = []
+    for lo, hi in zip([0, *cuts], [*cuts, len(data)]):
+        messages += framer.feed(data[lo:hi])
+        assert framer.pending <= framer.max_bytes
+    for message in messages:
+        try:
+            values = decode_reply(message, entries)
+        except ProtocolError:  # UnsupportedIface is one
+            continue
+        assert len(values) == len(entries)
+        for entry, value in zip(entries, values):
+            if isinstance(value, float):
+                low, high = PLAUSIBLE_RANGES[entry.iface]
+                assert low <= value <= high
+    assert time.perf_counter() - start < 0.5

@@ -3,17 +3,20 @@
 from __future__ import annotations
 
 import json
+import math
 import socket
 import threading
 import time
 from collections.abc import Iterator
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import nidmpc.driver.tracker as tracker_module
 from conftest import EmulatorFactory
 from nidmpc.driver import LinkTimeout, Tracker, TrackerError
-from nidmpc.driver.tracker import Frame
+from nidmpc.driver.tracker import Frame, parse_frame
 
 
 class FeedServer:
@@ -160,3 +163,66 @@ def test_idle_connections_cannot_lock_a_client_out_of_the_emulators_feed(
     finally:
         for conn in idle:
             conn.close()
+
+
+SCALARS = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(min_value=-(10**400), max_value=10**400),
+    st.floats(),
+    st.text(max_size=4),
+)
+VALUES = st.recursive(
+    SCALARS,
+    lambda inner: (
+        st.lists(inner, max_size=3)
+        | st.dictionaries(st.sampled_from(["t", "seq", "poses", "wheels", "x"]), inner, max_size=4)
+    ),
+    max_leaves=6,
+)
+FRAMES = st.fixed_dictionaries(
+    {
+        "t": st.one_of(st.floats(0, 1e3), VALUES),
+        "seq": st.one_of(st.integers(0, 10**6), VALUES),
+        "poses": st.lists(st.lists(st.one_of(st.floats(-2, 2), SCALARS), max_size=4), max_size=3),
+    },
+    optional={"wheels": VALUES, "sample_t": VALUES},
+)
+# Byte strings that broke or stress a JSON decoder: deep nesting (3500: hypothesis raises the
+# recursion limit while it runs a test), huge integers and exponents, lone quotes and escapes,
+# non-ASCII and NUL bytes, stray structure.
+HAZARDS = st.sampled_from(
+    [
+        *(b"[" * 3500, b'{"a":' * 40, b"9" * 400, b"-" + b"1" * 310, b"1e999", b"-1e-999", b"NaN"),
+        *(b'"', b"\\", b"\\u", b"\xff\xfe", b"\x00", b"}", b"]", b",", b":", b"[[[[", b"0.1"),
+    ]
+)
+
+
+def value_starts(data: bytes) -> list[int]:
+    """Positions where a JSON value may start (after ``:``, ``,`` or ``[``), where a hazard
+    reaches the decoder instead of failing the syntax one byte earlier."""
+    return [0] + [i + 1 for i, byte in enumerate(data) if byte in b":,["]
+
+
+@st.composite
+def mutated(draw: st.DrawFn, documents: st.SearchStrategy[object]) -> bytes:
+    """A JSON document with up to two hazards inserted at drawn positions."""
+    data = json.dumps(draw(documents)).encode()
+    for _ in range(draw(st.integers(0, 2))):
+        at = draw(st.one_of(st.integers(0, len(data)), st.sampled_from(value_starts(data))))
+        data = data[:at] + draw(HAZARDS) + data[at:]
+    return data
+
+
+@given(st.one_of(mutated(FRAMES), st.binary(max_size=512)))
+def test_any_line_gives_a_valid_frame_or_a_tracker_error_in_bounded_time(line: bytes) -> None:
+    start = time.perf_counter()
+    try:
+        frame = parse_frame(line)
+    except TrackerError:
+        pass
+    else:
+        assert isinstance(frame.seq, int) and math.isfinite(frame.t)
+        assert all(len(pose) == 3 and all(map(math.isfinite, pose)) for pose in frame.poses)
+    assert time.perf_counter() - start < 0.5
