@@ -123,3 +123,22 @@ def test_bad_options_exit_2_with_a_message(
     assert "beta" in capsys.readouterr().err
     assert main(["run", "--simulate", "0", "--output", str(tmp_path)]) == 2
     assert "1..64" in capsys.readouterr().err
+
+
+@pytest.mark.timeout(180)
+def test_run_exit_status_tells_a_degraded_run_from_a_clean_one(
+    gritsbot_sim: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """0 only for a clean run; 3 when a robot's link failed (its board stopped answering at
+    t = 2 s, so its stop is not confirmed either), naming that robot and not the other."""
+    base = ["run", "--emulate", "2", "--time-scale", "4", "--duration", "5", "--no-figures"]
+    base += ["--quiet", "--board-timeout", "1.0"]
+    assert main([*base, "--output", str(tmp_path / "clean")]) == 0
+    assert "degraded" not in capsys.readouterr().err
+    dead = ["--emulator-args", "--stop-answering-after 1:2", "--output", str(tmp_path / "dead")]
+    assert main([*base, *dead]) == 3
+    err = capsys.readouterr().err
+    assert "nidmpc run: degraded: robot 1: " in err and "stop not confirmed" in err
+    assert "degraded: robot 0" not in err
+    summary = json.loads((tmp_path / "dead" / "summary.json").read_text(encoding="utf-8"))
+    assert summary["end"] == "completed" and summary["per_robot"][0]["link_errors"] == 0

@@ -297,9 +297,31 @@ def _report(log_folder: Path, out: Path, figures: bool, extra: dict[str, Any] | 
     print(f"output: {out.resolve()}")
 
 
+#: Exit status of a run that completed but degraded: a robot's stop was not confirmed or its
+#: link failed (a timeout, a closed link or a bad reply) at some tick.
+EXIT_DEGRADED = 3
+
+
+def degradations(result: LoopResult) -> list[str]:
+    """What degraded a run, one line per robot affected (empty for a clean run)."""
+    found: list[str] = []
+    per_robot = result.summary.get("per_robot", [])
+    for index, robot in enumerate(per_robot):
+        errors = int(robot.get("link_errors", 0))
+        stop = result.stops[index] if index < len(result.stops) else ""
+        if errors or stop:
+            what = [f"{errors} ticks with a link error"] if errors else []
+            what += [f"stop not confirmed ({stop})"] if stop else []
+            found.append(f"robot {index}: " + ", ".join(what))
+    return found
+
+
 def _exit_code(result: LoopResult) -> int:
     if result.end == "completed":
-        return 0
+        degraded = degradations(result)
+        for line in degraded:
+            print(f"nidmpc run: degraded: {line}", file=sys.stderr)
+        return EXIT_DEGRADED if degraded else 0
     if result.end == "SIGINT":
         return 130
     if result.end == "SIGTERM":
@@ -390,8 +412,8 @@ def _run_simulated(args: argparse.Namespace, folder: Path) -> LoopResult:
 
 
 def run_main(args: argparse.Namespace) -> int:
-    """Run ``nidmpc run``; returns the exit status (0 completed, 130/143 after SIGINT/SIGTERM,
-    1 on a link or solver error, 2 on a bad option)."""
+    """Run ``nidmpc run``; returns the exit status (0 completed cleanly, 3 completed but degraded,
+    130/143 after SIGINT/SIGTERM, 1 on a link, tracker or solver error, 2 on a bad option)."""
     from nidmpc.driver import DriverError
 
     try:
