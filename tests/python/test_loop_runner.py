@@ -146,3 +146,44 @@ def test_overrun_is_counted_and_deadlines_do_not_drift(tmp_path: Path) -> None:
     assert ticks[-1] == settings.ticks - 1  # the schedule kept its end, no drift
     wall = read_log(tmp_path).per_tick("wall")
     assert wall[-1] == pytest.approx(ticks[-1] * 0.02, abs=0.015)
+
+
+class Teleported(FakePoses):
+    """Fresh poses; from call ``at`` on robot 1's x is ``x`` (a forged or corrupted frame)."""
+
+    def __init__(self, poses: np.ndarray, at: int, x: float) -> None:
+        super().__init__(poses)
+        self.at, self.x, self.calls = at, x, 0
+
+    def newest(self) -> PoseSample:
+        self.calls += 1
+        poses = self.poses.copy()
+        if self.calls > self.at:
+            poses[1, 0] = self.x
+        return PoseSample(poses, time.monotonic())
+
+
+@pytest.mark.timeout(30)
+def test_an_absurd_finite_pose_makes_that_robot_stale_not_the_run_fail(tmp_path: Path) -> None:
+    tracker = ReferenceTracker(ROBOT, [nidmpc.EllipseReference()] * 2, mode="pmpc_paper")
+    start = np.array([[0.4, 0.0, 1.5707963267948966]] * 2)
+    poses = Teleported(start, at=5, x=1e300)
+    sink = FakeSink(2)
+    warnings: list[str] = []
+    loop = ControlLoop(
+        tracker,
+        ROBOT,
+        poses,
+        sink,
+        LoopSettings(time_scale=4.0, duration=0.66, first_pose_timeout=0.5),
+        tmp_path,
+        warn=warnings.append,
+    )
+    result = loop.run()  # the PMPC solve on x = 1e300 used to raise IntegrationError here
+    assert result.end == "completed"
+    log = read_log(tmp_path)
+    stale = [log.robot(i)["stale"] for i in range(2)]
+    assert not stale[0].any()  # robot 0 runs on
+    assert stale[1][-1] == 1 and stale[1].sum() >= 1  # robot 1 stale once its pose is absurd
+    assert sink.sent[-1][1].tolist() == [True, False]  # nothing acts on it
+    assert any("robot 1: pose missing or implausible" in w for w in warnings)

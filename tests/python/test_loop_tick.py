@@ -1,4 +1,4 @@
-"""The one tick (nidmpc.loop.tick): wheel commands and saturation."""
+"""The one tick (nidmpc.loop.tick): wheel commands, saturation and the link monitor."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from nidmpc.control import (
 from nidmpc.loop import (
     wheel_commands,
 )
+from nidmpc.loop.tick import LinkMonitor
 
 ROBOT = nidmpc.RobotProfile.gritsbot()
 
@@ -28,3 +29,26 @@ def test_direction_preserving_saturation_keeps_curvature_and_nan_means_stop() ->
     assert finite.tolist() == [True, True, False] and sent[2].tolist() == [0.0, 0.0]
     _, clipped, _, _ = wheel_commands(out, ROBOT, "clipped")
     assert clipped[0].tolist() == pytest.approx([ROBOT.wheel_speed_limit] * 2)
+
+
+class _Links:
+    def last_error(self, index: int) -> str:
+        return "LinkTimeout: no reply"
+
+
+def test_state_changes_are_rate_limited_per_robot() -> None:
+    """A link that flips every tick gives one line per interval, saying what it did not show;
+    the other robot's first change is still announced at once."""
+    lines: list[str] = []
+    monitor = LinkMonitor(_Links(), 0.1, lines.append, min_interval=5.0)  # type: ignore[arg-type]
+    age = np.zeros(2)
+    for k in range(300):  # 10 s at 30 Hz: robot 0 busy every other tick
+        states = ["busy" if k % 2 else "ok", "ok" if k < 150 else "LinkTimeout"]
+        monitor.report(k / 30, states, age)
+    robot0 = [line for line in lines if "robot 0" in line]
+    robot1 = [line for line in lines if "robot 1" in line]
+    assert 2 <= len(robot0) <= 3  # not 300
+    assert "link busy (LinkTimeout: no reply)" in robot0[0]
+    assert "more changes in the last 5 s not shown" in robot0[1]
+    assert len(robot1) == 1 and robot1[0].startswith("t=5.00 s robot 1: link LinkTimeout")
+    assert monitor.link_total == 150 + 150

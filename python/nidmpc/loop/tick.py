@@ -11,6 +11,7 @@ only where poses come from and where the wheel speeds go: the caller passes the
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -26,6 +27,8 @@ from nidmpc.loop.settings import LoopSettings, Saturation
 from nidmpc.plant.base import CommandSink, PoseSample, PoseSource
 
 __all__ = [
+    "MAX_POSE_COORDINATE",
+    "MAX_POSE_HEADING",
     "LinkMonitor",
     "Observation",
     "Sent",
@@ -35,6 +38,22 @@ __all__ = [
     "tick",
     "wheel_commands",
 ]
+
+
+#: Largest plausible |x| and |y| of a tracked pose (m). A pose beyond it (a corrupted or forged
+#: frame, x = 1e300) is treated like a missing one: that robot is stale, the others run on.
+MAX_POSE_COORDINATE = 1.0e3
+#: Largest plausible |theta| of a tracked pose (rad); a tracker may unwrap the heading.
+MAX_POSE_HEADING = 1.0e3
+
+
+def plausible(poses: FloatArray) -> BoolArray:
+    """(N,) True where a pose row is finite and within :data:`MAX_POSE_COORDINATE` and
+    :data:`MAX_POSE_HEADING`."""
+    within: BoolArray = np.all(np.abs(poses[:, :2]) <= MAX_POSE_COORDINATE, axis=1) & (
+        np.abs(poses[:, 2]) <= MAX_POSE_HEADING
+    )
+    return within
 
 
 def wheel_commands(
@@ -167,18 +186,18 @@ def tick(
 def first_sample(
     source: PoseSource, count: int, timeout: float, stop: threading.Event | None = None
 ) -> PoseSample:
-    """Wait (at most ``timeout`` real seconds) for a sample with a pose of every robot;
+    """Wait (at most ``timeout`` real seconds) for a sample with a plausible pose of every robot;
     DriverError naming the robots that have none, or if ``stop`` is set first."""
     deadline = time.monotonic() + timeout
     while True:
         sample = source.newest()
-        if sample is not None and np.all(np.isfinite(sample.poses)):
+        if sample is not None and np.all(plausible(sample.poses)):
             return sample
         if time.monotonic() > deadline:
             missing = (
                 list(range(count))
                 if sample is None
-                else np.flatnonzero(~np.all(np.isfinite(sample.poses), axis=1)).tolist()
+                else np.flatnonzero(~plausible(sample.poses)).tolist()
             )
             raise DriverError(
                 f"no complete pose of all {count} robots within {timeout:g} s "
@@ -195,7 +214,8 @@ def observe(
 ) -> Observation:
     """The tick's view of a real-time plant's newest ``sample``: each pose's age (receive time to
     now, times the time scale, plus the tracker's own latency), which poses are fresh (younger
-    than ``settings.max_pose_age``), and ``last_good`` (updated in place) for the controller."""
+    than ``settings.max_pose_age``, finite and :func:`plausible`), and ``last_good`` (updated in
+    place) for the controller."""
     count = last_good.shape[0]
     if sample is None:
         poses = np.full((count, 3), np.nan)
@@ -207,42 +227,73 @@ def observe(
             count, (time.monotonic() - sample.received) * settings.time_scale + sample.age_offset
         )
         wheels = sample.wheels if sample.wheels is not None else np.full((count, 2), np.nan)
-    fresh = np.all(np.isfinite(poses), axis=1) & (age <= settings.max_pose_age)
+    fresh = plausible(poses) & (age <= settings.max_pose_age)
     last_good[fresh] = poses[fresh]
     return Observation(poses, last_good.copy(), age, fresh, wheels)
 
 
 class LinkMonitor:
-    """Reports each robot's change of state (stale pose, link problem, back to normal) once, not
-    every tick, through ``warn``, and counts stale skips and link problems."""
+    """Reports each robot's change of state (stale pose, link problem, back to normal) through
+    ``warn``, at most once per ``min_interval`` seconds (controller time) per robot, and counts
+    stale skips and link problems.
 
-    def __init__(self, sink: CommandSink, max_pose_age: float, warn: Callable[[str], None]) -> None:
+    A robot whose state flips every tick (a link that answers every other tick) so gives one line
+    per ``min_interval``, which says how many changes it did not show; the robot's current state
+    is always announced once the interval has passed.
+    """
+
+    def __init__(
+        self,
+        sink: CommandSink,
+        max_pose_age: float,
+        warn: Callable[[str], None],
+        min_interval: float = 5.0,
+    ) -> None:
         """Watch the links of ``sink``."""
         self.sink = sink
         self.max_pose_age = max_pose_age
         self.warn = warn
+        self.min_interval = min_interval
         self.stale_total = 0
         self.link_total = 0
         self._was_problem: dict[int, bool] = {}
+        self._announced: dict[int, bool] = {}
+        self._announced_at: dict[int, float] = {}
+        self._unshown: dict[int, int] = {}
+
+    def _describe(self, index: int, state: str, age: float) -> str:
+        if state != "stale":
+            detail = self.sink.last_error(index)
+            return f"link {state}" + (f" ({detail})" if detail else "")
+        if age > self.max_pose_age:
+            return f"pose stale ({age:.3f} s old > {self.max_pose_age:g} s); not acting on it"
+        return "pose missing or implausible; not acting on it"
 
     def report(self, t: float, states: list[str], age: FloatArray) -> None:
         """Look at one tick's link ``states`` at time ``t`` (s) with the poses' ``age``."""
         for index, state in enumerate(states):
             # A late acknowledgement ("pending") is counted in the log, not announced.
             problem = state not in ("ok", "pending")
-            was = self._was_problem.get(index, False)
-            if problem and not was:
-                detail = self.sink.last_error(index) if state != "stale" else ""
-                what = (
-                    f"pose stale ({age[index]:.3f} s old > {self.max_pose_age:g} s); "
-                    "not acting on it"
-                    if state == "stale"
-                    else f"link {state}" + (f" ({detail})" if detail else "")
-                )
-                self.warn(f"t={t:.2f} s robot {index}: {what}; the others keep running")
-            elif not problem and was:
-                self.warn(f"t={t:.2f} s robot {index}: back to normal")
+            if problem != self._was_problem.get(index, False):
+                self._unshown[index] = self._unshown.get(index, 0) + 1
             self._was_problem[index] = problem
+            announced = self._announced.get(index, False)
+            last = self._announced_at.get(index, -math.inf)
+            if problem != announced and t - last >= self.min_interval:
+                what = self._describe(index, state, float(age[index])) if problem else ""
+                unshown = self._unshown.get(index, 0) - 1
+                note = (
+                    f" ({unshown} more changes in the last {self.min_interval:g} s not shown)"
+                    if unshown > 0
+                    else ""
+                )
+                if problem:
+                    self.warn(f"t={t:.2f} s robot {index}: {what}; the others keep running{note}")
+                else:
+                    self.warn(f"t={t:.2f} s robot {index}: back to normal{note}")
+                self._announced[index] = problem
+                self._announced_at[index] = t
+                self._unshown[index] = 0
             if state == "stale":
                 self.stale_total += 1
             elif problem:
