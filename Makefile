@@ -21,8 +21,8 @@ export PATH := $(abspath $(VENV))/bin:$(PATH)
 # static l* against PMPC, then the paper's Sec. V experiment in-process.
 demo: $(STAMPS)/install
 	$(VENV)/bin/nidmpc run --emulate 2 --compare static,pmpc_paper --time-scale 4 --duration 63 \
-	  --output $(OUT)/run
-	$(VENV)/bin/nidmpc paper --output $(OUT)/paper
+	  --output $(OUT)/run --overwrite
+	$(VENV)/bin/nidmpc paper --output $(OUT)/paper --overwrite
 
 test: lint test-cpp test-python test-fuzz
 

@@ -142,3 +142,28 @@ def test_run_exit_status_tells_a_degraded_run_from_a_clean_one(
     assert "degraded: robot 0" not in err
     summary = json.loads((tmp_path / "dead" / "summary.json").read_text(encoding="utf-8"))
     assert summary["end"] == "completed" and summary["per_robot"][0]["link_errors"] == 0
+
+
+def test_output_refuses_a_run_folder_and_never_writes_through_a_link(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = ["run", "--simulate", "1", "--duration", "0.2", "--no-figures", "--quiet"]
+    out = tmp_path / "out"
+    assert main([*run, "--output", str(out)]) == 0
+    rows = (out / "ticks.csv").read_text(encoding="utf-8")
+    (out / "notes.txt").write_text("mine", encoding="utf-8")
+    capsys.readouterr()
+    assert main([*run, "--duration", "0.1", "--output", str(out)]) == 2  # refused, untouched
+    assert "folder exists and is not empty; pass --overwrite" in capsys.readouterr().err
+    assert (out / "ticks.csv").read_text(encoding="utf-8") == rows
+    assert main([*run, "--duration", "0.1", "--output", str(out), "--overwrite"]) == 0
+    assert (out / "ticks.csv").read_text(encoding="utf-8") != rows
+    assert (out / "notes.txt").read_text(encoding="utf-8") == "mine"
+    victim = tmp_path / "victim.txt"
+    victim.write_text("must survive", encoding="utf-8")
+    (out / "ticks.csv").unlink()
+    (out / "ticks.csv").symlink_to(victim)
+    capsys.readouterr()
+    assert main([*run, "--output", str(out), "--overwrite"]) == 1
+    assert "ticks.csv is a symbolic link" in capsys.readouterr().err
+    assert victim.read_text(encoding="utf-8") == "must survive"

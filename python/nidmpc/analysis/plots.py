@@ -48,7 +48,10 @@ def _save(fig: Figure, path: Path | str) -> Path:
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(target, dpi=120)
+    from nidmpc.loop.log import open_output
+
+    with open_output(target, "wb") as file:
+        fig.savefig(file, dpi=120, format=target.suffix.lstrip(".") or "png")
     return target
 
 

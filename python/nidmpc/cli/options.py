@@ -124,14 +124,29 @@ def add_output(parser: argparse.ArgumentParser, command: str) -> None:
     parser.add_argument(
         "--output", type=Path, help=f"output folder (default nidmpc-{command}-<date>-<time>)"
     )
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="write into an --output folder that is not empty (its files of a run are replaced)",
+    )
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     parser.add_argument("--quiet", action="store_true", help="no progress display")
 
 
 def output_folder(args: argparse.Namespace, command: str) -> Path:
-    """``--output``, or ``nidmpc-<command>-<date>-<time>``."""
+    """``--output``, or ``nidmpc-<command>-<date>-<time>``.
+
+    An existing ``--output`` folder that is not empty is refused (ValueError) unless
+    ``--overwrite`` is given, so a run is never written over another by mistake.
+    """
     if args.output is not None:
-        return Path(args.output)
+        folder = Path(args.output)
+        if folder.is_dir() and any(folder.iterdir()) and not getattr(args, "overwrite", False):
+            raise ValueError(
+                f"--output {folder}: the folder exists and is not empty; pass --overwrite to "
+                "write over it, or choose another folder"
+            )
+        return folder
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     return Path(f"nidmpc-{command}-{stamp}")
 

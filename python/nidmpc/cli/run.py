@@ -40,7 +40,7 @@ from nidmpc.control.base import Controller, ControllerGroups
 from nidmpc.control.goto import GoToPose
 from nidmpc.control.single_integrator import SingleIntegratorController, consensus
 from nidmpc.control.tracking import TRACKER_MODES, ReferenceTracker, tracker_mode
-from nidmpc.loop.log import format_summary, read_log, summarize
+from nidmpc.loop.log import format_summary, open_output, read_log, summarize
 from nidmpc.loop.runner import ControlLoop, run_simulated
 from nidmpc.loop.settings import LoopResult, LoopSettings, Saturation
 from nidmpc.plant.boards import BoardFleet, TrackerPoses
@@ -287,7 +287,8 @@ def _report(log_folder: Path, out: Path, figures: bool, extra: dict[str, Any] | 
     table = paper_metrics_table(log_folder)
     out.mkdir(parents=True, exist_ok=True)
     if table is not None:
-        (out / "metrics.md").write_text(table, encoding="utf-8")
+        with open_output(out / "metrics.md") as file:
+            file.write(table)
         print(table)
     if figures:
         from nidmpc.analysis.plots import save_figures

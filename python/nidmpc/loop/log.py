@@ -27,6 +27,7 @@ deadline.
 from __future__ import annotations
 
 import csv
+import errno
 import io
 import json
 import math
@@ -132,7 +133,7 @@ class TickLog(Closing):
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.names = [str(n) for n in names]
         self.fsync = fsync
-        self._file = self.path.open("w", encoding="utf-8", newline="")
+        self._file = open_output(self.path)
         self._file.write(",".join(LOG_COLUMNS) + "\n")
         self._file.flush()
         self.ticks = 0
@@ -496,6 +497,26 @@ def run_meta(
     return meta
 
 
+def open_output(path: Path | str, mode: str = "w") -> Any:
+    """Open a run's output file ``path`` for writing (``"w"`` text, ``"wb"`` binary), created or
+    truncated, never through a symbolic link: a link there (which could point anywhere) is an
+    OSError naming it, and nothing is written."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW | os.O_CLOEXEC
+    try:
+        fd = os.open(path, flags, 0o644)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise OSError(
+                errno.ELOOP,
+                f"{path} is a symbolic link: nidmpc writes its outputs only as regular files",
+            ) from None
+        raise
+    if "b" in mode:
+        return os.fdopen(fd, mode)
+    return os.fdopen(fd, mode, encoding="utf-8", newline="")
+
+
 def write_json(path: Path, data: Mapping[str, Any]) -> None:
     """Write ``data`` as indented JSON (``run.json``, ``summary.json``)."""
-    path.write_text(json.dumps(data, indent=2, default=str) + "\n", encoding="utf-8")
+    with open_output(path) as file:
+        file.write(json.dumps(data, indent=2, default=str) + "\n")
