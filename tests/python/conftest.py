@@ -110,3 +110,24 @@ def mosquitto() -> Iterator[Any]:
         yield broker
     finally:
         broker.close()
+
+
+def _hypothesis_profile() -> None:
+    """The property tests' one profile: the same examples on every run, a few hundred of them, and
+    a per-example deadline that is the bounded time per call those tests assert."""
+    from datetime import timedelta
+
+    from hypothesis import HealthCheck, settings
+
+    settings.register_profile(
+        "nidmpc",
+        derandomize=True,
+        database=None,
+        max_examples=300,
+        deadline=timedelta(seconds=1),
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+    )
+    settings.load_profile("nidmpc")
+
+
+_hypothesis_profile()

@@ -41,7 +41,7 @@ from nidmpc.control.base import Controller, ControllerGroups
 from nidmpc.control.goto import GoToPose
 from nidmpc.control.single_integrator import SingleIntegratorController, consensus
 from nidmpc.control.tracking import TRACKER_MODES, ReferenceTracker, tracker_mode
-from nidmpc.loop.log import format_summary, read_log, summarize
+from nidmpc.loop.log import format_summary, open_output, read_log, summarize
 from nidmpc.loop.runner import ControlLoop, run_simulated
 from nidmpc.loop.settings import LoopResult, LoopSettings, Saturation
 from nidmpc.network import commands as network
@@ -302,7 +302,8 @@ def _report(log_folder: Path, out: Path, figures: bool, extra: dict[str, Any] | 
     table = paper_metrics_table(log_folder)
     out.mkdir(parents=True, exist_ok=True)
     if table is not None:
-        (out / "metrics.md").write_text(table, encoding="utf-8")
+        with open_output(out / "metrics.md") as file:
+            file.write(table)
         print(table)
     if figures:
         from nidmpc.analysis.plots import save_figures
@@ -312,9 +313,31 @@ def _report(log_folder: Path, out: Path, figures: bool, extra: dict[str, Any] | 
     print(f"output: {out.resolve()}")
 
 
+#: Exit status of a run that completed but degraded: a robot's stop was not confirmed or its
+#: link failed (a timeout, a closed link or a bad reply) at some tick.
+EXIT_DEGRADED = 3
+
+
+def degradations(result: LoopResult) -> list[str]:
+    """What degraded a run, one line per robot affected (empty for a clean run)."""
+    found: list[str] = []
+    per_robot = result.summary.get("per_robot", [])
+    for index, robot in enumerate(per_robot):
+        errors = int(robot.get("link_errors", 0))
+        stop = result.stops[index] if index < len(result.stops) else ""
+        if errors or stop:
+            what = [f"{errors} ticks with a link error"] if errors else []
+            what += [f"stop not confirmed ({stop})"] if stop else []
+            found.append(f"robot {index}: " + ", ".join(what))
+    return found
+
+
 def _exit_code(result: LoopResult) -> int:
     if result.end == "completed":
-        return 0
+        degraded = degradations(result)
+        for line in degraded:
+            print(f"nidmpc run: degraded: {line}", file=sys.stderr)
+        return EXIT_DEGRADED if degraded else 0
     if result.end == "SIGINT":
         return 130
     if result.end == "SIGTERM":
@@ -435,8 +458,8 @@ def _profile(args: argparse.Namespace) -> str:
 
 
 def run_main(args: argparse.Namespace) -> int:
-    """Run ``nidmpc run``; returns the exit status (0 completed, 130/143 after SIGINT/SIGTERM,
-    1 on a link or solver error, 2 on a bad option)."""
+    """Run ``nidmpc run``; returns the exit status (0 completed cleanly, 3 completed but degraded,
+    130/143 after SIGINT/SIGTERM, 1 on a link, tracker or solver error, 2 on a bad option)."""
     from nidmpc.driver import DriverError
 
     try:
