@@ -10,6 +10,9 @@ set_target_properties(_core PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_I
 
 if(DEFINED SKBUILD)
   install(TARGETS _core LIBRARY DESTINATION nidmpc COMPONENT python)
+  # The C ABI of compiled problems, which nidmpc.symbolic compiles generated code against.
+  install(FILES ${PROJECT_SOURCE_DIR}/cpp/include/nidmpc/c_problem.h
+          DESTINATION nidmpc/include/nidmpc COMPONENT python)
 else()
   # Developer builds drop the module beside the sources so that PYTHONPATH=python works.
   set_target_properties(_core PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_SOURCE_DIR}/python/nidmpc)

@@ -74,8 +74,11 @@ class PySolver {
       impl_ = make_tracking_solver(problem_.cast<const TrackingSpec&>(), settings, options);
     } else if (py::isinstance<CallbackProblem>(problem_)) {
       impl_ = make_callback_solver(problem_.cast<const CallbackProblem&>(), settings, options);
+    } else if (py::isinstance<CompiledProblem<>>(problem_)) {
+      impl_ = make_compiled_solver(problem_.cast<const CompiledProblem<>&>(), settings, options);
     } else {
-      throw std::invalid_argument("problem: expected a TrackingProblem or a Problem");
+      throw std::invalid_argument(
+          "problem: expected a TrackingProblem, a Problem or a CompiledProblem");
     }
   }
   /// Runs f(solver) with the GIL released and the solver locked, so that Python threads sharing
@@ -358,11 +361,13 @@ void bind_solvers(py::module_& m) {
                  backend_options(backend, rk4_steps, rtol, atol, cvodes_method, max_steps));
            }),
            py::arg("problem"), py::arg("settings") = SolverSettings(), py::kw_only(),
-           py::arg("backend") = "cvodes", py::arg("rk4_steps") = 50, py::arg("rtol") = 1e-6,
+           py::arg("backend") = "rk4", py::arg("rk4_steps") = 50, py::arg("rtol") = 1e-6,
            py::arg("atol") = 1e-9, py::arg("cvodes_method") = CvodesMethod::kAdams,
            py::arg("max_steps") = 20000,
-           "backend 'cvodes' (adaptive, tolerances rtol/atol) or 'rk4' (rk4_steps fixed steps, "
-           "exact derivative of the discrete cost, allocation-free).")
+           "backend 'rk4' (the default: rk4_steps fixed steps, the exact gradient of the discrete "
+           "cost, so any solver tolerance can be met; allocation-free) or 'cvodes' (adaptive, "
+           "tolerances rtol/atol; its gradient is accurate to about 1e-5 at rtol = 1e-6, so a "
+           "solver tolerance below that needs a tighter rtol).")
       .def(
           "evaluate",
           [](PySolver& s, const Eigen::VectorXd& x0, double t0, const py::handle& p, double dt) {

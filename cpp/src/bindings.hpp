@@ -15,6 +15,7 @@ namespace py = pybind11;
 void bind_models(py::module_& m);
 void bind_problems(py::module_& m);
 void bind_solvers(py::module_& m);
+void bind_compiled(py::module_& m);
 
 /// A C-contiguous float64 view of `array` with `cols` columns: accepts shape (cols,) as one row
 /// or (N, cols). Throws std::invalid_argument naming `name` for any other shape or a non-finite

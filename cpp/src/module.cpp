@@ -63,5 +63,6 @@ PYBIND11_MODULE(_core, m) {
       "produced a non-finite value.";
   nidmpc::python::bind_models(m);
   nidmpc::python::bind_problems(m);
+  nidmpc::python::bind_compiled(m);
   nidmpc::python::bind_solvers(m);
 }

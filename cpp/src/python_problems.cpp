@@ -166,6 +166,12 @@ double CallbackProblem::horizon_cost_derivative(double dt) const {
 
 namespace {
 
+template <class P, class = void>
+struct HasControl : std::false_type {};
+template <class P>
+struct HasControl<P, std::void_t<decltype(std::declval<const P&>().control(
+                         std::declval<const Eigen::Vector3d&>(), 0.0, 0.0))>> : std::true_type {};
+
 template <class Problem, class Sweep>
 class SolverImpl final : public AnySolver {
  public:
@@ -264,7 +270,7 @@ class SolverImpl final : public AnySolver {
     out.iterations = r.iterations;
     out.sweeps = r.sweeps;
     out.status = static_cast<int>(r.status);
-    if constexpr (std::is_same_v<Problem, CallbackProblem>) {
+    if constexpr (!HasControl<Problem>::value) {
       out.v = out.w = 0.0;
     } else {
       const Eigen::Vector2d u = problem_.control(x, r.p(0), t0);
@@ -312,6 +318,38 @@ std::unique_ptr<AnySolver> make_callback_solver(const CallbackProblem& problem,
                                                 const SolverSettings& settings,
                                                 const BackendOptions& options) {
   return make_solver(problem, settings, options);
+}
+
+namespace {
+
+// The (n, m) pairs a compiled problem gets fixed sizes for.
+template <int N, int M>
+struct Size {};
+
+template <int N, int M, class... Rest>
+std::unique_ptr<AnySolver> make_compiled(const CompiledProblem<>& problem,
+                                         const SolverSettings& settings,
+                                         const BackendOptions& options, Size<N, M>,
+                                         Rest... rest) {
+  if (problem.state_dim() == N && problem.param_dim() == M)
+    return make_solver(problem.with_sizes<N, M>(), settings, options);
+  if constexpr (sizeof...(Rest) > 0) {
+    return make_compiled(problem, settings, options, rest...);
+  } else {
+    return make_solver(problem, settings, options);
+  }
+}
+
+}  // namespace
+
+std::unique_ptr<AnySolver> make_compiled_solver(const CompiledProblem<>& problem,
+                                                const SolverSettings& settings,
+                                                const BackendOptions& options) {
+  // Fixed sizes keep the RK4 sweep's work vectors in registers: on the paper's problem written
+  // symbolically, a sweep with (3, 1) fixed takes about 0.7 of the time of one with dynamic
+  // sizes (bench/symbolic_problem.py). Each pair costs compile time, so only small, common ones.
+  return make_compiled(problem, settings, options, Size<2, 1>(), Size<2, 2>(), Size<3, 1>(),
+                       Size<3, 2>(), Size<4, 1>(), Size<4, 2>(), Size<6, 2>());
 }
 
 }  // namespace nidmpc::python

@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "bindings.hpp"
+#include "nidmpc/compiled_problem.hpp"
 #include "nidmpc/cvodes_sweep.hpp"
 #include "nidmpc/problem.hpp"
 #include "nidmpc/reference.hpp"
@@ -113,7 +114,7 @@ class AnySolver {
 
 /// Backend choice and settings.
 struct BackendOptions {
-  std::string backend = "cvodes";  ///< "cvodes" or "rk4"
+  std::string backend = "rk4";  ///< "rk4" or "cvodes"
   int rk4_steps = 50;
   CvodesSettings cvodes;
 };
@@ -122,6 +123,11 @@ std::unique_ptr<AnySolver> make_tracking_solver(const TrackingSpec& spec,
                                                 const SolverSettings& settings,
                                                 const BackendOptions& options);
 std::unique_ptr<AnySolver> make_callback_solver(const CallbackProblem& problem,
+                                                const SolverSettings& settings,
+                                                const BackendOptions& options);
+/// A solver of a compiled problem, with fixed sizes where its (n, m) is one of a few common
+/// pairs (faster sweeps) and Eigen::Dynamic sizes otherwise.
+std::unique_ptr<AnySolver> make_compiled_solver(const CompiledProblem<>& problem,
                                                 const SolverSettings& settings,
                                                 const BackendOptions& options);
 

@@ -100,7 +100,32 @@ struct HasStageTangent<
            std::declval<typename ProblemTypes<P::kStateDim, P::kParamDim>::Decision&>()))>>
     : std::true_type {};
 
+// Optionally, a problem declares instead (or as well)
+//   void value_tangent(const State& x, const Param& p, time, double dtime, const Tangents& dx,
+//                      State& f, double& cost, Tangents& df, Decision& dcost) const;
+// f and L at (x, p, time) with the same products as stage_tangent, in one call (a problem behind
+// a function pointer, such as CompiledProblem, then evaluates each stage once). The RK4 backend's
+// forward mode prefers it to stage_tangent.
+template <class P, class = void>
+struct HasValueTangent : std::false_type {};
+template <class P>
+struct HasValueTangent<
+    P, std::void_t<decltype(std::declval<const P&>().value_tangent(
+           std::declval<const typename ProblemTypes<P::kStateDim, P::kParamDim>::State&>(),
+           std::declval<const typename ProblemTypes<P::kStateDim, P::kParamDim>::Param&>(), 0.0,
+           0.0, std::declval<const typename ProblemTypes<P::kStateDim, P::kParamDim>::Tangents&>(),
+           std::declval<typename ProblemTypes<P::kStateDim, P::kParamDim>::State&>(),
+           std::declval<double&>(),
+           std::declval<typename ProblemTypes<P::kStateDim, P::kParamDim>::Tangents&>(),
+           std::declval<typename ProblemTypes<P::kStateDim, P::kParamDim>::Decision&>()))>>
+    : std::true_type {};
+
 namespace detail {
+template <class T, class = void>
+struct HasResize : std::false_type {};
+template <class T>
+struct HasResize<T, std::void_t<decltype(std::declval<T&>().resize(0, 0))>> : std::true_type {};
+
 template <class P, bool = HasStageAdjoint<P>::value>
 struct StageDataOf {
   struct type {};

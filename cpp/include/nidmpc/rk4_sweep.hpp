@@ -48,7 +48,10 @@ class Rk4Sweep {
     State f;
     double running_cost = 0.0;
     typename detail::StageDataOf<Problem>::type data;
-    void resize(int n, int /*m*/) { f.resize(n); }
+    void resize(int n, int m) {
+      f.resize(n);
+      if constexpr (detail::HasResize<decltype(data)>::value) data.resize(n, m);
+    }
   };
   using Stage = std::conditional_t<HasStageAdjoint<Problem>::value, ProductStage, Derivs>;
 
@@ -61,12 +64,21 @@ class Rk4Sweep {
       HasStageTangent<Problem>::value && Types::kParamDim != Eigen::Dynamic && Types::kParamDim <= 1
           ? Rk4Gradient::kTangent
           : Rk4Gradient::kAdjoint;
+  /// What kAuto resolves to for a problem instance: kAutoGradient, or kTangent for a problem
+  /// with value_tangent and at most one parameter (decided at run time for Eigen::Dynamic).
+  static Rk4Gradient auto_gradient(const Problem& problem) {
+    if constexpr (HasValueTangent<Problem>::value) {
+      return problem.param_dim() <= 1 ? Rk4Gradient::kTangent : Rk4Gradient::kAdjoint;
+    } else {
+      return kAutoGradient;
+    }
+  }
 
   /// steps >= 1: number of RK4 steps over the horizon.
   Rk4Sweep(const Problem& problem, int steps, Rk4Gradient gradient = Rk4Gradient::kAuto)
       : problem_(problem),
         steps_(steps),
-        gradient_(gradient == Rk4Gradient::kAuto ? kAutoGradient : gradient) {
+        gradient_(gradient == Rk4Gradient::kAuto ? auto_gradient(problem) : gradient) {
     if (steps < 1 || steps > kMaxSteps) {
       detail::throw_invalid("steps", std::to_string(steps),
                             "an integer in [1, " + std::to_string(kMaxSteps) + "]");
@@ -245,7 +257,9 @@ class Rk4Sweep {
   // f and L at (x, p, time) and their tangents along z (see HasStageTangent), from X' = dx.
   void stage_tangent(const State& x, const Param& p, const Time& time, double dtime,
                      const Tangents& dx, State& f, double& cost, Tangents& df, Decision& dcost) {
-    if constexpr (HasStageTangent<Problem>::value) {
+    if constexpr (HasValueTangent<Problem>::value) {
+      problem_.value_tangent(x, p, time, dtime, dx, f, cost, df, dcost);
+    } else if constexpr (HasStageTangent<Problem>::value) {
       typename Problem::StageData data;
       problem_.dynamics(x, p, time, f, cost, data);
       problem_.stage_tangent(data, p, dx, dtime, df, dcost);
