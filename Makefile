@@ -38,7 +38,7 @@ $(STAMPS)/venv: $(STAMPS)/system
 	@touch $@
 
 $(STAMPS)/install: $(STAMPS)/venv $(SOURCES)
-	$(PY) -m pip install -q --no-build-isolation ".[dev,robotarium]"
+	$(PY) -m pip install -q --no-build-isolation ".[dev,robotarium,symbolic]"
 	@touch $@
 
 $(STAMPS)/ctest-build: $(STAMPS)/venv $(SOURCES) $(shell find tests/cpp tests/packaging -type f)

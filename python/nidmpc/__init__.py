@@ -8,12 +8,12 @@ PMPC solver that picks l and the horizon dt online (CVODES or RK4 adjoint sweeps
 from __future__ import annotations
 
 from nidmpc._core import (
+    CompiledProblem,
     CvodesMethod,
     EllipseReference,
     FleetResult,
     FleetSolver,
     IntegrationError,
-    Problem,
     RobotProfile,
     Solver,
     SolveResult,
@@ -37,8 +37,12 @@ from nidmpc._core import (
     unicycle_to_wheels,
     wheels_to_unicycle,
 )
+from nidmpc.check import CheckReport, check_problem
+from nidmpc.problem import Problem
 
 __all__ = [
+    "CheckReport",
+    "CompiledProblem",
     "CvodesMethod",
     "EllipseReference",
     "FleetResult",
@@ -55,6 +59,7 @@ __all__ = [
     "TrackingProblem",
     "__version__",
     "abstraction_cost",
+    "check_problem",
     "maneuverability_cost",
     "nid_point",
     "optimal_static_l",
