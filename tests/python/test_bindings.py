@@ -311,7 +311,7 @@ def test_profiles_and_reprs() -> None:
         (problem, "TrackingProblem(beta=0.2"),
         (nidmpc.EllipseReference(), "EllipseReference(a=0.4"),
         (paper_settings(), "SolverSettings(method=projected_bfgs"),
-        (solver, "Solver(backend='cvodes'"),
+        (solver, "Solver(backend='rk4'"),
         (result, "SolveResult(p=["),
         (solver.evaluate(POSE_B, 0.0, 0.1, 1.0), "SweepResult(cost="),
         (nidmpc.FleetSolver(problem, count=2).solve(np.zeros((2, 3)), 0.0), "FleetResult(N=2)"),
@@ -446,7 +446,7 @@ def test_two_level_cold_solve_reaches_the_fine_optimum(problem: nidmpc.TrackingP
     assert result.cost == pytest.approx(direct.cost, rel=1e-9)
     assert result.dt == pytest.approx(direct.dt, abs=1e-4)
     # Across backends, and the fine solver continues online from its own solution.
-    tight = nidmpc.Solver(problem, settings, rtol=1e-9, atol=1e-12)
+    tight = nidmpc.Solver(problem, settings, backend="cvodes", rtol=1e-9, atol=1e-12)
     assert tight.solve_from(coarse, POSE_A, 0.0).dt == pytest.approx(direct.dt, abs=1e-3)
     assert tight.step(POSE_A, 0.0, max_iterations=50).converged
     other = nidmpc.Solver(numpy_tracking_problem(), settings, backend="rk4")
@@ -456,8 +456,14 @@ def test_two_level_cold_solve_reaches_the_fine_optimum(problem: nidmpc.TrackingP
 
 
 def test_bdf_backend_gives_the_adams_gradient(problem: nidmpc.TrackingProblem) -> None:
-    adams = nidmpc.Solver(problem, rtol=1e-10, atol=1e-12)
-    bdf = nidmpc.Solver(problem, rtol=1e-10, atol=1e-12, cvodes_method=nidmpc.CvodesMethod.bdf)
+    adams = nidmpc.Solver(problem, backend="cvodes", rtol=1e-10, atol=1e-12)
+    bdf = nidmpc.Solver(
+        problem,
+        backend="cvodes",
+        rtol=1e-10,
+        atol=1e-12,
+        cvodes_method=nidmpc.CvodesMethod.bdf,
+    )
     a, b = adams.evaluate(POSE_B, 0.0, 0.1, 1.0), bdf.evaluate(POSE_B, 0.0, 0.1, 1.0)
     assert b.grad_p[0] == pytest.approx(a.grad_p[0], rel=1e-6)
     assert b.grad_dt == pytest.approx(a.grad_dt, rel=1e-6)

@@ -85,7 +85,7 @@ def test_profiles_weights_and_maps_are_checked() -> None:
 
 
 def test_cvodes_failure_raises_integration_error() -> None:
-    solver = nidmpc.Solver(nidmpc.TrackingProblem(), max_steps=2)
+    solver = nidmpc.Solver(nidmpc.TrackingProblem(), backend="cvodes", max_steps=2)
     assert issubclass(nidmpc.IntegrationError, RuntimeError)
     with pytest.raises(nidmpc.IntegrationError, match="CV_TOO_MUCH_WORK"):
         solver.evaluate(POSE, 0.0, 0.1, 4.0)
@@ -114,7 +114,7 @@ def test_wrong_callback_shapes_name_the_callback() -> None:
         nidmpc.Solver(
             nidmpc.TrackingProblem(reference=lambda t: np.zeros(2)), backend="rk4"
         ).evaluate(POSE, 0.0, 0.1, 1.0)
-    with pytest.raises(ValueError, match="dynamics: expected a callable"):
+    with pytest.raises(TypeError, match=r"missing callback\(s\) dynamics, running_cost"):
         nidmpc.Problem(
             1,
             1,

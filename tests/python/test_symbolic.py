@@ -1,0 +1,202 @@
+"""nidmpc.symbolic: CasADi expressions compiled to C and loaded as a problem through the C ABI."""
+
+from __future__ import annotations
+
+import subprocess
+import threading
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import nidmpc
+from nidmpc.symbolic import compile_problem
+from nidmpc.symbolic.build import cache_dir
+from nidmpc.symbolic.paper import compile_tracking_problem
+
+POSE_A = np.array([0.4, 0.0, np.pi / 2])
+POINTS = [
+    (POSE_A, 0.0, 0.078, 1.0),
+    (np.array([0.1, -0.2, 0.3]), 2.5, 0.05, 0.7),
+    (np.array([-0.3, 0.25, -2.0]), 10.0, 0.2, 3.0),
+]
+
+
+@pytest.fixture(scope="session")
+def cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One cache directory per test session: each problem is compiled once."""
+    return tmp_path_factory.mktemp("nidmpc-cache")
+
+
+@pytest.fixture(scope="session")
+def paper(cache: Path) -> nidmpc.CompiledProblem:
+    return compile_tracking_problem(cache=cache)
+
+
+def oscillator(cache: Path, **kwargs: object) -> nidmpc.CompiledProblem:
+    """A small problem of its own (n = 2, m = 2) for the error and cache tests."""
+    options = {
+        "dynamics": lambda x, p, t: [x[1], -p[0] * x[0] - p[1] * x[1] + ca.sin(t)],
+        "running_cost": lambda x, p, t: x[0] ** 2 + 0.1 * (p[0] ** 2 + p[1] ** 2),
+        "horizon_cost": lambda dt: 1 / dt,
+        "name": "oscillator",
+        "cache": cache,
+    }
+    options.update(kwargs)
+    return compile_problem(2, 2, **options)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("backend", ["rk4", "cvodes"])
+def test_paper_problem_written_symbolically_sweeps_as_the_hand_written_one(
+    paper: nidmpc.CompiledProblem, backend: str
+) -> None:
+    hand = nidmpc.Solver(nidmpc.TrackingProblem(), backend=backend)
+    symbolic = nidmpc.Solver(paper, backend=backend)
+    # RK4 takes the same steps: the same J and gradient to rounding. CVODES chooses its steps
+    # from the values, which differ in the last bits, so agreement is to its tolerance there.
+    tol = 1e-12 if backend == "rk4" else 1e-7
+    for x0, t0, l, dt in POINTS:
+        a, b = hand.evaluate(x0, t0, l, dt), symbolic.evaluate(x0, t0, l, dt)
+        assert b.cost == pytest.approx(a.cost, rel=tol, abs=tol)
+        assert b.grad_p[0] == pytest.approx(a.grad_p[0], rel=tol, abs=tol)
+        assert b.grad_dt == pytest.approx(a.grad_dt, rel=tol, abs=tol)
+        assert symbolic.evaluate_cost(x0, t0, l, dt) == pytest.approx(a.cost, rel=tol)
+
+
+def test_paper_problem_written_symbolically_solves_to_the_same_optimum(
+    paper: nidmpc.CompiledProblem,
+) -> None:
+    settings = nidmpc.SolverSettings(p_upper=[0.5], tolerance=1e-8)
+    a = nidmpc.Solver(nidmpc.TrackingProblem(), settings).solve(POSE_A, 0.0, 0.078, 1.0)
+    b = nidmpc.Solver(paper, settings).solve(POSE_A, 0.0, 0.078, 1.0)
+    assert a.converged and b.converged
+    assert b.p[0] == pytest.approx(a.p[0], abs=1e-9) and b.dt == pytest.approx(a.dt, abs=1e-9)
+    assert b.cost == pytest.approx(a.cost, rel=1e-12)
+    # Online steps and the two-level cold solve work as for any problem.
+    online = nidmpc.Solver(paper, settings)
+    online.solve(POSE_A, 0.0, 0.078, 1.0)
+    assert online.step(POSE_A + 0.001, 0.033, max_iterations=20).converged
+    coarse = nidmpc.Solver(paper, settings, rk4_steps=10)
+    coarse.solve(POSE_A, 0.0, 0.078, 1.0)
+    fine = nidmpc.Solver(paper, settings).solve_from(coarse, POSE_A, 0.0)
+    assert fine.converged and fine.cost == pytest.approx(a.cost, rel=1e-10)
+
+
+def test_compiled_problem_keeps_the_domain_bound(paper: nidmpc.CompiledProblem) -> None:
+    assert paper.parameter_lower_bound.tolist() == [1e-3]
+    assert paper.state_dim == 3 and paper.param_dim == 1 and paper.name == "paper_tracking"
+    solver = nidmpc.Solver(paper)
+    with pytest.raises(ValueError, match=r"p\[0\] = 0.0001"):
+        solver.evaluate(POSE_A, 0.0, 1e-4, 1.0)
+    with pytest.raises(ValueError, match="size of x0"):
+        solver.evaluate(np.zeros(2), 0.0, 0.1, 1.0)
+    with pytest.raises(ValueError, match="size of x"):
+        paper.dynamics(np.zeros(4), np.array([0.1]), 0.0)
+    with pytest.raises(ValueError, match=r"shape of dx = \(3, 1\)"):
+        paper.tangent(POSE_A, np.array([0.1]), 0.0, np.zeros((3, 1)), 1.0)
+
+
+def test_problem_with_two_parameters_solves_on_both_backends(tmp_path: Path) -> None:
+    problem = oscillator(tmp_path)
+    # The RK4 adjoint (m = 2) and CVODES agree with the gradient of J by differences.
+    rk4 = nidmpc.Solver(problem, backend="rk4", rk4_steps=200)
+    cvodes = nidmpc.Solver(problem, backend="cvodes", rtol=1e-10, atol=1e-12)
+    x0, p, dt = np.array([1.0, 0.0]), np.array([2.0, 0.5]), 1.5
+    a, b = rk4.evaluate(x0, 0.0, p, dt), cvodes.evaluate(x0, 0.0, p, dt)
+    h = 1e-6
+    fd = [
+        (rk4.evaluate_cost(x0, 0.0, p + h * e, dt) - rk4.evaluate_cost(x0, 0.0, p - h * e, dt))
+        / (2 * h)
+        for e in np.eye(2)
+    ]
+    np.testing.assert_allclose(a.grad_p, fd, rtol=1e-6)
+    np.testing.assert_allclose(b.grad_p, a.grad_p, rtol=1e-6)
+    assert b.cost == pytest.approx(a.cost, rel=1e-8)
+    assert nidmpc.Solver(problem).solve(x0, 0.0, p, dt).converged
+
+
+def test_compiled_once_then_loaded_from_the_cache(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("NIDMPC_CACHE_DIR", str(tmp_path / "env"))
+    assert cache_dir() == tmp_path / "env"
+    first = oscillator(None)
+    objects = list((tmp_path / "env").glob("*.so"))
+    assert len(objects) == 1 and objects[0].name.startswith("oscillator-")
+    stamp = objects[0].stat().st_mtime_ns
+    second = oscillator(None)
+    assert objects[0].stat().st_mtime_ns == stamp  # not compiled again
+    assert list((tmp_path / "env").glob("*.so")) == objects
+    assert (
+        first.dynamics([1.0, 2.0], [3.0, 4.0], 0.0)[1]
+        == second.dynamics([1.0, 2.0], [3.0, 4.0], 0.0)[1]
+    )
+    # Another expression is another object; the argument overrides the variable.
+    oscillator(tmp_path / "arg", horizon_cost=lambda dt: 2 / dt)
+    assert len(list((tmp_path / "arg").glob("*.so"))) == 1
+    monkeypatch.delenv("NIDMPC_CACHE_DIR")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cache_dir() == tmp_path / "xdg" / "nidmpc"
+
+
+def test_concurrent_compiles_of_one_problem_all_load(tmp_path: Path) -> None:
+    results: list[object] = []
+
+    def run() -> None:
+        try:
+            results.append(oscillator(tmp_path).param_dim)
+        except Exception as error:  # reported below
+            results.append(error)
+
+    threads = [threading.Thread(target=run) for _ in range(3)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=120)
+    assert results == [2, 2, 2]
+    # Only the finished object (and its source) remain: the temporary files were renamed.
+    assert sorted(p.suffix for p in tmp_path.iterdir()) == [".c", ".so"]
+
+
+def test_wrong_expressions_are_named(tmp_path: Path) -> None:
+    with pytest.raises(
+        ValueError, match=r"dynamics\(x, p, t\) returned shape \(1, 1\): expected \(2,\)"
+    ):
+        oscillator(tmp_path, dynamics=lambda x, p, t: x[0])
+    with pytest.raises(ValueError, match=r"running_cost\(x, p, t\) returned shape \(2, 1\)"):
+        oscillator(tmp_path, running_cost=lambda x, p, t: x)
+    stray = ca.SX.sym("k")
+    with pytest.raises(ValueError, match=r"running_cost\(x, p, t\) depends on symbols \['k'\]"):
+        oscillator(tmp_path, running_cost=lambda x, p, t: stray * x[0] ** 2)
+    with pytest.raises(ValueError, match=r"horizon_cost\(dt\) depends on symbols"):
+        oscillator(tmp_path, horizon_cost=lambda dt: 1 / dt + ca.SX.sym("z"))
+    with pytest.raises(ValueError, match="dynamics\\(x, p, t\\) returned str"):
+        oscillator(tmp_path, dynamics=lambda x, p, t: "x")
+    with pytest.raises(TypeError, match="running_cost: expected a callable"):
+        oscillator(tmp_path, running_cost=3.0)
+    with pytest.raises(ValueError, match="parameter_lower_bound has 1 entries"):
+        oscillator(tmp_path, parameter_lower_bound=[0.0])
+    assert not list(tmp_path.glob("*.so"))
+
+
+def test_compile_and_load_failures_are_reported(tmp_path: Path) -> None:
+    with pytest.raises(RuntimeError, match="compiling problem 'oscillator' failed"):
+        oscillator(tmp_path, compiler="false")
+    with pytest.raises(RuntimeError, match="not found on PATH"):
+        oscillator(tmp_path, compiler="no-such-compiler-nidmpc")
+    assert not list(tmp_path.iterdir())  # nothing half-written is left behind
+    with pytest.raises(RuntimeError, match="cannot load compiled problem"):
+        nidmpc.CompiledProblem(str(tmp_path / "missing.so"))
+    source = tmp_path / "empty.c"
+    source.write_text("int nothing_here(void) { return 0; }\n")
+    subprocess.run(
+        ["cc", "-shared", "-fPIC", "-o", str(tmp_path / "empty.so"), str(source)], check=True
+    )
+    with pytest.raises(RuntimeError, match="no entry point nidmpc_get_problem_v1"):
+        nidmpc.CompiledProblem(str(tmp_path / "empty.so"))
+
+
+def test_fleet_solver_takes_tracking_problems_only(paper: nidmpc.CompiledProblem) -> None:
+    with pytest.raises(ValueError, match="every entry must be a TrackingProblem"):
+        nidmpc.FleetSolver([paper])
