@@ -3,7 +3,7 @@
 State [x, y, θ], parameter p = [l] (the NID distance) as in the paper, but the reference is the
 circle r(t) = R [cos ωt, sin ωt] and the running cost weighs the robot's speeds and how far its
 centre (not its NID point) is from the reference:
-L = ρ_v v² + ρ_w w² + ‖r(t) - (x, y)‖², with C(Δt) = c / Δt. The controller is the paper's:
+L = ρ_v v² + ρ_w w² + q ‖r(t) - (x, y)‖², with C(Δt) = c / Δt. The controller is the paper's:
 u_si = k (r - x_si) + ṙ mapped to [v, w] by the inverse NID map. The independent optimum is
 IPOPT's on the same RK4 discretisation (ipopt_reference.py).
 
@@ -23,8 +23,8 @@ import nidmpc
 from nidmpc.symbolic import compile_problem
 
 RADIUS, OMEGA, GAIN = 0.5, 0.2, 1.0  #: the circle (m, rad/s) and the tracking gain k
-SPEED_WEIGHT, TURN_WEIGHT = 0.1, 0.02  #: ρ_v, ρ_w
-HORIZON_WEIGHT = 0.02  #: c
+SPEED_WEIGHT, TURN_WEIGHT, ERROR_WEIGHT = 1.0, 0.2, 10.0  #: ρ_v, ρ_w, q
+HORIZON_WEIGHT = 0.2  #: c
 L_MIN = 1e-3  #: the edge of l's domain (m)
 X0 = np.array([0.6, -0.1, 1.2])
 P0, DT0 = np.array([0.1]), 1.0
@@ -50,7 +50,7 @@ def running_cost(x: Any, p: Any, t: Any) -> Any:
     v, w = inputs(x, p, t)
     ex = RADIUS * ca.cos(OMEGA * t) - x[0]
     ey = RADIUS * ca.sin(OMEGA * t) - x[1]
-    return SPEED_WEIGHT * v**2 + TURN_WEIGHT * w**2 + ex**2 + ey**2
+    return SPEED_WEIGHT * v**2 + TURN_WEIGHT * w**2 + ERROR_WEIGHT * (ex**2 + ey**2)
 
 
 def horizon_cost(dt: Any) -> Any:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['CvodesMethod', 'EllipseReference', 'FleetResult', 'FleetSolver', 'IntegrationError', 'Problem', 'RobotProfile', 'SolveResult', 'Solver', 'SolverMethod', 'SolverSettings', 'SolverStatus', 'SweepResult', 'TrackingProblem', 'abstraction_cost', 'maneuverability_cost', 'nid_point', 'optimal_static_l', 'precision_cost', 'rotation_l', 'rotation_l_inverse', 'saturate_clipped', 'saturate_scaled', 'si_to_unicycle', 'unicycle_to_si', 'unicycle_to_wheels', 'wheels_to_unicycle']
+__all__: list[str] = ['CompiledProblem', 'CvodesMethod', 'EllipseReference', 'FleetResult', 'FleetSolver', 'IntegrationError', 'Problem', 'RobotProfile', 'SolveResult', 'Solver', 'SolverMethod', 'SolverSettings', 'SolverStatus', 'SweepResult', 'TrackingProblem', 'abstraction_cost', 'maneuverability_cost', 'nid_point', 'optimal_static_l', 'precision_cost', 'rotation_l', 'rotation_l_inverse', 'saturate_clipped', 'saturate_scaled', 'si_to_unicycle', 'unicycle_to_si', 'unicycle_to_wheels', 'wheels_to_unicycle']
 class IntegrationError(RuntimeError):
     """
     An integration failed: CVODES returned an error flag (named in the message), or a sweep produced a non-finite value.
@@ -158,6 +158,54 @@ class Problem:
     @property
     def param_dim(self) -> int:
         ...
+    @property
+    def state_dim(self) -> int:
+        ...
+class CompiledProblem:
+    """
+    A PMPC problem loaded from a shared object that exports the C ABI of nidmpc/c_problem.h (nidmpc.symbolic.compile_problem builds one from CasADi expressions). Its sweeps never enter Python.
+    """
+    def __init__(self, path: str) -> None:
+        """
+        Loads the shared object at path (raises RuntimeError when it cannot be loaded or has no entry point, ValueError when its table is invalid).
+        """
+    def __repr__(self) -> str:
+        ...
+    def adjoint(self, x: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], p: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], t: typing.SupportsFloat | typing.SupportsIndex, bar_f: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], bar_cost: typing.SupportsFloat | typing.SupportsIndex) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], float]:
+        """
+        The vector-Jacobian product (bar_x (n,), bar_p (m,), bar_t) of (f, L) at (x, p, t) with weights bar_f (n,) and bar_cost, as the RK4 adjoint uses it.
+        """
+    def derivatives(self, x: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], p: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], t: typing.SupportsFloat | typing.SupportsIndex) -> dict:
+        """
+        Values and first derivatives at (x, p, t): a dict with dynamics (n,), running_cost, df_dx (n, n), df_dp (n, m), df_dt (n,), dcost_dx (n,), dcost_dp (m,), dcost_dt.
+        """
+    def dynamics(self, x: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], p: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], t: typing.SupportsFloat | typing.SupportsIndex) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], float]:
+        """
+        (f(x, p, t) shape (n,), L(x, p, t)).
+        """
+    def horizon_cost(self, dt: typing.SupportsFloat | typing.SupportsIndex) -> float:
+        """
+        C(dt).
+        """
+    def horizon_cost_derivative(self, dt: typing.SupportsFloat | typing.SupportsIndex) -> float:
+        """
+        C'(dt).
+        """
+    def tangent(self, x: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], p: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], t: typing.SupportsFloat | typing.SupportsIndex, dx: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, n]"], dtime: typing.SupportsFloat | typing.SupportsIndex) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], float, typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]]:
+        """
+        (f, L, df (n, m + 1), dcost (m + 1,)): f and L with their products along z = [p; dt] from the state tangents dx (n, m + 1), as the RK4 forward mode uses them (column j < m: ∂x f dx_j + ∂p f e_j; column m: ∂x f dx_m + ∂t f dtime).
+        """
+    @property
+    def name(self) -> str:
+        ...
+    @property
+    def param_dim(self) -> int:
+        ...
+    @property
+    def parameter_lower_bound(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        Lower bounds on p, shape (m,) (-inf where none).
+        """
     @property
     def state_dim(self) -> int:
         ...
@@ -423,9 +471,9 @@ class Solver:
     """
     PMPC solver: one problem, one sweep backend.
     """
-    def __init__(self, problem: typing.Any, settings: SolverSettings = ..., *, backend: str = 'cvodes', rk4_steps: typing.SupportsInt | typing.SupportsIndex = 50, rtol: typing.SupportsFloat | typing.SupportsIndex = 1e-06, atol: typing.SupportsFloat | typing.SupportsIndex = 1e-09, cvodes_method: CvodesMethod = CvodesMethod.adams, max_steps: typing.SupportsInt | typing.SupportsIndex = 20000) -> None:
+    def __init__(self, problem: typing.Any, settings: SolverSettings = ..., *, backend: str = 'rk4', rk4_steps: typing.SupportsInt | typing.SupportsIndex = 50, rtol: typing.SupportsFloat | typing.SupportsIndex = 1e-06, atol: typing.SupportsFloat | typing.SupportsIndex = 1e-09, cvodes_method: CvodesMethod = CvodesMethod.adams, max_steps: typing.SupportsInt | typing.SupportsIndex = 20000) -> None:
         """
-        backend 'cvodes' (adaptive, tolerances rtol/atol) or 'rk4' (rk4_steps fixed steps, exact derivative of the discrete cost, allocation-free).
+        backend 'rk4' (the default: rk4_steps fixed steps, the exact gradient of the discrete cost, so any solver tolerance can be met; allocation-free) or 'cvodes' (adaptive, tolerances rtol/atol; its gradient is accurate to about 1e-5 at rtol = 1e-6, so a solver tolerance below that needs a tighter rtol).
         """
     def __repr__(self) -> str:
         ...

@@ -91,8 +91,6 @@ class _Source:
     """Values and supplied derivatives of one problem, with shape checks."""
 
     def __init__(self, problem: Any) -> None:
-        self.n = int(problem.state_dim)
-        self.m = int(problem.param_dim)
         self.compiled = isinstance(problem, _core.CompiledProblem)
         self.problem = problem
         if not self.compiled:
@@ -103,6 +101,8 @@ class _Source:
                     f"got {type(problem).__name__} (build callback problems with nidmpc.Problem)"
                 )
             self.callbacks: dict[str, Callable[..., Any]] = callbacks
+        self.n = int(problem.state_dim)
+        self.m = int(problem.param_dim)
 
     def value(self, x: Array, p: Array, t: float) -> tuple[Array, float]:
         if self.compiled:

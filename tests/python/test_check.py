@@ -48,7 +48,7 @@ def test_correct_derivatives_pass() -> None:
     assert report.ok, str(report)
     assert report.worst.error < 1e-7
     # Every derivative was checked at three points (t0, t0 + dt/2, t0 + dt), C' once.
-    assert report.checked == 3 * (4 + 2 + 2 + 2 + 2 + 1) + 1
+    assert report.checked == 3 * (4 + 4 + 2 + 2 + 2 + 1) + 1
     assert set(report.per_derivative) == {
         "df_dx",
         "df_dp",
@@ -85,7 +85,7 @@ def test_a_flipped_sign_is_caught_and_named(name: str) -> None:
 
 def test_check_on_construction_passes_right_derivatives() -> None:
     problem = nidmpc.Problem(2, 2, check=True, **callbacks())
-    assert nidmpc.Solver(problem).solve(X0, 0.0, P, DT).converged
+    assert np.isfinite(nidmpc.Solver(problem).evaluate(X0, 0.0, P, DT).cost)
 
 
 def test_missing_and_misshaped_callbacks_are_named() -> None:

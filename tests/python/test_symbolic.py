@@ -51,11 +51,13 @@ def oscillator(cache: Path, **kwargs: object) -> nidmpc.CompiledProblem:
 def test_paper_problem_written_symbolically_sweeps_as_the_hand_written_one(
     paper: nidmpc.CompiledProblem, backend: str
 ) -> None:
-    hand = nidmpc.Solver(nidmpc.TrackingProblem(), backend=backend)
-    symbolic = nidmpc.Solver(paper, backend=backend)
     # RK4 takes the same steps: the same J and gradient to rounding. CVODES chooses its steps
-    # from the values, which differ in the last bits, so agreement is to its tolerance there.
-    tol = 1e-12 if backend == "rk4" else 1e-7
+    # from the values, which differ in the last bits, so they agree to its tolerance (at the
+    # default rtol = 1e-6 the gradients differ by up to 8e-7 relative).
+    options = {"rtol": 1e-10, "atol": 1e-12} if backend == "cvodes" else {}
+    hand = nidmpc.Solver(nidmpc.TrackingProblem(), backend=backend, **options)
+    symbolic = nidmpc.Solver(paper, backend=backend, **options)
+    tol = 1e-12 if backend == "rk4" else 1e-8
     for x0, t0, l, dt in POINTS:
         a, b = hand.evaluate(x0, t0, l, dt), symbolic.evaluate(x0, t0, l, dt)
         assert b.cost == pytest.approx(a.cost, rel=tol, abs=tol)
