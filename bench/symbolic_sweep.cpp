@@ -3,14 +3,13 @@
 // TrackingProblem against the same problem compiled from CasADi expressions (the shared object
 // given as argv[1]), in alternating rounds in one process. Built and run by
 // bench/symbolic_problem.py.
-#include <nidmpc/compiled_problem.hpp>
-#include <nidmpc/rk4_sweep.hpp>
-#include <nidmpc/tracking_problem.hpp>
-
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <nidmpc/compiled_problem.hpp>
+#include <nidmpc/rk4_sweep.hpp>
+#include <nidmpc/tracking_problem.hpp>
 #include <vector>
 
 namespace {
@@ -20,7 +19,8 @@ template <class Sweep, class State, class Param>
 double time_sweeps(Sweep& sweep, const State& x, const Param& p, int reps, double& sink) {
   const auto start = std::chrono::steady_clock::now();
   for (int i = 0; i < reps; ++i) sink += sweep.evaluate(x, 0.0, p, 1.0 + 1e-9 * i).grad_dt;
-  const std::chrono::duration<double, std::micro> elapsed = std::chrono::steady_clock::now() - start;
+  const std::chrono::duration<double, std::micro> elapsed =
+      std::chrono::steady_clock::now() - start;
   return elapsed.count() / reps;
 }
 

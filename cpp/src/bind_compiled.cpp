@@ -15,8 +15,7 @@ namespace {
 using Compiled = CompiledProblem<>;
 
 // Every entry point checks sizes before calling into the object, which trusts them.
-void check_point(const Compiled& c, const Eigen::VectorXd& x, const Eigen::VectorXd& p,
-                 double t) {
+void check_point(const Compiled& c, const Eigen::VectorXd& x, const Eigen::VectorXd& p, double t) {
   detail::require_size("x", x, c.state_dim());
   detail::require_size("p", p, c.param_dim());
   detail::require_finite("t", t);

@@ -329,8 +329,7 @@ struct Size {};
 template <int N, int M, class... Rest>
 std::unique_ptr<AnySolver> make_compiled(const CompiledProblem<>& problem,
                                          const SolverSettings& settings,
-                                         const BackendOptions& options, Size<N, M>,
-                                         Rest... rest) {
+                                         const BackendOptions& options, Size<N, M>, Rest... rest) {
   if (problem.state_dim() == N && problem.param_dim() == M)
     return make_solver(problem.with_sizes<N, M>(), settings, options);
   if constexpr (sizeof...(Rest) > 0) {

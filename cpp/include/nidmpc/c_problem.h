@@ -59,8 +59,8 @@ typedef struct nidmpc_problem_v1 {
   void (*derivatives)(const double* x, const double* p, double t, double* f, double* cost,
                       double* df_dx, double* df_dp, double* df_dt, double* dcost_dx,
                       double* dcost_dp, double* dcost_dt);
-  void (*adjoint)(const double* x, const double* p, double t, const double* bar_f,
-                  double bar_cost, double* bar_x, double* bar_p, double* bar_t);
+  void (*adjoint)(const double* x, const double* p, double t, const double* bar_f, double bar_cost,
+                  double* bar_x, double* bar_p, double* bar_t);
   void (*tangent)(const double* x, const double* p, double t, const double* dx, double dtime,
                   double* f, double* cost, double* df, double* dcost);
   double (*horizon_cost)(double dt);

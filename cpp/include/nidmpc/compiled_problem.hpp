@@ -109,9 +109,9 @@ class CompiledProblem {
   }
 
   /// See problem.hpp: bar_p is added to.
-  NIDMPC_ALWAYS_INLINE void stage_adjoint(const StageData& data, const Param& p,
-                                          const State& bar_f, double bar_cost, State& bar_x,
-                                          Param& bar_p, double& bar_t) const {
+  NIDMPC_ALWAYS_INLINE void stage_adjoint(const StageData& data, const Param& p, const State& bar_f,
+                                          double bar_cost, State& bar_x, Param& bar_p,
+                                          double& bar_t) const {
     constexpr int kStack = 64;
     if (m_ <= kStack) {
       double add[kStack];
@@ -128,8 +128,8 @@ class CompiledProblem {
 
   /// f, L and their tangents along z = [p; Δt] from X' = dx in one call (see problem.hpp).
   NIDMPC_ALWAYS_INLINE void value_tangent(const State& x, const Param& p, double t, double dtime,
-                                          const Tangents& dx, State& f, double& cost,
-                                          Tangents& df, Decision& dcost) const {
+                                          const Tangents& dx, State& f, double& cost, Tangents& df,
+                                          Decision& dcost) const {
     table_->tangent(x.data(), p.data(), t, dx.data(), dtime, f.data(), &cost, df.data(),
                     dcost.data());
   }
