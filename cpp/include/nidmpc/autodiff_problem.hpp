@@ -1,4 +1,5 @@
 // SPDX-License-Identifier: MIT
+// AutoDiffProblem: a PMPC problem from templated f, L and C, derivatives by forward autodiff.
 #pragma once
 
 #include <Eigen/Core>

@@ -1,4 +1,5 @@
 // SPDX-License-Identifier: MIT
+// IntegrationError, the exception of a failed integration (nidmpc.IntegrationError in Python).
 #pragma once
 
 #include <stdexcept>

@@ -1,4 +1,5 @@
 // SPDX-License-Identifier: MIT
+// What a PMPC problem provides: dimensions, dynamics, cost and derivatives (paper Sec. III).
 #pragma once
 
 #include <Eigen/Core>

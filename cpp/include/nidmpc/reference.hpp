@@ -1,4 +1,5 @@
 // SPDX-License-Identifier: MIT
+// References r(t): the paper's ellipse (Eq. (39)) and a reference from a callable.
 #pragma once
 
 #include <Eigen/Core>

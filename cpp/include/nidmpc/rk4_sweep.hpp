@@ -1,4 +1,5 @@
 // SPDX-License-Identifier: MIT
+// The RK4 backend: J on fixed steps and the exact derivative of the discrete J, allocation-free.
 #pragma once
 
 #include <Eigen/Core>

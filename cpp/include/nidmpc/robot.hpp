@@ -1,4 +1,5 @@
 // SPDX-License-Identifier: MIT
+// RobotProfile: wheel radius, base length, speed limits and period of a differential drive.
 #pragma once
 
 #include "nidmpc/detail/validate.hpp"

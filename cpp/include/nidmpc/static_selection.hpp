@@ -1,4 +1,5 @@
 // SPDX-License-Identifier: MIT
+// The static choice of l: precision and maneuverability costs, l* (paper Eqs. (20)-(28)).
 #pragma once
 
 #include <cmath>

@@ -1,4 +1,5 @@
 // SPDX-License-Identifier: MIT
+// SweepResult (J and its gradient) and the input and output checks shared by both backends.
 #pragma once
 
 #include <Eigen/Core>

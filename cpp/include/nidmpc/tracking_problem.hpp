@@ -1,4 +1,5 @@
 // SPDX-License-Identifier: MIT
+// The paper's PMPC problem (Sec. V): the NID point tracks r(t), p = [l].
 #pragma once
 
 #include <Eigen/Core>

@@ -1,4 +1,5 @@
 // SPDX-License-Identifier: MIT
+// The NID map and the kinematics: R_l(θ), unicycle <-> NID point <-> wheels, saturations.
 #pragma once
 
 #include <Eigen/Core>

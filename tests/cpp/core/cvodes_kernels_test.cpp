@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "nidmpc/cvodes_sweep.hpp"
+#include "nidmpc/detail/nvector_kernels.hpp"
 
 namespace {
 

@@ -64,7 +64,7 @@ struct Case {
   double l, dt, grad_l, grad_dt;
 };
 
-// Golden values from an independent implementation (issue 2): GRITSbot, β = 0.01, ellipse, t0 = 0.
+// Golden values from an independent implementation: GRITSbot, β = 0.01, ellipse, t0 = 0.
 const Case kGolden[] = {
     {kPoseA, 0.1, 1.0, -0.424798, -0.932008},
     {kPoseA, 0.5, 4.0, -0.147119, -0.028233},

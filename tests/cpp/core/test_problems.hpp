@@ -124,7 +124,7 @@ inline Eigen::Matrix<double, 1, 1> param(double l) {
   return p;
 }
 
-/// Settings with the bounds used throughout the issue: l in [0.01, 0.5], Δt in [0.05, 5].
+/// Settings with the bounds used throughout the tests: l in [0.01, 0.5], Δt in [0.05, 5].
 inline SolverSettings paper_bounds(SolverMethod method) {
   SolverSettings s;
   s.method = method;
