@@ -2,42 +2,16 @@
 #include <sstream>
 
 #include "bindings.hpp"
+#include "callback_problem.hpp"
 #include "nidmpc/detail/validate.hpp"
-#include "python_problems.hpp"
 
 namespace nidmpc::python {
 
 namespace {
 
-// Calls fn(problem) with the concrete C++ tracking problem the spec describes.
-template <class F>
-auto with_problem(const TrackingSpec& spec, F&& fn) {
-  if (spec.uses_ellipse()) {
-    return fn(TrackingProblem<EllipseReference>(spec.robot, spec.settings, spec.ellipse));
-  }
-  return fn(
-      TrackingProblem<FunctionReference>(spec.robot, spec.settings, spec.function_reference()));
-}
-
 TrackingSpec make_spec(const RobotProfile& robot, double beta, double horizon_weight, double gain,
                        const py::object& reference) {
-  TrackingSpec spec;
-  spec.robot = robot;
-  spec.settings = {beta, horizon_weight, gain};
-  spec.reference = py::none();
-  if (reference.is_none()) {
-  } else if (py::isinstance<EllipseReference>(reference)) {
-    spec.ellipse = reference.cast<EllipseReference>();
-  } else if (PyCallable_Check(reference.ptr())) {
-    spec.reference = reference;
-  } else {
-    throw std::invalid_argument(
-        "reference: expected None (the paper's ellipse), an "
-        "EllipseReference or a callable t -> (r, rdot)");
-  }
-  // Validates robot and weights with the C++ constructor's checks.
-  with_problem(spec, [](const auto&) { return 0; });
-  return spec;
+  return TrackingSpec(robot, {beta, horizon_weight, gain}, reference);
 }
 
 std::string repr(const EllipseReference& e) {
@@ -76,6 +50,7 @@ void bind_problems(py::module_& m) {
       .def(
           "__call__",
           [](const EllipseReference& e, double t) {
+            detail::require_finite("t", t);
             Eigen::Vector2d r, rd, rdd;
             e.evaluate(t, r, rd, rdd);
             return py::make_tuple(r, rd);
@@ -93,22 +68,19 @@ void bind_problems(py::module_& m) {
            "reference: None for the paper's ellipse, an EllipseReference, or a Python callable "
            "t -> (r, rdot) or (r, rdot, rddot) with arrays of shape (2,) (slower: it takes the "
            "GIL at every evaluation).")
-      .def_property_readonly("robot", [](const TrackingSpec& s) { return s.robot; })
-      .def_property_readonly("beta", [](const TrackingSpec& s) { return s.settings.beta; })
+      .def_property_readonly("robot", [](const TrackingSpec& s) { return s.robot(); })
+      .def_property_readonly("beta", [](const TrackingSpec& s) { return s.settings().beta; })
       .def_property_readonly("horizon_weight",
-                             [](const TrackingSpec& s) { return s.settings.horizon_weight; })
-      .def_property_readonly("gain", [](const TrackingSpec& s) { return s.settings.gain; })
+                             [](const TrackingSpec& s) { return s.settings().horizon_weight; })
+      .def_property_readonly("gain", [](const TrackingSpec& s) { return s.settings().gain; })
       .def_property_readonly(
-          "reference",
-          [](const TrackingSpec& s) -> py::object {
-            return s.uses_ellipse() ? py::cast(s.ellipse) : s.reference;
-          },
+          "reference", [](const TrackingSpec& s) { return s.reference(); },
           "The EllipseReference or the callable.")
       .def(
           "reference_at",
           [](const TrackingSpec& s, double t) {
             detail::require_finite("t", t);
-            return with_problem(s, [t](const auto& p) {
+            return s.visit([t](const auto& p) {
               Eigen::Vector2d r, rd, rdd;
               p.reference().evaluate(t, r, rd, rdd);
               return py::make_tuple(r, rd);
@@ -123,7 +95,7 @@ void bind_problems(py::module_& m) {
             const Rows x = as_rows(poses, 3, "poses");
             py::array_t<double> out = new_rows(x.count, 2, x.single);
             double* o = out.mutable_data();
-            with_problem(s, [&](const auto& p) {
+            s.visit([&](const auto& p) {
               for (py::ssize_t i = 0; i < x.count; ++i) {
                 const Eigen::Vector2d u =
                     p.control(Eigen::Vector3d(x.row(i)[0], x.row(i)[1], x.row(i)[2]), l, t);
@@ -139,10 +111,13 @@ void bind_problems(py::module_& m) {
           "(3,); returns (N, 2) or (2,).")
       .def(
           "dynamics",
-          [](const TrackingSpec& s, const Eigen::Vector3d& x, double l, double t) {
-            detail::require_finite("x", x);
+          [](const TrackingSpec& s, const py::handle& state, double l, double t) {
+            const Eigen::VectorXd v = as_real_vector(state, "x");
+            detail::require_size("x", v, 3);
+            const Eigen::Vector3d x = v;
             detail::require_positive("l", l);
-            return with_problem(s, [&](const auto& p) {
+            detail::require_finite("t", t);
+            return s.visit([&](const auto& p) {
               Eigen::Vector3d f;
               double cost = 0.0;
               Eigen::Matrix<double, 1, 1> pl;
@@ -155,9 +130,9 @@ void bind_problems(py::module_& m) {
           "(f(x, l, t) shape (3,), L(x, l, t)) of the closed loop.")
       .def("__repr__", [](const TrackingSpec& s) {
         std::ostringstream o;
-        o << "TrackingProblem(beta=" << s.settings.beta
-          << ", horizon_weight=" << s.settings.horizon_weight << ", gain=" << s.settings.gain
-          << ", reference=" << (s.uses_ellipse() ? repr(s.ellipse) : "<callable>") << ")";
+        o << "TrackingProblem(beta=" << s.settings().beta
+          << ", horizon_weight=" << s.settings().horizon_weight << ", gain=" << s.settings().gain
+          << ", reference=" << (s.uses_ellipse() ? repr(s.ellipse()) : "<callable>") << ")";
         return o.str();
       });
 

@@ -4,26 +4,16 @@
 #include <sstream>
 #include <vector>
 
+#include "any_solver.hpp"
 #include "bindings.hpp"
 #include "nidmpc/detail/validate.hpp"
-#include "python_problems.hpp"
 
 namespace nidmpc::python {
 
 namespace {
 
 Eigen::VectorXd as_vector(const py::handle& value, const char* name) {
-  if (py::isinstance<py::float_>(value) || py::isinstance<py::int_>(value)) {
-    return Eigen::VectorXd::Constant(1, value.cast<double>());
-  }
-  auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(value);
-  if (!a || a.ndim() > 1) {
-    PyErr_Clear();
-    throw std::invalid_argument(std::string(name) + ": expected a float or a 1-D array");
-  }
-  Eigen::VectorXd v(a.size());
-  std::copy(a.data(), a.data() + a.size(), v.data());
-  return v;
+  return as_real_vector(value, name);
 }
 
 Eigen::VectorXd optional_bounds(const py::object& value, const char* name) {
@@ -39,7 +29,9 @@ std::string repr(const SolverSettings& s) {
     << ", max_iterations=" << s.max_iterations << ", p_lower=" << format(s.p_lower)
     << ", p_upper=" << format(s.p_upper) << ", dt_lower=" << s.dt_lower
     << ", dt_upper=" << s.dt_upper << ", max_sweeps=" << s.max_sweeps
-    << ", extrapolate_warm_start=" << (s.extrapolate_warm_start ? "True" : "False") << ")";
+    << ", extrapolate_warm_start=" << (s.extrapolate_warm_start ? "True" : "False")
+    << ", armijo=" << s.armijo << ", backtrack=" << s.backtrack
+    << ", max_backtracks=" << s.max_backtracks << ", max_expansions=" << s.max_expansions << ")";
   return o.str();
 }
 
@@ -128,6 +120,11 @@ class FleetSolver {
       const int n = count.cast<int>();
       if (n < 1) detail::throw_invalid("count", std::to_string(n), ">= 1");
       list.assign(static_cast<std::size_t>(n), problems);
+    } else if (!py::isinstance<py::iterable>(problems)) {
+      throw std::invalid_argument(
+          "problems: FleetSolver takes TrackingProblems (one with count, or a list of them), got " +
+          std::string(py::str(py::type::handle_of(problems).attr("__name__"))) +
+          "; a Python-defined Problem runs on a Solver");
     } else {
       for (const py::handle item : problems)
         list.push_back(py::reinterpret_borrow<py::object>(item));
@@ -139,7 +136,9 @@ class FleetSolver {
     }
     for (const auto& p : list) {
       if (!py::isinstance<TrackingSpec>(p))
-        throw std::invalid_argument("problems: every entry must be a TrackingProblem");
+        throw std::invalid_argument(
+            "problems: FleetSolver takes TrackingProblems, got an entry of type " +
+            std::string(py::str(py::type::handle_of(p).attr("__name__"))));
       solvers_.push_back(make_tracking_solver(p.cast<const TrackingSpec&>(), settings, options));
     }
     problems_ = std::move(list);
@@ -152,7 +151,14 @@ class FleetSolver {
 
   std::size_t size() const { return solvers_.size(); }
   const std::string& backend() const { return backend_; }
-  const py::object& problem(std::size_t i) const { return problems_.at(i); }
+  const py::object& problem(py::ssize_t i) const {
+    const auto n = static_cast<py::ssize_t>(problems_.size());
+    if (i < 0 || i >= n) {
+      throw py::index_error("index = " + std::to_string(i) + ": expected 0 <= index < " +
+                            std::to_string(n) + " (the number of robots)");
+    }
+    return problems_[static_cast<std::size_t>(i)];
+  }
 
   FleetOutput solve(const py::handle& poses, double t0, const py::handle& l0,
                     const py::handle& dt0) {
@@ -179,11 +185,7 @@ class FleetSolver {
       detail::throw_invalid("max_iterations", std::to_string(max_iterations), ">= 0");
     std::vector<bool> mask(solvers_.size(), true);
     if (!active.is_none()) {
-      const auto a = py::array_t<bool, py::array::c_style | py::array::forcecast>::ensure(active);
-      if (!a || a.ndim() != 1 || static_cast<std::size_t>(a.size()) != solvers_.size())
-        throw std::invalid_argument("active: expected a boolean array of shape (" +
-                                    std::to_string(solvers_.size()) + ",)");
-      for (std::size_t i = 0; i < mask.size(); ++i) mask[i] = a.data()[i];
+      mask = bool_mask(active, "active");
     }
     std::vector<AnySolver::TickOutput> ticks;
     {
@@ -212,6 +214,35 @@ class FleetSolver {
                                   std::to_string(solvers_.size()) + ", 3)");
     }
     return x;
+  }
+
+  // A bool array of shape (N,); ints, strings or any other dtype are refused (NumPy would read
+  // every non-empty string as True).
+  std::vector<bool> bool_mask(const py::object& value, const char* name) const {
+    const std::string expected =
+        ": expected a bool array of shape (" + std::to_string(size()) + ",)";
+    py::array raw;
+    try {
+      raw = py::array::ensure(value);
+    } catch (const py::error_already_set&) {
+      raw = {};
+    }
+    if (!raw) {
+      PyErr_Clear();
+      throw std::invalid_argument(std::string(name) + expected);
+    }
+    if (raw.dtype().kind() != 'b') {
+      throw std::invalid_argument(std::string(name) + " has dtype " +
+                                  std::string(py::str(raw.dtype())) + expected);
+    }
+    if (raw.ndim() != 1 || static_cast<std::size_t>(raw.shape(0)) != size()) {
+      throw std::invalid_argument(std::string("shape of ") + name + " = " + shape_of(raw) +
+                                  expected);
+    }
+    const auto a = py::array_t<bool, py::array::c_style | py::array::forcecast>::ensure(raw);
+    std::vector<bool> mask(size());
+    for (std::size_t i = 0; i < mask.size(); ++i) mask[i] = a.data()[i];
+    return mask;
   }
 
   Eigen::VectorXd broadcast(const py::handle& value, const char* name) const {
@@ -275,8 +306,8 @@ void bind_solvers(py::module_& m) {
       .def(
           py::init([](SolverMethod method, double gamma_p, double gamma_dt, double tolerance,
                       int max_iterations, const py::object& p_lower, const py::object& p_upper,
-                      double dt_lower, double dt_upper, int max_sweeps,
-                      bool extrapolate_warm_start) {
+                      double dt_lower, double dt_upper, int max_sweeps, bool extrapolate_warm_start,
+                      double armijo, double backtrack, int max_backtracks, int max_expansions) {
             SolverSettings s;
             s.method = method;
             s.gamma_p = gamma_p;
@@ -289,6 +320,10 @@ void bind_solvers(py::module_& m) {
             s.dt_upper = dt_upper;
             s.max_sweeps = max_sweeps;
             s.extrapolate_warm_start = extrapolate_warm_start;
+            s.armijo = armijo;
+            s.backtrack = backtrack;
+            s.max_backtracks = max_backtracks;
+            s.max_expansions = max_expansions;
             const int m = static_cast<int>(std::max(s.p_lower.size(), s.p_upper.size()));
             s.validate(m == 0 ? 1 : m);
             return s;
@@ -298,13 +333,19 @@ void bind_solvers(py::module_& m) {
           py::arg("max_iterations") = 500, py::arg("p_lower") = py::none(),
           py::arg("p_upper") = py::none(), py::arg("dt_lower") = 1e-3,
           py::arg("dt_upper") = std::numeric_limits<double>::infinity(), py::arg("max_sweeps") = 0,
-          py::arg("extrapolate_warm_start") = false,
+          py::arg("extrapolate_warm_start") = false, py::arg("armijo") = SolverSettings().armijo,
+          py::arg("backtrack") = SolverSettings().backtrack,
+          py::arg("max_backtracks") = SolverSettings().max_backtracks,
+          py::arg("max_expansions") = SolverSettings().max_expansions,
           "gamma_p, gamma_dt: Alg. 1's γ1, γ2; tolerance: ε on ||∂pJ|| + |∂ΔtJ|; bounds on p "
           "(None: unbounded; a TrackingProblem keeps l >= 1 mm in any case) and Δt (s); max_sweeps "
           "bounds the sweeps of one solve() or step() (0: no bound beyond max_iterations); "
           "extrapolate_warm_start: step() starts from the extrapolation in time of the last "
           "converged solutions (quadratic through three, linear through two) instead of the "
-          "last solution.")
+          "last solution. The BFGS line search: armijo in (0, 1), the sufficient-decrease "
+          "constant; backtrack in (0, 1), the step's shrink factor; max_backtracks >= 1 trials "
+          "per iteration; max_expansions >= 0 step doublings where J is not convex along the "
+          "step.")
       .def_readonly("method", &SolverSettings::method)
       .def_readonly("gamma_p", &SolverSettings::gamma_p)
       .def_readonly("gamma_dt", &SolverSettings::gamma_dt)
@@ -316,6 +357,10 @@ void bind_solvers(py::module_& m) {
       .def_readonly("dt_upper", &SolverSettings::dt_upper)
       .def_readonly("max_sweeps", &SolverSettings::max_sweeps)
       .def_readonly("extrapolate_warm_start", &SolverSettings::extrapolate_warm_start)
+      .def_readonly("armijo", &SolverSettings::armijo)
+      .def_readonly("backtrack", &SolverSettings::backtrack)
+      .def_readonly("max_backtracks", &SolverSettings::max_backtracks)
+      .def_readonly("max_expansions", &SolverSettings::max_expansions)
       .def("__repr__", [](const SolverSettings& s) { return repr(s); });
 
   py::class_<SweepOutput>(m, "SweepResult", "J and its gradient from one forward/backward sweep.")
@@ -365,41 +410,43 @@ void bind_solvers(py::module_& m) {
            "exact derivative of the discrete cost, allocation-free).")
       .def(
           "evaluate",
-          [](PySolver& s, const Eigen::VectorXd& x0, double t0, const py::handle& p, double dt) {
-            const Eigen::VectorXd pv = as_vector(p, "p");
-            return s.locked([&](AnySolver& a) { return a.evaluate(x0, t0, pv, dt); });
+          [](PySolver& s, const py::handle& x0, double t0, const py::handle& p, double dt) {
+            const Eigen::VectorXd x = as_vector(x0, "x0"), pv = as_vector(p, "p");
+            return s.locked([&](AnySolver& a) { return a.evaluate(x, t0, pv, dt); });
           },
           py::arg("x0"), py::arg("t0"), py::arg("p"), py::arg("dt"),
           "J, ∂J/∂p, ∂J/∂Δt (paper Prop. 1) at state x0 (n,), time t0 (s), parameters p, "
           "horizon dt (s).")
       .def(
           "evaluate_cost",
-          [](PySolver& s, const Eigen::VectorXd& x0, double t0, const py::handle& p, double dt) {
-            const Eigen::VectorXd pv = as_vector(p, "p");
-            return s.locked([&](AnySolver& a) { return a.evaluate_cost(x0, t0, pv, dt); });
+          [](PySolver& s, const py::handle& x0, double t0, const py::handle& p, double dt) {
+            const Eigen::VectorXd x = as_vector(x0, "x0"), pv = as_vector(p, "p");
+            return s.locked([&](AnySolver& a) { return a.evaluate_cost(x, t0, pv, dt); });
           },
           py::arg("x0"), py::arg("t0"), py::arg("p"), py::arg("dt"), "J only (forward sweep).")
       .def(
           "solve",
-          [](PySolver& s, const Eigen::VectorXd& x0, double t0, const py::handle& p0, double dt0) {
-            const Eigen::VectorXd pv = as_vector(p0, "p0");
-            return s.locked([&](AnySolver& a) { return a.solve(x0, t0, pv, dt0); });
+          [](PySolver& s, const py::handle& x0, double t0, const py::handle& p0, double dt0) {
+            const Eigen::VectorXd x = as_vector(x0, "x0"), pv = as_vector(p0, "p0");
+            return s.locked([&](AnySolver& a) { return a.solve(x, t0, pv, dt0); });
           },
           py::arg("x0"), py::arg("t0"), py::arg("p0"), py::arg("dt0"),
           "Solve from the initial guess (p0, dt0), at most settings.max_iterations steps.")
       .def(
           "step",
-          [](PySolver& s, const Eigen::VectorXd& x0, double t0, int max_iterations) {
-            return s.locked([&](AnySolver& a) { return a.step(x0, t0, max_iterations); });
+          [](PySolver& s, const py::handle& x0, double t0, int max_iterations) {
+            const Eigen::VectorXd x = as_vector(x0, "x0");
+            return s.locked([&](AnySolver& a) { return a.step(x, t0, max_iterations); });
           },
           py::arg("x0"), py::arg("t0"), py::arg("max_iterations") = 1,
           "Online mode: at most max_iterations steps warm-started from the previous solution "
           "for the new state and time (raises RuntimeError before any solve()).")
       .def(
           "solve_from",
-          [](PySolver& s, PySolver& coarse, const Eigen::VectorXd& x0, double t0) {
+          [](PySolver& s, PySolver& coarse, const py::handle& x0, double t0) {
+            const Eigen::VectorXd x = as_vector(x0, "x0");
             return s.locked_with(
-                coarse, [&](AnySolver& fine, AnySolver& c) { return fine.solve_from(c, x0, t0); });
+                coarse, [&](AnySolver& fine, AnySolver& c) { return fine.solve_from(c, x, t0); });
           },
           py::arg("coarse"), py::arg("x0"), py::arg("t0"),
           "Second level of a two-level cold solve: start from the solution and curvature "
@@ -440,16 +487,17 @@ void bind_solvers(py::module_& m) {
                           "Online PMPC of N robots (tracking problems) advanced in one call.")
       .def(py::init([](const py::object& problems, const SolverSettings& settings,
                        const py::object& count, const std::string& backend, int rk4_steps,
-                       double rtol, double atol) {
+                       double rtol, double atol, CvodesMethod cvodes_method, long max_steps) {
              return std::make_unique<FleetSolver>(
                  problems, settings,
-                 backend_options(backend, rk4_steps, rtol, atol, CvodesMethod::kAdams, 20000),
-                 count);
+                 backend_options(backend, rk4_steps, rtol, atol, cvodes_method, max_steps), count);
            }),
            py::arg("problems"), py::arg("settings") = SolverSettings(), py::kw_only(),
            py::arg("count") = py::none(), py::arg("backend") = "rk4", py::arg("rk4_steps") = 50,
            py::arg("rtol") = 1e-6, py::arg("atol") = 1e-9,
-           "problems: one TrackingProblem (with count) or a list, one per robot.")
+           py::arg("cvodes_method") = CvodesMethod::kAdams, py::arg("max_steps") = 20000,
+           "problems: one TrackingProblem (with count) or a list, one per robot; the backend "
+           "options are Solver's.")
       .def("__len__", &FleetSolver::size)
       .def("__repr__",
            [](const FleetSolver& f) {

@@ -5,21 +5,78 @@
 #include <stdexcept>
 
 #include "bindings.hpp"
+#include "nidmpc/detail/validate.hpp"
 #include "nidmpc/errors.hpp"
 
 namespace nidmpc::python {
 
+RealArray as_real_array(const py::handle& object, const char* name) {
+  py::array raw;
+  try {
+    raw = py::array::ensure(object);  // NumPy's own dtype for the input, nothing converted yet
+  } catch (const py::error_already_set&) {
+    raw = {};
+  }
+  if (!raw) {
+    PyErr_Clear();
+    throw std::invalid_argument(std::string(name) + ": expected real numbers, got " +
+                                std::string(py::str(py::type::handle_of(object).attr("__name__"))));
+  }
+  const char kind = raw.dtype().kind();
+  if (kind != 'f' && kind != 'i' && kind != 'u') {
+    const char* what = kind == 'c'                  ? "complex"
+                       : kind == 'b'                ? "bool"
+                       : kind == 'U' || kind == 'S' ? "string"
+                                                    : "non-numeric";
+    throw std::invalid_argument(std::string(name) + ": expected real numbers, got " + what +
+                                " values (dtype " + std::string(py::str(raw.dtype())) + ")");
+  }
+  RealArray a = RealArray::ensure(raw);
+  if (!a) {
+    PyErr_Clear();
+    throw std::invalid_argument(std::string(name) + ": expected real numbers");
+  }
+  return a;
+}
+
+std::string shape_of(const py::array& a) {
+  std::string shape = "(";
+  for (py::ssize_t i = 0; i < a.ndim(); ++i) shape += (i ? ", " : "") + std::to_string(a.shape(i));
+  return shape + (a.ndim() == 1 ? ",)" : ")");
+}
+
+namespace {
+
+void require_finite_entries(const RealArray& a, const char* name) {
+  const double* d = a.data();
+  for (py::ssize_t i = 0; i < a.size(); ++i) {
+    if (!std::isfinite(d[i])) {
+      throw std::invalid_argument(std::string(name) + " has a non-finite entry " +
+                                  detail::format_value(d[i]) + " at flat index " +
+                                  std::to_string(i) + ": expected finite numbers");
+    }
+  }
+}
+
+}  // namespace
+
+Eigen::VectorXd as_real_vector(const py::handle& object, const char* name) {
+  const RealArray a = as_real_array(object, name);
+  if (a.ndim() > 1) {
+    throw std::invalid_argument(std::string("shape of ") + name + " = " + shape_of(a) +
+                                ": expected a number or a 1-D array");
+  }
+  Eigen::VectorXd v(a.size());
+  std::copy(a.data(), a.data() + a.size(), v.data());
+  detail::require_finite(name, v);
+  return v;
+}
+
 Rows as_rows(const py::handle& object, py::ssize_t cols, const char* name) {
   Rows rows;
   rows.cols = cols;
-  try {
-    rows.array = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(object);
-  } catch (const py::error_already_set&) {
-    rows.array = {};
-  }
-  if (!rows.array) {
-    throw std::invalid_argument(std::string(name) + ": expected an array of numbers");
-  }
+  rows.name = name;
+  rows.array = as_real_array(object, name);
   const auto& a = rows.array;
   if (a.ndim() == 1 && a.shape(0) == cols) {
     rows.count = 1;
@@ -27,22 +84,48 @@ Rows as_rows(const py::handle& object, py::ssize_t cols, const char* name) {
   } else if (a.ndim() == 2 && a.shape(1) == cols) {
     rows.count = a.shape(0);
   } else {
-    std::string shape = "(";
-    for (py::ssize_t i = 0; i < a.ndim(); ++i)
-      shape += (i ? ", " : "") + std::to_string(a.shape(i));
-    shape += a.ndim() == 1 ? ",)" : ")";
-    throw std::invalid_argument(std::string("shape of ") + name + " = " + shape + ": expected (" +
-                                std::to_string(cols) + ",) or (N, " + std::to_string(cols) + ")");
+    throw std::invalid_argument(std::string("shape of ") + name + " = " + shape_of(a) +
+                                ": expected (" + std::to_string(cols) + ",) or (N, " +
+                                std::to_string(cols) + ")");
   }
-  const double* d = a.data();
-  for (py::ssize_t i = 0; i < rows.count * cols; ++i) {
-    if (!std::isfinite(d[i])) {
-      throw std::invalid_argument(std::string(name) + " has a non-finite entry " +
-                                  std::to_string(d[i]) + " at flat index " + std::to_string(i) +
-                                  ": expected finite numbers");
+  require_finite_entries(a, name);
+  return rows;
+}
+
+std::string Rows::describe(py::ssize_t i) const {
+  return std::string(name) + (single ? "" : "[" + std::to_string(i) + "]") + " = " +
+         detail::format_vector(Eigen::Map<const Eigen::VectorXd>(row(i), cols));
+}
+
+PerRow as_positive_per_row(const py::handle& object, py::ssize_t count, const char* name) {
+  PerRow values;
+  values.name = name;
+  const RealArray a = as_real_array(object, name);
+  if (a.ndim() == 0) {
+    values.scalar = *a.data();
+    detail::require_positive(name, values.scalar);
+    return values;
+  }
+  if (a.ndim() != 1 || a.shape(0) != count) {
+    throw std::invalid_argument(std::string("shape of ") + name + " = " + shape_of(a) +
+                                ": expected a scalar or (" + std::to_string(count) +
+                                ",), one per pose");
+  }
+  for (py::ssize_t i = 0; i < count; ++i) {
+    const double v = a.data()[i];
+    if (!(std::isfinite(v) && v > 0.0)) {
+      detail::throw_invalid(std::string(name) + "[" + std::to_string(i) + "]",
+                            detail::format_value(v), "a finite number > 0");
     }
   }
-  return rows;
+  values.array = a;
+  values.per_row = true;
+  return values;
+}
+
+std::string PerRow::describe(py::ssize_t i) const {
+  if (!per_row) return std::string(name) + " = " + detail::format_value(scalar);
+  return std::string(name) + "[" + std::to_string(i) + "] = " + detail::format_value((*this)[i]);
 }
 
 py::array_t<double> new_rows(py::ssize_t count, py::ssize_t cols, bool single) {

@@ -15,7 +15,7 @@ import nidmpc
 
 POSE_A = np.array([0.4, 0.0, math.pi / 2])
 POSE_B = np.zeros(3)
-# Golden values of the core issue (independent implementation): (pose, l, dt, dJ/dl, dJ/ddt).
+# Golden values from an independent implementation: (pose, l, dt, dJ/dl, dJ/ddt).
 GOLDEN = [
     (POSE_A, 0.1, 1.0, -0.424798, -0.932008),
     (POSE_A, 0.5, 4.0, -0.147119, -0.028233),
@@ -271,6 +271,46 @@ def test_vectorised_maps_equal_the_nid_formula() -> None:
     )
 
 
+def test_per_robot_l_equals_the_scalar_call_row_by_row() -> None:
+    rng = np.random.default_rng(3)
+    poses = rng.uniform(-1, 1, (20, 3))
+    u = rng.uniform(-0.2, 0.2, (20, 2))
+    ls = rng.uniform(0.01, 0.2, 20)
+    xsi = nidmpc.nid_point(poses, ls)
+    ux = nidmpc.si_to_unicycle(poses, u, ls)
+    usi = nidmpc.unicycle_to_si(poses, u, ls)
+    assert xsi.shape == ux.shape == usi.shape == (20, 2)
+    for i in range(20):
+        np.testing.assert_array_equal(xsi[i], nidmpc.nid_point(poses[i], float(ls[i])))
+        np.testing.assert_array_equal(ux[i], nidmpc.si_to_unicycle(poses[i], u[i], float(ls[i])))
+        np.testing.assert_array_equal(usi[i], nidmpc.unicycle_to_si(poses[i], u[i], float(ls[i])))
+    # A list works as an array; one pose takes l of shape (1,) too.
+    np.testing.assert_array_equal(nidmpc.nid_point(poses[:2], list(ls[:2])), xsi[:2])
+    np.testing.assert_array_equal(nidmpc.nid_point(poses[0], ls[:1]), xsi[0])
+
+
+@pytest.mark.parametrize(
+    ("l", "match"),
+    [
+        (np.full(2, 0.1), r"shape of l = \(2,\): expected a scalar or \(3,\), one per pose"),
+        (np.full((3, 1), 0.1), r"shape of l = \(3, 1\): expected a scalar or \(3,\)"),
+        (np.array([0.1, 0.0, 0.1]), r"l\[1\] = 0: expected a finite number > 0"),
+        (np.array([0.1, 0.1, np.nan]), r"l\[2\] = nan: expected a finite number > 0"),
+        (np.array([-0.1, 0.1, 0.1]), r"l\[0\] = -0.1"),
+        (-0.1, r"l = -0.1"),
+    ],
+)
+def test_per_robot_l_is_checked_by_name(l: object, match: str) -> None:
+    poses = np.zeros((3, 3))
+    for call in (
+        lambda: nidmpc.nid_point(poses, l),
+        lambda: nidmpc.si_to_unicycle(poses, np.zeros((3, 2)), l),
+        lambda: nidmpc.unicycle_to_si(poses, np.zeros((3, 2)), l),
+    ):
+        with pytest.raises(ValueError, match=match):
+            call()
+
+
 def test_saturations_meet_the_limit() -> None:
     wheels = np.array([[30.0, -10.0], [3.0, 4.0]])
     scaled = nidmpc.saturate_scaled(wheels, 12.5)
@@ -461,3 +501,58 @@ def test_bdf_backend_gives_the_adams_gradient(problem: nidmpc.TrackingProblem) -
     a, b = adams.evaluate(POSE_B, 0.0, 0.1, 1.0), bdf.evaluate(POSE_B, 0.0, 0.1, 1.0)
     assert b.grad_p[0] == pytest.approx(a.grad_p[0], rel=1e-6)
     assert b.grad_dt == pytest.approx(a.grad_dt, rel=1e-6)
+
+
+def test_line_search_settings_reach_the_solver(problem: nidmpc.TrackingProblem) -> None:
+    default = nidmpc.SolverSettings()
+    assert (default.armijo, default.backtrack, default.max_backtracks, default.max_expansions) == (
+        1e-4,
+        0.5,
+        20,
+        8,
+    )
+    s = nidmpc.SolverSettings(armijo=0.3, backtrack=0.25, max_backtracks=3, max_expansions=0)
+    assert (s.armijo, s.backtrack, s.max_backtracks, s.max_expansions) == (0.3, 0.25, 3, 0)
+    assert "max_backtracks=3" in repr(s)
+    for kwargs, name in [
+        ({"armijo": 1.0}, "armijo"),
+        ({"backtrack": 0.0}, "backtrack"),
+        ({"max_backtracks": 0}, "max_backtracks"),
+        ({"max_expansions": -1}, "max_expansions"),
+    ]:
+        with pytest.raises(ValueError, match=name):
+            nidmpc.SolverSettings(**kwargs)  # type: ignore[arg-type]
+
+    # The line search's settings reach the solver: a stricter Armijo condition takes far more
+    # sweeps, and a first step too long for one backtrack fails the line search.
+    def cold_solve(**kwargs: object) -> nidmpc.SolveResult:
+        solver = nidmpc.Solver(problem, paper_settings(**kwargs), backend="rk4")
+        return solver.solve(POSE_A, 0.0, 0.1, 1.0)
+
+    default_solve = cold_solve()
+    assert default_solve.converged
+    assert cold_solve(armijo=0.9).sweeps > 10 * default_solve.sweeps
+    assert cold_solve(armijo=0.9, backtrack=0.9).sweeps > cold_solve(armijo=0.9).sweeps
+    assert cold_solve(gamma_dt=10.0).converged
+    failed = cold_solve(gamma_dt=10.0, max_backtracks=1)
+    assert failed.status == nidmpc.SolverStatus.line_search_failed
+
+
+def test_fleet_takes_the_cvodes_options(problem: nidmpc.TrackingProblem) -> None:
+    poses = np.array([POSE_A, POSE_B])
+    with pytest.raises(nidmpc.IntegrationError, match="CV_TOO_MUCH_WORK"):
+        nidmpc.FleetSolver(problem, count=2, backend="cvodes", max_steps=2).solve(poses, 0.0)
+    bdf = nidmpc.FleetSolver(
+        problem, count=2, backend="cvodes", cvodes_method=nidmpc.CvodesMethod.bdf
+    ).solve(poses, 0.0)
+    single = nidmpc.Solver(problem, cvodes_method=nidmpc.CvodesMethod.bdf).solve(
+        POSE_B, 0.0, 0.078, 1.0
+    )
+    assert bdf.l[1] == single.p[0] and bdf.cost[1] == single.cost
+
+
+def test_robot_profiles_are_read_only() -> None:
+    robot = nidmpc.RobotProfile.gritsbot_x()
+    with pytest.raises(AttributeError):
+        robot.wheel_speed_limit = -1.0  # type: ignore[misc]
+    assert robot.wheel_speed_limit == 12.5

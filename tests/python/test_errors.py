@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -127,3 +128,109 @@ def test_wrong_callback_shapes_name_the_callback() -> None:
             dcost_dp=None,
             horizon_cost_derivative=None,
         )
+
+
+@pytest.mark.parametrize(
+    ("call", "match"),
+    [
+        (lambda: nidmpc.rotation_l(math.nan, 0.1), r"theta = nan: expected a finite number"),
+        (lambda: nidmpc.rotation_l(0.1, math.nan), r"l = nan: expected a finite number > 0"),
+        (lambda: nidmpc.rotation_l(0.1, 0.0), r"l = 0: expected a finite number > 0"),
+        (lambda: nidmpc.rotation_l(0.1, -1.0), r"l = -1: expected a finite number > 0"),
+        (lambda: nidmpc.rotation_l_inverse(math.nan, 0.1), r"theta = nan"),
+        (lambda: nidmpc.rotation_l_inverse(0.0, 1e-320), r"rotation_l_inverse: theta = 0 and l"),
+        (lambda: nidmpc.EllipseReference()(math.nan), r"t = nan: expected a finite number"),
+        (
+            lambda: nidmpc.nid_point(np.array([1e308, 1e308, 0.5]), 1e308),
+            r"nid_point: poses = \[1e\+308, 1e\+308, 0.5\] and l = 1e\+308 give a non-finite",
+        ),
+        (
+            lambda: nidmpc.si_to_unicycle(np.array([[0, 0, 0.5]]), np.array([[1e308, 1e308]]), 0.1),
+            r"si_to_unicycle: poses\[0\] = \[0, 0, 0.5\], l = 0.1 and u_si\[0\] = \[1e\+308",
+        ),
+        (
+            lambda: nidmpc.unicycle_to_wheels(
+                np.array([1e308, -1e308]), nidmpc.RobotProfile.gritsbot()
+            ),
+            r"unicycle_to_wheels: u_x = \[1e\+308, -1e\+308\] give a non-finite result",
+        ),
+        (
+            lambda: nidmpc.wheels_to_unicycle(
+                np.array([1e308, -1e308]), nidmpc.RobotProfile.gritsbot_x()
+            ),
+            r"wheels_to_unicycle: wheels = \[1e\+308, -1e\+308\] give a non-finite result",
+        ),
+    ],
+)
+def test_maps_never_return_nan_or_inf(call: Callable[[], object], match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        call()
+
+
+@pytest.mark.parametrize("backend", ["cvodes", "rk4"])
+def test_complex_and_bool_states_are_refused_by_name(backend: str) -> None:
+    solver = nidmpc.Solver(nidmpc.TrackingProblem(), backend=backend)
+    x0 = POSE + 1j
+    with pytest.raises(ValueError, match=r"x0: expected real numbers, got complex values"):
+        solver.evaluate(x0, 0.0, 0.1, 1.0)
+    with pytest.raises(ValueError, match=r"x0: expected real numbers, got complex"):
+        solver.evaluate_cost(x0, 0.0, 0.1, 1.0)
+    with pytest.raises(ValueError, match=r"x0: expected real numbers, got complex"):
+        solver.solve(x0, 0.0, 0.1, 1.0)
+    with pytest.raises(ValueError, match=r"x0: expected real numbers, got bool"):
+        solver.solve(np.array([True, False, True]), 0.0, 0.1, 1.0)
+    solver.solve(POSE, 0.0, 0.1, 1.0)
+    with pytest.raises(ValueError, match=r"x0: expected real numbers, got complex"):
+        solver.step(x0, 0.1)
+    with pytest.raises(ValueError, match=r"x0: expected real numbers, got complex"):
+        solver.solve_from(solver, x0, 0.1)
+    with pytest.raises(ValueError, match=r"p: expected real numbers, got complex"):
+        solver.evaluate(POSE, 0.0, 0.1 + 0j, 1.0)
+    with pytest.raises(ValueError, match=r"shape of x0 = \(3, 1\)"):
+        solver.evaluate(POSE.reshape(3, 1), 0.0, 0.1, 1.0)
+    problem = nidmpc.TrackingProblem()
+    with pytest.raises(ValueError, match=r"x: expected real numbers, got complex"):
+        problem.dynamics(x0, 0.1, 0.0)
+    with pytest.raises(ValueError, match=r"poses: expected real numbers, got complex"):
+        problem.control(x0, 0.1, 0.0)
+    with pytest.raises(ValueError, match=r"poses: expected real numbers, got complex"):
+        nidmpc.nid_point(x0, 0.1)
+    fleet = nidmpc.FleetSolver(problem, count=2, backend=backend)
+    with pytest.raises(ValueError, match=r"poses: expected real numbers, got complex"):
+        fleet.solve(np.array([x0, x0]), 0.0)
+
+
+def test_fleet_arguments_name_the_rule() -> None:
+    problem = nidmpc.TrackingProblem()
+    fleet = nidmpc.FleetSolver(problem, count=3)
+    poses = np.array([POSE, POSE, POSE])
+    fleet.solve(poses, 0.0)
+    for active, match in [
+        (["yes", "no", "x"], r"active has dtype <U3: expected a bool array of shape \(3,\)"),
+        ([2, 0, 1], r"active has dtype int64: expected a bool array of shape \(3,\)"),
+        ([True, False], r"shape of active = \(2,\): expected a bool array of shape \(3,\)"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            fleet.step(poses, 0.033, active=active)
+    assert list(fleet.step(poses, 0.033, active=[True, False, True]).updated) == [True, False, True]
+    assert fleet.problem(2) is problem
+    with pytest.raises(IndexError, match=r"index = 5: expected 0 <= index < 3 \(the number of"):
+        fleet.problem(5)
+    with pytest.raises(IndexError, match=r"index = -1"):
+        fleet.problem(-1)
+    python_problem = nidmpc.Problem(
+        1,
+        1,
+        dynamics=lambda x, p, t: -x,
+        running_cost=lambda x, p, t: 0.0,
+        horizon_cost=lambda dt: 0.0,
+        df_dx=lambda x, p, t: -np.eye(1),
+        df_dp=lambda x, p, t: np.zeros((1, 1)),
+        dcost_dx=lambda x, p, t: np.zeros(1),
+        dcost_dp=lambda x, p, t: np.zeros(1),
+        horizon_cost_derivative=lambda dt: 0.0,
+    )
+    with pytest.raises(ValueError, match=r"FleetSolver takes TrackingProblems .* got Problem"):
+        nidmpc.FleetSolver(python_problem, count=2)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"FleetSolver takes TrackingProblems, got an entry of"):
+        nidmpc.FleetSolver([problem, python_problem])  # type: ignore[list-item]

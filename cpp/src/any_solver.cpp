@@ -1,0 +1,156 @@
+// SPDX-License-Identifier: MIT
+#include "any_solver.hpp"
+
+#include <stdexcept>
+#include <type_traits>
+
+#include "nidmpc/detail/validate.hpp"
+#include "nidmpc/rk4_sweep.hpp"
+
+namespace nidmpc::python {
+
+namespace {
+
+template <class Problem, class Sweep>
+class SolverImpl final : public AnySolver {
+ public:
+  using S = Solver<Sweep>;
+  using State = typename S::State;
+  using Param = typename S::Param;
+
+  template <class... SweepArgs>
+  SolverImpl(Problem problem, const SolverSettings& settings, SweepArgs&&... args)
+      : problem_(std::move(problem)),
+        solver_(settings, problem_, std::forward<SweepArgs>(args)...) {}
+
+  int state_dim() const override { return problem_.state_dim(); }
+  int param_dim() const override { return problem_.param_dim(); }
+
+  SweepOutput evaluate(const Eigen::VectorXd& x0, double t0, const Eigen::VectorXd& p,
+                       double dt) override {
+    const auto& r = solver_.sweep().evaluate(state(x0, "x0"), t0, param(p, "p"), dt);
+    return {r.cost, r.grad_p, r.grad_dt};
+  }
+
+  double evaluate_cost(const Eigen::VectorXd& x0, double t0, const Eigen::VectorXd& p,
+                       double dt) override {
+    return solver_.sweep().evaluate_cost(state(x0, "x0"), t0, param(p, "p"), dt);
+  }
+
+  SolveOutput solve(const Eigen::VectorXd& x0, double t0, const Eigen::VectorXd& p0,
+                    double dt0) override {
+    return output(solver_.solve(state(x0, "x0"), t0, param(p0, "p0"), dt0));
+  }
+
+  SolveOutput step(const Eigen::VectorXd& x0, double t0, int max_iterations) override {
+    return output(solver_.step(state(x0, "x0"), t0, max_iterations));
+  }
+
+  SolveOutput solve_from(const AnySolver& coarse, const Eigen::VectorXd& x0, double t0) override {
+    const State x = state(x0, "x0");
+    if (const auto* c = dynamic_cast<const SolverImpl<Problem, Rk4Sweep<Problem>>*>(&coarse)) {
+      return output(solver_.solve_from(c->solver_, x, t0));
+    }
+    if (const auto* c = dynamic_cast<const SolverImpl<Problem, CvodesSweep<Problem>>*>(&coarse)) {
+      return output(solver_.solve_from(c->solver_, x, t0));
+    }
+    throw std::invalid_argument(
+        "coarse: a solver of another kind of problem; expected one of the same kind (a "
+        "TrackingProblem with the same kind of reference, or a Problem)");
+  }
+
+  bool has_solution() const override { return solver_.has_solution(); }
+  void reset() override { solver_.reset(); }
+
+  void solve_tick(const double* pose, double t0, double l0, double dt0, TickOutput& out) override {
+    if constexpr (S::Types::kStateDim == 3 && S::Types::kParamDim == 1) {
+      const State x(pose[0], pose[1], pose[2]);
+      Param l;
+      l << l0;
+      tick(x, t0, solver_.solve(x, t0, l, dt0), out);
+    } else {
+      throw std::logic_error("fleet ticks need the tracking problem (n = 3, m = 1)");
+    }
+  }
+
+  void step_tick(const double* pose, double t0, int max_iterations, TickOutput& out) override {
+    if constexpr (S::Types::kStateDim == 3 && S::Types::kParamDim == 1) {
+      const State x(pose[0], pose[1], pose[2]);
+      tick(x, t0, solver_.step(x, t0, max_iterations), out);
+    } else {
+      throw std::logic_error("fleet ticks need the tracking problem (n = 3, m = 1)");
+    }
+  }
+
+ private:
+  State state(const Eigen::VectorXd& x, const char* name) const {
+    detail::require_size(name, x, problem_.state_dim());
+    return x;
+  }
+  Param param(const Eigen::VectorXd& p, const char* name) const {
+    detail::require_size(name, p, problem_.param_dim());
+    return p;
+  }
+
+  static SolveOutput output(const typename S::Result& r) {
+    return {r.p,          r.dt,      r.cost,
+            r.grad_p,     r.grad_dt, r.gradient_norm,
+            r.iterations, r.sweeps,  r.active.template cast<int>(),
+            r.status};
+  }
+
+  template <class Result>
+  void tick(const State& x, double t0, const Result& r, TickOutput& out) const {
+    out.l = r.p(0);
+    out.dt = r.dt;
+    out.cost = r.cost;
+    out.grad_l = r.grad_p(0);
+    out.grad_dt = r.grad_dt;
+    out.iterations = r.iterations;
+    out.sweeps = r.sweeps;
+    out.status = static_cast<int>(r.status);
+    if constexpr (std::is_same_v<Problem, CallbackProblem>) {
+      out.v = out.w = 0.0;
+    } else {
+      const Eigen::Vector2d u = problem_.control(x, r.p(0), t0);
+      out.v = u(0);
+      out.w = u(1);
+    }
+  }
+
+  template <class, class>
+  friend class SolverImpl;  // solve_from() hands the coarse solver_ to Solver::solve_from
+
+  Problem problem_;  // declared before solver_, which keeps a reference to it
+  S solver_;
+};
+
+template <class Problem>
+std::unique_ptr<AnySolver> make_solver(Problem problem, const SolverSettings& settings,
+                                       const BackendOptions& options) {
+  if (options.backend == "cvodes") {
+    return std::make_unique<SolverImpl<Problem, CvodesSweep<Problem>>>(std::move(problem), settings,
+                                                                       options.cvodes);
+  }
+  if (options.backend == "rk4") {
+    return std::make_unique<SolverImpl<Problem, Rk4Sweep<Problem>>>(std::move(problem), settings,
+                                                                    options.rk4_steps);
+  }
+  throw std::invalid_argument("backend = '" + options.backend + "': expected 'cvodes' or 'rk4'");
+}
+
+}  // namespace
+
+std::unique_ptr<AnySolver> make_tracking_solver(const TrackingSpec& spec,
+                                                const SolverSettings& settings,
+                                                const BackendOptions& options) {
+  return spec.visit([&](const auto& problem) { return make_solver(problem, settings, options); });
+}
+
+std::unique_ptr<AnySolver> make_callback_solver(const CallbackProblem& problem,
+                                                const SolverSettings& settings,
+                                                const BackendOptions& options) {
+  return make_solver(problem, settings, options);
+}
+
+}  // namespace nidmpc::python

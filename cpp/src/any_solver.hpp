@@ -1,0 +1,75 @@
+// SPDX-License-Identifier: MIT
+// The type-erased solver behind Python's Solver and FleetSolver: one interface over every
+// problem (tracking or callback) and backend (CVODES or RK4).
+#pragma once
+
+#include <Eigen/Core>
+#include <memory>
+#include <string>
+
+#include "callback_problem.hpp"
+#include "nidmpc/cvodes_sweep.hpp"
+#include "nidmpc/solver.hpp"
+
+namespace nidmpc::python {
+
+/// Solve output with dynamic sizes, as Python sees it.
+struct SolveOutput {
+  Eigen::VectorXd p;
+  double dt = 0.0, cost = 0.0;
+  Eigen::VectorXd grad_p;
+  double grad_dt = 0.0, gradient_norm = 0.0;
+  int iterations = 0, sweeps = 0;
+  Eigen::VectorXi active;
+  SolverStatus status = SolverStatus::kMaxIterations;
+};
+
+struct SweepOutput {
+  double cost = 0.0;
+  Eigen::VectorXd grad_p;
+  double grad_dt = 0.0;
+};
+
+/// One solver over any problem and backend, behind a virtual interface for the bindings.
+class AnySolver {
+ public:
+  virtual ~AnySolver() = default;
+  virtual int state_dim() const = 0;
+  virtual int param_dim() const = 0;
+  virtual SweepOutput evaluate(const Eigen::VectorXd& x0, double t0, const Eigen::VectorXd& p,
+                               double dt) = 0;
+  virtual double evaluate_cost(const Eigen::VectorXd& x0, double t0, const Eigen::VectorXd& p,
+                               double dt) = 0;
+  virtual SolveOutput solve(const Eigen::VectorXd& x0, double t0, const Eigen::VectorXd& p0,
+                            double dt0) = 0;
+  virtual SolveOutput step(const Eigen::VectorXd& x0, double t0, int max_iterations) = 0;
+  /// Solver::solve_from: coarse must be a solver of the same kind of problem (either backend).
+  virtual SolveOutput solve_from(const AnySolver& coarse, const Eigen::VectorXd& x0, double t0) = 0;
+  virtual bool has_solution() const = 0;
+  virtual void reset() = 0;
+
+  // Fleet hot path for tracking problems (n = 3, m = 1): no dynamic allocation.
+  struct TickOutput {
+    double l, dt, cost, grad_l, grad_dt, v, w;
+    int iterations, sweeps, status;
+  };
+  virtual void solve_tick(const double* pose, double t0, double l0, double dt0,
+                          TickOutput& out) = 0;
+  virtual void step_tick(const double* pose, double t0, int max_iterations, TickOutput& out) = 0;
+};
+
+/// Backend choice and settings.
+struct BackendOptions {
+  std::string backend = "cvodes";  ///< "cvodes" or "rk4"
+  int rk4_steps = 50;
+  CvodesSettings cvodes;
+};
+
+std::unique_ptr<AnySolver> make_tracking_solver(const TrackingSpec& spec,
+                                                const SolverSettings& settings,
+                                                const BackendOptions& options);
+std::unique_ptr<AnySolver> make_callback_solver(const CallbackProblem& problem,
+                                                const SolverSettings& settings,
+                                                const BackendOptions& options);
+
+}  // namespace nidmpc::python
