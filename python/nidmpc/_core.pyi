@@ -12,7 +12,7 @@ class IntegrationError(RuntimeError):
     """
 class RobotProfile:
     """
-    Physical profile of a differential-drive robot (SI units).
+    Physical profile of a differential-drive robot (SI units); read-only, validated when made.
     """
     @staticmethod
     def gritsbot() -> RobotProfile:
@@ -39,41 +39,26 @@ class RobotProfile:
         """
         l_w (m)
         """
-    @base_length.setter
-    def base_length(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
     @property
     def max_speed(self) -> float:
         """
         v̄ (m/s)
         """
-    @max_speed.setter
-    def max_speed(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
     @property
     def period(self) -> float:
         """
         control period (s)
         """
-    @period.setter
-    def period(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
     @property
     def wheel_radius(self) -> float:
         """
         r_w (m)
         """
-    @wheel_radius.setter
-    def wheel_radius(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
     @property
     def wheel_speed_limit(self) -> float:
         """
         per-wheel speed limit (rad/s)
         """
-    @wheel_speed_limit.setter
-    def wheel_speed_limit(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
 class EllipseReference:
     """
     r(t) = c + [a cos(ω t + φ), b sin(ω t + φ)] (m); the defaults are the paper's ellipse [0.4 cos(t/10), 0.2 sin(t/10)].
@@ -120,7 +105,7 @@ class TrackingProblem:
         """
         Unicycle inputs [v, w] = R_l(θ)^{-1} (k (r(t) - x_si) + ṙ(t)) for poses (N, 3) or (3,); returns (N, 2) or (2,).
         """
-    def dynamics(self, x: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"], l: typing.SupportsFloat | typing.SupportsIndex, t: typing.SupportsFloat | typing.SupportsIndex) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"], float]:
+    def dynamics(self, x: typing.Any, l: typing.SupportsFloat | typing.SupportsIndex, t: typing.SupportsFloat | typing.SupportsIndex) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"], float]:
         """
         (f(x, l, t) shape (3,), L(x, l, t)) of the closed loop.
         """
@@ -312,11 +297,17 @@ class SolverSettings:
     """
     Settings of the PMPC solver.
     """
-    def __init__(self, *, method: SolverMethod = SolverMethod.projected_bfgs, gamma_p: typing.SupportsFloat | typing.SupportsIndex = 0.001, gamma_dt: typing.SupportsFloat | typing.SupportsIndex = 0.01, tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-06, max_iterations: typing.SupportsInt | typing.SupportsIndex = 500, p_lower: typing.Any = None, p_upper: typing.Any = None, dt_lower: typing.SupportsFloat | typing.SupportsIndex = 0.001, dt_upper: typing.SupportsFloat | typing.SupportsIndex = ..., max_sweeps: typing.SupportsInt | typing.SupportsIndex = 0, extrapolate_warm_start: bool = False) -> None:
+    def __init__(self, *, method: SolverMethod = SolverMethod.projected_bfgs, gamma_p: typing.SupportsFloat | typing.SupportsIndex = 0.001, gamma_dt: typing.SupportsFloat | typing.SupportsIndex = 0.01, tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-06, max_iterations: typing.SupportsInt | typing.SupportsIndex = 500, p_lower: typing.Any = None, p_upper: typing.Any = None, dt_lower: typing.SupportsFloat | typing.SupportsIndex = 0.001, dt_upper: typing.SupportsFloat | typing.SupportsIndex = ..., max_sweeps: typing.SupportsInt | typing.SupportsIndex = 0, extrapolate_warm_start: bool = False, armijo: typing.SupportsFloat | typing.SupportsIndex = 0.0001, backtrack: typing.SupportsFloat | typing.SupportsIndex = 0.5, max_backtracks: typing.SupportsInt | typing.SupportsIndex = 20, max_expansions: typing.SupportsInt | typing.SupportsIndex = 8) -> None:
         """
-        gamma_p, gamma_dt: Alg. 1's γ1, γ2; tolerance: ε on ||∂pJ|| + |∂ΔtJ|; bounds on p (None: unbounded; a TrackingProblem keeps l >= 1 mm in any case) and Δt (s); max_sweeps bounds the sweeps of one solve() or step() (0: no bound beyond max_iterations); extrapolate_warm_start: step() starts from the extrapolation in time of the last converged solutions (quadratic through three, linear through two) instead of the last solution.
+        gamma_p, gamma_dt: Alg. 1's γ1, γ2; tolerance: ε on ||∂pJ|| + |∂ΔtJ|; bounds on p (None: unbounded; a TrackingProblem keeps l >= 1 mm in any case) and Δt (s); max_sweeps bounds the sweeps of one solve() or step() (0: no bound beyond max_iterations); extrapolate_warm_start: step() starts from the extrapolation in time of the last converged solutions (quadratic through three, linear through two) instead of the last solution. The BFGS line search: armijo in (0, 1), the sufficient-decrease constant; backtrack in (0, 1), the step's shrink factor; max_backtracks >= 1 trials per iteration; max_expansions >= 0 step doublings where J is not convex along the step.
         """
     def __repr__(self) -> str:
+        ...
+    @property
+    def armijo(self) -> float:
+        ...
+    @property
+    def backtrack(self) -> float:
         ...
     @property
     def dt_lower(self) -> float:
@@ -332,6 +323,12 @@ class SolverSettings:
         ...
     @property
     def gamma_p(self) -> float:
+        ...
+    @property
+    def max_backtracks(self) -> int:
+        ...
+    @property
+    def max_expansions(self) -> int:
         ...
     @property
     def max_iterations(self) -> int:
@@ -429,11 +426,11 @@ class Solver:
         """
     def __repr__(self) -> str:
         ...
-    def evaluate(self, x0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], t0: typing.SupportsFloat | typing.SupportsIndex, p: typing.Any, dt: typing.SupportsFloat | typing.SupportsIndex) -> SweepResult:
+    def evaluate(self, x0: typing.Any, t0: typing.SupportsFloat | typing.SupportsIndex, p: typing.Any, dt: typing.SupportsFloat | typing.SupportsIndex) -> SweepResult:
         """
         J, ∂J/∂p, ∂J/∂Δt (paper Prop. 1) at state x0 (n,), time t0 (s), parameters p, horizon dt (s).
         """
-    def evaluate_cost(self, x0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], t0: typing.SupportsFloat | typing.SupportsIndex, p: typing.Any, dt: typing.SupportsFloat | typing.SupportsIndex) -> float:
+    def evaluate_cost(self, x0: typing.Any, t0: typing.SupportsFloat | typing.SupportsIndex, p: typing.Any, dt: typing.SupportsFloat | typing.SupportsIndex) -> float:
         """
         J only (forward sweep).
         """
@@ -441,15 +438,15 @@ class Solver:
         """
         Forget the warm start.
         """
-    def solve(self, x0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], t0: typing.SupportsFloat | typing.SupportsIndex, p0: typing.Any, dt0: typing.SupportsFloat | typing.SupportsIndex) -> SolveResult:
+    def solve(self, x0: typing.Any, t0: typing.SupportsFloat | typing.SupportsIndex, p0: typing.Any, dt0: typing.SupportsFloat | typing.SupportsIndex) -> SolveResult:
         """
         Solve from the initial guess (p0, dt0), at most settings.max_iterations steps.
         """
-    def solve_from(self, coarse: Solver, x0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], t0: typing.SupportsFloat | typing.SupportsIndex) -> SolveResult:
+    def solve_from(self, coarse: Solver, x0: typing.Any, t0: typing.SupportsFloat | typing.SupportsIndex) -> SolveResult:
         """
         Second level of a two-level cold solve: start from the solution and curvature estimate of `coarse`, a Solver of the same problem that has just solved for the same x0 and t0 on a cheaper sweep (rk4 with few steps, or cvodes at loose tolerances), and converge on this solver's sweep to its tolerance (raises RuntimeError when coarse has no solution, ValueError when it is for another kind of problem).
         """
-    def step(self, x0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], t0: typing.SupportsFloat | typing.SupportsIndex, max_iterations: typing.SupportsInt | typing.SupportsIndex = 1) -> SolveResult:
+    def step(self, x0: typing.Any, t0: typing.SupportsFloat | typing.SupportsIndex, max_iterations: typing.SupportsInt | typing.SupportsIndex = 1) -> SolveResult:
         """
         Online mode: at most max_iterations steps warm-started from the previous solution for the new state and time (raises RuntimeError before any solve()).
         """
@@ -520,9 +517,9 @@ class FleetSolver:
     """
     Online PMPC of N robots (tracking problems) advanced in one call.
     """
-    def __init__(self, problems: typing.Any, settings: SolverSettings = ..., *, count: typing.Any = None, backend: str = 'rk4', rk4_steps: typing.SupportsInt | typing.SupportsIndex = 50, rtol: typing.SupportsFloat | typing.SupportsIndex = 1e-06, atol: typing.SupportsFloat | typing.SupportsIndex = 1e-09) -> None:
+    def __init__(self, problems: typing.Any, settings: SolverSettings = ..., *, count: typing.Any = None, backend: str = 'rk4', rk4_steps: typing.SupportsInt | typing.SupportsIndex = 50, rtol: typing.SupportsFloat | typing.SupportsIndex = 1e-06, atol: typing.SupportsFloat | typing.SupportsIndex = 1e-09, cvodes_method: CvodesMethod = CvodesMethod.adams, max_steps: typing.SupportsInt | typing.SupportsIndex = 20000) -> None:
         """
-        problems: one TrackingProblem (with count) or a list, one per robot.
+        problems: one TrackingProblem (with count) or a list, one per robot; the backend options are Solver's.
         """
     def __len__(self) -> int:
         ...
@@ -548,9 +545,9 @@ def maneuverability_cost(l: typing.SupportsFloat | typing.SupportsIndex, robot: 
     """
     D2(l) = l_w v̄ / (r_w l) (paper Eq. (27)).
     """
-def nid_point(poses: typing.Any, l: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+def nid_point(poses: typing.Any, l: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
     """
-    NID points x_si = x̄ + l R(θ) e1 (paper Eq. (4)) of poses (N, 3) or (3,); returns (N, 2).
+    NID points x_si = x̄ + l R(θ) e1 (paper Eq. (4)) of poses (N, 3) or (3,), with l a scalar or one per pose (N,); returns (N, 2).
     """
 def optimal_static_l(alpha: typing.SupportsFloat | typing.SupportsIndex, robot: RobotProfile) -> float:
     """
@@ -562,11 +559,11 @@ def precision_cost(l: typing.SupportsFloat | typing.SupportsIndex) -> float:
     """
 def rotation_l(theta: typing.SupportsFloat | typing.SupportsIndex, l: typing.SupportsFloat | typing.SupportsIndex) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[2, 2]"]:
     """
-    R_l(θ) = [[cos θ, -l sin θ], [sin θ, l cos θ]] (paper Eq. (6)), shape (2, 2).
+    R_l(θ) = [[cos θ, -l sin θ], [sin θ, l cos θ]] (paper Eq. (6)), shape (2, 2); θ finite, l finite and > 0 (R_l is singular at l = 0).
     """
 def rotation_l_inverse(theta: typing.SupportsFloat | typing.SupportsIndex, l: typing.SupportsFloat | typing.SupportsIndex) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[2, 2]"]:
     """
-    R_l(θ)^{-1}, shape (2, 2); l > 0.
+    R_l(θ)^{-1}, shape (2, 2); θ finite, l finite and > 0.
     """
 def saturate_clipped(wheels: typing.Any, limit: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
     """
@@ -576,13 +573,13 @@ def saturate_scaled(wheels: typing.Any, limit: typing.SupportsFloat | typing.Sup
     """
     Direction-preserving saturation: scales each row's wheels by one factor so that max |ω| <= limit (keeps the curvature).
     """
-def si_to_unicycle(poses: typing.Any, u_si: typing.Any, l: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+def si_to_unicycle(poses: typing.Any, u_si: typing.Any, l: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
     """
-    Unicycle inputs [v, w] = R_l(θ)^{-1} u_si (paper Eq. (9)) for poses (N, 3) and single-integrator velocities (N, 2); returns (N, 2) (m/s, rad/s).
+    Unicycle inputs [v, w] = R_l(θ)^{-1} u_si (paper Eq. (9)) for poses (N, 3), single-integrator velocities (N, 2) and l a scalar or one per pose (N,); returns (N, 2) (m/s, rad/s).
     """
-def unicycle_to_si(poses: typing.Any, u_x: typing.Any, l: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+def unicycle_to_si(poses: typing.Any, u_x: typing.Any, l: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
     """
-    NID-point velocities u_si = R_l(θ) [v, w] for poses (N, 3) and inputs (N, 2).
+    NID-point velocities u_si = R_l(θ) [v, w] for poses (N, 3), inputs (N, 2) and l a scalar or one per pose (N,).
     """
 def unicycle_to_wheels(u_x: typing.Any, robot: RobotProfile) -> numpy.typing.NDArray[numpy.float64]:
     """

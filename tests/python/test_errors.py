@@ -146,7 +146,7 @@ def test_wrong_callback_shapes_name_the_callback() -> None:
         ),
         (
             lambda: nidmpc.si_to_unicycle(np.array([[0, 0, 0.5]]), np.array([[1e308, 1e308]]), 0.1),
-            r"si_to_unicycle: poses\[0\] = \[0, 0, 0.5\], l = 0.1 and u_si\[0\] = \[1e\+308",
+            r"si_to_unicycle: poses\[0\] = \[0, 0, 0.5\], l = 0.1\d* and u_si\[0\] = \[1e\+308",
         ),
         (
             lambda: nidmpc.unicycle_to_wheels(
