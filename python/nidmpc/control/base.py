@@ -44,7 +44,7 @@ def as_poses(poses: ArrayLike, count: int | None = None) -> FloatArray:
 
 
 def _per_robot(l: ArrayLike, count: int) -> FloatArray:
-    ell: FloatArray = np.broadcast_to(np.asarray(l, dtype=np.float64), (count,))
+    ell: FloatArray = np.ascontiguousarray(np.broadcast_to(np.asarray(l, dtype=np.float64), (count,)))
     return ell
 
 
@@ -57,8 +57,9 @@ def nid_points(poses: ArrayLike, l: ArrayLike) -> FloatArray:
     array = as_poses(poses)
     ell = _per_robot(l, array.shape[0])
     points = np.full((array.shape[0], 2), np.nan)
-    for i in np.flatnonzero(~np.isnan(ell)):
-        points[i] = _core.nid_point(array[i : i + 1], float(ell[i]))[0]
+    rows = np.isfinite(ell) & np.all(np.isfinite(array), axis=1)
+    if np.any(rows):
+        points[rows] = _core.nid_point(array[rows], ell[rows])
     return points
 
 
@@ -72,9 +73,7 @@ def nid_to_unicycle(
     array = as_poses(poses)
     u = np.asarray(u_si, dtype=np.float64).reshape(array.shape[0], 2)
     ell = _per_robot(l, array.shape[0])
-    out = np.empty((array.shape[0], 2))
-    for i in range(array.shape[0]):
-        out[i] = _core.si_to_unicycle(array[i : i + 1], u[i : i + 1], float(ell[i]))[0]
+    out = _core.si_to_unicycle(array, u, ell)
     return out[:, 0].copy(), out[:, 1].copy()
 
 
