@@ -9,19 +9,17 @@ target_compile_options(bench_floor_rk4 PRIVATE -O3 -Wall -Wextra)
 target_include_directories(bench_floor_rk4 PRIVATE ${PROJECT_SOURCE_DIR}/cpp/include)
 target_link_libraries(bench_floor_rk4 PRIVATE benchmark::benchmark)
 
-# nidmpc's own benchmarks, once the C++ core is there.
-if(EXISTS ${PROJECT_SOURCE_DIR}/cpp/include/nidmpc/nidmpc.hpp)
-  add_executable(bench_nidmpc bench_nidmpc.cpp)
-  target_compile_options(bench_nidmpc PRIVATE -O3 -Wall -Wextra)
-  target_link_libraries(bench_nidmpc PRIVATE nidmpc::nidmpc benchmark::benchmark)
-  # CasADi's generated C of the RK4-50 value and gradient, when bench/run.py has generated it.
-  set(NIDMPC_BENCH_CASADI_C "" CACHE FILEPATH
-      "CasADi-generated rk4_vg.c to time beside nidmpc in bench_nidmpc (bench/run.py sets it)")
-  if(NIDMPC_BENCH_CASADI_C AND EXISTS "${NIDMPC_BENCH_CASADI_C}")
-    enable_language(C)
-    add_library(bench_casadi_rk4 STATIC "${NIDMPC_BENCH_CASADI_C}")
-    target_compile_options(bench_casadi_rk4 PRIVATE -O3 -w)
-    target_link_libraries(bench_nidmpc PRIVATE bench_casadi_rk4 m)
-    target_compile_definitions(bench_nidmpc PRIVATE NIDMPC_BENCH_CASADI_RK4)
-  endif()
+# nidmpc's own benchmarks (the CVODES rows need the CVODES backend).
+add_executable(bench_nidmpc bench_nidmpc.cpp)
+target_compile_options(bench_nidmpc PRIVATE -O3 -Wall -Wextra)
+target_link_libraries(bench_nidmpc PRIVATE nidmpc::nidmpc benchmark::benchmark)
+# CasADi's generated C of the RK4-50 value and gradient, when bench/run.py has generated it.
+set(NIDMPC_BENCH_CASADI_C "" CACHE FILEPATH
+    "CasADi-generated rk4_vg.c to time beside nidmpc in bench_nidmpc (bench/run.py sets it)")
+if(NIDMPC_BENCH_CASADI_C AND EXISTS "${NIDMPC_BENCH_CASADI_C}")
+  enable_language(C)
+  add_library(bench_casadi_rk4 STATIC "${NIDMPC_BENCH_CASADI_C}")
+  target_compile_options(bench_casadi_rk4 PRIVATE -O3 -w)
+  target_link_libraries(bench_nidmpc PRIVATE bench_casadi_rk4 m)
+  target_compile_definitions(bench_nidmpc PRIVATE NIDMPC_BENCH_CASADI_RK4)
 endif()

@@ -222,7 +222,7 @@ class SolverImpl final : public AnySolver {
       const State x(pose[0], pose[1], pose[2]);
       Param l;
       l << l0;
-      tick(x, t0, solver_.solve(x, t0, l, dt0), out);
+      tick(x, t0, raise_on_failure(solver_.solve(x, t0, l, dt0)), out);
     } else {
       throw std::logic_error("fleet ticks need the tracking problem (n = 3, m = 1)");
     }
@@ -231,7 +231,7 @@ class SolverImpl final : public AnySolver {
   void step_tick(const double* pose, double t0, int max_iterations, TickOutput& out) override {
     if constexpr (S::Types::kStateDim == 3 && S::Types::kParamDim == 1) {
       const State x(pose[0], pose[1], pose[2]);
-      tick(x, t0, solver_.step(x, t0, max_iterations), out);
+      tick(x, t0, raise_on_failure(solver_.step(x, t0, max_iterations)), out);
     } else {
       throw std::logic_error("fleet ticks need the tracking problem (n = 3, m = 1)");
     }
@@ -247,7 +247,18 @@ class SolverImpl final : public AnySolver {
     return p;
   }
 
-  static SolveOutput output(const typename S::Result& r) {
+  // The solver reports failures as statuses; Python keeps seeing them as the exceptions
+  // (ValueError, nidmpc.IntegrationError) that it saw before they became statuses.
+  const typename S::Result& raise_on_failure(const typename S::Result& r) const {
+    if (r.status == SolverStatus::kNoSolution) throw std::logic_error(solver_.message());
+    if (r.status == SolverStatus::kInvalidInput) throw std::invalid_argument(solver_.message());
+    if (r.status == SolverStatus::kIntegrationFailed)
+      throw IntegrationError(solver_.message(), solver_.integration_flag());
+    return r;
+  }
+
+  SolveOutput output(const typename S::Result& result) const {
+    const typename S::Result& r = raise_on_failure(result);
     return {r.p,          r.dt,      r.cost,
             r.grad_p,     r.grad_dt, r.gradient_norm,
             r.iterations, r.sweeps,  r.active.template cast<int>(),

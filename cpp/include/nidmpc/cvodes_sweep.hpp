@@ -10,7 +10,9 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <cstdio>
 #include <exception>
+#include <limits>
 #include <memory>
 #include <string>
 #include <utility>
@@ -34,12 +36,14 @@ struct CvodesSettings {
   int checkpoint_steps = 200;                  ///< steps between checkpoints (CVodeAdjInit Nd)
   bool quadrature_error_control = true;        ///< include ∫ L and ξ in the error test
 
-  void validate() const {
-    detail::require_positive("rtol", rtol);
-    detail::require_positive("atol", atol);
-    if (max_steps < 1) detail::throw_invalid("max_steps", std::to_string(max_steps), ">= 1");
-    if (checkpoint_steps < 1)
-      detail::throw_invalid("checkpoint_steps", std::to_string(checkpoint_steps), ">= 1");
+  /// Throws std::invalid_argument naming the first bad field (under NIDMPC_NO_EXCEPTIONS
+  /// records it and returns false).
+  bool validate() const {
+    if (!detail::require_positive("rtol", rtol) || !detail::require_positive("atol", atol))
+      return false;
+    if (max_steps < 1) return detail::invalid_int("max_steps", max_steps, ">= 1");
+    if (checkpoint_steps < 1) return detail::invalid_int("checkpoint_steps", checkpoint_steps, ">= 1");
+    return true;
   }
 };
 
@@ -278,16 +282,26 @@ class CvodesSweep {
 
   explicit CvodesSweep(const Problem& problem, const CvodesSettings& settings = {})
       : problem_(problem), settings_(settings) {
-    settings_.validate();
+    // Throws std::invalid_argument for invalid settings and IntegrationError when SUNDIALS
+    // cannot create its objects; under NIDMPC_NO_EXCEPTIONS every evaluation then reports
+    // kInvalidInput with the text instead.
+    if (!settings_.validate()) {
+      construction_error_.set(detail::validation_failure().message.c_str());
+      return;
+    }
     n_ = problem.state_dim();
     m_ = problem.param_dim();
     SUNContext ctx = nullptr;
-    check(SUNContext_Create(nullptr, &ctx), "SUNContext_Create");
+    if (!construct(SUNContext_Create(nullptr, &ctx), "SUNContext_Create")) return;
     context_.reset(ctx);
     y_.reset(new_vector(n_));
     q_.reset(new_vector(1));
     yb_.reset(new_vector(n_));
     qb_.reset(new_vector(m_));
+    if (!y_ || !q_ || !yb_ || !qb_) {
+      construct(CV_MEM_FAIL, "N_VNew_Serial");
+      return;
+    }
     x_.resize(n_);
     f_.resize(n_);
     lambda_.resize(n_);
@@ -297,27 +311,35 @@ class CvodesSweep {
 
     const int lmm = settings_.method == CvodesMethod::kAdams ? CV_ADAMS : CV_BDF;
     mem_.reset(CVodeCreate(lmm, context_.get()));
-    if (!mem_) throw IntegrationError("CVodeCreate failed", CV_MEM_NULL);
-    check(CVodeSetErrHandlerFn(mem_.get(), &CvodesSweep::record_error, this),
-          "CVodeSetErrHandlerFn");
+    if (!mem_) {
+      construct(CV_MEM_NULL, "CVodeCreate");
+      return;
+    }
     N_VConst(0.0, y_.get());
-    check(CVodeInit(mem_.get(), &CvodesSweep::rhs, 0.0, y_.get()), "CVodeInit");
-    check(CVodeSStolerances(mem_.get(), settings_.rtol, settings_.atol), "CVodeSStolerances");
-    check(CVodeSetUserData(mem_.get(), this), "CVodeSetUserData");
-    check(CVodeSetMaxNumSteps(mem_.get(), settings_.max_steps), "CVodeSetMaxNumSteps");
-    nls_.reset(SUNNonlinSol_FixedPoint(y_.get(), 0, context_.get()));
-    if (!nls_) throw IntegrationError("SUNNonlinSol_FixedPoint failed", CV_MEM_FAIL);
-    check(CVodeSetNonlinearSolver(mem_.get(), nls_.get()), "CVodeSetNonlinearSolver");
     N_VConst(0.0, q_.get());
-    check(CVodeQuadInit(mem_.get(), &CvodesSweep::quad_rhs, q_.get()), "CVodeQuadInit");
-    check(CVodeQuadSStolerances(mem_.get(), settings_.rtol, settings_.atol),
-          "CVodeQuadSStolerances");
-    check(CVodeSetQuadErrCon(mem_.get(), settings_.quadrature_error_control ? SUNTRUE : SUNFALSE),
-          "CVodeSetQuadErrCon");
-    check(CVodeAdjInit(mem_.get(), settings_.checkpoint_steps, CV_HERMITE), "CVodeAdjInit");
-    check(CVodeCreateB(mem_.get(), lmm, &which_), "CVodeCreateB");
+    const bool ok =
+        construct(CVodeSetErrHandlerFn(mem_.get(), &CvodesSweep::record_error, this),
+                  "CVodeSetErrHandlerFn") &&
+        construct(CVodeInit(mem_.get(), &CvodesSweep::rhs, 0.0, y_.get()), "CVodeInit") &&
+        construct(CVodeSStolerances(mem_.get(), settings_.rtol, settings_.atol),
+                  "CVodeSStolerances") &&
+        construct(CVodeSetUserData(mem_.get(), this), "CVodeSetUserData") &&
+        construct(CVodeSetMaxNumSteps(mem_.get(), settings_.max_steps), "CVodeSetMaxNumSteps") &&
+        (nls_.reset(SUNNonlinSol_FixedPoint(y_.get(), 0, context_.get())), true) &&
+        construct(nls_ ? CV_SUCCESS : CV_MEM_FAIL, "SUNNonlinSol_FixedPoint") &&
+        construct(CVodeSetNonlinearSolver(mem_.get(), nls_.get()), "CVodeSetNonlinearSolver") &&
+        construct(CVodeQuadInit(mem_.get(), &CvodesSweep::quad_rhs, q_.get()), "CVodeQuadInit") &&
+        construct(CVodeQuadSStolerances(mem_.get(), settings_.rtol, settings_.atol),
+                  "CVodeQuadSStolerances") &&
+        construct(CVodeSetQuadErrCon(mem_.get(),
+                                     settings_.quadrature_error_control ? SUNTRUE : SUNFALSE),
+                  "CVodeSetQuadErrCon") &&
+        construct(CVodeAdjInit(mem_.get(), settings_.checkpoint_steps, CV_HERMITE),
+                  "CVodeAdjInit") &&
+        construct(CVodeCreateB(mem_.get(), lmm, &which_), "CVodeCreateB");
+    if (!ok) return;
     nls_b_.reset(SUNNonlinSol_FixedPoint(yb_.get(), 0, context_.get()));
-    if (!nls_b_) throw IntegrationError("SUNNonlinSol_FixedPoint failed", CV_MEM_FAIL);
+    construct(nls_b_ ? CV_SUCCESS : CV_MEM_FAIL, "SUNNonlinSol_FixedPoint");
   }
 
   CvodesSweep(const CvodesSweep&) = delete;
@@ -327,19 +349,41 @@ class CvodesSweep {
   const CvodesSettings& settings() const { return settings_; }
 
   /// J only: the forward sweep with ∫ L as a quadrature. x0 shape (n), p shape (m), Δt > 0 (s).
+  /// Throws as evaluate() does; under NIDMPC_NO_EXCEPTIONS returns NaN on failure.
   double evaluate_cost(const State& x0, double t0, const Param& p, double dt) {
-    forward(x0, t0, p, dt, /*store_checkpoints=*/false);
-    const double j = N_VGetArrayPointer(q_.get())[0] + problem_.horizon_cost(dt);
-    if (!std::isfinite(j)) {
-      throw IntegrationError("CVODES sweep produced a non-finite cost",
-                             IntegrationError::kNonFiniteFlag);
-    }
-    return j;
+    double j = 0.0;
+    result_.status = try_evaluate_cost(x0, t0, p, dt, j);
+    detail::raise_on_failure(result_, message_);
+    return result_.status == SweepStatus::kOk ? j : std::numeric_limits<double>::quiet_NaN();
   }
 
-  /// J, ∂J/∂p and ∂J/∂Δt by the forward sweep and the adjoint sweep.
+  /// J only, without exceptions for a failure: the status, and J in `cost` when it is kOk.
+  SweepStatus try_evaluate_cost(const State& x0, double t0, const Param& p, double dt,
+                                double& cost) {
+    result_.flag = 0;
+    if (!forward(x0, t0, p, dt, /*store_checkpoints=*/false)) return result_.status;
+    cost = N_VGetArrayPointer(q_.get())[0] + problem_.horizon_cost(dt);
+    if (!std::isfinite(cost)) {
+      message_.set("CVODES sweep produced a non-finite cost");
+      result_.flag = IntegrationError::kNonFiniteFlag;
+      return SweepStatus::kIntegrationFailed;
+    }
+    return SweepStatus::kOk;
+  }
+
+  /// J, ∂J/∂p and ∂J/∂Δt by the forward sweep and the adjoint sweep. Throws
+  /// std::invalid_argument for an invalid argument and IntegrationError when CVODES fails or
+  /// the result is not finite; under NIDMPC_NO_EXCEPTIONS returns them as the result's status.
   const Result& evaluate(const State& x0, double t0, const Param& p, double dt) {
-    forward(x0, t0, p, dt, /*store_checkpoints=*/true);
+    return detail::raise_on_failure(try_evaluate(x0, t0, p, dt), message_);
+  }
+
+  /// evaluate() without exceptions for a failure: the result's status says whether it is valid
+  /// (kOk), flag which CVODES error it was, message() why. An exception thrown by the problem
+  /// itself (a Python callback's) still propagates.
+  const Result& try_evaluate(const State& x0, double t0, const Param& p, double dt) {
+    result_.flag = 0;
+    if (!forward(x0, t0, p, dt, /*store_checkpoints=*/true)) return result_;
     const double t1 = t0 + dt;
     result_.cost = N_VGetArrayPointer(q_.get())[0] + problem_.horizon_cost(dt);
     // ∂J/∂Δt = L(x(t0 + Δt), p, t0 + Δt) + C'(Δt) (Prop. 1).
@@ -351,38 +395,53 @@ class CvodesSweep {
     N_VConst(0.0, yb_.get());
     N_VConst(0.0, qb_.get());
     if (!backward_initialised_) {
-      check(CVodeInitB(mem_.get(), which_, &CvodesSweep::rhs_b, t1, yb_.get()), "CVodeInitB");
-      check(CVodeSStolerancesB(mem_.get(), which_, settings_.rtol, settings_.atol),
-            "CVodeSStolerancesB");
-      check(CVodeSetUserDataB(mem_.get(), which_, this), "CVodeSetUserDataB");
-      check(CVodeSetMaxNumStepsB(mem_.get(), which_, settings_.max_steps), "CVodeSetMaxNumStepsB");
-      check(CVodeSetNonlinearSolverB(mem_.get(), which_, nls_b_.get()), "CVodeSetNonlinearSolverB");
-      check(CVodeQuadInitB(mem_.get(), which_, &CvodesSweep::quad_rhs_b, qb_.get()),
-            "CVodeQuadInitB");
-      check(CVodeQuadSStolerancesB(mem_.get(), which_, settings_.rtol, settings_.atol),
-            "CVodeQuadSStolerancesB");
-      check(CVodeSetQuadErrConB(mem_.get(), which_,
-                                settings_.quadrature_error_control ? SUNTRUE : SUNFALSE),
-            "CVodeSetQuadErrConB");
+      const bool ok =
+          check(CVodeInitB(mem_.get(), which_, &CvodesSweep::rhs_b, t1, yb_.get()),
+                "CVodeInitB") &&
+          check(CVodeSStolerancesB(mem_.get(), which_, settings_.rtol, settings_.atol),
+                "CVodeSStolerancesB") &&
+          check(CVodeSetUserDataB(mem_.get(), which_, this), "CVodeSetUserDataB") &&
+          check(CVodeSetMaxNumStepsB(mem_.get(), which_, settings_.max_steps),
+                "CVodeSetMaxNumStepsB") &&
+          check(CVodeSetNonlinearSolverB(mem_.get(), which_, nls_b_.get()),
+                "CVodeSetNonlinearSolverB") &&
+          check(CVodeQuadInitB(mem_.get(), which_, &CvodesSweep::quad_rhs_b, qb_.get()),
+                "CVodeQuadInitB") &&
+          check(CVodeQuadSStolerancesB(mem_.get(), which_, settings_.rtol, settings_.atol),
+                "CVodeQuadSStolerancesB") &&
+          check(CVodeSetQuadErrConB(mem_.get(), which_,
+                                    settings_.quadrature_error_control ? SUNTRUE : SUNFALSE),
+                "CVodeSetQuadErrConB");
+      if (!ok) return result_;
       void* mem_b = CVodeGetAdjCVodeBmem(mem_.get(), which_);
-      if (mem_b) {
-        check(CVodeSetErrHandlerFn(mem_b, &CvodesSweep::record_error, this),
-              "CVodeSetErrHandlerFn(backward)");
+      if (mem_b && !check(CVodeSetErrHandlerFn(mem_b, &CvodesSweep::record_error, this),
+                          "CVodeSetErrHandlerFn(backward)")) {
+        return result_;
       }
       backward_initialised_ = true;
-    } else {
-      check(CVodeReInitB(mem_.get(), which_, t1, yb_.get()), "CVodeReInitB");
-      check(CVodeQuadReInitB(mem_.get(), which_, qb_.get()), "CVodeQuadReInitB");
+    } else if (!check(CVodeReInitB(mem_.get(), which_, t1, yb_.get()), "CVodeReInitB") ||
+               !check(CVodeQuadReInitB(mem_.get(), which_, qb_.get()), "CVodeQuadReInitB")) {
+      return result_;
     }
     cache_valid_ = false;
-    check(CVodeB(mem_.get(), t0, CV_NORMAL), "CVodeB");
     double t_ret = 0.0;
-    check(CVodeGetQuadB(mem_.get(), which_, &t_ret, qb_.get()), "CVodeGetQuadB");
+    if (!check(CVodeB(mem_.get(), t0, CV_NORMAL), "CVodeB") ||
+        !check(CVodeGetQuadB(mem_.get(), which_, &t_ret, qb_.get()), "CVodeGetQuadB")) {
+      return result_;
+    }
     const double* xi = N_VGetArrayPointer(qb_.get());
     for (int i = 0; i < m_; ++i) result_.grad_p(i) = xi[i];
-    detail::check_sweep_output(result_, "CVODES");
+    if (detail::sweep_output_finite(message_, result_, "CVODES")) {
+      result_.status = SweepStatus::kOk;
+    } else {
+      result_.status = SweepStatus::kIntegrationFailed;
+      result_.flag = IntegrationError::kNonFiniteFlag;
+    }
     return result_;
   }
+
+  /// Why the last evaluation failed (empty after a success).
+  const char* message() const { return message_.c_str(); }
 
   /// Steps taken by the last forward sweep (counted before the adjoint sweep re-integrates
   /// between checkpoints).
@@ -391,12 +450,38 @@ class CvodesSweep {
  private:
   N_Vector new_vector(int size) {
     N_Vector v = N_VNew_Serial(size, context_.get());
-    if (!v) throw IntegrationError("N_VNew_Serial failed", CV_MEM_FAIL);
-    detail::SmallVectorKernels::install(v);
+    if (v) detail::SmallVectorKernels::install(v);
     return v;
   }
 
-  void check(int flag, const char* function) {
+  // A SUNDIALS call of the constructor: throws IntegrationError when it failed (under
+  // NIDMPC_NO_EXCEPTIONS keeps the text for every evaluation to report) and returns false.
+  bool construct(int flag, const char* function) {
+    if (flag >= 0) return true;
+    describe(flag, function);
+#if NIDMPC_HAS_EXCEPTIONS
+    throw IntegrationError(message_.c_str(), flag);
+#else
+    construction_error_.set(message_.c_str());
+    return false;
+#endif
+  }
+
+  // message_ = "function failed with CVODES flag F (NAME): CVODES's own message".
+  void describe(int flag, const char* function) {
+    // SUNDIALS 6 returns the flag's name in memory the caller frees.
+    char* name = CVodeGetReturnFlagName(flag);
+    detail::format_cut(message_.text, detail::Message::kCapacity,
+                  "%s failed with CVODES flag %d (%s)%s%s", function, flag, name ? name : "?",
+                  last_error_.text[0] ? ": " : "", last_error_.text);
+    std::free(name);
+    last_error_.clear();
+  }
+
+  // A SUNDIALS call of an evaluation: false, with status kIntegrationFailed, flag and message,
+  // when it failed. An exception a callback held back from CVODES's C frames is rethrown.
+  bool check(int flag, const char* function) {
+#if NIDMPC_HAS_EXCEPTIONS
     if (pending_) {
       // An exception thrown inside a callback (for example by a Python-defined problem) was
       // held back from the C frames of CVODES; it is the real error.
@@ -404,40 +489,51 @@ class CvodesSweep {
       last_error_.clear();
       std::rethrow_exception(e);
     }
-    if (flag < 0) {
-      // SUNDIALS 6 returns the flag's name in memory the caller frees.
-      const std::unique_ptr<char, decltype(&std::free)> name(CVodeGetReturnFlagName(flag),
-                                                             &std::free);
-      std::string message = std::string(function) + " failed with CVODES flag " +
-                            std::to_string(flag) + " (" + (name ? name.get() : "?") + ")";
-      if (!last_error_.empty()) message += ": " + last_error_;
-      last_error_.clear();
-      throw IntegrationError(message, flag);
-    }
+#endif
+    if (flag >= 0) return true;
+    describe(flag, function);
+    result_.status = SweepStatus::kIntegrationFailed;
+    result_.flag = flag;
+    return false;
   }
 
-  void forward(const State& x0, double t0, const Param& p, double dt, bool store_checkpoints) {
-    detail::check_sweep_inputs(problem_, x0, t0, p, dt);
+  bool forward(const State& x0, double t0, const Param& p, double dt, bool store_checkpoints) {
+    if (construction_error_.text[0] != '\0') {
+      message_.set(construction_error_.c_str());
+      result_.status = SweepStatus::kInvalidInput;
+      return false;
+    }
+    message_.clear();
+    if (!detail::sweep_inputs_valid(message_, problem_, x0, t0, p, dt)) {
+      result_.status = SweepStatus::kInvalidInput;
+      return false;
+    }
     last_error_.clear();
     p_ = p;
     double* y = N_VGetArrayPointer(y_.get());
     for (int i = 0; i < n_; ++i) y[i] = x0(i);
     N_VConst(0.0, q_.get());
-    check(CVodeReInit(mem_.get(), t0, y_.get()), "CVodeReInit");
-    check(CVodeQuadReInit(mem_.get(), q_.get()), "CVodeQuadReInit");
     const double t1 = t0 + dt;
-    check(CVodeSetStopTime(mem_.get(), t1), "CVodeSetStopTime");
     double t_ret = t0;
-    if (store_checkpoints) {
-      check(CVodeAdjReInit(mem_.get()), "CVodeAdjReInit");
-      int checkpoints = 0;
-      check(CVodeF(mem_.get(), t1, y_.get(), &t_ret, CV_NORMAL, &checkpoints), "CVodeF");
-    } else {
-      check(CVode(mem_.get(), t1, y_.get(), &t_ret, CV_NORMAL), "CVode");
+    if (!check(CVodeReInit(mem_.get(), t0, y_.get()), "CVodeReInit") ||
+        !check(CVodeQuadReInit(mem_.get(), q_.get()), "CVodeQuadReInit") ||
+        !check(CVodeSetStopTime(mem_.get(), t1), "CVodeSetStopTime")) {
+      return false;
     }
-    check(CVodeGetQuad(mem_.get(), &t_ret, q_.get()), "CVodeGetQuad");
+    if (store_checkpoints) {
+      int checkpoints = 0;
+      if (!check(CVodeAdjReInit(mem_.get()), "CVodeAdjReInit") ||
+          !check(CVodeF(mem_.get(), t1, y_.get(), &t_ret, CV_NORMAL, &checkpoints), "CVodeF")) {
+        return false;
+      }
+    } else if (!check(CVode(mem_.get(), t1, y_.get(), &t_ret, CV_NORMAL), "CVode")) {
+      return false;
+    }
+    if (!check(CVodeGetQuad(mem_.get(), &t_ret, q_.get()), "CVodeGetQuad")) return false;
     forward_steps_ = 0;
     CVodeGetNumSteps(mem_.get(), &forward_steps_);
+    result_.status = SweepStatus::kOk;
+    return true;
   }
 
   void copy_state(N_Vector y) {
@@ -463,12 +559,16 @@ class CvodesSweep {
   template <class Body>
   static int guarded(void* user_data, Body&& body) {
     auto* self = static_cast<CvodesSweep*>(user_data);
+#if NIDMPC_HAS_EXCEPTIONS
     try {
       return body(*self);
     } catch (...) {
       self->pending_ = std::current_exception();
       return -1;
     }
+#else
+    return body(*self);
+#endif
   }
 
   // f and L at (t, y) into f_; returns L.
@@ -527,16 +627,13 @@ class CvodesSweep {
     });
   }
 
-  // Keeps CVODES's message of an error (not of a warning) for the exception check() throws.
+  // Keeps CVODES's message of an error (not of a warning) for the message of check().
   static void record_error(int code, const char* module, const char* function, char* msg,
                            void* user_data) noexcept {
     if (code >= 0) return;
     auto* self = static_cast<CvodesSweep*>(user_data);
-    try {
-      self->last_error_ = std::string(module) + "::" + function + ": " + msg;
-    } catch (...) {
-      self->last_error_.clear();  // out of memory: the flag alone will have to do
-    }
+    detail::format_cut(self->last_error_.text, detail::Message::kCapacity, "%s::%s: %s", module,
+                  function, msg);
   }
 
   const Problem& problem_;
@@ -554,9 +651,11 @@ class CvodesSweep {
   Param p_;
   Derivs derivs_;
   Result result_;
-  std::string last_error_;
+  detail::Message message_, construction_error_, last_error_;
   long forward_steps_ = 0;
+#if NIDMPC_HAS_EXCEPTIONS
   std::exception_ptr pending_;
+#endif
 };
 
 }  // namespace nidmpc

@@ -3,6 +3,8 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <cstdio>
+#include <limits>
 #include <utility>
 #include <vector>
 
@@ -67,17 +69,25 @@ class Rk4Sweep {
       : problem_(problem),
         steps_(steps),
         gradient_(gradient == Rk4Gradient::kAuto ? kAutoGradient : gradient) {
+    // Throws std::invalid_argument; under NIDMPC_NO_EXCEPTIONS every evaluation reports
+    // kInvalidInput with this text instead.
+    char expected[64];
+    detail::format_cut(expected, sizeof expected, "an integer in [1, %d]", kMaxSteps);
     if (steps < 1 || steps > kMaxSteps) {
-      detail::throw_invalid("steps", std::to_string(steps),
-                            "an integer in [1, " + std::to_string(kMaxSteps) + "]");
+      detail::invalid_int("steps", steps, expected);
+      construction_error(steps, "steps", expected);
+      steps_ = 1;
     }
     if (gradient_ != Rk4Gradient::kAdjoint && gradient_ != Rk4Gradient::kTangent) {
-      detail::throw_invalid("gradient", std::to_string(static_cast<int>(gradient)),
-                            "Rk4Gradient::kAuto, kAdjoint or kTangent");
+      detail::invalid_int("gradient", static_cast<int>(gradient),
+                          "Rk4Gradient::kAuto, kAdjoint or kTangent");
+      gradient_ = Rk4Gradient::kAdjoint;
+      construction_error(static_cast<int>(gradient), "gradient",
+                         "Rk4Gradient::kAuto, kAdjoint or kTangent");
     }
     const int n = problem.state_dim(), m = problem.param_dim();
     if (gradient_ == Rk4Gradient::kAdjoint) {
-      stages_.resize(4 * static_cast<std::size_t>(steps));
+      stages_.resize(4 * static_cast<std::size_t>(steps_));
       for (auto& d : stages_) d.resize(n, m);
     } else {
       for (Tangents* t : {&tangents_, &stage_tangents_}) t->setZero(n, m + 1);
@@ -100,8 +110,21 @@ class Rk4Sweep {
   Rk4Gradient gradient() const { return gradient_; }
 
   /// J only (no derivatives): one forward sweep. x0 shape (n), p shape (m), Δt > 0 (s).
+  /// Throws as evaluate() does; under NIDMPC_NO_EXCEPTIONS returns NaN on failure.
   double evaluate_cost(const State& x0, double t0, const Param& p, double dt) {
-    detail::check_sweep_inputs(problem_, x0, t0, p, dt);
+    double j = 0.0;
+    result_.status = try_evaluate_cost(x0, t0, p, dt, j);
+    result_.flag = result_.status == SweepStatus::kIntegrationFailed
+                       ? IntegrationError::kNonFiniteFlag
+                       : 0;
+    detail::raise_on_failure(result_, message_);
+    return result_.status == SweepStatus::kOk ? j : std::numeric_limits<double>::quiet_NaN();
+  }
+
+  /// J only, never throwing: the status, and J in `cost` when it is kOk.
+  SweepStatus try_evaluate_cost(const State& x0, double t0, const Param& p, double dt,
+                                double& cost_out) {
+    if (!inputs_valid(x0, t0, p, dt)) return SweepStatus::kInvalidInput;
     const double h = dt / steps_;
     double q = 0.0, cost = 0.0;
     Work<State> x(x_), stage_x(stage_x_);
@@ -118,29 +141,64 @@ class Rk4Sweep {
       }
       x += (h / 6.0) * (f[0] + 2.0 * f[1] + 2.0 * f[2] + f[3]);
     }
-    const double j = (h / 6.0) * q + problem_.horizon_cost(dt);
-    if (!std::isfinite(j)) {
-      throw IntegrationError("RK4 sweep produced a non-finite cost",
-                             IntegrationError::kNonFiniteFlag);
+    cost_out = (h / 6.0) * q + problem_.horizon_cost(dt);
+    if (!std::isfinite(cost_out)) {
+      message_.set("RK4 sweep produced a non-finite cost");
+      return SweepStatus::kIntegrationFailed;
     }
-    return j;
+    return SweepStatus::kOk;
   }
 
   /// J, ∂J/∂p and ∂J/∂Δt: with kAdjoint, a forward sweep storing what each stage's adjoint
   /// needs, then the discrete adjoint; with kTangent, one forward sweep carrying the tangents.
+  /// Throws std::invalid_argument for an invalid argument and IntegrationError for a
+  /// non-finite result; under NIDMPC_NO_EXCEPTIONS returns them as the result's status.
   const Result& evaluate(const State& x0, double t0, const Param& p, double dt) {
-    detail::check_sweep_inputs(problem_, x0, t0, p, dt);
+    return detail::raise_on_failure(try_evaluate(x0, t0, p, dt), message_);
+  }
+
+  /// evaluate() without exceptions: the result's status says whether it is valid (kOk), and
+  /// message() why not. Allocates nothing, also when it fails.
+  const Result& try_evaluate(const State& x0, double t0, const Param& p, double dt) {
+    result_.flag = 0;
+    if (!inputs_valid(x0, t0, p, dt)) {
+      result_.status = SweepStatus::kInvalidInput;
+      return result_;
+    }
     if (gradient_ == Rk4Gradient::kTangent) {
       evaluate_tangent(x0, t0, p, dt);
     } else {
       evaluate_adjoint(x0, t0, p, dt);
     }
-    detail::check_sweep_output(result_, "RK4");
+    if (detail::sweep_output_finite(message_, result_, "RK4")) {
+      result_.status = SweepStatus::kOk;
+    } else {
+      result_.status = SweepStatus::kIntegrationFailed;
+      result_.flag = IntegrationError::kNonFiniteFlag;
+    }
     return result_;
   }
 
+  /// Why the last evaluation failed (empty after a success).
+  const char* message() const { return message_.c_str(); }
+
  private:
   using Time = typename TimeOf<Problem>::type;
+
+  void construction_error(int value, const char* name, const char* expected) {
+    char v[24];
+    detail::format_cut(v, sizeof v, "%d", value);
+    construction_error_.set_invalid(name, v, expected);
+  }
+
+  bool inputs_valid(const State& x0, double t0, const Param& p, double dt) {
+    if (construction_error_.text[0] != '\0') {
+      message_.set(construction_error_.c_str());
+      return false;
+    }
+    message_.clear();
+    return detail::sweep_inputs_valid(message_, problem_, x0, t0, p, dt);
+  }
   using Decision = typename Types::Decision;
   using Tangents = typename Types::Tangents;
 
@@ -348,6 +406,7 @@ class Rk4Sweep {
   Derivs derivs_;
   Time times_[3]{};
   Result result_;
+  detail::Message message_, construction_error_;
 };
 
 }  // namespace nidmpc

@@ -4,6 +4,8 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -12,6 +14,7 @@
 #include "nidmpc/detail/validate.hpp"
 #include "nidmpc/errors.hpp"
 #include "nidmpc/problem.hpp"
+#include "nidmpc/sweep.hpp"
 
 namespace nidmpc {
 
@@ -27,6 +30,17 @@ enum class SolverStatus {
   kMaxIterations,     ///< iteration limit reached first
   kLineSearchFailed,  ///< no decrease along a fresh steepest-descent direction (BFGS only)
   kSweepLimit,        ///< settings.max_sweeps sweeps were spent first
+  /// step() before any solve(), or solve_from() a coarse solver without a solution: there is
+  /// no solution to start from. Nothing was evaluated.
+  kNoSolution,
+  /// An argument was invalid (a non-finite pose, a negative max_iterations, ...; message() says
+  /// which), or the solver was constructed from invalid settings under NIDMPC_NO_EXCEPTIONS.
+  /// Nothing was evaluated; p and Δt are those of the previous result.
+  kInvalidInput,
+  /// The sweep at the starting point failed (CVODES's flag or a non-finite J; message() says
+  /// which): p and Δt are that point, cost and gradients NaN. A failing trial point of the line
+  /// search is only rejected.
+  kIntegrationFailed,
 };
 
 inline const char* to_string(SolverStatus s) {
@@ -39,6 +53,12 @@ inline const char* to_string(SolverStatus s) {
       return "line_search_failed";
     case SolverStatus::kSweepLimit:
       return "sweep_limit";
+    case SolverStatus::kNoSolution:
+      return "no_solution";
+    case SolverStatus::kInvalidInput:
+      return "invalid_input";
+    case SolverStatus::kIntegrationFailed:
+      return "integration_failed";
   }
   return "unknown";
 }
@@ -71,42 +91,55 @@ struct SolverSettings {
   /// meets the tolerance. With BFGS, each kept solution is first moved by its quasi-Newton step.
   bool extrapolate_warm_start = false;
 
-  /// Throws std::invalid_argument naming the first bad field; m is the parameter count.
-  void validate(int m) const {
-    detail::require_positive("gamma_p", gamma_p);
-    detail::require_positive("gamma_dt", gamma_dt);
-    detail::require_positive("tolerance", tolerance);
-    if (max_iterations < 0)
-      detail::throw_invalid("max_iterations", std::to_string(max_iterations), ">= 0");
+  /// Throws std::invalid_argument naming the first bad field; m is the parameter count. Under
+  /// NIDMPC_NO_EXCEPTIONS records it (nidmpc::last_validation_error()) and returns false.
+  bool validate(int m) const {
+    using detail::invalid_int;
+    using detail::report_invalid;
+    if (!detail::require_positive("gamma_p", gamma_p) ||
+        !detail::require_positive("gamma_dt", gamma_dt) ||
+        !detail::require_positive("tolerance", tolerance))
+      return false;
+    if (max_iterations < 0) return invalid_int("max_iterations", max_iterations, ">= 0");
+    char value[detail::Message::kCapacity], expected[96];
     for (const auto* b : {&p_lower, &p_upper}) {
       const char* name = b == &p_lower ? "p_lower" : "p_upper";
-      if (b->size() != 0 && b->size() != m)
-        detail::throw_invalid(std::string("size of ") + name, std::to_string(b->size()),
-                              "0 (unbounded) or " + std::to_string(m));
-      if (b->hasNaN()) detail::throw_invalid(name, detail::format_vector(*b), "no NaN");
+      if (b->size() != 0 && b->size() != m) {
+        char what[32];
+        detail::format_cut(what, sizeof what, "size of %s", name);
+        detail::format_cut(expected, sizeof expected, "0 (unbounded) or %d", m);
+        return invalid_int(what, b->size(), expected);
+      }
+      if (b->hasNaN()) {
+        detail::format_into(value, sizeof value, *b);
+        return report_invalid(name, value, "no NaN");
+      }
     }
     if (p_lower.size() && p_upper.size()) {
       for (int i = 0; i < m; ++i) {
-        if (!(p_lower(i) < p_upper(i)))
-          detail::throw_invalid(
-              "p_lower, p_upper",
-              detail::format_vector(p_lower) + ", " + detail::format_vector(p_upper),
-              "p_lower < p_upper in every entry");
+        if (!(p_lower(i) < p_upper(i))) {
+          const std::size_t half = sizeof value / 2;
+          detail::format_into(value, half - 2, p_lower);
+          std::strcat(value, ", ");
+          detail::format_into(value + std::strlen(value), half, p_upper);
+          return report_invalid("p_lower, p_upper", value, "p_lower < p_upper in every entry");
+        }
       }
     }
-    detail::require_positive("dt_lower", dt_lower);
-    if (std::isnan(dt_upper) || !(dt_lower < dt_upper))
-      detail::throw_invalid("dt_upper", detail::format_value(dt_upper),
-                            "greater than dt_lower = " + detail::format_value(dt_lower));
-    if (!(armijo > 0 && armijo < 1))
-      detail::throw_invalid("armijo", detail::format_value(armijo), "in (0, 1)");
+    if (!detail::require_positive("dt_lower", dt_lower)) return false;
+    if (std::isnan(dt_upper) || !(dt_lower < dt_upper)) {
+      char lower[32];
+      detail::format_into(lower, sizeof lower, dt_lower);
+      detail::format_cut(expected, sizeof expected, "greater than dt_lower = %s", lower);
+      return detail::invalid_value("dt_upper", dt_upper, expected);
+    }
+    if (!(armijo > 0 && armijo < 1)) return detail::invalid_value("armijo", armijo, "in (0, 1)");
     if (!(backtrack > 0 && backtrack < 1))
-      detail::throw_invalid("backtrack", detail::format_value(backtrack), "in (0, 1)");
-    if (max_backtracks < 1)
-      detail::throw_invalid("max_backtracks", std::to_string(max_backtracks), ">= 1");
-    if (max_expansions < 0)
-      detail::throw_invalid("max_expansions", std::to_string(max_expansions), ">= 0");
-    if (max_sweeps < 0) detail::throw_invalid("max_sweeps", std::to_string(max_sweeps), ">= 0");
+      return detail::invalid_value("backtrack", backtrack, "in (0, 1)");
+    if (max_backtracks < 1) return invalid_int("max_backtracks", max_backtracks, ">= 1");
+    if (max_expansions < 0) return invalid_int("max_expansions", max_expansions, ">= 0");
+    if (max_sweeps < 0) return invalid_int("max_sweeps", max_sweeps, ">= 0");
+    return true;
   }
 };
 
@@ -159,7 +192,12 @@ class Solver {
   explicit Solver(const SolverSettings& settings, SweepArgs&&... sweep_args)
       : sweep_(std::forward<SweepArgs>(sweep_args)...), settings_(settings) {
     m_ = sweep_.problem().param_dim();
-    settings_.validate(m_);
+    // Throws std::invalid_argument; under NIDMPC_NO_EXCEPTIONS every call reports kInvalidInput
+    // with the text instead (and the bounds are dropped, so that nothing reads out of range).
+    if (!settings_.validate(m_)) {
+      construction_error_.set(detail::validation_failure().message.c_str());
+      settings_ = SolverSettings{};
+    }
     const int nz = m_ + 1;
     const double inf = std::numeric_limits<double>::infinity();
     lower_.resize(nz);
@@ -172,9 +210,16 @@ class Solver {
       const Param domain = sweep_.problem().parameter_lower_bound();
       for (int i = 0; i < m_; ++i) {
         lower_(i) = std::max(lower_(i), domain(i));
-        if (!(lower_(i) < upper_(i)))
-          detail::throw_invalid("p_upper", detail::format_vector(settings_.p_upper),
-                                "above the problem's lower bound " + detail::format_vector(domain));
+        if (!(lower_(i) < upper_(i))) {
+          char value[detail::Message::kCapacity], expected[detail::Message::kCapacity];
+          char bound[detail::Message::kCapacity - 40];
+          detail::format_into(value, sizeof value, settings_.p_upper);
+          detail::format_into(bound, sizeof bound, domain);
+          detail::format_cut(expected, sizeof expected, "above the problem's lower bound %s", bound);
+          detail::report_invalid("p_upper", value, expected);
+          construction_error_.set_invalid("p_upper", value, expected);
+          upper_(i) = inf;
+        }
       }
     }
     lower_(m_) = settings_.dt_lower;
@@ -205,18 +250,27 @@ class Solver {
   const SolverSettings& settings() const { return settings_; }
   bool has_solution() const { return has_solution_; }
   const Result& result() const { return result_; }
+  /// Why the last call ended with kInvalidInput or kIntegrationFailed (else empty).
+  const char* message() const { return message_.c_str(); }
+  /// With kIntegrationFailed: the sweep's flag (a CVODES return flag, or
+  /// IntegrationError::kNonFiniteFlag).
+  int integration_flag() const { return sweep_flag_; }
 
   /// Solves from the initial guess (p0, Δt0), projected onto the bounds, for pose/state x0 at
-  /// time t0, taking at most settings.max_iterations steps.
+  /// time t0, taking at most settings.max_iterations steps. solve(), solve_from() and step()
+  /// never throw for what they are given (statuses kInvalidInput, kIntegrationFailed), only
+  /// for a problem's own error (a Python callback's exception).
   const Result& solve(const State& x0, double t0, const Param& p0, double dt0) {
-    detail::require_size("p0", p0, m_);
-    detail::require_finite("p0", p0);
-    detail::require_positive("dt0", dt0);
+    if (!begin(x0, t0) || !detail::check_size(message_, "p0", p0, m_) ||
+        !detail::check_finite(message_, "p0", p0) ||
+        !detail::check_positive(message_, "dt0", dt0)) {
+      return invalid();
+    }
     z_.head(m_) = p0;
     z_(m_) = dt0;
     project(z_);
     reset_curvature();
-    forget_kept();  // also when this solve throws
+    forget_kept();  // also when this solve fails
     run(x0, t0, settings_.max_iterations);
     remember(t0);
     return result_;
@@ -230,12 +284,17 @@ class Solver {
   /// brings it close, where the last steps are nearly Newton steps.
   template <class CoarseSweep>
   const Result& solve_from(const Solver<CoarseSweep>& coarse, const State& x0, double t0) {
+    if (!begin(x0, t0)) return invalid();
     if (!coarse.has_solution_) {
-      throw std::logic_error("Solver::solve_from: the coarse solver has no solution; solve first");
+      message_.set("Solver::solve_from: the coarse solver has no solution; solve first");
+      return invalid(SolverStatus::kNoSolution);
     }
     if (coarse.m_ != m_) {
-      detail::throw_invalid("parameter count of the coarse solver", std::to_string(coarse.m_),
-                            std::to_string(m_));
+      char value[16], expected[16];
+      detail::format_cut(value, sizeof value, "%d", coarse.m_);
+      detail::format_cut(expected, sizeof expected, "%d", m_);
+      message_.set_invalid("parameter count of the coarse solver", value, expected);
+      return invalid();
     }
     z_ = coarse.z_;
     project(z_);
@@ -248,27 +307,30 @@ class Solver {
   }
 
   /// Online mode: at most max_iterations steps from the previous solution (warm start) for the
-  /// new state x0 and time t0. Requires an earlier solve().
+  /// new state x0 and time t0. Requires an earlier solve() (else kNoSolution). An invalid x0
+  /// or t0 (NaN, wrong size) gives kInvalidInput and leaves the solver as it was.
   const Result& step(const State& x0, double t0, int max_iterations = 1) {
+    if (!begin(x0, t0)) return invalid();
     if (!has_solution_) {
-      throw std::logic_error("Solver::step: no previous solution to warm-start from; call solve()");
+      message_.set("Solver::step: no previous solution to warm-start from; call solve()");
+      return invalid(SolverStatus::kNoSolution);
     }
-    if (max_iterations < 0)
-      detail::throw_invalid("max_iterations", std::to_string(max_iterations), ">= 0");
+    if (max_iterations < 0) {
+      char value[16];
+      detail::format_cut(value, sizeof value, "%d", max_iterations);
+      message_.set_invalid("max_iterations", value, ">= 0");
+      return invalid();
+    }
     if (!settings_.extrapolate_warm_start) return run(x0, t0, max_iterations);
     if (kept_[0].valid) z_ = kept_[0].z;  // the last solution, refined
     if (!extrapolate(t0)) {
       run(x0, t0, max_iterations);
-    } else {
-      try {
-        run(x0, t0, max_iterations);
-      } catch (const IntegrationError&) {
-        // The extrapolated start could not be integrated: start from the last solution.
-        const int spent = result_.sweeps + 1;
-        z_ = kept_[0].z;
-        run(x0, t0, max_iterations);
-        result_.sweeps += spent;
-      }
+    } else if (run(x0, t0, max_iterations).status == SolverStatus::kIntegrationFailed) {
+      // The extrapolated start could not be integrated: start from the last solution.
+      const int spent = result_.sweeps;
+      z_ = kept_[0].z;
+      run(x0, t0, max_iterations);
+      result_.sweeps += spent;
     }
     remember(t0);
     return result_;
@@ -281,13 +343,58 @@ class Solver {
   }
 
  private:
-  double evaluate(const State& x0, double t0, const Decision& z, Decision& g) {
+  // One sweep at z: J into cost and the gradient into g; false when the sweep failed (its
+  // status in sweep_status_, its text in message_).
+  bool evaluate(const State& x0, double t0, const Decision& z, Decision& g, double& cost) {
     p_work_ = z.head(m_);
-    const auto& r = sweep_.evaluate(x0, t0, p_work_, z(m_));
+    const auto& r = sweep_.try_evaluate(x0, t0, p_work_, z(m_));
+    ++result_.sweeps;
+    if (r.status != SweepStatus::kOk) {
+      sweep_status_ = r.status;
+      sweep_flag_ = r.flag;
+      message_.set(sweep_.message());
+      return false;
+    }
     g.head(m_) = r.grad_p;
     g(m_) = r.grad_dt;
-    ++result_.sweeps;
-    return r.cost;
+    cost = r.cost;
+    return true;
+  }
+
+  // The checks every call starts with; false (and the text in message_) when x0 or t0 is
+  // invalid or the solver was constructed from invalid settings.
+  bool begin(const State& x0, double t0) {
+    if (construction_error_.text[0] != '\0') {
+      message_.set(construction_error_.c_str());
+      return false;
+    }
+    message_.clear();
+    return detail::check_size(message_, "x0", x0, sweep_.problem().state_dim()) &&
+           detail::check_finite(message_, "x0", x0) && detail::check_finite(message_, "t0", t0);
+  }
+
+  // kInvalidInput: the previous result with this status (nothing evaluated).
+  const Result& invalid(SolverStatus status = SolverStatus::kInvalidInput) {
+    result_.iterations = 0;
+    result_.sweeps = 0;
+    result_.status = status;
+    return result_;
+  }
+
+  // The sweep at the starting point z_ failed.
+  const Result& failed() {
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    result_.p = z_.head(m_);
+    result_.dt = z_(m_);
+    result_.cost = result_.grad_dt = result_.gradient_norm = nan;
+    result_.grad_p.setConstant(nan);
+    for (int i = 0; i <= m_; ++i) {
+      result_.active(i) = at_lower(z_, i) ? -1 : (at_upper(z_, i) ? 1 : 0);
+    }
+    result_.status = sweep_status_ == SweepStatus::kInvalidInput
+                         ? SolverStatus::kInvalidInput
+                         : SolverStatus::kIntegrationFailed;
+    return result_;
   }
 
   // Clamps z to the bounds, and puts a value within rounding of a bound (16 ulp of max(1,
@@ -418,7 +525,8 @@ class Solver {
   // Alg. 1: p -= γ1 ∂pJ, Δt -= γ2 ∂ΔtJ, projected onto the bounds, while the norm exceeds ε.
   const Result& run_gradient_descent(const State& x0, double t0, int max_iterations) {
     while (true) {
-      const double cost = evaluate(x0, t0, z_, g_);
+      double cost = 0.0;
+      if (!evaluate(x0, t0, z_, g_, cost)) return failed();
       last_norm_ = projected_norm(z_, g_);
       if (last_norm_ <= settings_.tolerance) {
         finish(cost, SolverStatus::kConverged);
@@ -444,7 +552,8 @@ class Solver {
   // doubling where J is not convex along the step), BFGS update of H on the free variables with
   // a per-variable secant scaling of the first H.
   const Result& run_bfgs(const State& x0, double t0, int max_iterations) {
-    double cost = evaluate(x0, t0, z_, g_);
+    double cost = 0.0;
+    if (!evaluate(x0, t0, z_, g_, cost)) return failed();
     while (true) {
       last_norm_ = projected_norm(z_, g_);
       if (last_norm_ <= settings_.tolerance) {
@@ -505,13 +614,7 @@ class Solver {
   // A trial point whose integration fails (a horizon or parameter too large to integrate) is a
   // rejected trial, not an error: the line search backs off from it.
   bool evaluate_trial(const State& x0, double t0, const Decision& z, Decision& g, double& cost) {
-    try {
-      cost = evaluate(x0, t0, z, g);
-      return true;
-    } catch (const IntegrationError&) {
-      ++result_.sweeps;
-      return false;
-    }
+    return evaluate(x0, t0, z, g, cost);
   }
 
   void expand(const State& x0, double t0, double alpha, double& trial_cost) {
@@ -578,6 +681,9 @@ class Solver {
   static constexpr int kKept = 3;
   Kept kept_[kKept];  // newest first
   Result result_;
+  SweepStatus sweep_status_ = SweepStatus::kOk;
+  int sweep_flag_ = 0;
+  detail::Message message_, construction_error_;
 };
 
 }  // namespace nidmpc

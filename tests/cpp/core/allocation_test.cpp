@@ -18,7 +18,11 @@ std::atomic<long> g_allocations{0};
 void* operator new(std::size_t size) {
   ++g_allocations;
   if (void* p = std::malloc(size ? size : 1)) return p;
+#if NIDMPC_HAS_EXCEPTIONS
   throw std::bad_alloc();
+#else
+  std::abort();
+#endif
 }
 void* operator new[](std::size_t size) { return operator new(size); }
 void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
@@ -155,6 +159,24 @@ TEST(Solver, OnlineStepWithRk4MakesNoHeapAllocation) {
       EXPECT_EQ(g_allocations.load() - before, 0) << "extrapolate " << extrapolate;
     }
   }
+}
+
+TEST(Solver, FailedStepsReportTheirStatusWithoutHeapAllocation) {
+  const Paper problem(nidmpc::RobotProfile::gritsbot(), {});
+  nidmpc::Solver<Rk4Sweep<Paper>> solver(
+      nidmpc::testing::paper_bounds(nidmpc::SolverMethod::kProjectedBfgs), problem, 50);
+  solver.solve(nidmpc::testing::kPoseA, 0.0, param(0.078), 1.0);
+  const double nan = std::nan("");
+  const long before = g_allocations.load();
+  Eigen::internal::set_is_malloc_allowed(false);
+  int invalid = 0;
+  for (int i = 1; i <= 20; ++i) {
+    const Eigen::Vector3d pose(0.4, i % 2 ? nan : 0.001 * i, M_PI / 2);
+    invalid += solver.step(pose, 0.033 * i, 3).status == nidmpc::SolverStatus::kInvalidInput;
+  }
+  Eigen::internal::set_is_malloc_allowed(true);
+  EXPECT_EQ(g_allocations.load() - before, 0);
+  EXPECT_EQ(invalid, 10);
 }
 
 TEST(AllocationCounter, EigenGuardIsActiveInThisBinary) {

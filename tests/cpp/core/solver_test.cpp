@@ -10,7 +10,9 @@
 
 namespace {
 
+#if NIDMPC_WITH_CVODES
 using nidmpc::CvodesSweep;
+#endif
 using nidmpc::Rk4Sweep;
 using nidmpc::Solver;
 using nidmpc::SolverMethod;
@@ -24,6 +26,7 @@ using Paper = TrackingProblem<>;
 
 const Paper kProblem(nidmpc::RobotProfile::gritsbot(), {});
 
+#if NIDMPC_WITH_CVODES
 TEST(ProjectedBfgs, FindsTheBoundedOptimumFromTheFirstPose) {
   auto settings = paper_bounds(SolverMethod::kProjectedBfgs);
   settings.tolerance = 1e-8;
@@ -37,6 +40,7 @@ TEST(ProjectedBfgs, FindsTheBoundedOptimumFromTheFirstPose) {
   EXPECT_NEAR(r.cost, 0.29959, 1e-5);
   EXPECT_LT(r.sweeps, 60);
 }
+#endif
 
 TEST(GradientDescent, AlgorithmOneReachesTheSameOptimumInFarMoreSweeps) {
   auto gd_settings = paper_bounds(SolverMethod::kGradientDescent);
@@ -86,7 +90,8 @@ TEST(OnlineMode, WarmStartTakesAtMostTheGivenStepsPerTick) {
   settings.max_iterations = 100000;
   settings.tolerance = 1e-3;
   Solver<Rk4Sweep<Paper>> solver(settings, kProblem, 50);
-  EXPECT_THROW(solver.step(kPoseA, 0.0, 1), std::logic_error);
+  EXPECT_EQ(solver.step(kPoseA, 0.0, 1).status, SolverStatus::kNoSolution);
+  EXPECT_FALSE(solver.has_solution());
   solver.solve(kPoseA, 0.0, param(0.078), 1.0);
   ASSERT_TRUE(solver.has_solution());
   const double l_before = solver.result().p(0), dt_before = solver.result().dt;
@@ -98,6 +103,7 @@ TEST(OnlineMode, WarmStartTakesAtMostTheGivenStepsPerTick) {
   EXPECT_NEAR(r.dt, dt_before, 1e-1);
 }
 
+#if NIDMPC_WITH_CVODES
 TEST(OnlineMode, ConvergedWarmStartMatchesAColdSolveOfTheNewState) {
   auto settings = paper_bounds(SolverMethod::kProjectedBfgs);
   settings.tolerance = 1e-8;
@@ -111,7 +117,9 @@ TEST(OnlineMode, ConvergedWarmStartMatchesAColdSolveOfTheNewState) {
   EXPECT_NEAR(warm.cost, fresh.cost, 1e-8);
   EXPECT_LT(warm.sweeps, fresh.sweeps);
 }
+#endif
 
+#if NIDMPC_WITH_CVODES
 TEST(ProjectedBfgs, SolvesTheSecondSystemToAStationaryPoint) {
   using Oscillator = nidmpc::AutoDiffProblem<nidmpc::testing::OscillatorModel>;
   const Oscillator problem;
@@ -134,6 +142,7 @@ TEST(ProjectedBfgs, SolvesTheSecondSystemToAStationaryPoint) {
     EXPECT_GE(sweep.evaluate_cost(Eigen::Vector2d(1.0, 0.0), 0.0, p, r.dt + dz(2)), r.cost - 1e-12);
   }
 }
+#endif
 
 }  // namespace
 
@@ -153,6 +162,7 @@ TEST(GradientDescent, ZeroIterationsTakeNoStep) {
   EXPECT_DOUBLE_EQ(online.dt, 1.0);
 }
 
+#if NIDMPC_WITH_CVODES
 TEST(ProjectedBfgs, DoesNotStallWhereTheCostIsConcaveInTheHorizon) {
   // From here ∂J/∂Δt grows more negative with Δt (J concave along Δt) while l sits at its
   // bound: a curvature-only quasi-Newton step crawls at Alg. 1's pace (found in review).
@@ -164,6 +174,7 @@ TEST(ProjectedBfgs, DoesNotStallWhereTheCostIsConcaveInTheHorizon) {
   EXPECT_NEAR(r.dt, 4.1354, 2e-3);
   EXPECT_LT(r.sweeps, 100);
 }
+#endif
 
 TEST(Solver, WithoutALowerBoundNeverStepsOutOfTheDomainOfL) {
   nidmpc::SolverSettings settings;  // no lower bound on l: the problem's l >= 1 mm still holds
@@ -293,6 +304,7 @@ TEST(TwoLevelSolve, ReachesTheFineOptimumFromACoarseSolveInAFewFineSweeps) {
   }
 }
 
+#if NIDMPC_WITH_CVODES
 TEST(TwoLevelSolve, WorksAcrossBackendsAndChecksItsCoarseSolver) {
   auto settings = paper_bounds(SolverMethod::kProjectedBfgs);
   nidmpc::CvodesSettings loose, tight;
@@ -302,7 +314,7 @@ TEST(TwoLevelSolve, WorksAcrossBackendsAndChecksItsCoarseSolver) {
   tight.atol = 1e-12;
   Solver<Rk4Sweep<Paper>> rk4(settings, kProblem, 10);
   Solver<CvodesSweep<Paper>> coarse(settings, kProblem, loose), fine(settings, kProblem, tight);
-  EXPECT_THROW(fine.solve_from(coarse, kPoseB, 0.0), std::logic_error);  // nothing solved yet
+  EXPECT_EQ(fine.solve_from(coarse, kPoseB, 0.0).status, SolverStatus::kNoSolution);
   coarse.solve(kPoseB, 0.0, param(0.1), 1.0);
   const auto& r = fine.solve_from(coarse, kPoseB, 0.0);
   EXPECT_EQ(r.status, SolverStatus::kConverged);
@@ -310,6 +322,7 @@ TEST(TwoLevelSolve, WorksAcrossBackendsAndChecksItsCoarseSolver) {
   rk4.solve(kPoseB, 0.0, param(0.1), 1.0);
   EXPECT_EQ(fine.solve_from(rk4, kPoseB, 0.0).status, SolverStatus::kConverged);
 }
+#endif
 
 // A sweep with a known answer: J = (a/2) (Δt - d(t0))² + (b/2) (p - 0.3)², whose optimum moves
 // along d(t) = 2 + 0.1 t + 0.01 t². Quadratic in time, so extrapolation through three exact
@@ -326,17 +339,21 @@ class DriftingSweep {
   using ProblemType = DriftingOptimum;
   static double optimum(double t) { return 2.0 + 0.1 * t + 0.01 * t * t; }
   const DriftingOptimum& problem() const { return problem_; }
-  /// Horizons above this cannot be "integrated" (IntegrationError), as a too long horizon can't.
+  /// Horizons above this cannot be "integrated" (kIntegrationFailed), as a too long horizon
+  /// can't.
   double fail_above = 1e9;
-  const nidmpc::SweepResult<1>& evaluate(const Eigen::Matrix<double, 1, 1>&, double t0,
-                                         const Eigen::Matrix<double, 1, 1>& p, double dt) {
-    if (dt > fail_above) throw nidmpc::IntegrationError("too long", -1);
+  const nidmpc::SweepResult<1>& try_evaluate(const Eigen::Matrix<double, 1, 1>&, double t0,
+                                             const Eigen::Matrix<double, 1, 1>& p, double dt) {
+    result_.status = dt > fail_above ? nidmpc::SweepStatus::kIntegrationFailed
+                                     : nidmpc::SweepStatus::kOk;
+    result_.flag = dt > fail_above ? -1 : 0;
     const double e = dt - optimum(t0), f = p(0) - 0.3;
     result_.cost = 0.5 * kA * e * e + 0.5 * kB * f * f;
     result_.grad_dt = kA * e;
     result_.grad_p(0) = kB * f;
     return result_;
   }
+  const char* message() const { return result_.flag ? "too long" : ""; }
 
  private:
   static constexpr double kA = 2.0, kB = 5.0;
@@ -407,11 +424,16 @@ TEST(OnlineMode, ExtrapolationStaysNearTheKeptSolutions) {
   const auto& r = solver.step(x, 3.0, 50);
   EXPECT_LE(r.dt, solver.sweep().fail_above);
   EXPECT_GE(r.sweeps, 2);
-  // A solve() that throws forgets the solutions before it.
+  // A solve() that fails forgets the solutions before it, and says why.
   solver.sweep().fail_above = 1e9;
   history({0.0, 1.0, 2.0});
   solver.sweep().fail_above = 3.0;
-  EXPECT_THROW(solver.solve(x, 2.5, param(0.1), 4.0), nidmpc::IntegrationError);
+  const auto& failed = solver.solve(x, 2.5, param(0.1), 4.0);
+  EXPECT_EQ(failed.status, SolverStatus::kIntegrationFailed);
+  EXPECT_EQ(failed.dt, 4.0);
+  EXPECT_TRUE(std::isnan(failed.cost));
+  EXPECT_STREQ(solver.message(), "too long");
+  EXPECT_EQ(solver.integration_flag(), -1);
   solver.sweep().fail_above = 1e9;
   EXPECT_NEAR(start_at(3.0), 4.0, 1e-12);  // where that solve started, as without extrapolation
 }

@@ -6,8 +6,10 @@
 
 namespace {
 
+#if NIDMPC_WITH_CVODES
 using nidmpc::CvodesSettings;
 using nidmpc::CvodesSweep;
+#endif
 using nidmpc::Rk4Gradient;
 using nidmpc::Rk4Sweep;
 using nidmpc::TrackingProblem;
@@ -21,12 +23,14 @@ using DynamicOscillator = nidmpc::AutoDiffProblem<nidmpc::testing::DynamicOscill
 
 Paper paper_problem() { return Paper(nidmpc::RobotProfile::gritsbot(), {}); }
 
+#if NIDMPC_WITH_CVODES
 CvodesSettings tight() {
   CvodesSettings s;
   s.rtol = 1e-11;
   s.atol = 1e-13;
   return s;
 }
+#endif
 
 // Fourth-order central differences of J in every decision variable z = [p; Δt]:
 // (-J(z+2h) + 8 J(z+h) - 8 J(z-h) + J(z-2h)) / 12h, truncation O(h^4).
@@ -72,6 +76,7 @@ const Case kGolden[] = {
     {kPoseB, 0.5, 4.0, -0.818730, +0.003460},
 };
 
+#if NIDMPC_WITH_CVODES
 TEST(CvodesSweep, GradientMatchesGoldenValues) {
   const Paper problem = paper_problem();
   CvodesSweep<Paper> sweep(problem, tight());
@@ -81,6 +86,7 @@ TEST(CvodesSweep, GradientMatchesGoldenValues) {
     EXPECT_NEAR(r.grad_dt, c.grad_dt, 1e-6) << "l = " << c.l << ", dt = " << c.dt;
   }
 }
+#endif
 
 TEST(Rk4Sweep, GradientMatchesGoldenValuesWithFineSteps) {
   const Paper problem = paper_problem();
@@ -92,6 +98,7 @@ TEST(Rk4Sweep, GradientMatchesGoldenValuesWithFineSteps) {
   }
 }
 
+#if NIDMPC_WITH_CVODES
 TEST(CvodesSweep, GradientMatchesCentralDifferencesOnThePaperProblem) {
   const Paper problem = paper_problem();
   CvodesSweep<Paper> sweep(problem, tight());
@@ -110,6 +117,7 @@ TEST(CvodesSweep, GradientMatchesCentralDifferencesOnThePaperProblem) {
     }
   }
 }
+#endif
 
 constexpr Rk4Gradient kModes[] = {Rk4Gradient::kAdjoint, Rk4Gradient::kTangent};
 
@@ -174,9 +182,18 @@ TEST(Rk4Sweep, AutoPicksTheTangentForOneParameterWithAStageTangent) {
   const Paper problem = paper_problem();
   EXPECT_EQ(Rk4Sweep<Paper>(problem, 10).gradient(), Rk4Gradient::kTangent);
   EXPECT_EQ(Rk4Sweep<Paper>(problem, 10, Rk4Gradient::kAdjoint).gradient(), Rk4Gradient::kAdjoint);
+#if NIDMPC_HAS_EXCEPTIONS
   EXPECT_THROW(Rk4Sweep<Paper>(problem, 10, static_cast<Rk4Gradient>(7)), std::invalid_argument);
+#else
+  Rk4Sweep<Paper> bad(problem, 10, static_cast<Rk4Gradient>(7));
+  EXPECT_EQ(bad.try_evaluate(kPoseA, 0.0, param(0.1), 1.0).status,
+            nidmpc::SweepStatus::kInvalidInput);
+  EXPECT_NE(std::string(bad.message()).find("gradient"), std::string::npos) << bad.message();
+  nidmpc::clear_validation_error();
+#endif
 }
 
+#if NIDMPC_WITH_CVODES
 TEST(Rk4Sweep, CostConvergesToTheCvodesCostAtFourthOrder) {
   const Paper problem = paper_problem();
   CvodesSweep<Paper> reference(problem, tight());
@@ -187,6 +204,7 @@ TEST(Rk4Sweep, CostConvergesToTheCvodesCostAtFourthOrder) {
   EXPECT_GT(e1 / e2, 12.0);  // 2^4 = 16 for a fourth-order method
   EXPECT_LT(e1 / e2, 20.0);
 }
+#endif
 
 TEST(AutoDiffProblem, DerivativesEqualTheHandWrittenPaperDerivatives) {
   const Paper hand = paper_problem();
@@ -243,6 +261,7 @@ TEST(Rk4Sweep, FixedAndDynamicSizesGiveTheSameSweep) {
   }
 }
 
+#if NIDMPC_WITH_CVODES
 TEST(SecondSystem, BothBackendsMatchDifferencesWithTwoStatesAndTwoParameters) {
   const Oscillator problem;
   const Eigen::Vector2d x0(1.0, -0.5);
@@ -255,6 +274,7 @@ TEST(SecondSystem, BothBackendsMatchDifferencesWithTwoStatesAndTwoParameters) {
   EXPECT_LT(relative_error(g_rk, central_differences(rk4, x0, 0.4, p, 2.5, 1e-5)), 1e-8);
   EXPECT_LT(relative_error(g_rk, g_cv), 1e-4);  // RK4-40 is close to the continuous gradient
 }
+#endif
 
 TEST(SecondSystem, DynamicSizesGiveTheSameGradientAsFixedSizes) {
   const Oscillator fixed;
@@ -270,6 +290,7 @@ TEST(SecondSystem, DynamicSizesGiveTheSameGradientAsFixedSizes) {
   EXPECT_NEAR(ra.grad_dt, rb.grad_dt, 1e-14);
 }
 
+#if NIDMPC_WITH_CVODES
 TEST(CvodesSweep, RepeatedCallsReinitialiseAndGiveIdenticalResults) {
   const Paper problem = paper_problem();
   CvodesSweep<Paper> sweep(problem);
@@ -280,7 +301,9 @@ TEST(CvodesSweep, RepeatedCallsReinitialiseAndGiveIdenticalResults) {
   EXPECT_DOUBLE_EQ(first.grad_p(0), again.grad_p(0));
   EXPECT_DOUBLE_EQ(first.grad_dt, again.grad_dt);
 }
+#endif
 
+#if NIDMPC_WITH_CVODES
 TEST(CvodesSweep, DefaultToleranceGradientIsCloseToTight) {
   const Paper problem = paper_problem();
   CvodesSweep<Paper> sweep(problem);  // rtol 1e-6
@@ -290,6 +313,7 @@ TEST(CvodesSweep, DefaultToleranceGradientIsCloseToTight) {
     EXPECT_NEAR(r.grad_dt, c.grad_dt, 1e-4 * (1 + std::abs(c.grad_dt)));
   }
 }
+#endif
 
 }  // namespace
 
