@@ -4,6 +4,13 @@ set -euo pipefail
 
 packages=(build-essential make git libeigen3-dev libsundials-dev libgtest-dev libgmock-dev
           libbenchmark-dev)
+# Cross compilers and qemu-user for the aarch64 and armhf builds of the test suite (on amd64;
+# elsewhere those tests say they are skipped).
+if [ "$(dpkg --print-architecture)" = "amd64" ]; then
+  packages+=(g++-aarch64-linux-gnu g++-arm-linux-gnueabihf qemu-user)
+else
+  echo "setup-system: not amd64: the aarch64/armhf cross tests will be skipped"
+fi
 # A bare Debian python3 lacks venv and the headers that the bindings compile against.
 if ! python3 -c 'import ensurepip, venv' >/dev/null 2>&1; then packages+=(python3-venv); fi
 if ! python3 -c 'import os, sysconfig; raise SystemExit(not os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")))' >/dev/null 2>&1; then

@@ -8,7 +8,7 @@
 // --realtime sleeps to each tick's deadline. Prints one line per tick (hexadecimal floats, so
 // that two builds can be compared bit for bit) and the heap allocations made inside the loop.
 //
-//   controller [ticks] [--realtime]
+//   controller [ticks] [--realtime] [--print-marker]
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -84,6 +84,9 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--realtime") == 0) {
       realtime = true;
+    } else if (std::strcmp(argv[i], "--print-marker") == 0) {
+      // For bench/qemu_instructions.py: where nidmpc_tick_begin was loaded.
+      std::fprintf(stderr, "marker %p\n", reinterpret_cast<void*>(&nidmpc_tick_begin));
     } else {
       ticks = std::atoi(argv[i]);
     }

@@ -16,6 +16,7 @@
 #include <memory>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include "nidmpc/detail/validate.hpp"
 #include "nidmpc/errors.hpp"
@@ -262,6 +263,78 @@ struct SmallVectorKernels {
 #pragma GCC pop_options
 #endif
 
+// Keeps the serial vectors CVODES destroys and hands them back when it clones one of the same
+// length, so that its per-sweep vectors (each checkpoint's Nordsieck history, for one) are
+// allocated by the first sweeps only. CVodeAdjReInit deletes every checkpoint and CVodeF makes
+// new ones: without the pool, each checkpoint costs four allocations per vector. A vector
+// belongs to the pool through its operation table: an extended table (malloc'ed, so that
+// N_VDestroy_Serial frees it as its own) holding the pool's address. The pool must outlive
+// everything that holds its vectors, and destroys what it kept.
+class VectorPool {
+ public:
+  VectorPool() { free_.reserve(kReserve); }
+  VectorPool(const VectorPool&) = delete;
+  VectorPool& operator=(const VectorPool&) = delete;
+  ~VectorPool() {
+    for (N_Vector v : free_) N_VDestroy_Serial(v);
+  }
+
+  /// Makes v's clones and its destruction go through the pool; false when out of memory.
+  bool adopt(N_Vector v) {
+    auto* ops = static_cast<Ops*>(std::malloc(sizeof(Ops)));
+    if (!ops) return false;
+    std::memcpy(&ops->table, v->ops, sizeof(ops->table));
+    ops->table.nvclone = &clone;
+    ops->table.nvdestroy = &destroy;
+    ops->pool = this;
+    std::free(v->ops);
+    v->ops = &ops->table;
+    return true;
+  }
+
+  /// Vectors kept for reuse.
+  std::size_t kept() const { return free_.size(); }
+
+ private:
+  static constexpr std::size_t kReserve = 256;
+  struct Ops {
+    _generic_N_Vector_Ops table;  // first: v->ops points here
+    VectorPool* pool;
+  };
+  static VectorPool* pool_of(N_Vector v) { return reinterpret_cast<Ops*>(v->ops)->pool; }
+
+  static N_Vector clone(N_Vector w) {
+    VectorPool* pool = pool_of(w);
+    const sunindextype n = NV_LENGTH_S(w);
+    for (std::size_t i = pool->free_.size(); i-- > 0;) {
+      N_Vector v = pool->free_[i];
+      if (NV_LENGTH_S(v) == n) {
+        pool->free_[i] = pool->free_.back();
+        pool->free_.pop_back();
+        return v;
+      }
+    }
+    N_Vector v = N_VClone_Serial(w);  // the table is copied: kernels included
+    if (v && !pool->adopt(v)) {
+      N_VDestroy_Serial(v);
+      return nullptr;
+    }
+    return v;
+  }
+
+  static void destroy(N_Vector v) {
+    if (!v) return;
+    VectorPool* pool = pool_of(v);
+    if (pool->free_.size() < pool->free_.capacity()) {
+      pool->free_.push_back(v);  // never reallocates: bounded by kReserve
+    } else {
+      N_VDestroy_Serial(v);
+    }
+  }
+
+  std::vector<N_Vector> free_;
+};
+
 }  // namespace detail
 
 /// Forward and adjoint sweeps by SUNDIALS CVODES (paper Prop. 1): CVodeF integrates x with
@@ -450,7 +523,12 @@ class CvodesSweep {
  private:
   N_Vector new_vector(int size) {
     N_Vector v = N_VNew_Serial(size, context_.get());
-    if (v) detail::SmallVectorKernels::install(v);
+    if (!v) return nullptr;
+    detail::SmallVectorKernels::install(v);
+    if (!pool_.adopt(v)) {
+      N_VDestroy_Serial(v);
+      return nullptr;
+    }
     return v;
   }
 
@@ -644,6 +722,7 @@ class CvodesSweep {
   double cache_t_ = 0.0;
   // Declaration order is destruction order reversed: CVODES memory goes first, the context last.
   detail::ContextPtr context_;
+  detail::VectorPool pool_;  // after the context, before everything that holds its vectors
   detail::VectorPtr y_, q_, yb_, qb_;
   detail::NonlinearSolverPtr nls_, nls_b_;
   detail::CvodePtr mem_;

@@ -29,6 +29,33 @@ void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
   ++g_allocations;
   return std::malloc(size ? size : 1);
 }
+#if NIDMPC_WITH_CVODES && defined(__GLIBC__)
+// SUNDIALS allocates with malloc: counted through glibc's own entry points.
+extern "C" {
+void* __libc_malloc(std::size_t);
+void* __libc_calloc(std::size_t, std::size_t);
+void* __libc_realloc(void*, std::size_t);
+void __libc_free(void*);
+}
+namespace {
+std::atomic<long> g_mallocs{0};
+}  // namespace
+extern "C" void* malloc(std::size_t n) {
+  ++g_mallocs;
+  return __libc_malloc(n);
+}
+extern "C" void* calloc(std::size_t a, std::size_t b) {
+  ++g_mallocs;
+  return __libc_calloc(a, b);
+}
+extern "C" void* realloc(void* p, std::size_t n) {
+  ++g_mallocs;
+  return __libc_realloc(p, n);
+}
+extern "C" void free(void* p) { __libc_free(p); }
+#define NIDMPC_COUNT_MALLOC 1
+#endif
+
 void operator delete(void* p) noexcept { std::free(p); }
 void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 void operator delete[](void* p) noexcept { std::free(p); }
@@ -178,6 +205,26 @@ TEST(Solver, FailedStepsReportTheirStatusWithoutHeapAllocation) {
   EXPECT_EQ(g_allocations.load() - before, 0);
   EXPECT_EQ(invalid, 10);
 }
+
+#if defined(NIDMPC_COUNT_MALLOC)
+// CVODES keeps its vectors in the sweep's pool: after the first sweeps, what is left is the
+// checkpoint record CVodeF mallocs for each checkpoint (one per sweep on this horizon).
+TEST(Solver, OnlineStepWithCvodesMallocsOnlyItsCheckpointRecords) {
+  const Paper problem(nidmpc::RobotProfile::gritsbot(), {});
+  nidmpc::Solver<nidmpc::CvodesSweep<Paper>> solver(
+      nidmpc::testing::paper_bounds(nidmpc::SolverMethod::kProjectedBfgs), problem);
+  solver.solve(nidmpc::testing::kPoseA, 0.0, param(0.078), 1.0);
+  for (int i = 1; i <= 10; ++i) solver.step(Eigen::Vector3d(0.4, 0.001 * i, M_PI / 2), 0.033 * i);
+  const long news = g_allocations.load(), mallocs = g_mallocs.load();
+  long sweeps = 0;
+  for (int i = 11; i <= 60; ++i) {
+    sweeps += solver.step(Eigen::Vector3d(0.4, 0.001 * i, M_PI / 2), 0.033 * i).sweeps;
+  }
+  EXPECT_EQ(g_allocations.load() - news, 0);
+  EXPECT_GE(sweeps, 50);
+  EXPECT_LE(g_mallocs.load() - mallocs, sweeps);  // 13 per sweep without the pool
+}
+#endif
 
 TEST(AllocationCounter, EigenGuardIsActiveInThisBinary) {
   // set_is_malloc_allowed only checks when eigen_assert is compiled in (see CMakeLists.txt).
