@@ -22,8 +22,10 @@ import tempfile
 import threading
 from pathlib import Path
 
-QEMU = {"aarch64": ("qemu-aarch64", "/usr/aarch64-linux-gnu"),
-        "armhf": ("qemu-arm", "/usr/arm-linux-gnueabihf")}
+QEMU = {
+    "aarch64": ("qemu-aarch64", "/usr/aarch64-linux-gnu"),
+    "armhf": ("qemu-arm", "/usr/arm-linux-gnueabihf"),
+}
 TRACE = re.compile(r"^Trace \S+ \S+ \[[0-9a-f]+/([0-9a-f]+)/")
 
 
@@ -55,9 +57,22 @@ def qemu_ticks(binary: str, target: str, ticks: int) -> list[int]:
         reader = threading.Thread(target=read)
         reader.start()
         proc = subprocess.Popen(
-            [qemu, "-L", sysroot, "-singlestep", "-d", "exec,nochain", "-D", str(fifo),
-             binary, str(ticks), "--print-marker"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+            [
+                qemu,
+                "-L",
+                sysroot,
+                "-singlestep",
+                "-d",
+                "exec,nochain",
+                "-D",
+                str(fifo),
+                binary,
+                str(ticks),
+                "--print-marker",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
         )
         assert proc.stderr is not None
         first = proc.stderr.readline()
@@ -75,15 +90,23 @@ def callgrind_ticks(binary: str, ticks: int) -> list[int]:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "cg.out"
         subprocess.run(
-            ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
-             "--dump-before=nidmpc_tick_begin", binary, str(ticks)],
-            check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            [
+                "valgrind",
+                "--tool=callgrind",
+                f"--callgrind-out-file={out}",
+                "--dump-before=nidmpc_tick_begin",
+                binary,
+                str(ticks),
+            ],
+            check=True,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
         )
         parts = sorted(Path(tmp).glob("cg.out.*"), key=lambda p: int(p.name.split(".")[-1]))
         totals = []
         for part in parts:
             text = part.read_text()
-            m = re.search(r"^totals: (\d+)", text, re.M) or re.search(r"^summary: (\d+)", text, re.M)
+            m = re.search(r"^(?:totals|summary): (\d+)", text, re.M)
             totals.append(int(m.group(1)) if m else 0)
     # Dump i (1-based) ends just before tick i's marker: dump k + 1 is tick k.
     return totals[1 : ticks + 1]
@@ -91,9 +114,11 @@ def callgrind_ticks(binary: str, ticks: int) -> list[int]:
 
 def describe(name: str, counts: list[int]) -> str:
     worst = max(range(len(counts)), key=counts.__getitem__)
-    return (f"{name:8s} ticks {len(counts):3d}  first {counts[0]:9,d}  median "
-            f"{int(statistics.median(counts)):9,d}  worst {counts[worst]:9,d} (tick {worst + 1})  "
-            f"mean {int(statistics.fmean(counts)):9,d}")
+    return (
+        f"{name:8s} ticks {len(counts):3d}  first {counts[0]:9,d}  median "
+        f"{int(statistics.median(counts)):9,d}  worst {counts[worst]:9,d} (tick {worst + 1})  "
+        f"mean {int(statistics.fmean(counts)):9,d}"
+    )
 
 
 def main() -> None:

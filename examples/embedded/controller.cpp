@@ -16,9 +16,8 @@
 #include <cstdlib>
 #include <cstring>
 #include <new>
-#include <thread>
-
 #include <nidmpc/nidmpc.hpp>
+#include <thread>
 
 namespace {
 std::atomic<long> g_allocations{0};
@@ -121,8 +120,8 @@ int main(int argc, char** argv) {
       ++failed;  // solver.message() says why; the wheels stay stopped this tick
     } else {
       const Eigen::Vector2d u = problem.control(pose, r.p(0), t);
-      wheels = nidmpc::saturate_scaled(nidmpc::unicycle_to_wheels(u, robot),
-                                       robot.wheel_speed_limit);
+      wheels =
+          nidmpc::saturate_scaled(nidmpc::unicycle_to_wheels(u, robot), robot.wheel_speed_limit);
     }
     plant.drive(wheels, robot, kPeriod);  // drive() on a robot
     std::printf("tick %d: l %a dt %a wheels %a %a sweeps %d\n", k, r.p(0), r.dt, wheels(0),
@@ -136,7 +135,6 @@ int main(int argc, char** argv) {
   nidmpc_tick_begin(0);
   const long loop_allocations = g_allocations.load() - allocations_before;
   std::printf("final pose %a %a %a\n", plant.pose(0), plant.pose(1), plant.pose(2));
-  std::printf("loop: %d ticks, %d failed, %ld heap allocations\n", ticks, failed,
-              loop_allocations);
+  std::printf("loop: %d ticks, %d failed, %ld heap allocations\n", ticks, failed, loop_allocations);
   return loop_allocations == 0 && failed == 0 ? 0 : 1;
 }

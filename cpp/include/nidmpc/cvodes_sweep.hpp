@@ -8,9 +8,9 @@
 
 #include <Eigen/Core>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <cstdio>
 #include <exception>
 #include <limits>
 #include <memory>
@@ -43,7 +43,8 @@ struct CvodesSettings {
     if (!detail::require_positive("rtol", rtol) || !detail::require_positive("atol", atol))
       return false;
     if (max_steps < 1) return detail::invalid_int("max_steps", max_steps, ">= 1");
-    if (checkpoint_steps < 1) return detail::invalid_int("checkpoint_steps", checkpoint_steps, ">= 1");
+    if (checkpoint_steps < 1)
+      return detail::invalid_int("checkpoint_steps", checkpoint_steps, ">= 1");
     return true;
   }
 };
@@ -404,9 +405,9 @@ class CvodesSweep {
         construct(CVodeQuadInit(mem_.get(), &CvodesSweep::quad_rhs, q_.get()), "CVodeQuadInit") &&
         construct(CVodeQuadSStolerances(mem_.get(), settings_.rtol, settings_.atol),
                   "CVodeQuadSStolerances") &&
-        construct(CVodeSetQuadErrCon(mem_.get(),
-                                     settings_.quadrature_error_control ? SUNTRUE : SUNFALSE),
-                  "CVodeSetQuadErrCon") &&
+        construct(
+            CVodeSetQuadErrCon(mem_.get(), settings_.quadrature_error_control ? SUNTRUE : SUNFALSE),
+            "CVodeSetQuadErrCon") &&
         construct(CVodeAdjInit(mem_.get(), settings_.checkpoint_steps, CV_HERMITE),
                   "CVodeAdjInit") &&
         construct(CVodeCreateB(mem_.get(), lmm, &which_), "CVodeCreateB");
@@ -469,8 +470,7 @@ class CvodesSweep {
     N_VConst(0.0, qb_.get());
     if (!backward_initialised_) {
       const bool ok =
-          check(CVodeInitB(mem_.get(), which_, &CvodesSweep::rhs_b, t1, yb_.get()),
-                "CVodeInitB") &&
+          check(CVodeInitB(mem_.get(), which_, &CvodesSweep::rhs_b, t1, yb_.get()), "CVodeInitB") &&
           check(CVodeSStolerancesB(mem_.get(), which_, settings_.rtol, settings_.atol),
                 "CVodeSStolerancesB") &&
           check(CVodeSetUserDataB(mem_.get(), which_, this), "CVodeSetUserDataB") &&
@@ -550,8 +550,8 @@ class CvodesSweep {
     // SUNDIALS 6 returns the flag's name in memory the caller frees.
     char* name = CVodeGetReturnFlagName(flag);
     detail::format_cut(message_.text, detail::Message::kCapacity,
-                  "%s failed with CVODES flag %d (%s)%s%s", function, flag, name ? name : "?",
-                  last_error_.text[0] ? ": " : "", last_error_.text);
+                       "%s failed with CVODES flag %d (%s)%s%s", function, flag, name ? name : "?",
+                       last_error_.text[0] ? ": " : "", last_error_.text);
     std::free(name);
     last_error_.clear();
   }
@@ -711,7 +711,7 @@ class CvodesSweep {
     if (code >= 0) return;
     auto* self = static_cast<CvodesSweep*>(user_data);
     detail::format_cut(self->last_error_.text, detail::Message::kCapacity, "%s::%s: %s", module,
-                  function, msg);
+                       function, msg);
   }
 
   const Problem& problem_;

@@ -215,7 +215,8 @@ class Solver {
           char bound[detail::Message::kCapacity - 40];
           detail::format_into(value, sizeof value, settings_.p_upper);
           detail::format_into(bound, sizeof bound, domain);
-          detail::format_cut(expected, sizeof expected, "above the problem's lower bound %s", bound);
+          detail::format_cut(expected, sizeof expected, "above the problem's lower bound %s",
+                             bound);
           detail::report_invalid("p_upper", value, expected);
           construction_error_.set_invalid("p_upper", value, expected);
           upper_(i) = inf;
@@ -391,9 +392,8 @@ class Solver {
     for (int i = 0; i <= m_; ++i) {
       result_.active(i) = at_lower(z_, i) ? -1 : (at_upper(z_, i) ? 1 : 0);
     }
-    result_.status = sweep_status_ == SweepStatus::kInvalidInput
-                         ? SolverStatus::kInvalidInput
-                         : SolverStatus::kIntegrationFailed;
+    result_.status = sweep_status_ == SweepStatus::kInvalidInput ? SolverStatus::kInvalidInput
+                                                                 : SolverStatus::kIntegrationFailed;
     return result_;
   }
 

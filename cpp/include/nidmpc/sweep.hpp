@@ -61,8 +61,8 @@ bool sweep_output_finite(Message& why, const SweepResult<M>& r, const char* back
   format_into(cost, sizeof cost, r.cost);
   format_into(grad_dt, sizeof grad_dt, r.grad_dt);
   detail::format_cut(why.text, Message::kCapacity,
-                "%s sweep produced a non-finite cost or gradient (cost = %s, grad_dt = %s)",
-                backend, cost, grad_dt);
+                     "%s sweep produced a non-finite cost or gradient (cost = %s, grad_dt = %s)",
+                     backend, cost, grad_dt);
   return false;
 }
 

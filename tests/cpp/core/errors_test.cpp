@@ -41,8 +41,7 @@ TEST(Status, InvalidSweepInputsAreReportedWithTheirNames) {
   };
   EXPECT_EQ(status(kPoseA, 0.0, 0.1, 1.0), nidmpc::SweepStatus::kOk);
   EXPECT_STREQ(sweep.message(), "");
-  EXPECT_EQ(status(Eigen::Vector3d(kNaN, 0, 0), 0.0, 0.1, 1.0),
-            nidmpc::SweepStatus::kInvalidInput);
+  EXPECT_EQ(status(Eigen::Vector3d(kNaN, 0, 0), 0.0, 0.1, 1.0), nidmpc::SweepStatus::kInvalidInput);
   expect_fragments(sweep.message(), {"x0 = [nan, 0, 0]", "finite entries"});
   EXPECT_EQ(status(kPoseA, kInf, 0.1, 1.0), nidmpc::SweepStatus::kInvalidInput);
   expect_fragments(sweep.message(), {"t0 = inf"});
@@ -56,8 +55,8 @@ TEST(Status, InvalidSweepInputsAreReportedWithTheirNames) {
 }
 
 TEST(Status, NanPoseToStepIsAStatusAndLeavesTheSolverAsItWas) {
-  Solver<Rk4Sweep<Paper>> solver(nidmpc::testing::paper_bounds(nidmpc::SolverMethod::kProjectedBfgs),
-                                 kProblem, 20);
+  Solver<Rk4Sweep<Paper>> solver(
+      nidmpc::testing::paper_bounds(nidmpc::SolverMethod::kProjectedBfgs), kProblem, 20);
   ASSERT_EQ(solver.solve(kPoseA, 0.0, param(0.1), 1.0).status, SolverStatus::kConverged);
   const double l = solver.result().p(0), dt = solver.result().dt;
   const auto& r = solver.step(Eigen::Vector3d(0.4, kNaN, 1.5), 0.033);

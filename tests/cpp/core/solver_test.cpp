@@ -344,8 +344,8 @@ class DriftingSweep {
   double fail_above = 1e9;
   const nidmpc::SweepResult<1>& try_evaluate(const Eigen::Matrix<double, 1, 1>&, double t0,
                                              const Eigen::Matrix<double, 1, 1>& p, double dt) {
-    result_.status = dt > fail_above ? nidmpc::SweepStatus::kIntegrationFailed
-                                     : nidmpc::SweepStatus::kOk;
+    result_.status =
+        dt > fail_above ? nidmpc::SweepStatus::kIntegrationFailed : nidmpc::SweepStatus::kOk;
     result_.flag = dt > fail_above ? -1 : 0;
     const double e = dt - optimum(t0), f = p(0) - 0.3;
     result_.cost = 0.5 * kA * e * e + 0.5 * kB * f * f;

@@ -16,7 +16,8 @@ namespace nidmpc::detail {
 #if defined(__GNUC__)
 __attribute__((format(printf, 3, 4)))
 #endif
-inline void format_cut(char* out, std::size_t size, const char* format, ...) {
+inline void
+format_cut(char* out, std::size_t size, const char* format, ...) {
   std::va_list args;
   va_start(args, format);
   std::vsnprintf(out, size, format, args);
