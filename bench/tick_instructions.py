@@ -32,22 +32,27 @@ TRACE = re.compile(r"^Trace \S+ \S+ \[[0-9a-f]+/([0-9a-f]+)/")
 def qemu_ticks(binary: str, target: str, ticks: int) -> list[int]:
     """Instructions of each tick 1..ticks under qemu, from the exec log of a singlestep run."""
     qemu, sysroot = QEMU[target]
+    # qemu-user loads a program at the same address every run: find the marker first.
+    probe = subprocess.run(
+        [qemu, "-L", sysroot, binary, "0", "--print-marker"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    marker = int(probe.stderr.split()[1], 16) & ~1  # armhf: without the Thumb bit
+    counts: list[int] = []
     with tempfile.TemporaryDirectory() as tmp:
         fifo = Path(tmp) / "exec.log"
         os.mkfifo(fifo)
-        counts: list[int] = []
-        marker: list[int] = []
-        ready = threading.Event()
 
         def read() -> None:
-            ready.wait()
             current = -1
             with open(fifo) as log:
                 for line in log:
                     m = TRACE.match(line)
                     if not m:
                         continue
-                    if int(m.group(1), 16) == marker[0]:
+                    if int(m.group(1), 16) == marker:
                         if current >= 0:
                             counts.append(current)
                         current = 0
@@ -55,8 +60,8 @@ def qemu_ticks(binary: str, target: str, ticks: int) -> list[int]:
                         current += 1
 
         reader = threading.Thread(target=read)
-        reader.start()
-        proc = subprocess.Popen(
+        reader.start()  # qemu opens the pipe only once a reader has
+        proc = subprocess.run(
             [
                 qemu,
                 "-L",
@@ -68,17 +73,10 @@ def qemu_ticks(binary: str, target: str, ticks: int) -> list[int]:
                 str(fifo),
                 binary,
                 str(ticks),
-                "--print-marker",
             ],
             stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-            text=True,
+            check=False,
         )
-        assert proc.stderr is not None
-        first = proc.stderr.readline()
-        marker.append(int(first.split()[1], 16) & ~1)  # armhf: the Thumb bit
-        ready.set()
-        proc.wait()
         reader.join()
         if proc.returncode != 0:
             raise SystemExit(f"{binary} under {qemu} exited with {proc.returncode}")
