@@ -32,7 +32,7 @@ cache_value(${WORK_DIR}/core NIDMPC_GTEST_SOURCE_DIR _gtest)
 run(${CMAKE_COMMAND} --build ${WORK_DIR}/core -j2)
 get_filename_component(_bin ${CMAKE_COMMAND} DIRECTORY)
 run(${_bin}/ctest --test-dir ${WORK_DIR}/core --output-on-failure -j2 --no-tests=error)
-string(REGEX MATCH "[0-9]+% tests passed, [0-9]+ tests failed out of [0-9]+" _summary
+string(REGEX MATCH "[0-9]+% tests passed[^\n]*out of [0-9]+" _summary
        "${RUN_OUTPUT}")
 message(STATUS "nidmpc-cross ${TRIPLE}: core tests under ${_qemu}: ${_summary}")
 
