@@ -36,11 +36,11 @@ import numpy as np
 import nidmpc
 from nidmpc.analysis.metrics import format_metrics_markdown, paper_metrics
 from nidmpc.cli import options
-from nidmpc.driver.emulator import BOARDS
 from nidmpc.control.base import Controller, ControllerGroups
 from nidmpc.control.goto import GoToPose
 from nidmpc.control.single_integrator import SingleIntegratorController, consensus
 from nidmpc.control.tracking import TRACKER_MODES, ReferenceTracker, tracker_mode
+from nidmpc.driver.emulator import BOARDS
 from nidmpc.loop.log import format_summary, open_output, read_log, summarize
 from nidmpc.loop.runner import ControlLoop, run_simulated
 from nidmpc.loop.settings import LoopResult, LoopSettings, Saturation

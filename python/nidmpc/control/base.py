@@ -44,7 +44,9 @@ def as_poses(poses: ArrayLike, count: int | None = None) -> FloatArray:
 
 
 def _per_robot(l: ArrayLike, count: int) -> FloatArray:
-    ell: FloatArray = np.ascontiguousarray(np.broadcast_to(np.asarray(l, dtype=np.float64), (count,)))
+    ell: FloatArray = np.ascontiguousarray(
+        np.broadcast_to(np.asarray(l, dtype=np.float64), (count,))
+    )
     return ell
 
 
