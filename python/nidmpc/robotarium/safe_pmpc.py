@@ -17,19 +17,16 @@ not saturate where some ``l`` in the bounds would not.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 import nidmpc._core as core
-from nidmpc.robotarium._arrays import FloatArray, as_columns, require_same_count
+from nidmpc.robotarium._arrays import FloatArray
 from nidmpc.robotarium.transformations import (
-    DXI_ROWS,
     PmpcMapping,
     PmpcSettings,
-    _poses,
     nid_si_to_uni,
 )
 
@@ -159,24 +156,8 @@ class SafePmpcMapping(PmpcMapping):
     def si_to_uni_dyn(self, dxi: ArrayLike, poses: ArrayLike) -> FloatArray:
         """Choose each robot's ``l`` by PMPC, inside the guard band and above the floor, then
         map ``dxi`` (2, N) by the NID; ``[v; w]`` (2, N)."""
-        u = as_columns("dxi", dxi, 2, DXI_ROWS)
-        x = _poses(poses)
-        require_same_count("dxi", u, "poses", x)
-        self._ensure(x.shape[1])
         st = self.settings
-        self.calls += 1
-        active = np.hypot(u[0], u[1]) > st.min_speed
-        self.last_active = active
-        previous_l, previous_dt = self._l.copy(), self._dt.copy()
-        self._target = self._l.copy()
-        start = time.perf_counter()
-        try:
-            self._solve(x, u, np.flatnonzero(active & self._solved), cold=False)
-            self._solve(x, u, np.flatnonzero(active & ~self._solved), cold=True)
-        except core.IntegrationError:
-            self._target, self._dt = previous_l, previous_dt
-            self.failures += 1
-        self.last_solve_time = time.perf_counter() - start
+        u, x, active, previous_l = self._plan(dxi, poses)
         low, high = self.band(x)
         floor = (
             feasibility_floor(u, x, self.robot, st.l_bounds)

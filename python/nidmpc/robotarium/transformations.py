@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 import nidmpc._core as core
+from nidmpc._types import BoolArray
 from nidmpc.control.base import nid_points, nid_to_unicycle
 from nidmpc.robotarium._arrays import FloatArray, as_columns, as_positive, require_same_count
 
@@ -464,11 +465,12 @@ class PmpcMapping:
             high = np.minimum(high, (v0 + budget) * period)
         return previous + np.clip(target - previous, low, high)
 
-    def si_to_uni_dyn(self, dxi: ArrayLike, poses: ArrayLike) -> FloatArray:
-        """Choose each robot's ``l`` by PMPC for the command ``dxi`` (2, N), then map it.
-
-        Returns ``[v; w] = R_l(theta)^-1 dxi`` (2, N) with ``w`` clipped as in the settings.
-        """
+    def _plan(
+        self, dxi: ArrayLike, poses: ArrayLike
+    ) -> tuple[FloatArray, FloatArray, BoolArray, FloatArray]:
+        """Validate ``dxi`` (2, N) and ``poses`` (3, N) and solve every moving robot's PMPC:
+        its optimum goes to ``self._target`` (the current ``l`` where a solve failed). Returns
+        ``(u, x, active, previous_l)``: the arrays, the robots that move, the ``l`` before."""
         u = as_columns("dxi", dxi, 2, DXI_ROWS)
         x = _poses(poses)
         require_same_count("dxi", u, "poses", x)
@@ -486,6 +488,14 @@ class PmpcMapping:
             self._target, self._dt = previous_l, previous_dt
             self.failures += 1
         self.last_solve_time = time.perf_counter() - start
+        return u, x, active, previous_l
+
+    def si_to_uni_dyn(self, dxi: ArrayLike, poses: ArrayLike) -> FloatArray:
+        """Choose each robot's ``l`` by PMPC for the command ``dxi`` (2, N), then map it.
+
+        Returns ``[v; w] = R_l(theta)^-1 dxi`` (2, N) with ``w`` clipped as in the settings.
+        """
+        u, x, _, previous_l = self._plan(dxi, poses)
         self._l = self._move(previous_l, self._target, u, x)
         dxu = nid_si_to_uni(u, x, self._l)
         if self.settings.compensate:
