@@ -12,5 +12,6 @@
 #include "nidmpc/solver.hpp"
 #include "nidmpc/static_selection.hpp"
 #include "nidmpc/sweep.hpp"
+#include "nidmpc/tracking_floor.hpp"
 #include "nidmpc/tracking_problem.hpp"
 #include "nidmpc/unicycle.hpp"

@@ -1,0 +1,139 @@
+// SPDX-License-Identifier: MIT
+#include "nidmpc/tracking_floor.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+#include <vector>
+
+#include "nidmpc/nidmpc.hpp"
+#include "test_problems.hpp"
+
+namespace {
+
+using nidmpc::Rk4Sweep;
+using nidmpc::TrackingFloorSweep;
+using nidmpc::testing::kPoseA;
+using nidmpc::testing::kPoseB;
+using nidmpc::testing::param;
+using Paper = nidmpc::TrackingProblem<>;
+using State = Paper::State;
+
+// The paper's problem, and one with every setting the closed form uses away from its default:
+// gain, horizon weight, β, robot, and an ellipse with phase, centre and its own axes and rate.
+Paper paper_problem() { return Paper(nidmpc::RobotProfile::gritsbot(), {}); }
+Paper other_problem() {
+  nidmpc::EllipseReference ellipse{0.7, 0.3, 0.4, 0.8, 0.1, -0.2};
+  return Paper(nidmpc::RobotProfile::gritsbot_x(), nidmpc::TrackingSettings{0.2, 0.5, 2.0},
+               ellipse);
+}
+
+struct Case {
+  State x0;
+  double t0, l, dt;
+};
+
+std::vector<Case> cases() {
+  return {{kPoseA, 0.0, 0.1, 1.0},
+          {kPoseB, 0.0, 0.1, 1.0},
+          {kPoseA, 3.0, 0.03, 4.0},
+          {State(-0.3, 0.25, 2.5), 7.0, 0.4, 0.3},
+          {State(1.0, -0.5, -4.0), -2.0, 0.2, 2.5}};
+}
+
+// The two sweeps discretise the same continuous J: both converge to one value as the steps grow
+// (20000 steps agree to 1e-11 relative, gradients included), and at 50 steps the structural
+// sweep's error is of the order of the general sweep's.
+void expect_same_limit(const Paper& problem) {
+  TrackingFloorSweep floor50(problem, 50), floor_fine(problem, 20000);
+  Rk4Sweep<Paper> rk4_50(problem, 50), rk4_fine(problem, 20000);
+  for (const Case& c : cases()) {
+    const auto fine = floor_fine.evaluate(c.x0, c.t0, param(c.l), c.dt);
+    const auto general = rk4_fine.evaluate(c.x0, c.t0, param(c.l), c.dt);
+    const double scale = std::abs(fine.cost);
+    EXPECT_NEAR(fine.cost, general.cost, 1e-11 * scale);
+    EXPECT_NEAR(fine.grad_p(0), general.grad_p(0), 1e-9 * std::abs(general.grad_p(0)) + 1e-10);
+    EXPECT_NEAR(fine.grad_dt, general.grad_dt, 1e-9 * std::abs(general.grad_dt) + 1e-10);
+    const double floor_error = floor50.evaluate(c.x0, c.t0, param(c.l), c.dt).cost - fine.cost;
+    const double rk4_error = rk4_50.evaluate(c.x0, c.t0, param(c.l), c.dt).cost - fine.cost;
+    std::printf("  J %.12g: 50-step error, structural %.2e, general %.2e (relative)\n", fine.cost,
+                floor_error / scale, rk4_error / scale);
+    // Same accuracy class: measured from 1e-11 to 3e-5 relative on the resolved cases (the
+    // structural one smaller in all but one, by at most 2.1x), and both about 1 where 50 steps
+    // do not resolve the horizon (l = 0.03 m with gain 2 over 4 s).
+    EXPECT_LE(std::abs(floor_error), 3.0 * std::abs(rk4_error) + 1e-9 * scale);
+  }
+}
+
+TEST(TrackingFloorSweep, ConvergesToTheGeneralRk4SweepsLimit) {
+  expect_same_limit(paper_problem());
+}
+
+TEST(TrackingFloorSweep, ConvergesToTheGeneralLimitWithOtherSettings) {
+  expect_same_limit(other_problem());
+}
+
+// The gradient is the derivative of its own discrete J: fourth-order central differences.
+TEST(TrackingFloorSweep, GradientIsTheDerivativeOfItsOwnValue) {
+  for (const Paper& problem : {paper_problem(), other_problem()}) {
+    TrackingFloorSweep sweep(problem, 50);
+    for (const Case& c : cases()) {
+      const auto g = sweep.evaluate(c.x0, c.t0, param(c.l), c.dt);
+      auto cost = [&](double l, double dt) {
+        return sweep.evaluate_cost(c.x0, c.t0, param(l), dt);
+      };
+      const double hl = 1e-4 * c.l, ht = 1e-4 * c.dt;
+      const double dl = (-cost(c.l + 2 * hl, c.dt) + 8 * cost(c.l + hl, c.dt) -
+                         8 * cost(c.l - hl, c.dt) + cost(c.l - 2 * hl, c.dt)) /
+                        (12 * hl);
+      const double ddt = (-cost(c.l, c.dt + 2 * ht) + 8 * cost(c.l, c.dt + ht) -
+                          8 * cost(c.l, c.dt - ht) + cost(c.l, c.dt - 2 * ht)) /
+                         (12 * ht);
+      EXPECT_NEAR(g.grad_p(0), dl, 1e-7 * (std::abs(dl) + std::abs(g.cost / c.l)));
+      EXPECT_NEAR(g.grad_dt, ddt, 1e-7 * (std::abs(ddt) + std::abs(g.cost / c.dt)));
+      EXPECT_DOUBLE_EQ(g.cost, cost(c.l, c.dt));
+    }
+  }
+}
+
+// It drives the solver to the same optimum as the general sweep, to their discretisation error.
+TEST(TrackingFloorSweep, SolverReachesTheGeneralSweepsOptimum) {
+  const Paper problem = paper_problem();
+  nidmpc::SolverSettings settings;
+  settings.method = nidmpc::SolverMethod::kProjectedBfgs;
+  settings.tolerance = 1e-7;
+  settings.p_lower = Eigen::VectorXd::Constant(1, 0.01);
+  settings.p_upper = Eigen::VectorXd::Constant(1, 0.5);
+  settings.dt_lower = 0.05;
+  settings.dt_upper = 5.0;
+  for (const State& x0 : {State(kPoseA), State(kPoseB)}) {
+    nidmpc::Solver<TrackingFloorSweep> floor(settings, problem, 50);
+    nidmpc::Solver<Rk4Sweep<Paper>> general(settings, problem, 50);
+    const auto a = floor.solve(x0, 0.0, param(0.1), 1.0);
+    const auto b = general.solve(x0, 0.0, param(0.1), 1.0);
+    ASSERT_EQ(a.status, nidmpc::SolverStatus::kConverged);
+    ASSERT_EQ(b.status, nidmpc::SolverStatus::kConverged);
+    EXPECT_NEAR(a.cost, b.cost, 1e-6 * b.cost);
+    EXPECT_NEAR(a.p(0), b.p(0), 1e-4);
+    EXPECT_NEAR(a.dt, b.dt, 1e-2);
+  }
+}
+
+TEST(TrackingFloorSweep, RejectsBadInputByName) {
+  const Paper problem = paper_problem();
+  EXPECT_THROW(TrackingFloorSweep(problem, 0), std::invalid_argument);
+  TrackingFloorSweep sweep(problem, 50);
+  try {
+    sweep.evaluate(kPoseA, 0.0, param(-0.1), 1.0);
+    FAIL() << "l < 0 accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find('l'), std::string::npos);
+  }
+  EXPECT_THROW(sweep.evaluate(kPoseA, 0.0, param(0.1), 0.0), std::invalid_argument);
+  EXPECT_THROW(sweep.evaluate_cost(State(NAN, 0.0, 0.0), 0.0, param(0.1), 1.0),
+               std::invalid_argument);
+}
+
+}  // namespace
