@@ -14,6 +14,10 @@ if(EXISTS ${PROJECT_SOURCE_DIR}/cpp/include/nidmpc/nidmpc.hpp)
   add_executable(bench_nidmpc bench_nidmpc.cpp)
   target_compile_options(bench_nidmpc PRIVATE -O3 -Wall -Wextra)
   target_link_libraries(bench_nidmpc PRIVATE nidmpc::nidmpc benchmark::benchmark)
+  # The structural sweep (closed-form NID point) against Rk4Sweep and the floor.
+  add_executable(bench_tracking_floor bench_tracking_floor.cpp floor_rk4.hpp)
+  target_compile_options(bench_tracking_floor PRIVATE -O3 -Wall -Wextra)
+  target_link_libraries(bench_tracking_floor PRIVATE nidmpc::nidmpc benchmark::benchmark)
   # CasADi's generated C of the RK4-50 value and gradient, when bench/run.py has generated it.
   set(NIDMPC_BENCH_CASADI_C "" CACHE FILEPATH
       "CasADi-generated rk4_vg.c to time beside nidmpc in bench_nidmpc (bench/run.py sets it)")
