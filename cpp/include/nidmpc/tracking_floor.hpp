@@ -84,17 +84,41 @@ class TrackingFloorSweep {
   }
 
  private:
-  // u_si / l at one time, with its tangents along l and Δt (also divided by l).
+  // Both tangent directions, l and Δt, side by side in one SIMD register.
+  using Pair = Eigen::Array2d;
+
+  // u_si / l at one time, and its tangents along l and Δt (also divided by l) per component.
   struct Input {
-    double u1, u2, ul1, ul2, ut1, ut2;
+    double u1, u2;
+    Pair du1, du2;
   };
 
   // The time-only terms advance by recurrences over half steps (off the chain of dependent
   // operations through θ): the ellipse's angle by a rotation, e^{-k τ} by a product. Their
   // rounding grows by about an ulp per half step, far below the scheme's error.
   struct Clock {
-    double cos_phi, sin_phi, decay;
+    Pair phi;  // [cos φ, sin φ] of the ellipse's angle φ = ω t + phase
+    double decay;
   };
+
+  // sin and cos of θ + δ from those of θ by the angle-addition formulas, with δ's by the polynomial
+  // kernel alone when |δ| <= π/4 (every stage and step of a resolved horizon): the argument
+  // reduction and its quadrant selection stay off the chain of dependent operations through θ.
+  // Larger δ take the full sin_cos of θ + δ. The rounding of the carried pair grows by about an
+  // ulp per step, far below the scheme's error.
+  NIDMPC_ALWAYS_INLINE static void rotate(double theta, double sin_theta, double cos_theta,
+                                          double delta, double& s, double& c) {
+    constexpr double kQuarterPi = 0.78539816339744830962;
+    if (std::fabs(delta) <= kQuarterPi) {
+      double sd, cd;
+      detail::sin_cos_kernel(delta, sd, cd);
+      const double s_new = sin_theta * cd + cos_theta * sd;
+      c = cos_theta * cd - sin_theta * sd;
+      s = s_new;
+    } else {
+      detail::sin_cos(theta + delta, s, c);
+    }
+  }
 
   template <bool kGradient>
   NIDMPC_ALWAYS_INLINE void sweep(const State& x0, double t0, double l, double dt,
@@ -104,51 +128,52 @@ class TrackingFloorSweep {
     const double k = set.gain, beta = set.beta, weight = wheel_weight_;
     const int n = steps_;
     const double h = dt / n, dh = 1.0 / n, inv_l = 1.0 / l;
-    const double aw = ref.a * ref.omega, bw = ref.b * ref.omega;
-    const double aww = aw * ref.omega, bww = bw * ref.omega;
 
     double s0, c0;
     detail::sin_cos(x0(2), s0, c0);
     Clock clock;
-    detail::sin_cos(ref.omega * t0 + ref.phase, clock.sin_phi, clock.cos_phi);
+    double cos_phi0, sin_phi0;
+    detail::sin_cos(ref.omega * t0 + ref.phase, sin_phi0, cos_phi0);
+    clock.phi = Pair(cos_phi0, sin_phi0);
     clock.decay = 1.0;
     // d0 = x_si(t0) - r(t0) and its derivative in l, [cos θ0, sin θ0]; pre-multiplied by -k / l
-    // (what u_si / l takes of them) and by k² / l (what its time derivative takes).
-    const double d1 = x0(0) + l * c0 - (ref.center_x + ref.a * clock.cos_phi);
-    const double d2 = x0(1) + l * s0 - (ref.center_y + ref.b * clock.sin_phi);
+    // (what u_si / l takes of them) and by k² / l (what its time derivative takes). The
+    // reference's ṙ / l = [-a ω sin φ, b ω cos φ] / l and r̈ / l = -ω² [a cos φ, b sin φ] / l.
+    const Pair d0(x0(0) + l * c0 - (ref.center_x + ref.a * cos_phi0),
+                  x0(1) + l * s0 - (ref.center_y + ref.b * sin_phi0));
     const double kl = k * inv_l;
-    const double g1 = -kl * d1, g2 = -kl * d2, gl1 = -kl * c0, gl2 = -kl * s0;
-    const double q1 = k * kl * d1, q2 = k * kl * d2;
+    const Pair g = -kl * d0, g_l = -kl * Pair(c0, s0), g_t = (k * kl) * d0;
+    const Pair rdot = Pair(-ref.a, ref.b) * (ref.omega * inv_l);
+    const Pair rddot = Pair(ref.a, ref.b) * (-ref.omega * ref.omega * inv_l);
     double rot_s, rot_c;
     detail::sin_cos(0.5 * ref.omega * h, rot_s, rot_c);
     const double half_decay = std::exp(-0.5 * k * h);
 
     // Inputs at half step j (time t0 + j h / 2, which moves by j / (2 n) per unit of Δt).
     auto input = [&](const Clock& ck, int j, Input& in) {
-      const double rd1 = -aw * ck.sin_phi, rd2 = bw * ck.cos_phi;
-      in.u1 = ck.decay * g1 + rd1 * inv_l;
-      in.u2 = ck.decay * g2 + rd2 * inv_l;
+      const Pair u = ck.decay * g + rdot * ck.phi.reverse();
+      in.u1 = u(0);
+      in.u2 = u(1);
       if (kGradient) {
-        // ∂(u_si / l)/∂l = (∂u_si/∂l) / l - (u_si / l) / l, with ∂u_si/∂l = -k e^{-kτ} ∂d0/∂l.
-        in.ul1 = ck.decay * gl1 - in.u1 * inv_l;
-        in.ul2 = ck.decay * gl2 - in.u2 * inv_l;
+        // ∂(u_si / l)/∂l = (∂u_si/∂l) / l - (u_si / l) / l, with ∂u_si/∂l = -k e^{-kτ} ∂d0/∂l;
         // d/dτ (u_si / l) = (k² e^{-kτ} d0 + r̈) / l, times ∂τ/∂Δt = j / (2 n).
-        const double tau_dt = 0.5 * j * dh;
-        in.ut1 = tau_dt * (ck.decay * q1 - aww * ck.cos_phi * inv_l);
-        in.ut2 = tau_dt * (ck.decay * q2 - bww * ck.sin_phi * inv_l);
+        const Pair u_l = ck.decay * g_l - inv_l * u;
+        const Pair u_t = (0.5 * j * dh) * (ck.decay * g_t + rddot * ck.phi);
+        in.du1 = Pair(u_l(0), u_t(0));
+        in.du2 = Pair(u_l(1), u_t(1));
       }
     };
     auto advance = [&](Clock& ck) {
-      const double c = ck.cos_phi * rot_c - ck.sin_phi * rot_s;
-      ck.sin_phi = ck.sin_phi * rot_c + ck.cos_phi * rot_s;
-      ck.cos_phi = c;
+      ck.phi = rot_c * ck.phi + rot_s * Pair(-ck.phi(1), ck.phi(0));
       ck.decay *= half_decay;
     };
 
     Input at[3];  // start, middle, end of the step; the end is the next step's start
     input(clock, 0, at[0]);
-    double theta = x0(2), theta_l = 0.0, theta_t = 0.0;
-    double q = 0.0, ql = 0.0, qt = 0.0;
+    // θ and its tangents θ_z = [∂θ/∂l, ∂θ/∂Δt]; Σ b w² and Σ b w w_z (J's quadrature).
+    // sin θ_k, cos θ_k are carried from step to step (see rotate).
+    double theta = x0(2), q = 0.0, sin_k = s0, cos_k = c0;
+    Pair theta_z = Pair::Zero(), q_z = Pair::Zero();
     constexpr double kC[4] = {0.0, 0.5, 0.5, 1.0};
     constexpr double kB[4] = {1.0, 2.0, 2.0, 1.0};
     constexpr int kAt[4] = {0, 1, 1, 2};
@@ -157,45 +182,37 @@ class TrackingFloorSweep {
       input(clock, 2 * step + 1, at[1]);
       advance(clock);
       input(clock, 2 * step + 2, at[2]);
-      double stage = theta, stage_l = theta_l, stage_t = theta_t;
-      double sum = 0.0, sum_l = 0.0, sum_t = 0.0;
+      double sum = 0.0, s = sin_k, c = cos_k;
+      Pair stage_z = theta_z, sum_z = Pair::Zero();
       NIDMPC_UNROLL_STAGES
       for (int i = 0; i < 4; ++i) {
         const Input& in = at[kAt[i]];
-        double s, c;
-        detail::sin_cos(stage, s, c);
         // w = [-sin θ, cos θ] · u_si / l; ∂w/∂θ = -[cos θ, sin θ] · u_si / l.
         const double w = c * in.u2 - s * in.u1;
         q += kB[i] * (w * w);
         sum += kB[i] * w;
         if (kGradient) {
           const double rho = c * in.u1 + s * in.u2;
-          const double w_l = (c * in.ul2 - s * in.ul1) - rho * stage_l;
-          const double w_t = (c * in.ut2 - s * in.ut1) - rho * stage_t;
-          ql += kB[i] * (w * w_l);
-          qt += kB[i] * (w * w_t);
-          sum_l += kB[i] * w_l;
-          sum_t += kB[i] * w_t;
-          if (i < 3) {
-            stage_l = theta_l + (kC[i + 1] * h) * w_l;
-            stage_t = theta_t + (kC[i + 1] * h) * w_t + (kC[i + 1] * dh) * w;
-          }
+          const Pair w_z = (c * in.du2 - s * in.du1) - rho * stage_z;
+          q_z += (kB[i] * w) * w_z;
+          sum_z += kB[i] * w_z;
+          // X'_i = θ'_k + c_i (h w'_{i-1} + h' w_{i-1}), with h' = 1/N along Δt only.
+          if (i < 3) stage_z = theta_z + (kC[i + 1] * h) * w_z + Pair(0.0, kC[i + 1] * dh * w);
         }
-        if (i < 3) stage = theta + (kC[i + 1] * h) * w;
+        if (i < 3) rotate(theta, sin_k, cos_k, (kC[i + 1] * h) * w, s, c);
       }
-      theta += (h / 6.0) * sum;
-      if (kGradient) {
-        theta_l += (h / 6.0) * sum_l;
-        theta_t += (h / 6.0) * sum_t + (dh / 6.0) * sum;
-      }
+      const double increment = (h / 6.0) * sum;
+      rotate(theta, sin_k, cos_k, increment, sin_k, cos_k);
+      theta += increment;
+      if (kGradient) theta_z += (h / 6.0) * sum_z + Pair(0.0, (dh / 6.0) * sum);
       at[0] = at[2];
     }
     const double c_h = set.horizon_weight;
     out.cost = weight * (h / 6.0) * q + beta * l * l * dt + c_h / dt;
     if (kGradient) {
-      out.grad_p(0) = 2.0 * weight * (h / 6.0) * ql + 2.0 * beta * l * dt;
+      out.grad_p(0) = 2.0 * weight * (h / 6.0) * q_z(0) + 2.0 * beta * l * dt;
       out.grad_dt =
-          weight * ((dh / 6.0) * q + 2.0 * (h / 6.0) * qt) + beta * l * l - c_h / (dt * dt);
+          weight * ((dh / 6.0) * q + 2.0 * (h / 6.0) * q_z(1)) + beta * l * l - c_h / (dt * dt);
     }
   }
 
