@@ -5,6 +5,7 @@
 #include "nidmpc/autodiff_problem.hpp"
 #include "nidmpc/cvodes_sweep.hpp"
 #include "nidmpc/errors.hpp"
+#include "nidmpc/fleet_solver.hpp"
 #include "nidmpc/problem.hpp"
 #include "nidmpc/reference.hpp"
 #include "nidmpc/rk4_sweep.hpp"

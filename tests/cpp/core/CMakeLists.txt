@@ -5,7 +5,8 @@ set(_core_tests
   errors_test.cpp
   cvodes_kernels_test.cpp
   sin_cos_test.cpp
-  tracking_floor_test.cpp)
+  tracking_floor_test.cpp
+  fleet_solver_test.cpp)
 foreach(_src ${_core_tests})
   get_filename_component(_name ${_src} NAME_WE)
   add_executable(core_${_name} ${_src})

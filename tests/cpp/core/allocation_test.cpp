@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <new>
+#include <vector>
 
 #include "nidmpc/nidmpc.hpp"
 #include "test_problems.hpp"
@@ -155,6 +156,42 @@ TEST(Solver, OnlineStepWithRk4MakesNoHeapAllocation) {
       EXPECT_EQ(g_allocations.load() - before, 0) << "extrapolate " << extrapolate;
     }
   }
+}
+
+TEST(TrackingFloorSweep, MakesNoHeapAllocationPerCall) {
+  const Paper problem(nidmpc::RobotProfile::gritsbot(), {});
+  nidmpc::TrackingFloorSweep sweep(problem, 50);
+  sweep.evaluate(nidmpc::testing::kPoseA, 0.0, param(0.1), 1.0);
+  const long before = g_allocations.load();
+  double sink = 0.0;
+  Eigen::internal::set_is_malloc_allowed(false);
+  for (int i = 0; i < 100; ++i) {
+    sink += sweep.evaluate(nidmpc::testing::kPoseB, 0.01 * i, param(0.1 + 0.001 * i), 1.0).cost;
+    sink += sweep.evaluate_cost(nidmpc::testing::kPoseA, 0.0, param(0.2), 2.0);
+  }
+  Eigen::internal::set_is_malloc_allowed(true);
+  EXPECT_EQ(g_allocations.load() - before, 0);
+  EXPECT_GT(sink, 0.0);
+}
+
+// The counter is global, so allocations on the pool's worker threads are counted too.
+TEST(FleetSolver, TickMakesNoHeapAllocationOnAnyThread) {
+  const Paper problem(nidmpc::RobotProfile::gritsbot(), {});
+  constexpr int kRobots = 6;
+  nidmpc::FleetSolver<Rk4Sweep<Paper>> fleet(
+      kRobots, 3, nidmpc::testing::paper_bounds(nidmpc::SolverMethod::kProjectedBfgs), problem, 50);
+  std::vector<Eigen::Vector3d> x(kRobots);
+  for (int i = 0; i < kRobots; ++i) x[i] = Eigen::Vector3d(0.4, 0.05 * i, M_PI / 2);
+  fleet.solve(x.data(), 0.0, param(0.078), 1.0);
+  const long before = g_allocations.load();
+  Eigen::internal::set_is_malloc_allowed(false);
+  for (int tick = 1; tick <= 30; ++tick) {
+    for (int i = 0; i < kRobots; ++i) x[i](1) += 0.001;
+    fleet.step(x.data(), 0.033 * tick, 3);
+  }
+  Eigen::internal::set_is_malloc_allowed(true);
+  EXPECT_EQ(g_allocations.load() - before, 0);
+  for (int i = 0; i < kRobots; ++i) EXPECT_GT(fleet.result(i).sweeps, 0);
 }
 
 TEST(AllocationCounter, EigenGuardIsActiveInThisBinary) {

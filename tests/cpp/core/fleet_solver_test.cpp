@@ -1,0 +1,116 @@
+// SPDX-License-Identifier: MIT
+#include "nidmpc/fleet_solver.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <memory>
+#include <stdexcept>
+#include <vector>
+
+#include "nidmpc/nidmpc.hpp"
+#include "test_problems.hpp"
+
+namespace {
+
+using nidmpc::FleetSolver;
+using nidmpc::Rk4Sweep;
+using nidmpc::Solver;
+using nidmpc::testing::param;
+using Paper = nidmpc::TrackingProblem<>;
+using State = Paper::State;
+using Sweep = Rk4Sweep<Paper>;
+
+const Paper kProblem(nidmpc::RobotProfile::gritsbot(), {});
+
+nidmpc::SolverSettings settings() {
+  nidmpc::SolverSettings s;
+  s.method = nidmpc::SolverMethod::kProjectedBfgs;
+  s.tolerance = 1e-6;
+  s.p_lower = Eigen::VectorXd::Constant(1, 0.01);
+  s.p_upper = Eigen::VectorXd::Constant(1, 0.5);
+  s.dt_lower = 0.05;
+  s.dt_upper = 5.0;
+  return s;
+}
+
+// A spread of poses, moved a little each tick as a closed loop would.
+std::vector<State> poses(int robots, int tick) {
+  std::vector<State> x;
+  for (int i = 0; i < robots; ++i) {
+    const double a = 0.7 * i + 0.01 * tick;
+    x.emplace_back(0.5 * std::cos(a), 0.3 * std::sin(1.3 * a), std::fmod(2.1 * i, 6.0) - 3.0);
+  }
+  return x;
+}
+
+void expect_bit_identical(const Solver<Sweep>::Result& a, const Solver<Sweep>::Result& b) {
+  EXPECT_EQ(a.p(0), b.p(0));
+  EXPECT_EQ(a.dt, b.dt);
+  EXPECT_EQ(a.cost, b.cost);
+  EXPECT_EQ(a.grad_p(0), b.grad_p(0));
+  EXPECT_EQ(a.grad_dt, b.grad_dt);
+  EXPECT_EQ(a.iterations, b.iterations);
+  EXPECT_EQ(a.sweeps, b.sweeps);
+  EXPECT_EQ(a.status, b.status);
+}
+
+TEST(FleetSolver, BitIdenticalToSeparateSolversForAnyThreadCount) {
+  constexpr int kRobots = 7;
+  std::vector<std::unique_ptr<Solver<Sweep>>> single;
+  for (int i = 0; i < kRobots; ++i)
+    single.push_back(std::make_unique<Solver<Sweep>>(settings(), kProblem, 50));
+  for (int threads : {1, 2, 3, 7}) {
+    FleetSolver<Sweep> fleet(kRobots, threads, settings(), kProblem, 50);
+    EXPECT_EQ(fleet.threads(), threads);
+    std::vector<State> x = poses(kRobots, 0);
+    fleet.solve(x.data(), 0.0, param(0.1), 1.0);
+    for (int i = 0; i < kRobots; ++i) {
+      expect_bit_identical(fleet.result(i), single[i]->solve(x[i], 0.0, param(0.1), 1.0));
+    }
+    for (int tick = 1; tick <= 5; ++tick) {
+      x = poses(kRobots, tick);
+      fleet.step(x.data(), 0.033 * tick, 2);
+      for (int i = 0; i < kRobots; ++i) {
+        expect_bit_identical(fleet.result(i), single[i]->step(x[i], 0.033 * tick, 2));
+      }
+    }
+  }
+}
+
+TEST(FleetSolver, ThreadsDefaultToTheHardwareAndNeverExceedRobots) {
+  FleetSolver<Sweep> fleet(1, 0, settings(), kProblem, 50);
+  EXPECT_EQ(fleet.threads(), 1);
+  FleetSolver<Sweep> more(3, 8, settings(), kProblem, 50);
+  EXPECT_EQ(more.threads(), 3);
+}
+
+TEST(FleetSolver, RejectsBadSizesByName) {
+  try {
+    FleetSolver<Sweep> fleet(0, 1, settings(), kProblem, 50);
+    FAIL() << "0 robots accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("robots"), std::string::npos);
+  }
+  EXPECT_THROW(FleetSolver<Sweep>(2, -1, settings(), kProblem, 50), std::invalid_argument);
+}
+
+// A robot's failure reaches the caller after every robot has run, and the pool stays usable.
+TEST(FleetSolver, ReportsARobotsErrorAndKeepsWorking) {
+  constexpr int kRobots = 4;
+  FleetSolver<Sweep> fleet(kRobots, 2, settings(), kProblem, 50);
+  std::vector<State> x = poses(kRobots, 0);
+  EXPECT_THROW(fleet.step(x.data(), 0.0), std::logic_error);  // no solution to warm-start from
+  x[1](0) = NAN;
+  EXPECT_THROW(fleet.solve(x.data(), 0.0, param(0.1), 1.0), std::invalid_argument);
+  EXPECT_FALSE(fleet.solver(1).has_solution());
+  EXPECT_TRUE(fleet.solver(0).has_solution());
+  EXPECT_TRUE(fleet.solver(3).has_solution());
+  x = poses(kRobots, 0);
+  fleet.solve(x.data(), 0.0, param(0.1), 1.0);
+  for (int i = 0; i < kRobots; ++i) {
+    EXPECT_EQ(fleet.result(i).status, nidmpc::SolverStatus::kConverged) << "robot " << i;
+  }
+}
+
+}  // namespace
