@@ -12,10 +12,12 @@
 
 #include <benchmark/benchmark.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <nidmpc/nidmpc.hpp>
 #include <string>
+#include <vector>
 
 #include "floor_rk4.hpp"
 
@@ -83,6 +85,33 @@ void args(benchmark::internal::Benchmark* b) {
 BENCHMARK(BM_StructuralSweep)->Apply(args);
 BENCHMARK(BM_Rk4Sweep)->Apply(args);
 BENCHMARK(BM_FloorRk4Tangent)->Apply(args);
+
+// One online tick (Solver::step, up to 3 iterations) of 100 robots in nidmpc::FleetSolver on 1 or
+// 2 threads of its fixed pool (time per tick of the whole fleet). The machine is shared, so read
+// the 2-thread figure against the 1-thread one of the same run.
+void BM_FleetStep(benchmark::State& st) {
+  constexpr int kRobots = 100;
+  nidmpc::SolverSettings settings;
+  settings.method = nidmpc::SolverMethod::kProjectedBfgs;
+  settings.tolerance = 1e-6;
+  settings.p_lower = Eigen::VectorXd::Constant(1, 0.01);
+  settings.p_upper = Eigen::VectorXd::Constant(1, 0.5);
+  settings.dt_lower = 0.05;
+  settings.dt_upper = 5.0;
+  nidmpc::FleetSolver<nidmpc::Rk4Sweep<Problem>> fleet(kRobots, static_cast<int>(st.range(0)),
+                                                       settings, problem(), kSteps);
+  std::vector<State> x(kRobots);
+  for (int i = 0; i < kRobots; ++i)
+    x[i] = State(0.4 * std::cos(0.3 * i), 0.2 * std::sin(0.3 * i), 0.1 * i);
+  fleet.solve(x.data(), 0.0, Param::Constant(kL), kDt);
+  double t = 0.0;
+  for (auto _ : st) {
+    t += 0.033;
+    fleet.step(x.data(), t, 3);
+    benchmark::DoNotOptimize(fleet.result(0).cost);
+  }
+}
+BENCHMARK(BM_FleetStep)->ArgNames({"threads"})->Arg(1)->Arg(2)->UseRealTime();
 
 template <class Sweep>
 double run_calls(Sweep& sweep, long count) {
