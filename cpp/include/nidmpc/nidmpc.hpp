@@ -32,3 +32,9 @@
 #include "nidmpc/sweep.hpp"
 #include "nidmpc/tracking_problem.hpp"
 #include "nidmpc/unicycle.hpp"
+// FleetSolver and TrackingFloorSweep report failures by exceptions (not yet by statuses), so they
+// are left out where exceptions are off.
+#if defined(__cpp_exceptions)
+#include "nidmpc/fleet_solver.hpp"
+#include "nidmpc/tracking_floor.hpp"
+#endif
