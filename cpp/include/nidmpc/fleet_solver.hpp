@@ -19,9 +19,10 @@ namespace nidmpc {
 /// constructor: robot i belongs to thread i * threads / robots (contiguous blocks), so a tick
 /// creates no thread and allocates nothing. Each robot's solver runs exactly as a Solver of its
 /// own would, so results are bit-identical to N separate solvers, whatever the thread count.
-/// If robots throw (bad input, a failed integration), solve() and step() rethrow the exception
-/// of the lowest-numbered failing robot after every robot has run; the others' results are then
-/// those of this call. The problem must outlive the fleet.
+/// A robot whose input is bad or whose integration fails reports it in its result's status, as
+/// its Solver does; the others are not affected. Should a sweep throw all the same, solve() and
+/// step() rethrow the lowest-numbered robot's exception after every robot has run. The problem
+/// must outlive the fleet.
 template <class Sweep>
 class FleetSolver {
  public:

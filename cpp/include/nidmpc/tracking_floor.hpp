@@ -63,25 +63,58 @@ class TrackingFloorSweep {
   const ProblemType& problem() const { return problem_; }
   int steps() const { return steps_; }
 
-  /// J only. x0 = [x, y, θ] (m, m, rad), p = [l] (m, > 0), Δt > 0 (s).
+  /// J only. x0 = [x, y, θ] (m, m, rad), p = [l] (m, > 0), Δt > 0 (s). Throws as evaluate().
   double evaluate_cost(const State& x0, double t0, const Param& p, double dt) {
-    detail::check_sweep_inputs(problem_, x0, t0, p, dt);
-    Result r;
-    sweep<false>(x0, t0, p(0), dt, r);
-    if (!std::isfinite(r.cost)) {
-      throw IntegrationError("tracking floor sweep produced a non-finite cost",
-                             IntegrationError::kNonFiniteFlag);
-    }
-    return r.cost;
+    double j = 0.0;
+    result_.status = try_evaluate_cost(x0, t0, p, dt, j);
+    result_.flag =
+        result_.status == SweepStatus::kIntegrationFailed ? IntegrationError::kNonFiniteFlag : 0;
+    detail::raise_on_failure(result_, message_);
+    return j;
   }
 
-  /// J, ∂J/∂l and ∂J/∂Δt in one forward sweep.
+  /// J only, never throwing: the status, and J in `cost_out` when it is kOk.
+  SweepStatus try_evaluate_cost(const State& x0, double t0, const Param& p, double dt,
+                                double& cost_out) {
+    if (!detail::sweep_inputs_valid(message_, problem_, x0, t0, p, dt)) {
+      return SweepStatus::kInvalidInput;
+    }
+    Result r;
+    sweep<false>(x0, t0, p(0), dt, r);
+    cost_out = r.cost;
+    if (!std::isfinite(r.cost)) {
+      message_.set("tracking floor sweep produced a non-finite cost");
+      return SweepStatus::kIntegrationFailed;
+    }
+    return SweepStatus::kOk;
+  }
+
+  /// J, ∂J/∂l and ∂J/∂Δt in one forward sweep. Throws std::invalid_argument for an invalid
+  /// argument and IntegrationError for a non-finite result.
   const Result& evaluate(const State& x0, double t0, const Param& p, double dt) {
-    detail::check_sweep_inputs(problem_, x0, t0, p, dt);
+    return detail::raise_on_failure(try_evaluate(x0, t0, p, dt), message_);
+  }
+
+  /// evaluate() without exceptions: the result's status says whether it is valid, message() why
+  /// not (the interface Solver drives).
+  const Result& try_evaluate(const State& x0, double t0, const Param& p, double dt) {
+    result_.flag = 0;
+    if (!detail::sweep_inputs_valid(message_, problem_, x0, t0, p, dt)) {
+      result_.status = SweepStatus::kInvalidInput;
+      return result_;
+    }
     sweep<true>(x0, t0, p(0), dt, result_);
-    detail::check_sweep_output(result_, "tracking floor");
+    if (detail::sweep_output_finite(message_, result_, "tracking floor")) {
+      result_.status = SweepStatus::kOk;
+    } else {
+      result_.status = SweepStatus::kIntegrationFailed;
+      result_.flag = IntegrationError::kNonFiniteFlag;
+    }
     return result_;
   }
+
+  /// Why the last evaluation failed.
+  const char* message() const { return message_.c_str(); }
 
  private:
   // Both tangent directions, l and Δt, side by side in one SIMD register.
@@ -219,6 +252,7 @@ class TrackingFloorSweep {
   const ProblemType& problem_;
   int steps_;
   double wheel_weight_ = 0.0;
+  detail::Message message_;
   Result result_;
 };
 

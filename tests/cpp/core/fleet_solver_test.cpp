@@ -95,14 +95,19 @@ TEST(FleetSolver, RejectsBadSizesByName) {
   EXPECT_THROW(FleetSolver<Sweep>(2, -1, settings(), kProblem, 50), std::invalid_argument);
 }
 
-// A robot's failure reaches the caller after every robot has run, and the pool stays usable.
+// A robot's failure is that robot's status (the solvers report statuses, not exceptions): the
+// others solve as usual, and the failing robot solves again once its input is good.
 TEST(FleetSolver, ReportsARobotsErrorAndKeepsWorking) {
   constexpr int kRobots = 4;
   FleetSolver<Sweep> fleet(kRobots, 2, settings(), kProblem, 50);
   std::vector<State> x = poses(kRobots, 0);
-  EXPECT_THROW(fleet.step(x.data(), 0.0), std::logic_error);  // no solution to warm-start from
+  fleet.step(x.data(), 0.0);  // no solution to warm-start from
+  for (int i = 0; i < kRobots; ++i) {
+    EXPECT_EQ(fleet.result(i).status, nidmpc::SolverStatus::kNoSolution) << "robot " << i;
+  }
   x[1](0) = NAN;
-  EXPECT_THROW(fleet.solve(x.data(), 0.0, param(0.1), 1.0), std::invalid_argument);
+  fleet.solve(x.data(), 0.0, param(0.1), 1.0);
+  EXPECT_EQ(fleet.result(1).status, nidmpc::SolverStatus::kInvalidInput);
   EXPECT_FALSE(fleet.solver(1).has_solution());
   EXPECT_TRUE(fleet.solver(0).has_solution());
   EXPECT_TRUE(fleet.solver(3).has_solution());
