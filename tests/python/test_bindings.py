@@ -551,7 +551,7 @@ def test_fleet_takes_the_cvodes_options(problem: nidmpc.TrackingProblem) -> None
     bdf = nidmpc.FleetSolver(
         problem, count=2, backend="cvodes", cvodes_method=nidmpc.CvodesMethod.bdf
     ).solve(poses, 0.0)
-    single = nidmpc.Solver(problem, cvodes_method=nidmpc.CvodesMethod.bdf).solve(
+    single = nidmpc.Solver(problem, backend="cvodes", cvodes_method=nidmpc.CvodesMethod.bdf).solve(
         POSE_B, 0.0, 0.078, 1.0
     )
     assert bdf.l[1] == single.p[0] and bdf.cost[1] == single.cost

@@ -84,7 +84,9 @@ def test_options_have_one_syntax(tmp_path: Path, capsys: pytest.CaptureFixture[s
         args = parser.parse_args([command, "--l-bounds", "0.02,0.4", "--pose", "1,2,3"])
         assert args.l_bounds == (0.02, 0.4) and args.pose == (1.0, 2.0, 3.0)
     args = parser.parse_args(["run", "--simulate", "1", "--l-bounds", "0.02,0.4"])
-    assert args.l_bounds == (0.02, 0.4) and args.profile == "gritsbot"
+    from nidmpc.cli.run import _profile
+
+    assert args.l_bounds == (0.02, 0.4) and _profile(args) == "gritsbot"
     for command in ("paper", "run"):
         args = parser.parse_args([command, "--simulate", "1"] if command == "run" else [command])
         assert {"alpha", "beta", "dt_bounds", "backend", "output", "quiet", "profile"} <= set(

@@ -200,5 +200,5 @@ def test_compile_and_load_failures_are_reported(tmp_path: Path) -> None:
 
 
 def test_fleet_solver_takes_tracking_problems_only(paper: nidmpc.CompiledProblem) -> None:
-    with pytest.raises(ValueError, match="every entry must be a TrackingProblem"):
+    with pytest.raises(ValueError, match="FleetSolver takes TrackingProblems"):
         nidmpc.FleetSolver([paper])

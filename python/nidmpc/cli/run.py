@@ -438,17 +438,17 @@ def _run_simulated(args: argparse.Namespace, folder: Path) -> LoopResult:
 
 def _profile(args: argparse.Namespace) -> str:
     """The robot preset: as given, else the one of the robots in use. The paper's GRITSbot is
-    refused on real boards: its firmware speaks its own Wi-Fi protocol, not this serial one."""
-    real = args.port is not None or args.broker is not None
+    refused on serial ports: its firmware speaks its own Wi-Fi protocol, not this serial one
+    (over a broker, the agents' boards decide; emulated ones may carry any preset)."""
     if args.board is not None and args.emulate is None:
         raise ValueError("--board chooses the emulated firmware: it goes with --emulate")
     if args.profile is None:
-        if real:
+        if args.port is not None or args.broker is not None:
             return "gritsbot-x"
         if args.board is not None:
             return "gternal" if args.board == "gternal" else "gritsbot-x"
         return "gritsbot"
-    if real and args.profile == "gritsbot":
+    if args.port is not None and args.profile == "gritsbot":
         raise ValueError(
             "--profile gritsbot is the paper's original robot; its firmware speaks its own "
             "Wi-Fi protocol, not the JSON serial protocol: use gritsbot-x or gternal"
