@@ -114,6 +114,7 @@ LOG_COLUMNS = (
 _TEXT_COLUMNS = ("controller", "link")
 _ROBOT_COLUMNS = LOG_COLUMNS[5:-4]
 _NUMERIC_ROBOT = tuple(c for c in _ROBOT_COLUMNS if c != "link")
+_LINK_AT = _ROBOT_COLUMNS.index("link")
 
 
 def _number(value: float) -> str:
@@ -153,17 +154,16 @@ class TickLog(Closing):
         """Append one tick: ``values[column]`` an array with one entry per robot for every
         per-robot numeric column, ``link`` one state per robot, then the per-tick timings."""
         count = len(self.names)
-        columns = {
-            c: np.asarray(values[c], dtype=np.float64).reshape(count).tolist()
-            for c in _NUMERIC_ROBOT
-        }
+        table = np.empty((count, len(_NUMERIC_ROBOT)))
+        for j, c in enumerate(_NUMERIC_ROBOT):
+            table[:, j] = np.asarray(values[c], dtype=np.float64).reshape(count)
         head = f"{tick},{_number(t)},{_number(wall)},"
         tail = f",{_number(solve_time)},{_number(lateness)},{_number(latency)},{int(overrun)}\n"
         lines: list[str] = []
-        for robot in range(count):
-            cells = [
-                link[robot] if c == "link" else _number(columns[c][robot]) for c in _ROBOT_COLUMNS
-            ]
+        # repr of the Python floats of tolist() is _number's text, one map per row.
+        for robot, row in enumerate(table.tolist()):
+            cells = list(map(repr, row))
+            cells.insert(_LINK_AT, link[robot])
             lines.append(f"{head}{robot},{_csv_text(self.names[robot])},{','.join(cells)}{tail}")
         self._file.write("".join(lines))
         self._file.flush()
