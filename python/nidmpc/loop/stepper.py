@@ -75,6 +75,10 @@ class Stepper(Closing):
         self.records: list[TickRecord] = []
         self.closed = False
         self.stops: list[str] = []
+        self.overruns = 0
+        """Steps that ended after the next deadline (the deadlines they covered are skipped)."""
+        self.missed = 0
+        """Deadlines skipped because of overruns."""
         self._stepped = not hasattr(plant, "newest")
         self._clock: Deadlines | None = None
         self._links: LinkMonitor | None = None
@@ -143,6 +147,30 @@ class Stepper(Closing):
         """Which robots' poses are fresh (stale ones are not sent their command)."""
         return self._seen.fresh.copy()
 
+    @property
+    def observation(self) -> Observation:
+        """What the next step acts on: poses as reported, their age, which are fresh."""
+        return self._seen
+
+    @property
+    def links(self) -> LinkMonitor | None:
+        """The link states and counters of a real-time plant (None for a simulated one)."""
+        return self._links
+
+    def refresh(self, wait: float = 0.0) -> Observation:
+        """Read the real-time plant's newest poses again (a script that spent time since the
+        last step acts on them); while some robot's pose is stale, poll for a newer sample for at
+        most ``wait`` real seconds. A simulated plant has nothing newer."""
+        self._require_open()
+        if self._stepped:
+            return self._seen
+        end = time.monotonic() + wait
+        self._seen = self._observe()
+        while not bool(np.all(self._seen.fresh)) and time.monotonic() < end:
+            time.sleep(0.002)
+            self._seen = self._observe()
+        return self._seen
+
     def step(self, v: ArrayLike, w: ArrayLike, l: ArrayLike = math.nan) -> TickRecord:
         """Send ``(v, w)`` (m/s, rad/s; shape (N,) each) through the tick, log it, then wait for
         the next deadline (real-time plant) or advance the plant one period (simulated)."""
@@ -179,6 +207,9 @@ class Stepper(Closing):
         if self._clock is not None:
             following = self._clock.next_index(self.tick_index, time.monotonic())
             overrun = following > self.tick_index + 1
+            if overrun:
+                self.overruns += 1
+                self.missed += following - self.tick_index - 1
         else:
             following, overrun = self.tick_index + 1, False
         if self._log is not None:

@@ -223,6 +223,10 @@ class LinkMonitor:
         self.warn = warn
         self.stale_total = 0
         self.link_total = 0
+        self.states: list[str] = []
+        """Each robot's link state at the last reported tick."""
+        self.link_errors: dict[int, int] = {}
+        """Per robot index, the ticks whose link state was a problem other than ``stale``."""
         self._was_problem: dict[int, bool] = {}
 
     def report(self, t: float, states: list[str], age: FloatArray) -> None:
@@ -247,3 +251,5 @@ class LinkMonitor:
                 self.stale_total += 1
             elif problem:
                 self.link_total += 1
+                self.link_errors[index] = self.link_errors.get(index, 0) + 1
+        self.states = list(states)

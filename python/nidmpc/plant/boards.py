@@ -192,7 +192,12 @@ class BoardFleet:
         results = [""] * len(self.boards)
         todo = list(range(len(self.boards)))
         for _attempt in range(2):
-            futures = {i: self._pool.submit(self.boards[i].stop) for i in todo}
+            try:
+                futures = {i: self._pool.submit(self.boards[i].stop) for i in todo}
+            except RuntimeError:
+                # At interpreter exit the worker pool is already shut down (concurrent.futures
+                # refuses new work before atexit handlers run): stop the boards one by one.
+                return self._stop_in_turn(todo, results, timeout)
             concurrent.futures.wait(
                 list(futures.values()), timeout=max(0.0, end - time.monotonic())
             )
@@ -207,6 +212,19 @@ class BoardFleet:
                     todo.append(index)
             if not todo or time.monotonic() >= end:
                 break
+        return results
+
+    def _stop_in_turn(self, todo: list[int], results: list[str], timeout: float) -> list[str]:
+        """Stop the boards ``todo`` one after the other on this thread, each retried once and
+        given ``timeout`` per attempt."""
+        for index in todo:
+            for _attempt in range(2):
+                try:
+                    self.boards[index].stop(timeout=timeout)
+                    results[index] = ""
+                    break
+                except DriverError as error:
+                    results[index] = f"{type(error).__name__}: {error}"
         return results
 
     def close(self) -> None:

@@ -1,43 +1,37 @@
-"""The ``Robotarium`` class's plant through :mod:`nidmpc.loop`: the emulator or real boards.
+"""The ``Robotarium`` class's real-time plants, column-major, over :mod:`nidmpc.loop`.
 
-:class:`LoopPlant` holds what a loop run holds, from :mod:`nidmpc.loop` and :mod:`nidmpc.driver`:
-a :class:`~nidmpc.plant.boards.BoardFleet` (one worker per board, ``wheels`` writes with the
-driver's ``motor`` fallback), poses from :class:`~nidmpc.plant.boards.TrackerPoses` on a
-:class:`~nidmpc.driver.Tracker`, and the loop's absolute-deadline clock
-(:class:`~nidmpc.loop.clock.Deadlines`) at ``period / time_scale`` real seconds. With the emulator
-it also owns a ``gritsbot-sim`` process (:class:`~nidmpc.driver.Emulator`) unless given one.
+:class:`LoopPlant` adapts the script-driven loop (:class:`nidmpc.loop.stepper.Stepper`: the one
+tick, :func:`nidmpc.loop.tick.tick`; first-pose wait, pose age, link states, absolute deadlines
+at ``period / time_scale`` real seconds, the log) to rps's (3, N) / (2, N) arrays, on one of the
+plants of :mod:`nidmpc.plant`: a ``gritsbot-sim`` emulator (:meth:`LoopPlant.start_emulator`),
+serial boards and a tracker feed (:meth:`LoopPlant.open_boards`), or a fleet over MQTT
+(:meth:`LoopPlant.connect_mqtt`). Its own part is rps's rule that a script acts on every robot:
+a stale or missing pose raises :class:`StalePoseError` (the robots are stopped) instead of
+skipping that robot as the loop would.
 
-Its first-pose wait, pose age and link warnings are still its own copies of the loop's
-(:func:`nidmpc.loop.tick.first_sample`, :func:`nidmpc.loop.tick.observe`,
-:class:`nidmpc.loop.tick.LinkMonitor`); the script-driven loop that should replace this class is
-:class:`nidmpc.loop.stepper.Stepper`.
-
-:meth:`LoopPlant.close` stops every robot (in parallel, retried once) and then closes the boards,
-the tracker and an owned emulator; it runs once, whether called, or at garbage collection, or at
+:meth:`LoopPlant.close` stops every robot (the Stepper's stop, in parallel and retried once) and
+then closes the plant it owns; it runs once, whether called, or at garbage collection, or at
 interpreter exit (a :func:`weakref.finalize`).
 """
 
 from __future__ import annotations
 
 import logging
-import time
 import weakref
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from nidmpc.driver import (
-    GRITSBOT_X,
-    Board,
-    DriverError,
-    Emulator,
-    LinkTimeout,
-    Tracker,
-    TrackerError,
-)
-from nidmpc.loop.clock import Deadlines
-from nidmpc.plant.base import PoseSample
+import nidmpc
+from nidmpc.driver import GRITSBOT_X, DriverError, Emulator, Tracker, TrackerError
+from nidmpc.loop.settings import LoopSettings, Saturation
+from nidmpc.loop.stepper import Stepper
+from nidmpc.loop.tick import TickRecord
+from nidmpc.plant.base import Plant, PlantPair
 from nidmpc.plant.boards import BoardFleet, TrackerPoses
+from nidmpc.profiles import robot_profile
 from nidmpc.robotarium._arrays import FloatArray
 
 __all__ = ["LoopPlant", "StalePoseError", "emulator_pose_args", "parse_address"]
@@ -57,8 +51,8 @@ def emulator_pose_args(poses: FloatArray) -> list[str]:
     return args
 
 
-def parse_address(address: str | tuple[str, int]) -> tuple[str, int]:
-    """``(host, port)`` from ``"host:port"`` or a pair; ValueError otherwise."""
+def parse_address(address: str | tuple[str, int], what: str = "tracker") -> tuple[str, int]:
+    """``(host, port)`` from ``"host:port"`` or a pair; ValueError naming ``what`` otherwise."""
     if isinstance(address, tuple):
         if len(address) == 2 and isinstance(address[0], str) and isinstance(address[1], int):
             return address[0], address[1]
@@ -66,103 +60,88 @@ def parse_address(address: str | tuple[str, int]) -> tuple[str, int]:
         host, _, port = address.rpartition(":")
         if host and port.isdigit():
             return host, int(port)
-    raise ValueError(f"tracker = {address!r}: expected 'host:port' or (host, port)")
+    raise ValueError(f"{what} = {address!r}: expected 'host:port' or (host, port)")
 
 
-def _stop(board: Board, timeout: float) -> str:
-    """Stop one board, retried once; ``""`` or the error text."""
-    problem = ""
-    for _attempt in range(2):
-        try:
-            board.stop(timeout=timeout)
-            return ""
-        except DriverError as error:
-            problem = f"{type(error).__name__}: {error}"
-    return problem
+def _robot() -> nidmpc.RobotProfile:
+    """The GRITSbot X of classic rps (the driver's boards run it)."""
+    return robot_profile(GRITSBOT_X.name)
 
 
-def _shutdown(
-    fleet: BoardFleet, tracker: Tracker, emulator: Emulator | None, timeout: float, out: list[str]
-) -> None:
-    """Stop every robot, then close the boards, the tracker and ``emulator`` (if owned)."""
+def _shutdown(stepper: Stepper, closers: Sequence[Callable[[], object]]) -> None:
+    """Stop every robot (the stepper's stop), then close what the plant owns, in order."""
     try:
         try:
-            out[:] = fleet.stop_all(timeout)
-        except RuntimeError:
-            # At interpreter exit the fleet's worker pool is already shut down (concurrent.futures
-            # refuses new work before atexit handlers run): stop the boards one by one instead.
-            out[:] = [_stop(board, timeout) for board in fleet.boards]
-        for index, problem in enumerate(out):
-            if problem:
-                logger.warning(
-                    "robot %d: stop not confirmed (%s); its board's watchdog stops it 0.5 s "
-                    "after the last command",
-                    index,
-                    problem,
-                )
-    finally:
-        try:
-            fleet.close()
-            tracker.close()
+            stepper.close()
         finally:
-            if emulator is not None:
-                emulator.stop()
+            for index, problem in enumerate(stepper.stops):
+                if problem:
+                    logger.warning(
+                        "robot %d: stop not confirmed (%s); its board's watchdog stops it 0.5 s "
+                        "after the last command",
+                        index,
+                        problem,
+                    )
+    finally:
+        problems: list[BaseException] = []
+        for close in closers:
+            try:
+                close()
+            except Exception as error:  # close the rest; report the first
+                problems.append(error)
+        if problems:
+            raise problems[0]
 
 
 class LoopPlant:
-    """N robots on boards with poses from a tracker, stepped once per real period.
+    """N robots of a real-time ``plant``, stepped once per real period by a :class:`Stepper`.
 
-    ``fleet`` and ``tracker`` are taken over (closed by :meth:`close`), and so is ``emulator``
-    when given (the ``gritsbot-sim`` this plant started). ``period`` (s, emulated) over
-    ``time_scale`` is the real period; ``max_pose_age`` (s, emulated) is the oldest pose
-    :meth:`poses` returns (age: host receive time to now, times ``time_scale``, plus the tracker's
-    own latency, as :class:`nidmpc.loop.ControlLoop` counts it).
+    ``closers`` close what the plant is made of (boards, tracker, broker connection, an emulator
+    started for it) after the final stop. ``period`` (s, emulated) over ``time_scale`` is the
+    real period; ``max_pose_age`` (s, emulated) is the oldest pose :meth:`poses` returns;
+    ``folder``: where the steps are logged as a loop run (None: not logged).
     """
 
     def __init__(
         self,
-        fleet: BoardFleet,
-        tracker: Tracker,
+        plant: Plant,
+        count: int,
+        closers: Sequence[Callable[[], object]] = (),
         *,
         period: float,
         time_scale: float = 1.0,
         max_pose_age: float = 0.1,
-        indices: Sequence[int] | None = None,
         emulator: Emulator | None = None,
         first_pose_timeout: float = 5.0,
         send_budget: float = 0.6,
         stop_timeout: float = 0.5,
+        folder: Path | str | None = None,
+        meta: Mapping[str, Any] | None = None,
     ) -> None:
-        """Take over ``fleet``, ``tracker`` (and ``emulator``); wait for a complete pose."""
-        self.count = len(fleet)
-        self.fleet = fleet
-        self.tracker = tracker
+        """Wait for a complete pose of every robot (closing everything if none comes)."""
+        self.count = count
+        self.plant = plant
         self.emulator = emulator
-        self.time_scale = float(time_scale)
-        self.max_pose_age = float(max_pose_age)
-        self.send_budget = float(send_budget)
-        self.stops: list[str] = []
-        """The final stop's result per robot (``""`` = confirmed), once closed."""
-        self.link_states = ["ok"] * self.count
-        """Each robot's link state after the last command (``ok``, ``pending``, ``busy``, or an
-        error name; see :meth:`nidmpc.plant.base.CommandSink.send`)."""
-        self.link_errors = np.zeros(self.count, dtype=np.int64)
-        """Per robot, the commands whose link state was neither ``ok`` nor ``pending``."""
-        self.overruns = 0
-        """Steps that ended after the next deadline (the deadlines they covered are skipped)."""
-        self.missed = 0
-        """Deadlines skipped because of overruns."""
-        self._finalizer = weakref.finalize(
-            self, _shutdown, fleet, tracker, emulator, float(stop_timeout), self.stops
+        """The ``gritsbot-sim`` this plant started and stops (None: not one of ours)."""
+        self.settings = LoopSettings(
+            period=float(period),
+            time_scale=float(time_scale),
+            # rps clips each wheel to its limit; so does the tick with "clipped".
+            saturation=Saturation.CLIPPED,
+            max_pose_age=float(max_pose_age),
+            send_budget=float(send_budget),
+            stop_timeout=float(stop_timeout),
+            first_pose_timeout=float(first_pose_timeout),
         )
         try:
-            self._poses = TrackerPoses(tracker, self.count, indices)
-            self.clock = Deadlines(float(period) / self.time_scale)
-            self._tick = -1
-            self._wait_first_pose(first_pose_timeout)
+            self.stepper = Stepper(
+                _robot(), plant, count, self.settings, folder=folder, name="rps", meta=meta
+            )
         except BaseException:
-            self.close()
+            for close in closers:
+                close()
             raise
+        self._finalizer = weakref.finalize(self, _shutdown, self.stepper, list(closers))
 
     # -- construction ------------------------------------------------------------------------
 
@@ -176,6 +155,7 @@ class LoopPlant:
         max_pose_age: float = 0.1,
         extra_args: Sequence[str] = (),
         emulator: Emulator | None = None,
+        folder: Path | str | None = None,
     ) -> LoopPlant:
         """Start ``gritsbot-sim`` with one robot per column of ``poses`` (3, N) and drive it.
 
@@ -202,13 +182,19 @@ class LoopPlant:
             if owned:
                 emu.stop()
             raise
+        closers: list[Callable[[], object]] = [fleet.close, tracker.close]
+        if owned:
+            closers.append(emu.stop)
         return cls(
-            fleet,
-            tracker,
+            PlantPair(TrackerPoses(tracker, len(fleet)), fleet),
+            len(fleet),
+            closers,
             period=period,
             time_scale=emu.time_scale,
             max_pose_age=max_pose_age,
             emulator=emu if owned else None,
+            folder=folder,
+            meta={"source": "emulator"},
         )
 
     @classmethod
@@ -221,6 +207,7 @@ class LoopPlant:
         max_pose_age: float = 0.1,
         indices: Sequence[int] | None = None,
         board_timeout: float = 0.1,
+        folder: Path | str | None = None,
     ) -> LoopPlant:
         """Open a board on every port (robot ``i`` on ``ports[i]``) and the tracker feed at
         ``tracker`` (``"host:port"``); ``indices[i]`` is robot ``i``'s entry in the feed."""
@@ -229,105 +216,145 @@ class LoopPlant:
         try:
             fleet.prepare()
             feed = Tracker(host, port)
+            try:
+                poses = TrackerPoses(feed, len(fleet), indices)
+            except BaseException:
+                feed.close()
+                raise
         except BaseException:
             fleet.close()
             raise
-        return cls(fleet, feed, period=period, max_pose_age=max_pose_age, indices=indices)
+        return cls(
+            PlantPair(poses, fleet),
+            len(fleet),
+            [fleet.close, feed.close],
+            period=period,
+            max_pose_age=max_pose_age,
+            folder=folder,
+            meta={"source": "boards", "ports": list(ports), "tracker": f"{host}:{port}"},
+        )
 
-    def _wait_first_pose(self, timeout: float) -> None:
-        deadline = time.monotonic() + timeout
-        while True:
-            sample = self._poses.newest()
-            if sample is not None and np.all(np.isfinite(sample.poses)):
-                return
-            if time.monotonic() > deadline:
-                missing = (
-                    list(range(self.count))
-                    if sample is None
-                    else np.flatnonzero(~np.all(np.isfinite(sample.poses), axis=1)).tolist()
-                )
-                raise TrackerError(
-                    f"no tracker pose of robots {missing} within {timeout:g} s of start"
-                )
-            time.sleep(0.002)
+    @classmethod
+    def connect_mqtt(
+        cls,
+        broker: str | tuple[str, int],
+        robot_ids: Sequence[str | int],
+        *,
+        period: float,
+        time_scale: float = 1.0,
+        max_pose_age: float = 0.1,
+        broker_options: Mapping[str, Any] | None = None,
+        ready_timeout: float = 10.0,
+        folder: Path | str | None = None,
+    ) -> LoopPlant:
+        """Drive the robots ``robot_ids`` through the MQTT broker at ``broker`` (``"host:port"``)
+        (:class:`nidmpc.plant.mqtt.MqttPlant`); ``broker_options`` are further fields of
+        :class:`nidmpc.network.client.BrokerOptions` (``username``, ``password``,
+        ``password_file``, ``tls``, ``ca_file``, ``cert_file``, ``key_file``, ``keepalive``).
+        Waits ``ready_timeout`` real seconds for every agent and robot."""
+        from nidmpc.network.client import BrokerOptions
+        from nidmpc.plant.mqtt import MqttPlant
+
+        host, port = parse_address(broker, "broker")
+        extra = dict(broker_options or {})
+        for name in ("host", "port"):
+            if name in extra:
+                raise ValueError(f"broker_options[{name!r}]: give it in broker='host:port'")
+        try:
+            options = BrokerOptions(host, port, **extra)
+        except TypeError as error:
+            raise ValueError(f"broker_options: {error}") from None
+        fleet = MqttPlant(options, list(robot_ids), _robot())
+        fleet.start()
+        try:
+            fleet.wait_ready(ready_timeout)
+        except BaseException:
+            fleet.close()
+            raise
+        return cls(
+            PlantPair(fleet.poses, fleet.commands),
+            len(fleet.robot_ids),
+            [fleet.close],
+            period=period,
+            time_scale=time_scale,
+            max_pose_age=max_pose_age,
+            folder=folder,
+            meta={"source": "mqtt", "broker": options.address, "robot_ids": fleet.robot_ids},
+        )
 
     # -- one step ----------------------------------------------------------------------------
 
-    def _age(self, sample: PoseSample) -> float:
-        return (time.monotonic() - sample.received) * self.time_scale + sample.age_offset
-
     def poses(self) -> FloatArray:
-        """The newest tracker poses (3, N) ``[x; y; theta]`` (m, m, rad).
+        """The newest poses (3, N) ``[x; y; theta]`` (m, m, rad).
 
-        Waits at most ``max_pose_age`` (real seconds over the time scale) for a new frame when
-        the newest is too old; raises :class:`StalePoseError` naming the robots and ages if it
-        stays so, or if the tracker lacks a robot.
+        Waits at most ``max_pose_age`` (real seconds over the time scale) for a newer sample
+        while some pose is too old; raises :class:`StalePoseError` naming the robots and ages
+        if one stays so, or if the plant has no pose of a robot.
         """
         self._require_open()
-        sample = self._poses.newest()
-        if sample is None or self._age(sample) > self.max_pose_age:
-            try:
-                self.tracker.wait_for_frame(self.max_pose_age / self.time_scale)
-            except LinkTimeout:
-                pass
-            sample = self._poses.newest()
-        if sample is None:
-            raise StalePoseError("the tracker has sent no frame")
-        age = self._age(sample)
-        if age > self.max_pose_age:
+        settings = self.settings
+        seen = self.stepper.refresh(settings.max_pose_age / settings.time_scale)
+        if not bool(np.all(seen.fresh)):
+            missing = np.flatnonzero(~np.all(np.isfinite(seen.poses), axis=1))
+            if missing.size:
+                raise StalePoseError(
+                    f"the tracker has no pose of robots {missing.tolist()}; the robots were stopped"
+                )
+            old = np.flatnonzero(~seen.fresh)
             raise StalePoseError(
-                f"the newest tracker pose is {age:.3f} s old (emulated time), older than "
-                f"max_pose_age = {self.max_pose_age:g} s: the tracker feed has stalled; the "
+                f"the newest tracker pose of robots {old.tolist()} is "
+                f"{float(np.max(seen.age)):.3f} s old (emulated time), older than "
+                f"max_pose_age = {settings.max_pose_age:g} s: the tracker feed has stalled; the "
                 "robots were stopped"
             )
-        missing = np.flatnonzero(~np.all(np.isfinite(sample.poses), axis=1))
-        if missing.size:
-            raise StalePoseError(
-                f"the tracker frame {sample.seq} has no pose of robots {missing.tolist()}; the "
-                "robots were stopped"
-            )
-        return np.ascontiguousarray(sample.poses.T, dtype=np.float64)
+        return np.ascontiguousarray(seen.poses.T, dtype=np.float64)
 
-    def send(self, wheels: FloatArray) -> list[str]:
-        """Send robot ``i`` the wheel speeds ``wheels[:, i]`` ``[left; right]`` (rad/s), all in
-        one pass, waiting for the acknowledgements up to ``send_budget`` of a real period."""
+    def step(self, velocities: FloatArray) -> TickRecord:
+        """Run robot ``i``'s ``velocities[:, i]`` ``[v; w]`` (m/s, rad/s) through the loop's tick
+        (wheel speeds, per-wheel clipping, send, log), then wait for the next deadline."""
         self._require_open()
-        if self._tick < 0:
-            self.clock.start()
-            self._tick = 0
-        now = time.monotonic()
-        budget = self.send_budget * self.clock.period
-        states = self.fleet.send(
-            np.ascontiguousarray(wheels.T), np.ones(self.count, dtype=bool), now + budget
-        )
-        for index, state in enumerate(states):
-            # "busy": the previous command is still being acknowledged (a slow tick at a high
-            # time scale), so this one was skipped; the link itself is fine.
-            bad = state not in ("ok", "pending", "busy")
-            if bad:
-                self.link_errors[index] += 1
-                if self.link_states[index] in ("ok", "pending"):
-                    detail = self.fleet.last_error(index)
-                    logger.warning(
-                        "robot %d: link %s%s; the board's watchdog stops it 0.5 s after its "
-                        "last command",
-                        index,
-                        state,
-                        f" ({detail})" if detail else "",
-                    )
-        self.link_states = states
-        return states
+        return self.stepper.step(velocities[0], velocities[1])
 
-    def wait_next(self) -> None:
-        """Sleep until the next deadline not yet past (skipping, and counting, overrun ones)."""
-        self._require_open()
-        now = time.monotonic()
-        following = self.clock.next_index(self._tick, now)
-        if following > self._tick + 1:
-            self.overruns += 1
-            self.missed += following - self._tick - 1
-        self.clock.wait(following)
-        self._tick = following
+    # -- what the loop counted ---------------------------------------------------------------
+
+    @property
+    def link_states(self) -> list[str]:
+        """Each robot's link state after the last command (``ok``, ``pending``, ``busy``, or an
+        error name; see :meth:`nidmpc.plant.base.CommandSink.send`)."""
+        links = self.stepper.links
+        states = links.states if links is not None else []
+        return list(states) if states else ["ok"] * self.count
+
+    @property
+    def link_errors(self) -> np.ndarray[Any, np.dtype[np.int64]]:
+        """Per robot, the commands whose link state was neither ``ok``, ``pending`` nor
+        ``stale``."""
+        out = np.zeros(self.count, dtype=np.int64)
+        links = self.stepper.links
+        if links is not None:
+            for index, errors in links.link_errors.items():
+                out[index] = errors
+        return out
+
+    @property
+    def overruns(self) -> int:
+        """Steps that ended after the next deadline (the deadlines they covered are skipped)."""
+        return self.stepper.overruns
+
+    @property
+    def missed(self) -> int:
+        """Deadlines skipped because of overruns."""
+        return self.stepper.missed
+
+    @property
+    def stops(self) -> list[str]:
+        """The final stop's result per robot (``""`` = confirmed), once closed."""
+        return list(self.stepper.stops)
+
+    @property
+    def folder(self) -> Path | None:
+        """Where the steps are logged (``run.json``, ``ticks.csv``, ``summary.json``)."""
+        return self.stepper.folder
 
     # -- the end -----------------------------------------------------------------------------
 
@@ -343,13 +370,11 @@ class LoopPlant:
     def close(self) -> list[str]:
         """Stop every robot, close the links and an owned emulator (once); the stop results."""
         self._finalizer()
-        return list(self.stops)
+        return self.stops
 
     def __repr__(self) -> str:
         """Show the robots, the period and the state."""
         state = "closed" if self.closed else "open"
-        where = "emulator" if self.emulator is not None else "boards"
         return (
-            f"LoopPlant({self.count} robots on {where}, real period {self.clock.period:g} s, "
-            f"{state})"
+            f"LoopPlant({self.count} robots, real period {self.settings.real_period:g} s, {state})"
         )

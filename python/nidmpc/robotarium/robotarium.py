@@ -11,10 +11,12 @@ what ``rps`` does (reference notes, Sec. 2.2): count boundary, collision and act
 violations on the commanded (unsaturated) velocities, clip each wheel to ``max_wheel_velocity``,
 advance the unicycle one ``time_step`` by forward Euler, wrap ``theta``. ``plant="sim"`` advances
 each robot with :class:`nidmpc.plant.sim.DifferentialDriveSim` instead (exact arcs, optional pose
-noise and actuation delay). ``plant="emulator"`` and ``plant="boards"`` run the robots through
-:mod:`nidmpc.loop` (:mod:`nidmpc.robotarium.hardware`): poses from the tracker, each robot's clipped
-wheel speeds to its board, ``step()`` paced to ``time_step`` over the time scale with absolute
-deadlines, every robot stopped at the end, on an error and at interpreter exit.
+noise and actuation delay). ``plant="emulator"``, ``plant="boards"`` and ``plant="mqtt"`` run the
+robots through the script-driven loop (:class:`nidmpc.loop.stepper.Stepper`, adapted in
+:mod:`nidmpc.robotarium.hardware`): poses from the tracker, each ``step()`` one tick of the loop
+(each robot's clipped wheel speeds to its board, or its ``(v, w)`` over MQTT), paced to
+``time_step`` over the time scale with absolute deadlines, every robot stopped at the end, on an
+error and at interpreter exit.
 
 Where ``rps`` misbehaves silently this class raises: integer or non-finite
 ``initial_conditions``, wrong shapes, unknown robot ids, calling ``step()`` without
@@ -27,8 +29,9 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -54,9 +57,13 @@ __all__ = ["PLANTS", "ClassicRobotarium", "Robotarium", "RunSummary"]
 
 logger = logging.getLogger(__name__)
 
-PLANTS = ("euler", "sim", "emulator", "boards")
+PLANTS = ("euler", "sim", "emulator", "boards", "mqtt")
 """``euler`` (rps's step), ``sim`` (:mod:`nidmpc.plant.sim`), ``emulator`` (``gritsbot-sim`` through
-:mod:`nidmpc.loop`), ``boards`` (real boards and a tracker feed through :mod:`nidmpc.loop`)."""
+:mod:`nidmpc.loop`), ``boards`` (real boards and a tracker feed through :mod:`nidmpc.loop`),
+``mqtt`` (a fleet behind an MQTT broker, :mod:`nidmpc.plant.mqtt`, through :mod:`nidmpc.loop`)."""
+
+LOOP_PLANTS = ("emulator", "boards", "mqtt")
+"""The plants stepped by the loop in real time."""
 
 #: How far (m, rad) measured start poses may be from ``initial_conditions`` on real boards
 #: before a warning says so (nothing drives the robots there).
@@ -131,10 +138,14 @@ class ClassicRobotarium:
     delay), ``"emulator"`` (``gritsbot-sim`` started at ``initial_conditions``, ``time_scale``
     times faster than real time, extra flags ``emulator_args``; or a running ``emulator``, left
     running) or ``"boards"`` (one serial port per robot in ``ports``, poses from the tracker feed
-    at ``tracker`` ``"host:port"``, robot ``i`` being entry ``tracker_indices[i]`` of the feed).
-    On those two, ``get_poses()`` refuses poses older than ``max_pose_age`` (s, emulated), and
-    :meth:`close` (also :meth:`call_at_scripts_end`, leaving a ``with`` block, an error inside
-    the class, interpreter exit) stops every robot.
+    at ``tracker`` ``"host:port"``, robot ``i`` being entry ``tracker_indices[i]`` of the feed)
+    or ``"mqtt"`` (robot ``i`` is ``robot_ids[i]`` of the fleet behind the broker at ``broker``
+    ``"host:port"``; ``broker_options``: authentication and TLS, the further fields of
+    :class:`nidmpc.network.client.BrokerOptions`; ``time_scale`` that of an emulated fleet). On
+    those three, ``get_poses()`` refuses poses older than ``max_pose_age`` (s, emulated),
+    ``log_folder`` logs every step as a loop run (``run.json``, ``ticks.csv``,
+    ``summary.json``), and :meth:`close` (also :meth:`call_at_scripts_end`, leaving a ``with``
+    block, an error inside the class, interpreter exit) stops every robot.
     """
 
     # rps v2 spells the constants as upper-case class attributes; classic rps as lower-case
@@ -169,6 +180,10 @@ class ClassicRobotarium:
         tracker: str | tuple[str, int] | None = None,
         tracker_indices: Sequence[int] | None = None,
         max_pose_age: float = 0.1,
+        broker: str | tuple[str, int] | None = None,
+        robot_ids: Sequence[str | int] | None = None,
+        broker_options: Mapping[str, Any] | None = None,
+        log_folder: Path | str | None = None,
     ) -> None:
         if isinstance(number_of_robots, bool) or not isinstance(
             number_of_robots, (int, np.integer)
@@ -186,7 +201,17 @@ class ClassicRobotarium:
         if sim_settings is not None and plant != "sim":
             raise ValueError("sim_settings is only used with plant='sim'")
         self._check_loop_options(
-            plant, time_scale, emulator, emulator_args, ports, tracker, tracker_indices
+            plant,
+            time_scale,
+            emulator,
+            emulator_args,
+            ports,
+            tracker,
+            tracker_indices,
+            broker,
+            robot_ids,
+            broker_options,
+            log_folder,
         )
         self.plant = plant
         self._loop: LoopPlant | None = None
@@ -239,7 +264,7 @@ class ClassicRobotarium:
         self._checked_poses_already = False
         self._previous_render_time = time.monotonic()
 
-        if plant in ("emulator", "boards"):
+        if plant in LOOP_PLANTS:
             self._loop = self._start_loop(
                 initial_conditions is None or np.asarray(initial_conditions).size == 0,
                 time_scale=time_scale,
@@ -249,6 +274,10 @@ class ClassicRobotarium:
                 tracker=tracker,
                 tracker_indices=tracker_indices,
                 max_pose_age=max_pose_age,
+                broker=broker,
+                robot_ids=robot_ids,
+                broker_options=broker_options,
+                log_folder=log_folder,
             )
 
         self.figure: Any = None
@@ -269,8 +298,17 @@ class ClassicRobotarium:
         ports: Sequence[str] | None,
         tracker: str | tuple[str, int] | None,
         tracker_indices: Sequence[int] | None,
+        broker: str | tuple[str, int] | None,
+        robot_ids: Sequence[str | int] | None,
+        broker_options: Mapping[str, Any] | None,
+        log_folder: Path | str | None,
     ) -> None:
-        if plant not in ("emulator", "boards"):
+        networked = (
+            ("broker", broker is not None),
+            ("robot_ids", robot_ids is not None),
+            ("broker_options", broker_options is not None),
+        )
+        if plant not in LOOP_PLANTS:
             given = [
                 name
                 for name, value in (
@@ -280,12 +318,20 @@ class ClassicRobotarium:
                     ("ports", ports is not None),
                     ("tracker", tracker is not None),
                     ("tracker_indices", tracker_indices is not None),
+                    ("log_folder", log_folder is not None),
+                    *networked,
                 )
                 if value
             ]
             if given:
-                raise ValueError(f"{', '.join(given)}: only used with plant='emulator' or 'boards'")
+                raise ValueError(
+                    f"{', '.join(given)}: only used with plant='emulator' or 'boards' or 'mqtt'"
+                )
             return
+        if plant != "mqtt":
+            given = [name for name, value in networked if value]
+            if given:
+                raise ValueError(f"{', '.join(given)}: only used with plant='mqtt'")
         if self.number_of_robots == 0:
             raise ValueError(f"plant = {plant!r} needs number_of_robots >= 1")
         if (
@@ -295,6 +341,26 @@ class ClassicRobotarium:
             or time_scale <= 0
         ):
             raise ValueError(f"time_scale = {time_scale!r}: expected a positive number")
+        if plant == "mqtt":
+            if emulator is not None or emulator_args:
+                raise ValueError("emulator and emulator_args are for plant='emulator'")
+            if ports is not None or tracker is not None or tracker_indices is not None:
+                raise ValueError(
+                    "ports, tracker and tracker_indices are for plant='boards'; over MQTT the "
+                    "poses come from the broker"
+                )
+            if broker is None:
+                raise ValueError("plant='mqtt' needs broker='host:port'")
+            if (
+                robot_ids is None
+                or isinstance(robot_ids, (str, bytes))
+                or len(robot_ids) != self.number_of_robots
+            ):
+                raise ValueError(
+                    f"robot_ids = {robot_ids!r}: expected a sequence of {self.number_of_robots} "
+                    "robot ids, one per robot"
+                )
+            return
         if plant == "emulator":
             if ports is not None or tracker is not None or tracker_indices is not None:
                 raise ValueError(
@@ -327,21 +393,33 @@ class ClassicRobotarium:
                 max_pose_age=float(options["max_pose_age"]),
                 extra_args=list(options["emulator_args"]),
                 emulator=options["emulator"],
+                folder=options["log_folder"],
             )
-        else:
+        elif self.plant == "boards":
             loop = LoopPlant.open_boards(
                 list(options["ports"]),
                 options["tracker"],
                 period=self.time_step,
                 max_pose_age=float(options["max_pose_age"]),
                 indices=options["tracker_indices"],
+                folder=options["log_folder"],
+            )
+        else:
+            loop = LoopPlant.connect_mqtt(
+                options["broker"],
+                list(options["robot_ids"]),
+                period=self.time_step,
+                time_scale=float(options["time_scale"]),
+                max_pose_age=float(options["max_pose_age"]),
+                broker_options=options["broker_options"],
+                folder=options["log_folder"],
             )
         try:
             measured = loop.poses()
         except BaseException:
             loop.close()
             raise
-        if self.plant == "boards":
+        if self.plant != "emulator":
             if unplaced:
                 self.initial_conditions = measured.copy()
             else:
@@ -351,10 +429,11 @@ class ClassicRobotarium:
                 if far.size:
                     logger.warning(
                         "robots %s stand %s m / %s rad from initial_conditions; nothing drives "
-                        "them there on plant='boards'",
+                        "them there on plant=%r",
                         far.tolist(),
                         np.round(offset[far], 3).tolist(),
                         np.round(turn[far], 3).tolist(),
+                        self.plant,
                     )
         self.poses = measured.copy()
         self._measured = measured
@@ -427,9 +506,9 @@ class ClassicRobotarium:
         """The poses (3, N) ``[x; y; theta]`` (m, m, rad), a copy; once per :meth:`step`.
 
         With ``plant="sim"`` and pose noise, these are the measured (noisy) poses. With
-        ``plant="emulator"`` or ``"boards"``, the tracker's newest poses; a pose older than
-        ``max_pose_age`` raises :class:`nidmpc.robotarium.hardware.StalePoseError` after every
-        robot is stopped.
+        ``plant="emulator"``, ``"boards"`` or ``"mqtt"``, the tracker's newest poses; a pose older
+        than ``max_pose_age`` raises :class:`nidmpc.robotarium.hardware.StalePoseError` after
+        every robot is stopped.
         """
         if self._checked_poses_already:
             raise RuntimeError("Can only call get_poses() once per call of step().")
@@ -478,16 +557,11 @@ class ClassicRobotarium:
         self.applied_velocities = self._threshold(self.velocities)
         if self._loop is not None:
             with self._stopping_on_error():
-                # The same per-wheel clipping as the in-process plants; the board clips again.
-                wheels = np.clip(
-                    self.wheel_speeds(self.velocities),
-                    -self.max_wheel_velocity,
-                    self.max_wheel_velocity,
-                )
-                self._loop.send(wheels)
                 if self.show_figure:
                     self._draw()
-                self._loop.wait_next()
+                # One tick of the loop: the same per-wheel clipping as the in-process plants (the
+                # board clips again), the send, the log row, the wait for the next deadline.
+                self._loop.step(self.velocities)
             return
         if self.plant == "sim":
             self._step_sim()
@@ -540,7 +614,7 @@ class ClassicRobotarium:
 
     @property
     def loop(self) -> LoopPlant | None:
-        """The boards, tracker and clock of ``plant="emulator"``/``"boards"`` (else None)."""
+        """The loop of ``plant="emulator"``/``"boards"``/``"mqtt"`` (else None)."""
         return self._loop
 
     def close(self) -> list[str]:
