@@ -1,7 +1,8 @@
-"""nidmpc.robotarium.Robotarium on the emulator and on boards through nidmpc.loop."""
+"""nidmpc.robotarium.Robotarium on the emulator, on boards and over MQTT through nidmpc.loop."""
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -16,6 +17,8 @@ import pytest
 import nidmpc
 from conftest import EmulatorFactory
 from nidmpc.driver import Emulator, Tracker
+from nidmpc.loop.log import read_log
+from nidmpc.network.launch import Child, Mosquitto, start_agent, start_bridge
 from nidmpc.robotarium import (
     ClassicRobotarium as Robotarium,
 )
@@ -199,6 +202,38 @@ def test_boards_and_tracker_stop_at_interpreter_exit(emulator: EmulatorFactory) 
 def test_loop_options_are_checked() -> None:
     with pytest.raises(ValueError, match="only used with plant='emulator' or 'boards'"):
         Robotarium(number_of_robots=1, show_figure=False, time_scale=2.0)
+    with pytest.raises(ValueError, match="broker, robot_ids: only used with plant='mqtt'"):
+        Robotarium(
+            number_of_robots=1,
+            show_figure=False,
+            plant="emulator",
+            broker="127.0.0.1:1",
+            robot_ids=["1"],
+        )
+    with pytest.raises(ValueError, match="needs broker='host:port'"):
+        Robotarium(number_of_robots=1, show_figure=False, plant="mqtt", robot_ids=["1"])
+    with pytest.raises(ValueError, match="expected a sequence of 2 robot ids"):
+        Robotarium(
+            number_of_robots=2, show_figure=False, plant="mqtt", broker="h:1", robot_ids=["1"]
+        )
+    with pytest.raises(ValueError, match="broker = 'h': expected 'host:port'"):
+        Robotarium(number_of_robots=1, show_figure=False, plant="mqtt", broker="h", robot_ids=[1])
+    # The broker's security options reach nidmpc.network.client.BrokerOptions, which checks them.
+    for options, message in (
+        ({"password": "secret"}, "a password needs a username"),
+        ({"tls": True, "ca_file": "/nonexistent/ca.pem"}, "ca_file"),
+        ({"port": 2}, r"broker_options\['port'\]: give it in broker='host:port'"),
+        ({"colour": "red"}, "broker_options: .*colour"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            Robotarium(
+                number_of_robots=1,
+                show_figure=False,
+                plant="mqtt",
+                broker="127.0.0.1:1",
+                robot_ids=["1"],
+                broker_options=options,
+            )
     with pytest.raises(ValueError, match="one per robot"):
         Robotarium(number_of_robots=2, show_figure=False, plant="boards", ports=["/dev/x"])
     with pytest.raises(ValueError, match="time_scale 1"):
@@ -221,3 +256,113 @@ def test_the_emulator_must_serve_every_robot(emulator: EmulatorFactory) -> None:
     emu: Emulator = emulator(2, SCALE)
     with pytest.raises(ValueError, match="serves 2 robots: expected 3"):
         on_emulator(emu)
+
+
+@pytest.mark.timeout(30)
+def test_every_step_is_one_tick_of_the_loop(emulator: EmulatorFactory, tmp_path: Path) -> None:
+    # The façade's steps are the loop's ticks (nidmpc.loop.tick.tick through the Stepper): the
+    # log the Stepper writes holds, per step, the pose the script got, its command, the wheel
+    # speeds rps's per-wheel clipping gives, and what the link did with them.
+    emu = emulator(N, SCALE, emulator_pose_args(START))
+    rng = np.random.default_rng(5)
+    got, commands = [], []
+    with Robotarium(
+        number_of_robots=N,
+        show_figure=False,
+        initial_conditions=START,
+        plant="emulator",
+        emulator=emu,
+        log_folder=tmp_path,
+    ) as r:
+        for _ in range(40):
+            got.append(r.get_poses())
+            # w up to 6 rad/s: some wheels beyond the 12.5 rad/s limit, so clipping shows.
+            dxu = np.vstack((rng.uniform(-0.1, 0.1, N), rng.uniform(-6.0, 6.0, N)))
+            commands.append(dxu)
+            r.set_velocities(np.arange(N), dxu)
+            r.step()
+        iterations = r.iterations
+    log = read_log(tmp_path)
+    assert log.ticks == iterations == 40
+    assert log.meta["source"] == "emulator" and log.meta["saturation"] == "clipped"
+    clipped = 0
+    for i in range(N):
+        row = log.robot(i)
+        np.testing.assert_array_equal(row["v"], [c[0, i] for c in commands])
+        np.testing.assert_array_equal(row["w"], [c[1, i] for c in commands])
+        np.testing.assert_allclose(row["x"], [g[0, i] for g in got], atol=1e-12)
+        np.testing.assert_allclose(row["theta"], [g[2, i] for g in got], atol=1e-12)
+        wheels = np.array([r.wheel_speeds(c[:, i : i + 1])[:, 0] for c in commands])
+        np.testing.assert_allclose(row["wheel_left_cmd"], wheels[:, 0], rtol=1e-12)
+        limit = r.max_wheel_velocity
+        np.testing.assert_allclose(row["wheel_left"], np.clip(wheels[:, 0], -limit, limit))
+        np.testing.assert_allclose(row["wheel_right"], np.clip(wheels[:, 1], -limit, limit))
+        clipped += int(row["saturated"].sum())
+    assert clipped > 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["stops"] == ["", "", ""]
+
+
+#: Emulator robot j is robot EMULATOR_IDS[j]; the script lists them in another order, so a wrong
+#: mapping of ids would drive one robot with the other's commands.
+EMULATOR_IDS = ["3", "12"]
+SCRIPT_IDS = ["12", "3"]
+MQTT_START = np.array([[-0.5, 0.4], [0.2, -0.3], [0.0, np.pi / 2]])
+MQTT_GOALS = np.array([[-0.1, 0.6], [0.0, 0.2]])
+
+
+@pytest.mark.timeout(60)
+def test_a_script_drives_a_fleet_over_mqtt(
+    emulator: EmulatorFactory, mosquitto: Mosquitto, tmp_path: Path
+) -> None:
+    # Robotarium(plant="mqtt") -> mosquitto -> one agent per robot -> the emulator's ptys, and
+    # the emulator's tracker -> the bridge -> mosquitto -> get_poses(); time scale 1.
+    placed = MQTT_START[:, [SCRIPT_IDS.index(robot_id) for robot_id in EMULATOR_IDS]]
+    emu = emulator(2, 1.0, [*emulator_pose_args(placed), "--tracker-rate", "250"])
+    children: list[Child] = []
+    try:
+        for index, robot_id in enumerate(EMULATOR_IDS):
+            children.append(
+                start_agent(
+                    emu.devices[index], mosquitto.address, robot_id, "--profile", "gritsbot-x"
+                )
+            )
+        host, port = emu.tracker_address
+        children.append(start_bridge(f"{host}:{port}", mosquitto.address, EMULATOR_IDS))
+        with emu.tracker() as truth:
+            r = Robotarium(
+                number_of_robots=2,
+                show_figure=False,
+                initial_conditions=MQTT_START,
+                plant="mqtt",
+                broker=mosquitto.address,
+                robot_ids=SCRIPT_IDS,
+                log_folder=tmp_path,
+            )
+            np.testing.assert_allclose(r.get_poses(), MQTT_START, atol=2e-3)  # 3 decimals
+            r.set_velocities(np.arange(2), np.zeros((2, 2)))
+            r.step()
+            si_to_uni_dyn, uni_to_si_states = create_si_to_uni_mapping()
+            controller = create_si_position_controller()
+            for _ in range(90):  # 3 s
+                x = r.get_poses()
+                r.set_velocities(
+                    np.arange(2), si_to_uni_dyn(controller(uni_to_si_states(x), MQTT_GOALS), x)
+                )
+                r.step()
+            frame, _ = truth.wait_for_frame(1.0)
+            r.call_at_scripts_end()
+            # The emulator's ground truth: each robot went to its own goal, and stands still.
+            true = np.asarray(frame.poses)[[EMULATOR_IDS.index(i) for i in SCRIPT_IDS]].T
+            start_gap = np.hypot(*(uni_to_si_states(MQTT_START) - MQTT_GOALS))
+            gap = np.hypot(*(uni_to_si_states(true) - MQTT_GOALS))
+            assert np.all(gap < 0.3 * start_gap), (gap, start_gap)
+            _, wheels = wheels_after(truth, frame.t, 0.5)
+            assert np.all(wheels < STOPPED), wheels
+        assert r.loop is not None and r.loop.closed and r.loop.stops == ["", ""]
+        log = read_log(tmp_path)
+        assert log.ticks == r.iterations == 91
+        assert log.meta["source"] == "mqtt" and log.meta["robot_ids"] == SCRIPT_IDS
+    finally:
+        for child in children:
+            child.stop()
