@@ -91,6 +91,9 @@ class Stepper(Closing):
             self._last_good = np.asarray(sample.poses, dtype=np.float64).copy()
             self._links = LinkMonitor(self._real(), self.settings.max_pose_age, self._warn)
         self._seen = self._observe()
+        self._due = False
+        """A real-time plant's poses are read when the script asks for them (or steps), not at
+        the deadline: the newest then, and read once per step."""
         if self.folder is not None:
             self.folder.mkdir(parents=True, exist_ok=True)
             info: dict[str, Any] = {
@@ -141,16 +144,16 @@ class Stepper(Closing):
     def poses(self) -> FloatArray:
         """The poses (N, 3) the next step acts on (the newest fresh pose of each robot)."""
         self._require_open()
-        return self._seen.controlled.copy()
+        return self._view().controlled.copy()
 
     def fresh(self) -> BoolArray:
         """Which robots' poses are fresh (stale ones are not sent their command)."""
-        return self._seen.fresh.copy()
+        return self._view().fresh.copy()
 
     @property
     def observation(self) -> Observation:
         """What the next step acts on: poses as reported, their age, which are fresh."""
-        return self._seen
+        return self._view()
 
     @property
     def links(self) -> LinkMonitor | None:
@@ -166,6 +169,7 @@ class Stepper(Closing):
             return self._seen
         end = time.monotonic() + wait
         self._seen = self._observe()
+        self._due = False
         while not bool(np.all(self._seen.fresh)) and time.monotonic() < end:
             time.sleep(0.002)
             self._seen = self._observe()
@@ -201,9 +205,10 @@ class Stepper(Closing):
 
         t = self.t
         began = time.monotonic()
-        record = tick(t, self._seen, decide, self.robot, self.settings.saturation, send)
+        seen = self._view()
+        record = tick(t, seen, decide, self.robot, self.settings.saturation, send)
         if self._links is not None:
-            self._links.report(t, record.states, self._seen.age)
+            self._links.report(t, record.states, seen.age)
         if self._clock is not None:
             following = self._clock.next_index(self.tick_index, time.monotonic())
             overrun = following > self.tick_index + 1
@@ -227,8 +232,18 @@ class Stepper(Closing):
         if self._clock is not None:
             self._clock.wait(following)
         self.tick_index = following
-        self._seen = self._observe()
+        if self._stepped:
+            self._seen = self._observe()
+        else:
+            self._due = True
         return record
+
+    def _view(self) -> Observation:
+        """The observation the next step acts on (read from a real-time plant when due)."""
+        if self._due:
+            self._seen = self._observe()
+            self._due = False
+        return self._seen
 
     def _require_open(self) -> None:
         if self.closed:

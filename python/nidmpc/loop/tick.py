@@ -226,7 +226,8 @@ class LinkMonitor:
         self.states: list[str] = []
         """Each robot's link state at the last reported tick."""
         self.link_errors: dict[int, int] = {}
-        """Per robot index, the ticks whose link state was a problem other than ``stale``."""
+        """Per robot index, the ticks whose link state was an error (neither ``ok``, ``pending``,
+        ``busy`` nor ``stale``)."""
         self._was_problem: dict[int, bool] = {}
 
     def report(self, t: float, states: list[str], age: FloatArray) -> None:
@@ -251,5 +252,6 @@ class LinkMonitor:
                 self.stale_total += 1
             elif problem:
                 self.link_total += 1
-                self.link_errors[index] = self.link_errors.get(index, 0) + 1
+                if state != "busy":  # "busy": the previous command still awaited; link fine
+                    self.link_errors[index] = self.link_errors.get(index, 0) + 1
         self.states = list(states)

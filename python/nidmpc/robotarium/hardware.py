@@ -327,8 +327,8 @@ class LoopPlant:
 
     @property
     def link_errors(self) -> np.ndarray[Any, np.dtype[np.int64]]:
-        """Per robot, the commands whose link state was neither ``ok``, ``pending`` nor
-        ``stale``."""
+        """Per robot, the commands whose link state was an error (neither ``ok``, ``pending``,
+        ``busy`` nor ``stale``)."""
         out = np.zeros(self.count, dtype=np.int64)
         links = self.stepper.links
         if links is not None:
