@@ -59,7 +59,9 @@ def test_our_robotarium_steps_like_rps_within_the_limits() -> None:
         sim_in_real_time=False,
         initial_conditions=start.copy(),
     )
-    mine = ours.ClassicRobotarium(number_of_robots=4, show_figure=False, initial_conditions=start.copy())
+    mine = ours.ClassicRobotarium(
+        number_of_robots=4, show_figure=False, initial_conditions=start.copy()
+    )
     rng = np.random.default_rng(3)
     for _ in range(100):
         np.testing.assert_allclose(mine.get_poses(), theirs.get_poses(), atol=1e-12)
