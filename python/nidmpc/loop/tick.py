@@ -256,6 +256,11 @@ class LinkMonitor:
         self.min_interval = min_interval
         self.stale_total = 0
         self.link_total = 0
+        self.states: list[str] = []
+        """Each robot's link state at the last reported tick."""
+        self.link_errors: dict[int, int] = {}
+        """Per robot index, the ticks whose link state was an error (neither ``ok``, ``pending``,
+        ``busy`` nor ``stale``)."""
         self._was_problem: dict[int, bool] = {}
         self._announced: dict[int, bool] = {}
         self._announced_at: dict[int, float] = {}
@@ -298,3 +303,6 @@ class LinkMonitor:
                 self.stale_total += 1
             elif problem:
                 self.link_total += 1
+                if state != "busy":  # "busy": the previous command still awaited; link fine
+                    self.link_errors[index] = self.link_errors.get(index, 0) + 1
+        self.states = list(states)
