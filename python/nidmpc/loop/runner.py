@@ -188,11 +188,31 @@ class ControlLoop:
         start = clock.start()
         budget = settings.send_budget * settings.real_period
         links = LinkMonitor(self.sink, settings.max_pose_age, self._warn)
+        total = settings.ticks
+        self._last_k = 0
+        try:
+            self._ticks(log, progress, clock, start, budget, links, last_good, total)
+        finally:
+            links.finish(min(self._last_k, total - 1) * settings.period)
+
+    def _ticks(
+        self,
+        log: TickLog,
+        progress: Progress | None,
+        clock: Deadlines,
+        start: float,
+        budget: float,
+        links: LinkMonitor,
+        last_good: FloatArray,
+        total: int,
+    ) -> None:
+        settings = self.settings
+        controller = self.controller
         overruns = 0
         worst_lateness = 0.0
         k = 0
-        total = settings.ticks
         while k < total:
+            self._last_k = k
             woke = clock.wait(k, self._stop)
             if woke is None:
                 return

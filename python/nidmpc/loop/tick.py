@@ -265,6 +265,7 @@ class LinkMonitor:
         self._announced: dict[int, bool] = {}
         self._announced_at: dict[int, float] = {}
         self._unshown: dict[int, int] = {}
+        self._ages: list[float] = []
 
     def _describe(self, index: int, state: str, age: float) -> str:
         if state != "stale":
@@ -285,20 +286,7 @@ class LinkMonitor:
             announced = self._announced.get(index, False)
             last = self._announced_at.get(index, -math.inf)
             if problem != announced and t - last >= self.min_interval:
-                what = self._describe(index, state, float(age[index])) if problem else ""
-                unshown = self._unshown.get(index, 0) - 1
-                note = (
-                    f" ({unshown} more changes in the last {self.min_interval:g} s not shown)"
-                    if unshown > 0
-                    else ""
-                )
-                if problem:
-                    self.warn(f"t={t:.2f} s robot {index}: {what}; the others keep running{note}")
-                else:
-                    self.warn(f"t={t:.2f} s robot {index}: back to normal{note}")
-                self._announced[index] = problem
-                self._announced_at[index] = t
-                self._unshown[index] = 0
+                self._announce(index, t, state, float(age[index]), problem)
             if state == "stale":
                 self.stale_total += 1
             elif problem:
@@ -306,3 +294,29 @@ class LinkMonitor:
                 if state != "busy":  # "busy": the previous command still awaited; link fine
                     self.link_errors[index] = self.link_errors.get(index, 0) + 1
         self.states = list(states)
+        self._ages = [float(a) for a in age]
+
+    def finish(self, t: float) -> None:
+        """At the end of a run (time ``t``, s): announce every robot whose state changed since
+        its last line, so a run never ends on a problem that had already cleared, or the
+        reverse."""
+        for index, state in enumerate(self.states):
+            problem = self._was_problem.get(index, False)
+            if problem != self._announced.get(index, False):
+                self._announce(index, t, state, self._ages[index], problem)
+
+    def _announce(self, index: int, t: float, state: str, age: float, problem: bool) -> None:
+        what = self._describe(index, state, age) if problem else ""
+        unshown = self._unshown.get(index, 0) - 1
+        note = (
+            f" ({unshown} more changes in the last {self.min_interval:g} s not shown)"
+            if unshown > 0
+            else ""
+        )
+        if problem:
+            self.warn(f"t={t:.2f} s robot {index}: {what}; the others keep running{note}")
+        else:
+            self.warn(f"t={t:.2f} s robot {index}: back to normal{note}")
+        self._announced[index] = problem
+        self._announced_at[index] = t
+        self._unshown[index] = 0
