@@ -195,7 +195,7 @@ def _wheel_history(tracker: Tracker, after: float, until: float) -> tuple[np.nda
 
 
 def _stopped_at(tracker: Tracker, after: float, until: float) -> float:
-    """Emulated time from which every wheel stays below 0.05 rad/s (of about 9 when driving)."""
+    """Emulated time from which every wheel stays below 0.05 rad/s (of about 3 when driving)."""
     times, peak = _wheel_history(tracker, after, until)
     assert peak[-1] < 0.05, "robots still moving"
     moving = np.flatnonzero(peak >= 0.05)
@@ -203,8 +203,10 @@ def _stopped_at(tracker: Tracker, after: float, until: float) -> float:
 
 
 def _emulator_for_cli(emulator: EmulatorFactory, scale: float) -> Emulator:
+    # GRITSbot X boards: `nidmpc run --port` drives real boards with the gritsbot-x preset.
     refs = [nidmpc.EllipseReference(phase=math.pi * i) for i in range(2)]
-    return emulator(2, scale, _pose_flags(np.array([_on_reference(r) for r in refs])))
+    flags = _pose_flags(np.array([_on_reference(r) for r in refs]))[2:]
+    return emulator(2, scale, ["--profile", "gritsbot-x", *flags])
 
 
 @pytest.mark.timeout(60)
@@ -256,7 +258,7 @@ def test_sigterm_stops_every_robot_at_once(emulator: EmulatorFactory, tmp_path: 
     assert code == 143
     # A stop command, not the watchdog (which would hold full speed until 0.5 s, then brake):
     # the wheels slow down at once (first-order lag, 0.05 s) and are at rest before 0.5 s.
-    assert peak[0] > 3.0
+    assert peak[0] > 1.0  # driving: the static l* on the ellipse, 1.5-3 rad/s on a GRITSbot X
     assert np.all(peak[times >= signalled_at + 0.25] < 0.1 * peak[0])
     assert stopped < signalled_at + 0.48
     summary: dict[str, Any] = json.loads((tmp_path / "summary.json").read_text())
