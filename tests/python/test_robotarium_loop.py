@@ -31,7 +31,7 @@ from nidmpc.robotarium.hardware import StalePoseError, emulator_pose_args
 N = 3
 START = np.array([[-0.6, 0.0, 0.6], [0.0, 0.3, 0.0], [0.0, np.pi, 1.5]])
 GOALS = np.array([[-0.2, 0.4, 0.9], [0.4, -0.3, 0.3]])
-SCALE = 5.0
+SCALE = 3.0  # 11 ms of real time per 0.033 s step: two cores carry the emulator and the loop
 # Constant commands that turn every wheel at 3 to 10 rad/s.
 DRIVE = np.array([[0.1, 0.1, 0.1], [1.0, -1.0, 0.5]])
 # After a stop, every wheel is below this within STOP_WITHIN s (emulated); the watchdog, which is
@@ -82,7 +82,7 @@ def drive(r: Robotarium, steps: int) -> None:
 
 @pytest.mark.timeout(30)
 def test_go_to_goal_on_the_emulator_reaches_the_goals_as_in_process(gritsbot_sim: str) -> None:
-    steps = 300  # 9.9 s emulated, 2 s of wall time at time scale 5
+    steps = 300  # 9.9 s emulated, 3.3 s of wall time at time scale 3
     reference, _ = go_to_goal(steps)
     began = time.monotonic()
     errors, r = go_to_goal(steps, plant="emulator", time_scale=SCALE)
