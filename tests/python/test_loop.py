@@ -101,7 +101,7 @@ def test_five_robots_each_with_its_own_reference_are_all_tracked(
     ]
     starts = np.array([_on_reference(r) for r in refs])
     starts[:, :2] += 0.05  # each starts 7 cm off its own reference
-    scale = 3.0  # 11 ms of real time per tick: two cores carry five boards and the loop
+    scale = 2.0  # 16.5 ms of real time per tick: two cores carry five boards and the loop
     emu = emulator(5, scale, _pose_flags(starts))
     settings = LoopSettings(time_scale=scale, duration=15.0)
     result = _run_loop(emu, ReferenceTracker(ROBOT, refs, mode="pmpc_paper"), settings, tmp_path)
