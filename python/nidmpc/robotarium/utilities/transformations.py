@@ -113,7 +113,8 @@ def create_si_to_uni_dynamics_with_backwards_motion(
 
 
 def _nid_points(x: FloatArray, d: float) -> FloatArray:
-    out: FloatArray = x[:2] + d * np.vstack((np.cos(x[2]), np.sin(x[2])))
+    """NID points (2, N) of states (3, N) at distance ``d``, by the compiled map."""
+    out: FloatArray = np.ascontiguousarray(core.nid_point(x.T, d).T)
     return out
 
 
@@ -127,8 +128,7 @@ def create_si_to_uni_mapping(
 
     def si_to_uni(dxi: ArrayLike, states: ArrayLike) -> FloatArray:
         u, x = _pair(dxi, states)
-        c, s = np.cos(x[2]), np.sin(x[2])
-        return np.vstack((c * u[0] + s * u[1], (-s * u[0] + c * u[1]) / d))
+        return np.ascontiguousarray(core.si_to_unicycle(x.T, u.T, d).T)
 
     def uni_to_si(states: ArrayLike) -> FloatArray:
         x = np.asarray(states, dtype=np.float64)
@@ -150,8 +150,7 @@ def create_uni_to_si_mapping(
 
     def uni_to_si(dxu: ArrayLike, states: ArrayLike) -> FloatArray:
         u, x = _pair(dxu, states, "dxu")
-        c, s = np.cos(x[2]), np.sin(x[2])
-        return np.vstack((c * u[0] - s * d * u[1], s * u[0] + c * d * u[1]))
+        return np.ascontiguousarray(core.unicycle_to_si(x.T, u.T, d).T)
 
     def si_to_uni(uni_states: ArrayLike, si_states: ArrayLike) -> FloatArray:
         p, x = _pair(si_states, uni_states, "si_states")
