@@ -24,14 +24,6 @@ void expect_replies(const std::vector<std::string>& actual,
   }
 }
 
-std::vector<Vector> select(bool (*keep)(const Vector&)) {
-  std::vector<Vector> out;
-  for (const Vector& v : protocol_vectors()) {
-    if (keep(v)) out.push_back(v);
-  }
-  return out;
-}
-
 class ProtocolVector : public ::testing::TestWithParam<Case> {};
 class ChunkedVector : public ::testing::TestWithParam<Case> {};
 class SplitVector : public ::testing::TestWithParam<Case> {};
