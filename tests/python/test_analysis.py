@@ -91,3 +91,22 @@ def test_stale_ticks_are_left_out_of_the_error_statistics(tmp_path: Path) -> Non
     kept = np.delete(run["body_error"], 3)
     assert values["body_error_mean"] == pytest.approx(float(np.mean(kept)))
     assert values["nid_error_max"] == pytest.approx(float(np.max(np.delete(run["nid_error"], 3))))
+
+
+def test_sweep_figure_draws_l_and_dt_per_upper_bound(tmp_path: Path) -> None:
+    from nidmpc.analysis.plots import plot_sweep
+
+    rows = [
+        {
+            "l_upper": upper,
+            "beta": beta,
+            "l_flat_mean": 0.1 * upper,
+            "l_sharp_mean": 0.2 * upper,
+            "dt_flat_mean": 1.0,
+            "dt_sharp_mean": 2.0,
+        }
+        for upper in (0.1, 0.5)
+        for beta in (0.01, 0.5, 0.95)
+    ]
+    path = plot_sweep(rows, tmp_path / "sweep.png", static_l=0.078)
+    assert path.exists() and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

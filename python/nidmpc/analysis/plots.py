@@ -179,30 +179,15 @@ def plot_sweep(
         chosen = sorted((r for r in rows if float(r["l_upper"]) == upper), key=lambda r: r["beta"])
         beta = [r["beta"] for r in chosen]
         color = f"C{index}"
-        ax_l.plot(
-            beta, [r["l_flat_mean"] for r in chosen], "o-", color=color, label=f"flat, l<={upper:g}"
-        )
-        ax_l.plot(
-            beta,
-            [r["l_sharp_mean"] for r in chosen],
-            "s--",
-            color=color,
-            label=f"sharp, l<={upper:g}",
-        )
-        ax_dt.plot(
-            beta,
-            [r["dt_flat_mean"] for r in chosen],
-            "o-",
-            color=color,
-            label=f"flat, l<={upper:g}",
-        )
-        ax_dt.plot(
-            beta,
-            [r["dt_sharp_mean"] for r in chosen],
-            "s--",
-            color=color,
-            label=f"sharp, l<={upper:g}",
-        )
+        for ax, quantity in ((ax_l, "l"), (ax_dt, "dt")):
+            for part, style in (("flat", "o-"), ("sharp", "s--")):
+                ax.plot(
+                    beta,
+                    [r[f"{quantity}_{part}_mean"] for r in chosen],
+                    style,
+                    color=color,
+                    label=f"{part}, l<={upper:g}",
+                )
     if static_l is not None:
         ax_l.axhline(static_l, color="k", lw=0.8, label=f"static l* = {static_l:.3f}")
     for ax in (ax_l, ax_dt):
