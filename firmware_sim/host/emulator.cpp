@@ -166,6 +166,9 @@ void Emulator::read_link(Robot& r) {
   r.sim.advance_to(t);
   drain_replies(r, t);
   const bool mute = r.faults.stop_answering_after && t >= *r.faults.stop_answering_after;
+  if (r.faults.ignore_motion_after && t >= *r.faults.ignore_motion_after) {
+    r.sim.board().ignore_motion();
+  }
   if (!mute) r.sim.board().receive(std::string_view(buf, static_cast<std::size_t>(n)));
   drain_replies(r, t);
 }

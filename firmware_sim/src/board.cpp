@@ -382,6 +382,9 @@ void Board::set_motor(double v, double w) {
 
 bool Board::write_iface(const std::string& iface, const JsonValue& body) {
   const JsonValue* b = body.is_object() ? &body : nullptr;
+  if (ignore_motion_ && (iface == "motor" || (iface == "wheels" && config_.extensions))) {
+    return true;  // acknowledged, not applied (--ignore-motion-after)
+  }
   if (iface == "motor") {
     set_motor(lenient_number(member(b, "v")), lenient_number(member(b, "w")));
     return true;

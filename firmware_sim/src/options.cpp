@@ -96,7 +96,8 @@ std::string usage_text() {
          "  --exit-with-parent         exit 0 once the process that started it is gone\n"
          "fault injection, VALUE for all robots or ROBOT:VALUE for one:\n"
          "  --drop-rate F  --corrupt-rate F  --reply-delay SECONDS\n"
-         "  --stop-answering-after SECONDS  --close-link-after SECONDS  --reopen-after SECONDS\n";
+         "  --stop-answering-after SECONDS  --close-link-after SECONDS  --reopen-after SECONDS\n"
+         "  --ignore-motion-after SECONDS\n";
 }
 
 Options parse_options(const std::vector<std::string>& args) {
@@ -175,7 +176,7 @@ Options parse_options(const std::vector<std::string>& args) {
       o.duration = in_range(flag, to_double(flag, value()), 0.0, 1e9);
     } else if (flag == "--drop-rate" || flag == "--corrupt-rate" || flag == "--reply-delay" ||
                flag == "--stop-answering-after" || flag == "--close-link-after" ||
-               flag == "--reopen-after") {
+               flag == "--reopen-after" || flag == "--ignore-motion-after") {
       faults.emplace_back(flag, to_fault(flag, value()));
     } else {
       throw UsageError("unknown argument '" + flag + "' (see --help)");
@@ -212,6 +213,8 @@ Options parse_options(const std::vector<std::string>& args) {
           f.stop_answering_after = in_range(flag, fv.value, 0.0, 1e9);
         } else if (flag == "--close-link-after") {
           f.close_link_after = in_range(flag, fv.value, 0.0, 1e9);
+        } else if (flag == "--ignore-motion-after") {
+          f.ignore_motion_after = in_range(flag, fv.value, 0.0, 1e9);
         } else {
           f.reopen_after = in_range(flag, fv.value, -1.0, 3600.0);
         }

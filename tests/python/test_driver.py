@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -22,9 +23,11 @@ from nidmpc.driver import (
     LinkClosed,
     LinkTimeout,
     ProtocolError,
+    StillDriving,
     Tracker,
     UnsupportedIface,
 )
+from nidmpc.driver.board import STOP_REST, STOP_SETTLE
 from nidmpc.driver.emulator import BOARDS
 from nidmpc.driver.protocol import Framer
 from nidmpc.driver.tracker import Frame
@@ -313,6 +316,51 @@ def test_watchdog_stops_the_robot_and_reads_do_not_keep_it_alive(variant: Varian
     assert all(speed(f) == 0.0 for f in frames if f.t > write_hi + 0.5)
     assert any(write_hi + 0.5 < f.t < write_hi + 0.6 for f in frames)
     assert reads >= 5
+
+
+@pytest.mark.timeout(20)
+def test_stop_on_an_extended_board_returns_with_the_wheels_at_rest(variant: Variant) -> None:
+    # A coasting wheel (X3, GTernal) still turns when the zero is acknowledged; stop() reads the
+    # encoders back until it is at rest, so the emulator's ground truth shows it at rest then.
+    emu = variant.start(extensions=True)
+    with emu.board(timeout=1.0) as board, emu.tracker(history=5000) as tracker:
+        drive(board, tracker, lambda: board.set_wheels(8.0, -8.0), 0.3)
+        board.stop()
+        returned = time.monotonic()
+        after = [f for f, received in tracker.frames() if received > returned]
+        while not after:
+            frame, received = tracker.wait_for_frame(1.0)
+            if received > returned:
+                after = [frame]
+    assert after[0].wheels is not None
+    assert max(abs(w) for w in after[0].wheels[0]) <= STOP_REST
+
+
+@pytest.mark.timeout(20)
+def test_stop_of_a_board_that_ignores_motion_fails_loudly(variant: Variant) -> None:
+    # From 0.6 s (emulated) on the board acknowledges every write but keeps its set-points: the
+    # acknowledged stop does not stop it, which only the encoder read-back can see.
+    emu = variant.start(extensions=True, extra_args=["--ignore-motion-after", "0.6"])
+    with emu.board(timeout=1.0) as board, emu.tracker(history=5000) as tracker:
+        drive(board, tracker, lambda: board.set_wheels(5.0, 5.0), 0.5)
+        while tracker.wait_for_frame(1.0)[0].t < 0.65:
+            board.set_wheels(5.0, 5.0)
+        began = time.monotonic()
+        with pytest.raises(StillDriving, match=r"still turn 1 s later \(left ") as raised:
+            board.stop()
+        took = time.monotonic() - began
+        failed, _ = tracker.wait_for_frame(1.0)
+        assert failed.wheels is not None and failed.wheels[0] == pytest.approx((5.0, 5.0))
+        # No more writes after the failed stop: the watchdog stops the robot 0.5 s later.
+        while tracker.wait_for_frame(1.0)[0].t < failed.t + 0.6:
+            pass
+        rest, _ = tracker.wait_for_frame(1.0)
+        board.close()
+    assert STOP_SETTLE <= took <= STOP_SETTLE + 1.0
+    # The speeds read back are the wheels' (5 rad/s), to the timing of the two reads.
+    reported = re.findall(r"(left|right) ([-0-9.]+) rad/s", str(raised.value))
+    assert [float(value) for _, value in reported] == pytest.approx([5.0, 5.0], rel=0.05)
+    assert rest.wheels is not None and rest.wheels[0] == (0.0, 0.0)
 
 
 @pytest.mark.timeout(20)

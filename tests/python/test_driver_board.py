@@ -204,12 +204,11 @@ def test_every_typed_call_round_trips(peers: Callable[..., PtyPeer]) -> None:
         i_batt, i_motor, i_enc = tx.read_battery(), tx.set_motor(0, 0), tx.read_encoders()
         values = tx.send()
         assert (values[i_batt], values[i_motor], values[i_enc]) == (4.1, None, (10, 20))
-    # stop() is a motor zero, which every firmware knows, on an extended board too.
-    assert json.loads(peer.requests[-1]) == {
-        "request": ["write"],
-        "iface": ["motor"],
-        "body": [{"v": 0.0, "w": 0.0}],
-    }
+    # stop() is a motor zero, which every firmware knows, on an extended board too; then the
+    # wheel speeds read back (two encoder reads; the peer's counts do not move: at rest).
+    tail = [json.loads(m) for m in peer.requests[-3:]]
+    assert tail[0] == {"request": ["write"], "iface": ["motor"], "body": [{"v": 0.0, "w": 0.0}]}
+    assert tail[1:] == [{"request": ["read"], "iface": ["encoders"], "body": [{}]}] * 2
 
 
 @pytest.mark.timeout(10)
@@ -470,7 +469,12 @@ def test_prepare_waits_for_a_booting_board(peers: Callable[..., PtyPeer]) -> Non
     peer = peers(lambda m: firmware()(m) if time.monotonic() > up else None)
     board = Board(peer.path, timeout=0.05)
     assert board.prepare(boot_timeout=3.0) is True
-    assert json.loads(peer.requests[-1])["iface"] == ["motor"]
+    # It ends with the stop: a zero motor, then the wheel speeds read back (two encoder reads).
+    assert [json.loads(m)["iface"] for m in peer.requests[-3:]] == [
+        ["motor"],
+        ["encoders"],
+        ["encoders"],
+    ]
     board.close()
     silent = peers(lambda _m: None)
     board = Board(silent.path, timeout=0.05)

@@ -98,6 +98,10 @@ class Board {
   bool braked() const { return braked_; }
   bool booted() const { return now_ >= config_.boot_time; }
   bool fast_charging() const { return fast_charging_; }
+  /// Fault: from now on `motor` and `wheels` writes are acknowledged (and feed the watchdog) but
+  /// leave the set-points as they are, as a board whose motor driver no longer takes commands.
+  void ignore_motion() { ignore_motion_ = true; }
+  bool ignoring_motion() const { return ignore_motion_; }
   /// The ArduinoJson 5 pool a parsed message would take (docs/protocol.md, "Parse pool").
   static std::size_t pool_cost(const class JsonValue& value);
   std::optional<double> last_write_time() const { return last_write_; }
@@ -137,6 +141,7 @@ class Board {
   double w_ = 0.0;
   int method_ = -1;  // ArduinoJson firmware's _method: -1 at boot, 0 read, 1 write; kept
   bool fast_charging_ = false;
+  bool ignore_motion_ = false;
   double next_charge_check_ = 0.0;
   std::array<double, 30> volt_history_{};  // mV, one sample per second in fast-charge mode
   std::size_t volt_index_ = 0;

@@ -20,6 +20,7 @@ struct Faults {
   double reply_delay = 0.0;                    ///< emulated s
   std::optional<double> stop_answering_after;  ///< emulated s
   std::optional<double> close_link_after;      ///< emulated s
+  std::optional<double> ignore_motion_after;   ///< emulated s
   double reopen_after = 0.5;                   ///< real s; negative: never reopen
 };
 

@@ -22,6 +22,7 @@ from nidmpc.driver.errors import (
     LinkClosed,
     LinkTimeout,
     ProtocolError,
+    StillDriving,
     TrackerError,
     UnsupportedIface,
 )
@@ -45,6 +46,7 @@ __all__ = [
     "PortProvider",
     "Profile",
     "ProtocolError",
+    "StillDriving",
     "Tracker",
     "TrackerError",
     "Transaction",

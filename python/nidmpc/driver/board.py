@@ -18,6 +18,7 @@ from nidmpc.driver.errors import (
     LinkClosed,
     LinkTimeout,
     ProtocolError,
+    StillDriving,
     UnsupportedIface,
 )
 from nidmpc.driver.protocol import (
@@ -96,6 +97,13 @@ BOOTING_HINT = (
 PROBE_ATTEMPTS = 4
 #: Attempts of the zero ``motor`` write in :meth:`Board.stop`.
 STOP_ATTEMPTS = 3
+#: How long :meth:`Board.stop` lets the wheels run down before it calls them still driving (s):
+#: a coasting wheel (X3, GTernal) or the slew-limited set-point of a GRITSbot X is at rest well
+#: within it.
+STOP_SETTLE = 1.0
+#: Wheel speed (rad/s) below which :meth:`Board.stop` takes a wheel read back as at rest: about
+#: four encoder counts in the 50 ms between the two reads.
+STOP_REST = 0.2
 
 
 def _check_timeout(name: str, value: object) -> float:
@@ -246,13 +254,16 @@ class Board:
         profile: Profile = GRITSBOT_X,
         extensions: bool | None = None,
         boot_timeout: float = 6.0,
+        time_scale: float = 1.0,
     ) -> None:
         """Open ``port`` at ``baudrate``.
 
         ``extensions`` None: use them if the board acknowledges them; False: never; True:
         require them (a board that does not acknowledge them raises :class:`UnsupportedIface`
         where they would be used). ``boot_timeout`` is how long :meth:`prepare` waits for a
-        board that does not answer yet.
+        board that does not answer yet. ``time_scale`` is the board's seconds per host second:
+        1 for a real board, an emulator's ``--time-scale`` for an emulated one
+        (:meth:`read_wheel_speeds` divides encoder counts by the board's time).
         """
         if not isinstance(port, str) or not port:
             raise ValueError(f"port must be a non-empty string, got {port!r}")
@@ -264,6 +275,14 @@ class Board:
         self.backoff = _check_delay("backoff", backoff)
         self.max_backoff = _check_delay("max_backoff", max_backoff)
         self.boot_timeout = _check_timeout("boot_timeout", boot_timeout)
+        if (
+            isinstance(time_scale, bool)
+            or not isinstance(time_scale, (int, float))
+            or not math.isfinite(time_scale)
+            or time_scale <= 0
+        ):
+            raise ValueError(f"time_scale must be a positive finite number, got {time_scale!r}")
+        self.time_scale = float(time_scale)
         if port_provider is not None and not callable(port_provider):
             raise ValueError(f"port_provider must be callable, got {port_provider!r}")
         if not isinstance(profile, Profile):
@@ -739,13 +758,16 @@ class Board:
         tx.set_leds(left, right)
         tx.send(timeout)
 
-    def stop(self, *, timeout: float | None = None) -> None:
+    def stop(self, *, timeout: float | None = None, verify: bool = True) -> None:
         """Command zero motion with a ``motor`` zero, which every firmware knows, and check that
-        the board acknowledged it (asked up to :data:`STOP_ATTEMPTS` times).
+        the board acknowledged it (asked up to :data:`STOP_ATTEMPTS` times); on a board with the
+        extensions (which reports its encoders), also read the wheel speeds back until they are
+        at rest (``verify``; see :meth:`_verify_stopped`).
 
         Raises the last :class:`DriverError` (and logs an error) if no acknowledgement came: the
         robot may still be driving until its board's watchdog stops it 0.5 s after the last
-        write.
+        write. Raises :class:`StillDriving` if the acknowledged board's wheels still turn
+        :data:`STOP_SETTLE` s later.
         """
         try:
             values = self._run([motor_entry(0.0, 0.0)], timeout, retries=STOP_ATTEMPTS - 1)
@@ -754,18 +776,68 @@ class Board:
             raise
         if values != [None]:  # pragma: no cover - decode_reply guarantees it
             raise ProtocolError(f"stop on {self._port} got {values!r}")
+        if verify and self._extensions:
+            self._verify_stopped(timeout)
+
+    def _verify_stopped(self, timeout: float | None) -> None:
+        """Read the wheel speeds back until both are at rest (below :data:`STOP_REST`), the
+        zero ``motor`` sent again between reads, for up to :data:`STOP_SETTLE` s.
+
+        Raises :class:`StillDriving` if the wheels read back still turn after that. A read
+        that fails on the link is not taken for motion: the acknowledged zero stands, with a
+        warning that the speeds could not be read back.
+        """
+        deadline = time.monotonic() + STOP_SETTLE
+        speeds: tuple[float, float] | None = None
+        failure: DriverError | None = None
+        while True:
+            try:
+                speeds = self.read_wheel_speeds(timeout=timeout)
+                failure = None
+                if max(abs(speeds[0]), abs(speeds[1])) <= STOP_REST:
+                    return
+            except UnsupportedIface:
+                return  # a board that stopped answering the extensions: nothing to read back
+            except DriverError as exc:
+                failure = exc
+            if time.monotonic() >= deadline:
+                break
+            try:
+                self._run([motor_entry(0.0, 0.0)], timeout)
+            except DriverError as exc:
+                failure = exc
+        if failure is not None and speeds is None:
+            logger.warning(
+                "robot on %s acknowledged the stop but its wheel speeds could not be read back: %s",
+                self._port,
+                failure,
+            )
+            return
+        assert speeds is not None
+        message = (
+            f"robot on {self._port} acknowledged the stop but its wheels still turn "
+            f"{STOP_SETTLE:g} s later (left {speeds[0]:.3f} rad/s, right {speeds[1]:.3f} rad/s)"
+        )
+        logger.error(message)
+        raise StillDriving(message)
 
     def read_wheel_speeds(
         self, interval: float = 0.05, *, timeout: float | None = None
     ) -> tuple[float, float]:
-        """Wheel speeds (rad/s) from two ``encoders`` reads ``interval`` s apart (extension;
+        """Wheel speeds (rad/s) from two ``encoders`` reads ``interval`` host seconds apart (the
+        board's time between them is that times :attr:`time_scale`; extension;
         :class:`UnsupportedIface` on a board that has not acknowledged it)."""
         interval = _check_timeout("interval", interval)
+        # Each read is dated at the middle of its round trip, when the board most likely read
+        # its counters.
         t0 = time.monotonic()
         first = self.read_encoders(timeout=timeout)
+        t1 = time.monotonic()
         time.sleep(interval)
+        t2 = time.monotonic()
         second = self.read_encoders(timeout=timeout)
-        dt = time.monotonic() - t0
+        t3 = time.monotonic()
+        dt = 0.5 * ((t2 + t3) - (t0 + t1)) * self.time_scale
         scale = 2.0 * math.pi / COUNTS_PER_REVOLUTION / dt
         return (second[0] - first[0]) * scale, (second[1] - first[1]) * scale
 

@@ -428,6 +428,7 @@ class Emulator:
         emulator's profile unless ``profile`` is given)."""
         provider = self.device_provider(robot)
         kwargs.setdefault("profile", PROFILES.get(self.profile, GRITSBOT_X))
+        kwargs.setdefault("time_scale", self.time_scale)
         return Board(self.devices[robot], port_provider=provider, **kwargs)
 
     def tracker(self, **kwargs: Any) -> Tracker:

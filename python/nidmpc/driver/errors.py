@@ -8,6 +8,7 @@ __all__ = [
     "LinkClosed",
     "LinkTimeout",
     "ProtocolError",
+    "StillDriving",
     "TrackerError",
     "UnsupportedIface",
 ]
@@ -34,6 +35,10 @@ class LinkTimeout(DriverError):
 
 class LinkClosed(DriverError):
     """The port is gone or unusable (device removed, pty closed, port could not be opened)."""
+
+
+class StillDriving(DriverError):
+    """The board acknowledged the stop, but the wheel speeds it reports back still turn."""
 
 
 class TrackerError(DriverError):

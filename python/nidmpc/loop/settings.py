@@ -31,8 +31,9 @@ class LoopSettings:
     """A pose older than this (s) is stale: the robot is not acted on."""
     send_budget: float = 0.6
     """Fraction of a real period the loop waits for the boards' acknowledgements."""
-    stop_timeout: float = 0.5
-    """Real seconds for the final stop."""
+    stop_timeout: float = 1.5
+    """Real seconds for the final stop: the acknowledged zero and, on boards with the
+    extensions, the wheel speeds read back at rest (up to ``driver.board.STOP_SETTLE``)."""
     first_pose_timeout: float = 5.0
     """Real seconds to wait for the tracker's first complete frame."""
     fsync: bool = False

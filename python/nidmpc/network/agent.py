@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from nidmpc.driver import Board, DriverError, Profile
+from nidmpc.driver import Board, DriverError, Profile, StillDriving
 from nidmpc.driver.protocol import led_entry, motor_entry, read_entry
 from nidmpc.network.client import BrokerOptions, Connection
 from nidmpc.network.vizier import DataServer
@@ -176,6 +176,18 @@ class Agent:
         self.stats.stops[reason] = self.stats.stops.get(reason, 0) + 1
         try:
             self.board.stop()
+        except StillDriving as exc:
+            # Acknowledged but the wheels still turn: writing again would only feed the watchdog.
+            self.stats.write_errors += 1
+            self._moving = False
+            logger.error(
+                "robot %s: stop (%s) acknowledged but %s; not writing again, so that the "
+                "board's watchdog stops it within 0.5 s",
+                self.robot_id,
+                reason,
+                exc,
+            )
+            return
         except DriverError as exc:
             self.stats.write_errors += 1
             logger.error(

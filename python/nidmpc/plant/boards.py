@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from nidmpc._types import BoolArray, FloatArray
-from nidmpc.driver import Board, DriverError, Emulator, Tracker
+from nidmpc.driver import Board, DriverError, Emulator, StillDriving, Tracker
 from nidmpc.plant.base import PoseSample
 
 __all__ = ["BoardFleet", "TrackerPoses"]
@@ -185,9 +185,11 @@ class BoardFleet:
         with self._lock:
             return self._errors[index]
 
-    def stop_all(self, timeout: float = 0.5) -> list[str]:
+    def stop_all(self, timeout: float = 1.5) -> list[str]:
         """Send stop to every board at once (queued behind an unanswered command), retrying once
-        within ``timeout``; ``""`` or the error text per robot."""
+        within ``timeout``; ``""`` or the error text per robot. A board whose wheels still turn
+        after an acknowledged stop (:class:`~nidmpc.driver.StillDriving`) is not written to
+        again: more writes would only feed its watchdog, which stops it 0.5 s after the last."""
         end = time.monotonic() + timeout
         results = [""] * len(self.boards)
         todo = list(range(len(self.boards)))
@@ -204,11 +206,11 @@ class BoardFleet:
             todo = []
             for index, future in futures.items():
                 if not future.done():
-                    results[index] = "no answer to stop"
+                    results[index] = f"no answer to stop within {timeout:g} s"
                     continue
                 error = future.exception()
                 results[index] = "" if error is None else f"{type(error).__name__}: {error}"
-                if error is not None:
+                if error is not None and not isinstance(error, StillDriving):
                     todo.append(index)
             if not todo or time.monotonic() >= end:
                 break
@@ -225,6 +227,8 @@ class BoardFleet:
                     break
                 except DriverError as error:
                     results[index] = f"{type(error).__name__}: {error}"
+                    if isinstance(error, StillDriving):
+                        break
         return results
 
     def close(self) -> None:

@@ -114,7 +114,7 @@ class LoopPlant:
         emulator: Emulator | None = None,
         first_pose_timeout: float = 5.0,
         send_budget: float = 0.6,
-        stop_timeout: float = 0.5,
+        stop_timeout: float = 1.5,
         folder: Path | str | None = None,
         meta: Mapping[str, Any] | None = None,
     ) -> None:

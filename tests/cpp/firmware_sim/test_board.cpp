@@ -121,6 +121,24 @@ TEST(Watchdog, EveryWriteEntryFeedsItRecognisedOrNot) {
   }
 }
 
+TEST(Faults, IgnoredMotionIsAcknowledgedKeepsTheSetPointAndFeedsTheWatchdog) {
+  Board board;
+  board.advance_to(1.0);
+  transact(board, motor(0.1, 0.0));
+  const WheelPair driving = board.set_points();
+  board.ignore_motion();
+  board.advance_to(1.2);
+  const JsonValue reply = transact(board, motor(0.0, 0.0));
+  EXPECT_EQ(reply.find("status")->as_array().size(), 1u) << "acknowledged";
+  EXPECT_EQ(board.set_points().left, driving.left);
+  EXPECT_EQ(board.set_points().right, driving.right);
+  board.advance_to(1.2 + 0.499);
+  EXPECT_TRUE(moving(board)) << "the ignored write still fed the watchdog";
+  board.advance_to(1.2 + 0.5);
+  EXPECT_TRUE(board.braked());
+  EXPECT_FALSE(moving(board));
+}
+
 TEST(Watchdog, DoesNotRunWhileAMessageIsHalfReceived) {
   // loop() is blocked in parseObject while bytes keep coming (each may wait 1 s).
   Board board;

@@ -42,6 +42,9 @@ TEST(Options, PerRobotFaultOverridesTheAllRobotsValue) {
   EXPECT_DOUBLE_EQ(o.faults[0].drop_rate, 0.1);
   EXPECT_DOUBLE_EQ(o.faults[1].drop_rate, 0.5);
   EXPECT_DOUBLE_EQ(o.faults[1].reply_delay, 0.2);
+  const Options m = parse_options({"--robots", "2", "--ignore-motion-after", "1:0.75"});
+  EXPECT_FALSE(m.faults[0].ignore_motion_after.has_value());
+  EXPECT_DOUBLE_EQ(m.faults[1].ignore_motion_after.value_or(-1.0), 0.75);
 }
 
 TEST(Options, PosesAreGivenInRobotOrder) {
