@@ -106,7 +106,10 @@ void Emulator::advance_all(double t) {
 }
 
 void Emulator::drain_replies(Robot& r, double t) {
-  const bool mute = r.faults.stop_answering_after && t >= *r.faults.stop_answering_after;
+  // A GRITSbot X prints its replies only while the host asserts DTR; with DTR low it still
+  // reads and serves every request (and so feeds its watchdog), silently.
+  const bool mute = (r.faults.stop_answering_after && t >= *r.faults.stop_answering_after) ||
+                    (r.faults.dtr_low_after && t >= *r.faults.dtr_low_after);
   std::string reply;
   while (r.sim.board().pop_reply(reply)) {
     if (mute || r.link_closed) continue;

@@ -97,7 +97,7 @@ std::string usage_text() {
          "fault injection, VALUE for all robots or ROBOT:VALUE for one:\n"
          "  --drop-rate F  --corrupt-rate F  --reply-delay SECONDS\n"
          "  --stop-answering-after SECONDS  --close-link-after SECONDS  --reopen-after SECONDS\n"
-         "  --ignore-motion-after SECONDS\n";
+         "  --ignore-motion-after SECONDS  --dtr-low-after SECONDS (gritsbot-x)\n";
 }
 
 Options parse_options(const std::vector<std::string>& args) {
@@ -176,7 +176,8 @@ Options parse_options(const std::vector<std::string>& args) {
       o.duration = in_range(flag, to_double(flag, value()), 0.0, 1e9);
     } else if (flag == "--drop-rate" || flag == "--corrupt-rate" || flag == "--reply-delay" ||
                flag == "--stop-answering-after" || flag == "--close-link-after" ||
-               flag == "--reopen-after" || flag == "--ignore-motion-after") {
+               flag == "--reopen-after" || flag == "--ignore-motion-after" ||
+               flag == "--dtr-low-after") {
       faults.emplace_back(flag, to_fault(flag, value()));
     } else {
       throw UsageError("unknown argument '" + flag + "' (see --help)");
@@ -215,6 +216,13 @@ Options parse_options(const std::vector<std::string>& args) {
           f.close_link_after = in_range(flag, fv.value, 0.0, 1e9);
         } else if (flag == "--ignore-motion-after") {
           f.ignore_motion_after = in_range(flag, fv.value, 0.0, 1e9);
+        } else if (flag == "--dtr-low-after") {
+          if (o.board != Variant::kGritsbotX) {
+            throw UsageError(
+                "--dtr-low-after: only the GRITSbot X (USB) gates its replies on DTR; the "
+                "X3 and the GTernal talk over a UART");
+          }
+          f.dtr_low_after = in_range(flag, fv.value, 0.0, 1e9);
         } else {
           f.reopen_after = in_range(flag, fv.value, -1.0, 3600.0);
         }

@@ -364,6 +364,45 @@ def test_stop_of_a_board_that_ignores_motion_fails_loudly(variant: Variant) -> N
 
 
 @pytest.mark.timeout(20)
+def test_a_usb_board_with_dtr_low_drives_silently_and_the_stop_still_stops_it(
+    emulator: EmulatorFactory,
+) -> None:
+    # From 1 s (emulated) the GRITSbot X sees DTR low: it serves every request, answers none.
+    emu = Variant("gritsbot-x", emulator).start(extra_args=["--dtr-low-after", "1.0"])
+    with emu.tracker(history=5000) as tracker:
+        board = emu.board(timeout=0.1)
+        drive(board, tracker, lambda: board.set_motor(0.1, 0.0), 0.3)
+        while tracker.wait_for_frame(1.0)[0].t < 0.8:
+            board.set_motor(0.1, 0.0)
+        while tracker.wait_for_frame(1.0)[0].t < 1.05:
+            pass  # the watchdog (0.5 s) does not fire meanwhile
+        unanswered = time.monotonic()
+        with pytest.raises(LinkTimeout, match="no complete reply"):
+            board.set_motor(0.1, 0.0)
+        began = time.monotonic()
+        with pytest.raises(LinkTimeout):
+            board.stop()  # unconfirmed, so it fails loudly...
+        stopped_by = time.monotonic()
+        end = tracker.wait_for_frame(1.0)[0].t + 1.0
+        while tracker.wait_for_frame(1.0)[0].t < end:
+            pass
+        board.close()
+        history = tracker.frames()
+    clock = emulated_clock(history)
+    frames = [f for f, _ in history]
+    # Silent, yet driving: the unanswered write was applied (and fed the watchdog), so the robot
+    # still drives 0.3 s (emulated) after it, when a board that ignored it would have stopped
+    # 0.5 s after the last answered write, before it.
+    written = clock(unanswered)
+    late = [f for f in frames if written + 0.25 < f.t < written + 0.4]
+    assert late and all(speed(f) > 10.0 for f in late)
+    # ...but its zero motor was applied too: at rest once the stop's writes are over.
+    rest = [f for f in frames if f.t > clock(stopped_by) + CLOCK_LAG]
+    assert rest and all(speed(f) == 0.0 for f in rest)
+    assert stopped_by - began < 2.0
+
+
+@pytest.mark.timeout(20)
 def test_real_board_is_driven_with_motor_only(variant: Variant) -> None:
     emu = variant.start()
     assert emu.extensions is False

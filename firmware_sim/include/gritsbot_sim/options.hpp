@@ -21,6 +21,7 @@ struct Faults {
   std::optional<double> stop_answering_after;  ///< emulated s
   std::optional<double> close_link_after;      ///< emulated s
   std::optional<double> ignore_motion_after;   ///< emulated s
+  std::optional<double> dtr_low_after;         ///< emulated s; the USB board (GRITSbot X) only
   double reopen_after = 0.5;                   ///< real s; negative: never reopen
 };
 

@@ -89,8 +89,9 @@ PROFILES: dict[str, Profile] = {p.name: p for p in (GRITSBOT_X, GTERNAL, GRITSBO
 #: What a board that does not answer at start-up may be doing.
 BOOTING_HINT = (
     "the board may still be booting (a GRITSbot X or X3 is silent for about 2.6 s after power-up "
-    "or a reset, a GTernal for about 5.1 s) or be in fast-charge mode (a GTernal then does not "
-    "answer at all until its battery has recovered)"
+    "or a reset, a GTernal for about 5.1 s), be in fast-charge mode (a GTernal then does not "
+    "answer at all until its battery has recovered), or, on a GRITSbot X over USB, see DTR low "
+    "(it replies only while the host asserts DTR, which pyserial does on open)"
 )
 
 #: How often an ambiguous or damaged reply to the extension probe is asked again.

@@ -45,6 +45,7 @@ TEST(Options, PerRobotFaultOverridesTheAllRobotsValue) {
   const Options m = parse_options({"--robots", "2", "--ignore-motion-after", "1:0.75"});
   EXPECT_FALSE(m.faults[0].ignore_motion_after.has_value());
   EXPECT_DOUBLE_EQ(m.faults[1].ignore_motion_after.value_or(-1.0), 0.75);
+  EXPECT_DOUBLE_EQ(parse_options({"--dtr-low-after", "2"}).faults[0].dtr_low_after.value_or(-1), 2);
 }
 
 TEST(Options, PosesAreGivenInRobotOrder) {
@@ -61,6 +62,7 @@ TEST(Options, BadValuesAreUsageErrors) {
                                              {"--time-scale", "0"},
                                              {"--pose", "1,2"},
                                              {"--profile", "gternal-x"},
+                                             {"--board", "gternal", "--dtr-low-after", "1"},
                                              {"--board", "gritsbot"},
                                              {"--boot-time", "-1"},
                                              {"--wheel-model", "pid"},
