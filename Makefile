@@ -15,7 +15,7 @@ FUZZ_SECONDS ?= 60
 # The venv's cmake, ninja and tools first: a bare machine has no system ninja.
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test test-cpp test-python test-fuzz fuzz fuzz-corpus lint bench setup clean stubs
+.PHONY: demo test test-cpp test-cpp-native test-cross test-python test-fuzz fuzz fuzz-corpus lint bench setup clean stubs
 
 # First a Robotarium-style script of six robots on emulated boards, the fixed NID against PMPC
 # (out/robotarium: table and l per robot); then the paper's ellipse through the whole stack
@@ -27,7 +27,16 @@ demo: $(STAMPS)/install
 	  --output $(OUT)/run --overwrite
 	$(VENV)/bin/nidmpc paper --output $(OUT)/paper --overwrite
 
-test: lint test-cpp test-python test-fuzz
+# The two cross-build tests (ARM toolchains and qemu, about 5 minutes of both cores) run at the
+# lowest CPU priority beside the Python suite and the fuzz run, which leave a core mostly idle;
+# their output follows at the end, and a failure of either part fails the target.
+CROSS_TESTS := ^packaging\.Cross\.
+test: lint test-cpp-native
+	@$(MAKE) --no-print-directory test-cross > $(CTEST_BUILD)/cross.log 2>&1 & cross=$$!; \
+	status=0; $(MAKE) --no-print-directory test-python test-fuzz || status=$$?; \
+	wait $$cross || status=$$((status ? status : 2)); \
+	echo "---- cross builds ($(CTEST_BUILD)/cross.log) ----"; cat $(CTEST_BUILD)/cross.log; \
+	exit $$status
 
 setup: $(STAMPS)/install $(STAMPS)/ctest-build
 
@@ -56,13 +65,22 @@ $(STAMPS)/ctest-build: $(STAMPS)/venv $(SOURCES) $(shell find tests/cpp tests/pa
 test-cpp: $(STAMPS)/ctest-build
 	$(VENV)/bin/ctest --test-dir $(CTEST_BUILD) --output-on-failure -j2 --no-tests=error
 
+test-cpp-native: $(STAMPS)/ctest-build
+	$(VENV)/bin/ctest --test-dir $(CTEST_BUILD) --output-on-failure -j2 --no-tests=error \
+	  -E '$(CROSS_TESTS)'
+
+# Needs the native controller's trace, which test-cpp-native's packaging test writes.
+test-cross: $(STAMPS)/ctest-build
+	nice -n 19 $(VENV)/bin/ctest --test-dir $(CTEST_BUILD) --output-on-failure -j2 \
+	  --no-tests=error -R '$(CROSS_TESTS)' -FA nidmpc_native_controller
+
 # rps 2.1 (the Robotarium simulator), when a copy sits beside the checkout, for the tests that
 # judge examples/rps2 by rps's own counters; without it those tests are skipped.
 RPS_PATH ?= $(wildcard $(abspath ../shared/reference/rps-2.1.0))
 
 test-python: $(STAMPS)/install
 	NIDMPC_REQUIRE_EMULATOR=1 MPLBACKEND=Agg $(if $(RPS_PATH),NIDMPC_RPS_PATH=$(RPS_PATH)) \
-	  $(PY) -m pytest -q
+	  $(PY) -m pytest -q --durations=15
 
 # The emulator's parser under libFuzzer with ASan and UBSan (Debian's clang 14), built in
 # $(FUZZ_BUILD); `make fuzz FUZZ_SECONDS=N` runs it N seconds from the committed seeds (new inputs

@@ -1,13 +1,14 @@
 """The rps 2.1 scripts of ``examples/rps2``, judged by rps 2.1's own counters.
 
 Skipped unless ``NIDMPC_RPS_PATH`` names a folder holding rps 2.1 (``make test`` sets it when
-the library is found beside the checkout). Each script runs, shortened, in a fresh interpreter
-(``examples/rps2/compare.py --json``) with rps 2.1's ``Robotarium``, once with the script's own
-mapping and once with its PMPC drop-in, and once more with nidmpc's ``Robotarium`` and the fixed
-mapping. Asserted: PMPC has no more steps with robots too close (none where the fixed mapping
-has none), no more steps outside the arena or over the actuator limits, and no larger task
-error than the fixed mapping, as rps 2.1 counts them; and nidmpc's ``Robotarium`` counts exactly
-what rps 2.1 counts for the same script.
+the library is found beside the checkout). Each script runs, shortened, through
+``examples/rps2/compare.py --json`` (all scripts in one interpreter, each run in a fresh
+namespace) with rps 2.1's ``Robotarium``, once with the script's own mapping and once with its
+PMPC drop-in, and once more with nidmpc's ``Robotarium`` and the fixed mapping. Asserted: PMPC
+has no more steps with robots too close (none where the fixed mapping has none), no more steps
+outside the arena or over the actuator limits, and no larger task error than the fixed mapping,
+as rps 2.1 counts them; and nidmpc's ``Robotarium`` counts exactly what rps 2.1 counts for the
+same script.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -45,9 +47,10 @@ def test_the_set_covers_rps_2_1s_example_topics() -> None:
     assert set(topics.values()) <= set(SCRIPTS) and len(SCRIPTS) >= 8
 
 
-@pytest.mark.timeout(900)
-@pytest.mark.parametrize("script", SCRIPTS)
-def test_pmpc_is_no_worse_than_the_fixed_mapping_counted_by_rps(script: str) -> None:
+@pytest.fixture(scope="module")
+def compared() -> list[dict[str, Any]]:
+    """Every script three ways, in one interpreter (``compare.py`` runs each way of each script
+    afresh: its own namespace, its own Robotarium)."""
     out = subprocess.run(
         [
             sys.executable,
@@ -59,15 +62,25 @@ def test_pmpc_is_no_worse_than_the_fixed_mapping_counted_by_rps(script: str) -> 
             RPS,
             "--ways",
             "rps:fixed,rps:pmpc,nidmpc:fixed",
-            script,
+            *SCRIPTS,
         ],
         capture_output=True,
         text=True,
-        timeout=600,
+        timeout=900,
         check=False,
     )
     assert out.returncode == 0, out.stderr[-3000:]
-    runs = {(x["robotarium"], x["mapping"]): x for x in json.loads(out.stdout)}
+    result: list[dict[str, Any]] = json.loads(out.stdout)
+    return result
+
+
+@pytest.mark.timeout(900)
+@pytest.mark.parametrize("script", SCRIPTS)
+def test_pmpc_is_no_worse_than_the_fixed_mapping_counted_by_rps(
+    script: str, compared: list[dict[str, Any]]
+) -> None:
+    runs = {(x["robotarium"], x["mapping"]): x for x in compared if x["script"] == script}
+    assert len(runs) == 3, f"{script}: {sorted(runs)}"
     fixed, pmpc = runs[("rps", "fixed")], runs[("rps", "pmpc")]
     assert fixed["iterations"] == pmpc["iterations"] == ITERATIONS + 1
     assert pmpc["robots_too_close"] <= fixed["robots_too_close"]
