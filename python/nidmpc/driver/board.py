@@ -13,6 +13,7 @@ from typing import Any
 
 import serial
 
+from nidmpc.driver import checks
 from nidmpc.driver.errors import (
     DriverError,
     LinkClosed,
@@ -108,25 +109,15 @@ STOP_REST = 0.2
 
 
 def _check_timeout(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{name} must be a positive number of seconds, got {value!r}")
-    if not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be a positive number of seconds, got {value!r}")
-    return float(value)
+    return checks.positive(name, value, " of seconds")
 
 
 def _check_count(name: str, value: object) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
-    return value
+    return checks.count(name, value)
 
 
 def _check_delay(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{name} must be a non-negative number of seconds, got {value!r}")
-    if not math.isfinite(value) or value < 0:
-        raise ValueError(f"{name} must be a non-negative number of seconds, got {value!r}")
-    return float(value)
+    return checks.non_negative(name, value, " of seconds")
 
 
 class Transaction:
@@ -276,14 +267,7 @@ class Board:
         self.backoff = _check_delay("backoff", backoff)
         self.max_backoff = _check_delay("max_backoff", max_backoff)
         self.boot_timeout = _check_timeout("boot_timeout", boot_timeout)
-        if (
-            isinstance(time_scale, bool)
-            or not isinstance(time_scale, (int, float))
-            or not math.isfinite(time_scale)
-            or time_scale <= 0
-        ):
-            raise ValueError(f"time_scale must be a positive finite number, got {time_scale!r}")
-        self.time_scale = float(time_scale)
+        self.time_scale = checks.positive("time_scale", time_scale)
         if port_provider is not None and not callable(port_provider):
             raise ValueError(f"port_provider must be callable, got {port_provider!r}")
         if not isinstance(profile, Profile):

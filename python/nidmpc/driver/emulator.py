@@ -19,6 +19,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
 
+from nidmpc.driver import checks
 from nidmpc.driver.board import GRITSBOT_X, PROFILES, Board
 from nidmpc.driver.errors import EmulatorError, LinkClosed
 from nidmpc.driver.tracker import Tracker
@@ -129,13 +130,7 @@ class Emulator:
             ("stop_timeout", stop_timeout),
             ("reopen_wait", reopen_wait),
         ):
-            if (
-                isinstance(value, bool)
-                or not isinstance(value, (int, float))
-                or not math.isfinite(value)
-                or value <= 0
-            ):
-                raise ValueError(f"{name} must be a positive number, got {value!r}")
+            checks.positive(name, value)
         if isinstance(extra_args, (str, bytes)) or not all(isinstance(a, str) for a in extra_args):
             raise ValueError(f"extra_args must be a sequence of strings, got {extra_args!r}")
         self.robots = robots

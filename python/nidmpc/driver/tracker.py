@@ -12,6 +12,7 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
+from nidmpc.driver import checks
 from nidmpc.driver.errors import LinkTimeout, TrackerError
 from nidmpc.driver.lifetime import Closing
 from nidmpc.driver.wirejson import loads
@@ -127,13 +128,7 @@ class Tracker(Closing):
             raise ValueError(f"host must be a non-empty string, got {host!r}")
         if isinstance(port, bool) or not isinstance(port, int) or not 0 < port < 65536:
             raise ValueError(f"port must be an integer 1..65535, got {port!r}")
-        if (
-            isinstance(connect_timeout, bool)
-            or not isinstance(connect_timeout, (int, float))
-            or not math.isfinite(connect_timeout)
-            or connect_timeout <= 0
-        ):
-            raise ValueError(f"connect_timeout must be a positive number, got {connect_timeout!r}")
+        checks.positive("connect_timeout", connect_timeout)
         if isinstance(history, bool) or not isinstance(history, int) or history < 0:
             raise ValueError(f"history must be a non-negative integer, got {history!r}")
         self.address = (host, port)
