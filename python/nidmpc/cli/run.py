@@ -313,21 +313,42 @@ def _report(log_folder: Path, out: Path, figures: bool, extra: dict[str, Any] | 
     print(f"output: {out.resolve()}")
 
 
-#: Exit status of a run that completed but degraded: a robot's stop was not confirmed or its
-#: link failed (a timeout, a closed link or a bad reply) at some tick.
+#: Exit status of a run that completed but degraded: some robot was not driven as planned at
+#: some tick (its link failed: a timeout, a closed link or a bad reply; its pose was stale,
+#: missing or implausible; its controller had no input for it) or its stop was not confirmed.
 EXIT_DEGRADED = 3
+
+#: A robot whose pose stayed stale this long (s, emulated) was not driven long enough for its
+#: board's watchdog to stop it: the run is degraded. Shorter gaps (a late tracker frame) are
+#: counted in the log and the summary only.
+STALE_DEGRADED = 0.5
 
 
 def degradations(result: LoopResult) -> list[str]:
     """What degraded a run, one line per robot affected (empty for a clean run)."""
     found: list[str] = []
     per_robot = result.summary.get("per_robot", [])
+    failures = result.summary.get("controller_errors") or []
+    texts = result.summary.get("link_error_text") or []
+    longest = result.summary.get("stale_longest") or []
     for index, robot in enumerate(per_robot):
         errors = int(robot.get("link_errors", 0))
+        stale = int(robot.get("stale", 0))
+        gap = float(longest[index]) if index < len(longest) else 0.0
+        no_input = int(robot.get("no_input", 0))
         stop = result.stops[index] if index < len(result.stops) else ""
-        if errors or stop:
-            what = [f"{errors} ticks with a link error"] if errors else []
-            what += [f"stop not confirmed ({stop})"] if stop else []
+        what = []
+        if errors:
+            last = texts[index] if index < len(texts) and texts[index] else ""
+            what += [f"{errors} ticks with a link error" + (f" (last: {last})" if last else "")]
+        if stale and gap >= STALE_DEGRADED:
+            what += [f"{stale} ticks with a stale pose, {gap:.2f} s in a row (not driven)"]
+        if no_input:
+            why = failures[index] if index < len(failures) and failures[index] else ""
+            what += [f"{no_input} ticks without controller input (stopped)"]
+            what += [f"last failure: {why}"] if why else []
+        what += [f"stop not confirmed ({stop})"] if stop else []
+        if what:
             found.append(f"robot {index}: " + ", ".join(what))
     return found
 

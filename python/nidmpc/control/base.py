@@ -140,7 +140,13 @@ class Controller(ABC):
     @abstractmethod
     def compute(self, poses: FloatArray, t: float, active: BoolArray) -> ControlOutput:
         """Inputs for poses (N, 3) at time ``t`` (s); rows where ``active`` is False (a stale
-        pose) are not sent, and the controller may leave them as they were."""
+        pose) are not sent, and the controller may leave them as they were. A robot the
+        controller cannot serve this tick (its solver failed) gets a NaN ``v`` or ``w``: the loop
+        stops that robot and runs the others."""
+
+    def failure(self, index: int) -> str:
+        """Why robot ``index`` last got no input (``""``: never, or not known)."""
+        return ""
 
 
 class ControllerGroups(Controller):
@@ -179,6 +185,14 @@ class ControllerGroups(Controller):
         array = as_poses(poses, self.count)
         for controller, rows in self.parts:
             controller.start(array[rows], t)
+
+    def failure(self, index: int) -> str:
+        """The failure of robot ``index`` as its part reports it."""
+        for controller, rows in self.parts:
+            hits = np.flatnonzero(rows == index)
+            if hits.size:
+                return controller.failure(int(hits[0]))
+        return ""
 
     def compute(self, poses: FloatArray, t: float, active: BoolArray) -> ControlOutput:
         """Run every part on its robots and merge the outputs."""

@@ -120,6 +120,8 @@ class ReferenceTracker(Controller):
         self.dt0 = min(max(float(dt0), self.dt_bounds[0]), self.dt_bounds[1])
         self.initial: nidmpc.FleetResult | None = None
         self._online: nidmpc.FleetSolver | None = None
+        self._result: nidmpc.FleetResult | None = None
+        self._failures = [""] * self.count
         self._initial: nidmpc.FleetSolver | None = None
         self._l = np.full(self.count, self.static_l if mode == "static" else self.l0)
         self._dt = np.full(self.count, np.nan)
@@ -169,8 +171,45 @@ class ReferenceTracker(Controller):
             # Alg. 1 to its termination from BFGS's optimum; it warm-starts the online steps.
             first = self._online.solve(array, t, l0=np.asarray(first.l), dt0=np.asarray(first.dt))
         self.initial = first
+        self._result = first
         self._l = np.asarray(first.l, dtype=np.float64).copy()
         self._dt = np.asarray(first.dt, dtype=np.float64).copy()
+
+    def failure(self, index: int) -> str:
+        """The last solver failure of robot ``index`` (``""`` if none so far)."""
+        return self._failures[index]
+
+    def _step(self, poses: FloatArray, t: float, iterations: int, active: BoolArray) -> BoolArray:
+        """One fleet step of the ``active`` robots into :attr:`_result`; the robots whose solver
+        failed (returned as a mask) are contained: the others are stepped all the same.
+
+        The fleet steps its robots in index order and gives up at the first that fails, the
+        robots before it already stepped: that robot is found as the first active one whose
+        result did not change, marked, and the step goes on from the robot after it."""
+        assert self._online is not None
+        failed = np.zeros(self.count, dtype=bool)
+        todo = active.copy()
+        while True:
+            try:
+                self._result = self._online.step(poses, t, max_iterations=iterations, active=todo)
+                return failed
+            except (nidmpc.IntegrationError, ValueError, RuntimeError) as error:
+                text = f"{type(error).__name__}: {error}"
+            now = self._online.step(poses, t, max_iterations=0, active=np.zeros_like(todo))
+            before = self._result
+            same = np.ones(self.count, dtype=bool)
+            if before is not None:
+                for name in ("l", "dt", "cost", "v", "w", "iterations"):
+                    old, new = np.asarray(getattr(before, name)), np.asarray(getattr(now, name))
+                    same &= (old == new) | (np.isnan(old) & np.isnan(new))
+            stuck = np.flatnonzero(todo & same)
+            first = int(stuck[0]) if stuck.size else int(np.flatnonzero(todo)[0])
+            failed[first] = True
+            self._failures[first] = text
+            todo[: first + 1] = False
+            self._result = now
+            if not todo.any():
+                return failed
 
     def compute(self, poses: FloatArray, t: float, active: BoolArray) -> ControlOutput:
         """One tick: the PMPC step for the active robots (with its ``(v, w)``), or the static
@@ -186,14 +225,18 @@ class ReferenceTracker(Controller):
             iterations = (
                 self.steps_per_tick if self.mode == "pmpc_paper" else self.converged_iterations
             )
-            result = self._online.step(
-                array, t, max_iterations=iterations, active=np.asarray(active, dtype=bool)
-            )
+            mask = np.asarray(active, dtype=bool)
+            failed = self._step(array, t, iterations, mask)
+            result = self._result
+            assert result is not None
             self._l = np.asarray(result.l, dtype=np.float64).copy()
             self._dt = np.asarray(result.dt, dtype=np.float64).copy()
             out.iterations = np.asarray(result.iterations, dtype=np.float64).copy()
             out.v = np.asarray(result.v, dtype=np.float64).copy()
             out.w = np.asarray(result.w, dtype=np.float64).copy()
+            # A robot whose solver failed this tick gets no input: the loop stops it.
+            out.v[failed] = np.nan
+            out.w[failed] = np.nan
         out.l = self._l.copy()
         out.dt = self._dt.copy()
         return out

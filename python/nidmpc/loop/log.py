@@ -15,7 +15,8 @@ controller's time ``tick * period`` (s, emulated), ``wall`` real seconds since t
 before saturation and ``wheel_*`` as sent (rad/s), ``wheel_*_meas`` the true wheel speeds from the
 emulator's tracker feed (NaN from a real tracker), ``saturated`` 1 if saturation changed the
 command, ``sent`` 1 if a command was sent, ``link`` the link's state (``ok``, ``stale`` = not sent,
-``busy`` = previous command still unanswered, ``pending`` = not acknowledged within the tick, or the
+``busy`` = previous command still unanswered, ``pending`` = not acknowledged within the tick,
+``no_input`` = the controller had no input for it (its solver failed) and a stop was sent, or the
 error's name), ``body_error = ||xbar - r||`` and ``nid_error = ||x_si - r||`` (m) of the pose the
 controller acted on, ``iterations`` of the solver, ``x_true, y_true, theta_true`` the true pose of
 a simulated plant (NaN for real robots), and per tick: ``solve_time`` (s, real) of the
@@ -329,7 +330,8 @@ def _robot_summary(log: LoopLog, index: int) -> dict[str, Any]:
     w = run["w"]
     sent = run["sent"] > 0
     problems = [state for state in links if state not in ("ok", "stale")]
-    errors = [k for k, state in enumerate(links) if state not in ("ok", "stale", "busy", "pending")]
+    fine = ("ok", "stale", "busy", "pending", "no_input")
+    errors = [k for k, state in enumerate(links) if state not in fine]
     return {
         "robot": index,
         "controller": log.robot_controller(index),
@@ -340,6 +342,7 @@ def _robot_summary(log: LoopLog, index: int) -> dict[str, Any]:
         "link_errors": len(errors),
         "link_busy": links.count("busy"),
         "link_late": links.count("pending"),
+        "no_input": links.count("no_input"),
         "first_link_error_t": float(t[errors[0]]) if errors else math.nan,
         "body_error_mean": _mean(run["body_error"]),
         "body_error_max": _max(run["body_error"]),

@@ -100,6 +100,7 @@ class ControlLoop:
         self._stop = threading.Event()
         self._reason = "stopped"
         self._sigint_count = 0
+        self._links: LinkMonitor | None = None
 
     def _default_warn(self, text: str) -> None:
         stream = self.settings.progress if self.settings.progress is not None else sys.stderr
@@ -170,10 +171,23 @@ class ControlLoop:
             log.close()
             summary = summarize(
                 read_log(self.folder / LOG_NAME),
-                extra={"end": end, "stops": stops, "link_error_text": self._link_texts()},
+                extra={
+                    "end": end,
+                    "stops": stops,
+                    "link_error_text": self._link_texts(),
+                    "controller_errors": [
+                        self.controller.failure(i) for i in range(self.controller.count)
+                    ],
+                    "stale_longest": self._stale_longest(),
+                },
             )
             write_json(self.folder / SUMMARY_NAME, summary)
         return LoopResult(end, summary, self.folder, stops)
+
+    def _stale_longest(self) -> list[float]:
+        links = self._links
+        longest = {} if links is None else links.stale_longest
+        return [longest.get(i, 0.0) for i in range(self.controller.count)]
 
     def _link_texts(self) -> list[str]:
         return [self.sink.last_error(i) for i in range(self.controller.count)]
@@ -187,7 +201,7 @@ class ControlLoop:
         clock = Deadlines(settings.real_period)
         start = clock.start()
         budget = settings.send_budget * settings.real_period
-        links = LinkMonitor(self.sink, settings.max_pose_age, self._warn)
+        links = self._links = LinkMonitor(self.sink, settings.max_pose_age, self._warn)
         total = settings.ticks
         self._last_k = 0
         try:

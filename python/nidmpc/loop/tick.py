@@ -29,6 +29,7 @@ from nidmpc.plant.base import CommandSink, PoseSample, PoseSource
 __all__ = [
     "MAX_POSE_COORDINATE",
     "MAX_POSE_HEADING",
+    "NO_INPUT",
     "LinkMonitor",
     "Observation",
     "Sent",
@@ -39,6 +40,10 @@ __all__ = [
     "wheel_commands",
 ]
 
+
+#: Link state of a robot the controller gave no finite input (its solver failed): it was sent a
+#: stop, and the others ran on.
+NO_INPUT = "no_input"
 
 #: Largest plausible |x| and |y| of a tracked pose (m). A pose beyond it (a corrupted or forged
 #: frame, x = 1e300) is treated like a missing one: that robot is stale, the others run on.
@@ -139,9 +144,12 @@ def tick(
     began = time.perf_counter()
     out = decide(seen.controlled.copy(), t, seen.fresh)
     solve_time = time.perf_counter() - began
-    commanded, sent, saturated, _finite = wheel_commands(out, robot, saturation)
+    commanded, sent, saturated, finite = wheel_commands(out, robot, saturation)
     result = send(sent, seen.fresh)
     count = len(result.states)
+    for index in np.flatnonzero(seen.fresh & ~finite).tolist():
+        if result.states[index] in ("ok", "pending"):
+            result.states[index] = NO_INPUT  # sent a stop: the controller had nothing for it
     sent_mask = np.array([s not in ("stale", "busy") for s in result.states], dtype=bool)
     measured = seen.wheels if result.applied is None else result.applied
     xsi = nid_points(seen.controlled, out.l)
@@ -261,6 +269,12 @@ class LinkMonitor:
         self.link_errors: dict[int, int] = {}
         """Per robot index, the ticks whose link state was an error (neither ``ok``, ``pending``,
         ``busy`` nor ``stale``)."""
+        self.stale_longest: dict[int, float] = {}
+        """Per robot index, the longest run of stale ticks (s, controller time, from the first
+        stale tick to the first fresh one after it)."""
+        self._stale_since: dict[int, float] = {}
+        self.no_input: dict[int, int] = {}
+        """Per robot index, the ticks it got no input from the controller (stopped)."""
         self._was_problem: dict[int, bool] = {}
         self._announced: dict[int, bool] = {}
         self._announced_at: dict[int, float] = {}
@@ -268,6 +282,8 @@ class LinkMonitor:
         self._ages: list[float] = []
 
     def _describe(self, index: int, state: str, age: float) -> str:
+        if state == NO_INPUT:
+            return "no input from the controller (its solver failed); stopped"
         if state != "stale":
             detail = self.sink.last_error(index)
             return f"link {state}" + (f" ({detail})" if detail else "")
@@ -287,14 +303,25 @@ class LinkMonitor:
             last = self._announced_at.get(index, -math.inf)
             if problem != announced and t - last >= self.min_interval:
                 self._announce(index, t, state, float(age[index]), problem)
+            self._stretch(index, t, state == "stale")
             if state == "stale":
                 self.stale_total += 1
+            elif state == NO_INPUT:
+                self.no_input[index] = self.no_input.get(index, 0) + 1
             elif problem:
                 self.link_total += 1
                 if state != "busy":  # "busy": the previous command still awaited; link fine
                     self.link_errors[index] = self.link_errors.get(index, 0) + 1
         self.states = list(states)
         self._ages = [float(a) for a in age]
+
+    def _stretch(self, index: int, t: float, stale: bool) -> None:
+        """Keep the longest run of stale ticks of robot ``index``."""
+        if stale:
+            since = self._stale_since.setdefault(index, t)
+        else:
+            since = self._stale_since.pop(index, t)
+        self.stale_longest[index] = max(self.stale_longest.get(index, 0.0), t - since)
 
     def finish(self, t: float) -> None:
         """At the end of a run (time ``t``, s): announce every robot whose state changed since
