@@ -86,3 +86,41 @@ def test_controller_groups_cover_every_robot_once() -> None:
     assert np.isfinite(out.l[0]) and np.isnan(out.l[1])
     with pytest.raises(ValueError, match=r"each of 0\.\.N-1 once"):
         ControllerGroups([(goto, [1]), (static, [1])])
+
+
+@pytest.mark.timeout(30)
+def test_a_robot_whose_solver_fails_gets_no_input_and_the_others_run_as_without_it() -> None:
+    """Robot 1 reported 999 m away: its RK4 sweep overflows. It gets NaN (v, w) (the loop stops
+    it) while robots 0 and 2, before and after it in the fleet's order, get exactly what they
+    get in a fleet where robot 1 is fine; once its pose is sane again it is served again."""
+    robot = nidmpc.RobotProfile.gritsbot_x()
+    refs = [nidmpc.EllipseReference(phase=2 * math.pi * i / 3) for i in range(3)]
+
+    def nominal(t: float) -> np.ndarray:
+        rows = []
+        for ref in refs:
+            r, rdot = ref(t)
+            rows.append([r[0], r[1], math.atan2(rdot[1], rdot[0])])
+        return np.array(rows)
+
+    trackers = [
+        ReferenceTracker(robot, refs, mode="pmpc_paper", l_bounds=(0.01, 0.05)) for _ in range(2)
+    ]
+    for tracker in trackers:
+        tracker.start(nominal(0.0), 0.0)
+    active = np.ones(3, dtype=bool)
+    failed = []
+    for k in range(1, 40):
+        t = k * 0.033
+        bad = nominal(t)
+        if 10 <= k < 25:
+            bad[1] = (999.0, 999.0, 0.0)
+        out = trackers[0].compute(bad, t, active)
+        same = trackers[1].compute(nominal(t), t, active)
+        failed.append(bool(np.isnan(out.v[1])))
+        assert np.isnan(out.v[1]) == np.isnan(out.w[1])
+        for i in (0, 2):
+            assert (out.v[i], out.w[i], out.l[i]) == (same.v[i], same.w[i], same.l[i])
+    assert sum(failed[9:24]) >= 10 and not any(failed[:9]) and not any(failed[26:])
+    assert trackers[0].failure(1).startswith("IntegrationError: ")
+    assert trackers[0].failure(0) == trackers[0].failure(2) == ""

@@ -52,3 +52,41 @@ def test_state_changes_are_rate_limited_per_robot() -> None:
     assert "more changes in the last 5 s not shown" in robot0[1]
     assert len(robot1) == 1 and robot1[0].startswith("t=5.00 s robot 1: link LinkTimeout")
     assert monitor.link_total == 150 + 150
+
+
+def test_a_robot_without_controller_input_is_sent_a_stop_and_marked() -> None:
+    from nidmpc.loop.tick import NO_INPUT, Observation, Sent, tick
+
+    poses = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    seen = Observation(poses, poses, np.zeros(2), np.ones(2, dtype=bool), np.zeros((2, 2)))
+    sent: list[np.ndarray] = []
+
+    def decide(p: np.ndarray, t: float, active: np.ndarray) -> ControlOutput:
+        out = ControlOutput.blank(2)
+        out.v[:] = [0.05, np.nan]  # robot 1: its solver failed
+        return out
+
+    def send(wheels: np.ndarray, mask: np.ndarray) -> Sent:
+        sent.append(wheels.copy())
+        return Sent(["ok", "ok"])
+
+    record = tick(0.0, seen, decide, ROBOT, "scaled", send)
+    assert sent[0][1].tolist() == [0.0, 0.0] and sent[0][0, 0] > 0
+    assert record.states == ["ok", NO_INPUT]
+    lines: list[str] = []
+    monitor = LinkMonitor(_Links(), 0.1, lines.append)  # type: ignore[arg-type]
+    monitor.report(0.0, record.states, np.zeros(2))
+    assert monitor.no_input == {1: 1} and not monitor.link_errors
+    assert lines == [
+        "t=0.00 s robot 1: no input from the controller (its solver failed); stopped; "
+        "the others keep running"
+    ]
+
+
+def test_the_longest_stale_stretch_is_kept_per_robot() -> None:
+    monitor = LinkMonitor(_Links(), 0.1, lambda line: None)  # type: ignore[arg-type]
+    for k in range(60):
+        stale = 10 <= k < 25 or 40 <= k < 44
+        monitor.report(k * 0.033, ["stale" if stale else "ok", "ok"], np.zeros(2))
+    assert monitor.stale_longest[0] == pytest.approx(15 * 0.033)
+    assert monitor.stale_longest[1] == 0.0

@@ -70,6 +70,9 @@ REST = 0.05
 MOVING = 0.5
 #: Emulated seconds after the process ends by which every robot is at rest.
 END_WITHIN = 0.6
+#: Real seconds a run may take beyond its duration (start-up, the boards' boot, the report):
+#: more is a hang.
+HANG = 10.0
 #: Robots of every run; faults that strike one robot strike robot 1.
 ROBOTS = 2
 ONE = (1,)
@@ -369,6 +372,8 @@ class Outcome:
     untouched: bool = False
     marks: dict[str, int] = field(default_factory=dict)
     wall: float = 0.0
+    lasted: float = 0.0
+    """Real seconds from the start of ``nidmpc run`` to its exit."""
     struck: float | None = None
     """Emulated time of the fault (None: the run ended first)."""
     running: float | None = None
@@ -620,6 +625,7 @@ def _run(fault: Fault, folder: Path, executable: str | None, at: float) -> Outco
         stderr_path, stdout_path = folder / "stderr.txt", folder / "stdout.txt"
         try:
             with stderr_path.open("wb") as stderr, stdout_path.open("wb") as stdout:
+                started = time.monotonic()
                 process = subprocess.Popen(
                     _command(fault, ports.links, relay.address, out),
                     env=_environment(),
@@ -634,7 +640,12 @@ def _run(fault: Fault, folder: Path, executable: str | None, at: float) -> Outco
                 struck, running = _watch(
                     fault, process, monitor, out / LOG_NAME, relay, at if fault.timed else None
                 )
-                code = process.wait(timeout=60.0)
+                try:
+                    code = process.wait(timeout=60.0)
+                except subprocess.TimeoutExpired:  # a hang: judged by the time it took
+                    process.kill()
+                    code = process.wait()
+                lasted = time.monotonic() - started
             finally:
                 if process.poll() is None:
                     process.kill()
@@ -647,7 +658,9 @@ def _run(fault: Fault, folder: Path, executable: str | None, at: float) -> Outco
             ports.close()
     text = stderr_path.read_text(encoding="utf-8", errors="replace")
     printed = stdout_path.read_text(encoding="utf-8", errors="replace")
-    outcome = Outcome(fault, code, text, _seen(text, printed), wall=time.monotonic() - began)
+    seen = _seen(fault, text, printed).replace(str(folder), "DIR")
+    outcome = Outcome(fault, code, text, seen, wall=time.monotonic() - began)
+    outcome.lasted = lasted
     outcome.struck, outcome.running = struck, running
     _robots(outcome, frames, struck, ended)
     _log(outcome, out, before)
@@ -672,14 +685,17 @@ def run_fault(fault: Fault, folder: Path | str, *, executable: str | None = None
     return outcome
 
 
-def _seen(text: str, printed: str) -> str:
-    """What the user saw, in a line: the first ``nidmpc run:`` line, else the first warning,
-    else the summary or nothing."""
+def _seen(fault: Fault, text: str, printed: str) -> str:
+    """What the user saw, in a line: the first line that a promised message matches, else the
+    first ``nidmpc run:`` line, else the summary or nothing."""
     lines = [line.strip() for line in text.splitlines() if line.strip()]
-    for prefix in ("nidmpc run:", "t="):
+    for message in fault.messages:
         for line in lines:
-            if line.startswith(prefix):
+            if re.search(message, line):
                 return line
+    for line in lines:
+        if line.startswith("nidmpc run:"):
+            return line
     return "the summary" if " ticks, " in printed else "nothing"
 
 
@@ -725,6 +741,9 @@ def _log(outcome: Outcome, out: Path, before: dict[str, bytes]) -> None:
 
 def _judge(outcome: Outcome) -> None:
     fault, broken = outcome.fault, outcome.broken
+    budget = (DURATION_TIMED if fault.timed else DURATION) / TIME_SCALE + HANG
+    if outcome.lasted > budget:
+        broken.append(f"the run took {outcome.lasted:.1f} s (real), more than {budget:g} s")
     if outcome.exit_code != fault.exit_code:
         broken.append(f"exit {outcome.exit_code}, promised {fault.exit_code}")
     if outcome.struck is None and fault.affected:
