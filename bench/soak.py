@@ -2,7 +2,7 @@
 default, the paper's PMPC on ellipses spread over phases) for ``--duration`` seconds (default
 600), watched from outside.
 
-Every second it reads the resident memory (``VmRSS`` in ``/proc``) of the ``nidmpc run`` process
+Twice a second it reads the resident memory (``VmRSS`` in ``/proc``) of the ``nidmpc run`` process
 and of every process under it (the ``gritsbot-sim`` emulator). At the end it reads the run's
 ``ticks.csv`` line by line (one robot's rows: the per-tick columns are the same for all) and
 prints, per minute of the run, the peak RSS of each process, the ticks, the wake-up lateness
@@ -93,25 +93,19 @@ def _soak(robots: int, duration: float, folder: Path) -> int:
     rss: dict[str, dict[int, int]] = defaultdict(dict)  # process -> minute -> peak kB
     report: dict[str, int] = defaultdict(int)
     first: float | None = None  # when the loop's first tick was logged
-    last_growth = time.monotonic()
-    size = 0
     while process.poll() is None:
         now = time.monotonic()
-        grown = log.stat().st_size if log.exists() else 0
-        if grown > size:
-            size, last_growth = grown, now
-            if first is None:
-                first = now
-        looping = first is not None and now - last_growth < 1.0
+        if first is None and log.exists() and log.stat().st_size > 4096:
+            first = now
         minute = 0 if first is None else int((now - first) // 60)
         for pid in [process.pid, *_children(process.pid)]:
             name = "nidmpc run" if pid == process.pid else _name(pid)
             kb = _rss_kb(pid)
-            if first is not None and not looping and now - first > duration - 1.0:
+            if first is not None and now - first >= duration - 0.5:  # the loop has ended
                 report[name] = max(report[name], kb)
             else:
                 rss[name][minute] = max(rss[name].get(minute, 0), kb)
-        time.sleep(1.0)
+        time.sleep(0.5)
     process.wait()
     wall = time.monotonic() - began
     per_minute = _ticks_per_minute(log)

@@ -55,14 +55,14 @@ __all__ = [
 
 #: Emulated time (s, the emulator's clock) at which a board or link fault (an emulator option)
 #: strikes; the loop runs by then (it starts about 1 s of real time, 4 s emulated, after the
-#: emulator; a row whose loop started later is run again with its fault 10 s later).
-FAULT_AT = 10.0
+#: emulator; see :func:`run_fault` for a loop that starts too late).
+FAULT_AT = 14.0
 #: Emulated seconds after the loop's first ticks at which the other faults strike.
 LEAD = 1.5
 #: Emulated seconds the loop runs: long enough to see the robots driven again after a fault
 #: that lasts 1 s, longer for faults at a fixed time.
 DURATION = 5.5
-DURATION_TIMED = 11.0
+DURATION_TIMED = 15.0
 #: Time scale of the emulator and the loop: 4 times faster than real time.
 TIME_SCALE = 4.0
 #: A wheel slower than this (rad/s) is at rest; faster than :data:`MOVING`, driving.
@@ -672,16 +672,19 @@ def run_fault(fault: Fault, folder: Path | str, *, executable: str | None = None
     """Perform ``fault``'s row in ``folder`` (created) and measure it against its promise.
 
     A board or link fault strikes at :data:`FAULT_AT` of the emulator's clock; should the loop
-    start too late for it (a loaded machine), the row runs once more with the fault 4 s after
-    the time the loop started at."""
+    start too late for it (a loaded machine) or so early that it would end before the fault has
+    shown its effect, the row runs again (at most twice) with the fault 4 s after the time the
+    loop started at."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     at = FAULT_AT
     outcome = _run(fault, folder, executable, at)
-    late = outcome.running is None or outcome.running > at - 1.0
-    if fault.timed and late:
-        again = at + 8.0 if outcome.running is None else outcome.running + 4.0
-        outcome = _run(fault, folder, executable, again)
+    for _attempt in range(2):
+        started = outcome.running
+        if not fault.timed or (started is not None and at - 12.0 <= started <= at - 1.0):
+            break
+        at = at + 8.0 if started is None else started + 4.0
+        outcome = _run(fault, folder, executable, at)
     return outcome
 
 
