@@ -193,7 +193,7 @@ class ReferenceTracker(Controller):
             try:
                 self._result = self._online.step(poses, t, max_iterations=iterations, active=todo)
                 return failed
-            except (nidmpc.IntegrationError, ValueError, RuntimeError) as error:
+            except (nidmpc.IntegrationError, ValueError) as error:
                 text = f"{type(error).__name__}: {error}"
             now = self._online.step(poses, t, max_iterations=0, active=np.zeros_like(todo))
             before = self._result

@@ -56,13 +56,13 @@ __all__ = [
 #: Emulated time (s, the emulator's clock) at which a board or link fault (an emulator option)
 #: strikes; the loop runs by then (it starts about 1 s of real time, 4 s emulated, after the
 #: emulator; see :func:`run_fault` for a loop that starts too late).
-FAULT_AT = 14.0
+FAULT_AT = 16.0
 #: Emulated seconds after the loop's first ticks at which the other faults strike.
 LEAD = 1.5
 #: Emulated seconds the loop runs: long enough to see the robots driven again after a fault
 #: that lasts 1 s, longer for faults at a fixed time.
 DURATION = 5.5
-DURATION_TIMED = 15.0
+DURATION_TIMED = 17.0
 #: Time scale of the emulator and the loop: 4 times faster than real time.
 TIME_SCALE = 4.0
 #: A wheel slower than this (rad/s) is at rest; faster than :data:`MOVING`, driving.
@@ -70,6 +70,10 @@ REST = 0.05
 MOVING = 0.5
 #: Emulated seconds after the process ends by which every robot is at rest.
 END_WITHIN = 0.6
+#: The emulator's feed publishes a frame every FRAME s (emulated); a gap over STALL between two
+#: frames is time the emulator itself was not running, which is not counted in a stop time.
+FRAME = 0.01
+STALL = 0.03
 #: Real seconds a run may take beyond its duration (start-up, the boards' boot, the report):
 #: more is a hang.
 HANG = 10.0
@@ -359,7 +363,10 @@ class Outcome:
     stderr: str
     seen: str
     stop_after: float | None = None
-    """Emulated seconds from the fault until the affected robots were all at rest."""
+    """Emulated seconds from the fault until the affected robots were all at rest, less
+    :attr:`stalled`."""
+    stalled: float = 0.0
+    """Emulated seconds of that time in which the emulator itself was not running."""
     stayed: bool = True
     resumed: bool = False
     others_drove: bool = False
@@ -588,7 +595,7 @@ def _watch(
             time.sleep(0.01)
             continue
         size = log.stat().st_size if log.exists() else 0
-        if running is None and size > 8192:  # the header and about ten ticks
+        if running is None and size > 2048:  # the header and the first ticks
             running = frame.t
             if at is None and fault.file_size is None:
                 at = relay.at = running + LEAD
@@ -673,7 +680,7 @@ def run_fault(fault: Fault, folder: Path | str, *, executable: str | None = None
 
     A board or link fault strikes at :data:`FAULT_AT` of the emulator's clock; should the loop
     start too late for it (a loaded machine) or so early that it would end before the fault has
-    shown its effect, the row runs again (at most twice) with the fault 4 s after the time the
+    shown its effect, the row runs again (at most twice) with the fault 5 s after the time the
     loop started at."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -681,9 +688,9 @@ def run_fault(fault: Fault, folder: Path | str, *, executable: str | None = None
     outcome = _run(fault, folder, executable, at)
     for _attempt in range(2):
         started = outcome.running
-        if not fault.timed or (started is not None and at - 12.0 <= started <= at - 1.0):
+        if not fault.timed or (started is not None and at - 14.0 <= started <= at - 1.0):
             break
-        at = at + 8.0 if started is None else started + 4.0
+        at = at + 8.0 if started is None else started + 5.0
         outcome = _run(fault, folder, executable, at)
     return outcome
 
@@ -702,6 +709,14 @@ def _seen(fault: Fault, text: str, printed: str) -> str:
     return "the summary" if " ticks, " in printed else "nothing"
 
 
+def _stalled(frames: list[Frame], start: float, end: float) -> float:
+    """Emulated seconds in ``[start, end]`` during which the emulator itself did not run (a
+    loaded host descheduled it): its feed's frames, 0.01 s apart, came with a gap."""
+    times = np.array([f.t for f in frames if start <= f.t <= end])
+    gaps = np.diff(times) if times.size > 1 else np.zeros(0)
+    return float(np.sum(gaps[gaps > STALL] - FRAME))
+
+
 def _robots(outcome: Outcome, frames: list[Frame], struck: float | None, ended: float) -> None:
     fault = outcome.fault
     everyone = range(ROBOTS)
@@ -711,7 +726,9 @@ def _robots(outcome: Outcome, frames: list[Frame], struck: float | None, ended: 
     if struck is None or not fault.affected:
         return
     rest = _at_rest(frames, fault.affected, struck)
-    outcome.stop_after = None if rest is None else rest - struck
+    if rest is not None:
+        outcome.stalled = _stalled(frames, struck, rest)
+        outcome.stop_after = rest - struck - outcome.stalled
     clear = struck + (fault.relay.seconds if fault.relay is not None else 0.0)
     if rest is not None:
         resumed = _peak(frames, fault.affected, max(rest, clear), ended)
@@ -767,7 +784,8 @@ def _judge(outcome: Outcome) -> None:
         broken.append(f"a robot still moving {END_WITHIN:g} s after the run ended")
     if fault.within is not None:
         if outcome.stop_after is None or outcome.stop_after > fault.within:
-            broken.append(f"affected robots not at rest within {fault.within:g} s")
+            took = "never" if outcome.stop_after is None else f"{outcome.stop_after:.2f} s"
+            broken.append(f"affected robots not at rest within {fault.within:g} s ({took})")
         if fault.resumes and not outcome.resumed:
             broken.append("affected robots not driven again")
         if not fault.resumes and not outcome.stayed:
@@ -840,7 +858,8 @@ def _robots_text(o: Outcome) -> str:
         if o.stop_after is None:
             parts.append(f"{who} not at rest after the fault")
         else:
-            parts.append(f"{who} at rest {o.stop_after:.2f} s after the fault")
+            stall = f" (+{o.stalled:.2f} s the emulator stalled)" if o.stalled >= 0.005 else ""
+            parts.append(f"{who} at rest {o.stop_after:.2f} s after the fault{stall}")
         if o.resumed:
             parts.append("driven again")
         if fault.others_run:
