@@ -480,7 +480,8 @@ def _profile(args: argparse.Namespace) -> str:
 
 def run_main(args: argparse.Namespace) -> int:
     """Run ``nidmpc run``; returns the exit status (0 completed cleanly, 3 completed but degraded,
-    130/143 after SIGINT/SIGTERM, 1 on a link, tracker or solver error, 2 on a bad option)."""
+    130/143 after SIGINT/SIGTERM, 1 on a tracker, board or log error that ended the run, 2 on a
+    bad option; docs/reliability.md)."""
     from nidmpc.driver import DriverError
 
     try:

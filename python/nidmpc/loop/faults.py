@@ -396,6 +396,15 @@ class Outcome:
 # -- the relay between the emulator's tracker feed and the loop ---------------------------
 
 
+_TIME = re.compile(rb'"t"\s*:\s*([-+0-9.eE]+)')
+
+
+def _time_of(line: bytes) -> float:
+    """The emulated time ``t`` of the first frame in ``line`` (-inf if it has none)."""
+    match = _TIME.search(line)
+    return float(match.group(1)) if match else -math.inf
+
+
 class _Relay:
     """Serves one client on 127.0.0.1 with the lines of ``upstream``, applying ``fault`` from
     emulated time :attr:`at` on (set once the loop runs)."""
@@ -404,6 +413,7 @@ class _Relay:
         self.fault = fault
         self.upstream = upstream
         self.at = math.inf
+        self._injected = False  # the fault has begun
         self._server = socket.create_server(("127.0.0.1", 0))
         self._server.settimeout(0.2)
         self.address: tuple[str, int] = self._server.getsockname()[:2]
@@ -431,7 +441,6 @@ class _Relay:
 
     def _pump(self, up: socket.socket, client: socket.socket) -> None:
         buffer = b""
-        injected = False
         while not self._closing.is_set():
             try:
                 chunk = up.recv(65536)
@@ -440,29 +449,41 @@ class _Relay:
             if not chunk:
                 return
             buffer += chunk
-            *lines, buffer = buffer.split(b"\n")
-            out: list[bytes] = []
-            for line in lines:
-                t = float(json.loads(line)["t"]) if line.strip() else -math.inf
-                fault, at = self.fault, self.at
-                if fault is None or t < at:
-                    out.append(line + b"\n")
-                    continue
-                if fault.kind == "close":
-                    client.sendall(b"".join(out))
-                    return
-                if fault.kind == "inject" and not injected:
-                    out.append(fault.line)
-                    injected = True
-                within = t < at + fault.seconds
-                if fault.kind == "freeze" and within:
-                    continue
-                if fault.kind == "pose" and within:
-                    frame = json.loads(line)
-                    frame["poses"][fault.robot] = list(fault.pose)
-                    line = json.dumps(frame).encode()
+            end = buffer.rfind(b"\n") + 1
+            if not end:
+                continue
+            lines, buffer = buffer[:end], buffer[end:]
+            first, last = _time_of(lines), _time_of(lines[lines.rfind(b"\n", 0, -1) + 1 :])
+            fault, at = self.fault, self.at
+            if fault is None or last < at or (first >= at + fault.seconds and self._injected):
+                client.sendall(lines)  # the fault is not due: pass the feed on as it is
+            elif not self._apply(fault, lines, client):
+                return
+
+    def _apply(self, fault: Relay, lines: bytes, client: socket.socket) -> bool:
+        """Pass ``lines`` on with the fault applied; False once the connection is cut."""
+        out: list[bytes] = []
+        for line in lines.split(b"\n")[:-1]:
+            t = _time_of(line)
+            if t < self.at:
                 out.append(line + b"\n")
-            client.sendall(b"".join(out))
+                continue
+            if fault.kind == "close":
+                client.sendall(b"".join(out))
+                return False
+            if not self._injected:
+                out.append(fault.line)
+                self._injected = True
+            within = t < self.at + fault.seconds
+            if fault.kind == "freeze" and within:
+                continue
+            if fault.kind == "pose" and within:
+                frame = json.loads(line)
+                frame["poses"][fault.robot] = list(fault.pose)
+                line = json.dumps(frame).encode()
+            out.append(line + b"\n")
+        client.sendall(b"".join(out))
+        return True
 
     def close(self) -> None:
         self._closing.set()
@@ -629,12 +650,13 @@ def _run(fault: Fault, folder: Path, executable: str | None, at: float) -> Outco
     with emulator, emulator.tracker(history=100_000) as monitor:
         ports = _Ports(emulator, folder / "ports")
         relay = _Relay(emulator.tracker_address, fault.relay)
+        feed = relay.address if fault.relay is not None else emulator.tracker_address
         stderr_path, stdout_path = folder / "stderr.txt", folder / "stdout.txt"
         try:
             with stderr_path.open("wb") as stderr, stdout_path.open("wb") as stdout:
                 started = time.monotonic()
                 process = subprocess.Popen(
-                    _command(fault, ports.links, relay.address, out),
+                    _command(fault, ports.links, feed, out),
                     env=_environment(),
                     stdin=subprocess.DEVNULL,
                     stdout=stdout,
@@ -813,11 +835,15 @@ def run_matrix(
     executable: str | None = None,
     parallel: int = 1,
 ) -> list[Outcome]:
-    """Perform every row of ``faults`` (``parallel`` at a time), each in its own subfolder."""
-    from concurrent.futures import ThreadPoolExecutor
+    """Perform every row of ``faults`` (``parallel`` at a time, each in a process of its own so
+    that the rows' relays and monitors do not share an interpreter), each in its own
+    subfolder."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
 
     folder = Path(folder)
-    with ThreadPoolExecutor(max_workers=max(1, parallel)) as pool:
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=max(1, parallel), mp_context=context) as pool:
         futures = [
             pool.submit(run_fault, fault, folder / fault.key, executable=executable)
             for fault in faults
