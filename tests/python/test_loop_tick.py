@@ -83,10 +83,12 @@ def test_a_robot_without_controller_input_is_sent_a_stop_and_marked() -> None:
     ]
 
 
-def test_the_longest_stale_stretch_is_kept_per_robot() -> None:
+def test_the_longest_stretch_without_a_command_is_kept_per_robot() -> None:
+    """Stale, then busy (the board still on the previous command): 20 ticks without a command;
+    a late acknowledgement (pending) is a command sent."""
     monitor = LinkMonitor(_Links(), 0.1, lambda line: None)  # type: ignore[arg-type]
     for k in range(60):
-        stale = 10 <= k < 25 or 40 <= k < 44
-        monitor.report(k * 0.033, ["stale" if stale else "ok", "ok"], np.zeros(2))
-    assert monitor.stale_longest[0] == pytest.approx(15 * 0.033)
-    assert monitor.stale_longest[1] == 0.0
+        first = "stale" if 10 <= k < 25 else "busy" if 25 <= k < 30 or 40 <= k < 44 else "ok"
+        monitor.report(k * 0.033, [first, "pending"], np.zeros(2))
+    assert monitor.idle_longest[0] == pytest.approx(20 * 0.033)
+    assert monitor.idle_longest[1] == 0.0

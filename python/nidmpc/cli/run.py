@@ -313,15 +313,16 @@ def _report(log_folder: Path, out: Path, figures: bool, extra: dict[str, Any] | 
     print(f"output: {out.resolve()}")
 
 
-#: Exit status of a run that completed but degraded: some robot was not driven as planned at
-#: some tick (its link failed: a timeout, a closed link or a bad reply; its pose was stale,
-#: missing or implausible; its controller had no input for it) or its stop was not confirmed.
+#: Exit status of a run that completed but degraded: some robot was not driven as planned (its
+#: link failed at some tick: a timeout, a closed link or a bad reply; it was sent no command for
+#: :data:`IDLE_DEGRADED` s in a row; its controller had no input for it) or its stop was not
+#: confirmed.
 EXIT_DEGRADED = 3
 
-#: A robot whose pose stayed stale this long (s, emulated) was not driven long enough for its
-#: board's watchdog to stop it: the run is degraded. Shorter gaps (a late tracker frame) are
-#: counted in the log and the summary only.
-STALE_DEGRADED = 0.5
+#: A robot sent no command for this long in a row (s, emulated: a stale pose, a busy or failed
+#: link) was left long enough for its board's watchdog to stop it: the run is degraded. Shorter
+#: gaps (a late tracker frame, a slow reply) are counted in the log and the summary only.
+IDLE_DEGRADED = 0.5
 
 
 def degradations(result: LoopResult) -> list[str]:
@@ -330,7 +331,7 @@ def degradations(result: LoopResult) -> list[str]:
     per_robot = result.summary.get("per_robot", [])
     failures = result.summary.get("controller_errors") or []
     texts = result.summary.get("link_error_text") or []
-    longest = result.summary.get("stale_longest") or []
+    longest = result.summary.get("idle_longest") or []
     for index, robot in enumerate(per_robot):
         errors = int(robot.get("link_errors", 0))
         stale = int(robot.get("stale", 0))
@@ -341,8 +342,9 @@ def degradations(result: LoopResult) -> list[str]:
         if errors:
             last = texts[index] if index < len(texts) and texts[index] else ""
             what += [f"{errors} ticks with a link error" + (f" (last: {last})" if last else "")]
-        if stale and gap >= STALE_DEGRADED:
-            what += [f"{stale} ticks with a stale pose, {gap:.2f} s in a row (not driven)"]
+        if gap >= IDLE_DEGRADED:
+            what += [f"no command for {gap:.2f} s in a row"]
+            what += [f"{stale} ticks with a stale pose"] if stale else []
         if no_input:
             why = failures[index] if index < len(failures) and failures[index] else ""
             what += [f"{no_input} ticks without controller input (stopped)"]

@@ -61,10 +61,13 @@ FAULT_AT = 16.0
 LEAD = 1.5
 #: Emulated seconds the loop runs: long enough to see the robots driven again after a fault
 #: that lasts 1 s, longer for faults at a fixed time.
-DURATION = 5.5
+DURATION = 7.0
 DURATION_TIMED = 17.0
 #: Time scale of the emulator and the loop: 4 times faster than real time.
 TIME_SCALE = 4.0
+#: Reply timeout of the boards (s, real; ``--board-timeout``): the default 0.1 s is exceeded now
+#: and then on a loaded host, which is a link error and so a degraded run.
+BOARD_TIMEOUT = 0.5
 #: A wheel slower than this (rad/s) is at rest; faster than :data:`MOVING`, driving.
 REST = 0.05
 MOVING = 0.5
@@ -130,7 +133,7 @@ class Fault:
     """``complete`` (every tick, summary.json), ``until`` (every complete tick up to the fault,
     readable) or ``untouched`` (the folder's files as they were)."""
     marks: tuple[str, ...] = ()
-    """Link states that the log holds for the affected robots."""
+    """Link states that the log holds for the affected robots (``A|B``: either)."""
     emulator_args: tuple[str, ...] = ()
     """Emulator options; ``{at}`` stands for the fault's emulated time."""
     relay: Relay | None = None
@@ -183,9 +186,12 @@ FAULTS: tuple[Fault, ...] = (
         "stale pose",
         "the tracker feed holds every frame back for 1 s",
         "`t=... robot 0: pose stale (... s old > 0.1 s); not acting on it; ...` (warnings are "
-        "rate-limited: one per robot per 5 s), then `nidmpc run: degraded: robot 0: ... ticks "
-        "with a stale pose, ... s in a row (not driven)`",
-        (r"degraded: robot 0: .*stale pose", r"degraded: robot 1: .*stale pose"),
+        "rate-limited: one per robot per 5 s), then `nidmpc run: degraded: robot 0: no command "
+        "for ... s in a row, ... ticks with a stale pose`",
+        (
+            r"degraded: robot 0: .*no command for [\d.]+ s in a row, \d+ ticks with a stale pose",
+            r"degraded: robot 1: .*no command for [\d.]+ s in a row, \d+ ticks with a stale pose",
+        ),
         3,
         f"not commanded: their boards' watchdogs stop them within {_STOPPED_BY_WATCHDOG:g} s; "
         "driven again once the poses are fresh",
@@ -200,8 +206,9 @@ FAULTS: tuple[Fault, ...] = (
         "absurd pose",
         "robot 1 reported at x = 1e300 m for 1 s",
         "`t=... robot 1: pose missing or implausible; not acting on it; the others keep "
-        "running`, then `nidmpc run: degraded: robot 1: ... ticks with a stale pose ...`",
-        (r"degraded: robot 1: .*stale pose",),
+        "running`, then `nidmpc run: degraded: robot 1: no command for ... s in a row, ... "
+        "ticks with a stale pose`",
+        (r"degraded: robot 1: .*no command for [\d.]+ s in a row, \d+ ticks with a stale pose",),
         3,
         f"robot 1 not commanded: its watchdog stops it within {_STOPPED_BY_WATCHDOG:g} s, "
         "then driven again; robot 0 drives on",
@@ -232,18 +239,18 @@ FAULTS: tuple[Fault, ...] = (
     Fault(
         "link back",
         "robot 1's serial link closes; the port is back 0.25 s (real) later",
-        "`t=... robot 1: link ...`, then `robot 1: back to normal`, then `nidmpc run: "
-        "degraded: robot 1: ... ticks with a link error (last: ...)`",
-        (r"robot 1: back to normal", r"degraded: robot 1: .*ticks with a link error"),
+        "`t=... robot 1: link busy ...` (the command waits up to the reply timeout for the port "
+        "to come back), then `nidmpc run: degraded: robot 1: ... no command for ... s in a row`",
+        (r"degraded: robot 1: .*no command for [\d.]+ s in a row",),
         3,
         f"robot 1 stopped by its watchdog within {_STOPPED_BY_WATCHDOG:g} s, driven again "
         "once the port is reopened; robot 0 drives on",
-        "every tick (robot 1: `LinkClosed`, then `ok`), summary.json",
+        "every tick (robot 1: `busy` or `LinkClosed`, then `ok`), summary.json",
         ONE,
         _STOPPED_BY_WATCHDOG,
         resumes=True,
         others_run=True,
-        marks=("LinkClosed",),
+        marks=("busy|LinkClosed",),
         emulator_args=("--close-link-after", "1:{at}", "--reopen-after", "1:0.25"),
     ),
     Fault(
@@ -492,11 +499,17 @@ class _Relay:
 
 
 class _Ports:
-    """Symbolic links to the emulator's ptys, re-pointed when it reopens a link (as udev's
-    ``/dev/serial/by-id`` links follow a board that comes back)."""
+    """Symbolic links to the emulator's ptys, as udev's ``/dev/serial/by-id`` links to boards:
+    a link is removed when its pty closes (at the emulated times ``closes``, robot -> s, read
+    on ``clock``) and made again when the emulator announces the reopened one. A link left to
+    a closed pty could lead to another program's pty once the system reuses its number."""
 
-    def __init__(self, emulator: Emulator, folder: Path) -> None:
+    def __init__(
+        self, emulator: Emulator, folder: Path, clock: Tracker, closes: dict[int, float]
+    ) -> None:
         self.emulator = emulator
+        self.clock = clock
+        self.closes = dict(closes)
         folder.mkdir(parents=True, exist_ok=True)
         self.links = [folder / f"robot{i}" for i in range(emulator.robots)]
         self._targets = [""] * emulator.robots
@@ -506,6 +519,14 @@ class _Ports:
         self._thread.start()
 
     def _update(self) -> None:
+        newest = self.clock.newest()
+        now = newest[0].t if newest is not None else -math.inf
+        for robot, at in list(self.closes.items()):
+            if now >= at or self.emulator.devices[robot] != self._targets[robot]:
+                if self.emulator.devices[robot] == self._targets[robot]:  # not reopened yet
+                    with contextlib.suppress(FileNotFoundError):
+                        self.links[robot].unlink()
+                del self.closes[robot]
         for i, device in enumerate(list(self.emulator.devices)):
             if device != self._targets[i]:
                 new = self.links[i].with_suffix(".new")
@@ -516,12 +537,23 @@ class _Ports:
                 self._targets[i] = device
 
     def _follow(self) -> None:
-        while not self._closing.wait(0.005):
-            self._update()
+        while not self._closing.wait(0.002):
+            with contextlib.suppress(DriverError):
+                self._update()
 
     def close(self) -> None:
         self._closing.set()
         self._thread.join(timeout=2.0)
+
+
+def _closes(arguments: Sequence[str]) -> dict[int, float]:
+    """Robot -> emulated time of each ``--close-link-after ROBOT:SECONDS`` in ``arguments``."""
+    found: dict[int, float] = {}
+    for flag, value in zip(arguments, arguments[1:]):
+        if flag == "--close-link-after":
+            robot, _, at = value.partition(":")
+            found[int(robot)] = float(at)
+    return found
 
 
 # -- one row ------------------------------------------------------------------------------
@@ -559,6 +591,7 @@ def _command(fault: Fault, ports: Sequence[Path], tracker: tuple[str, int], out:
     for port in ports:
         command += ["--port", str(port)]
     command += ["--tracker", f"{tracker[0]}:{tracker[1]}", "--time-scale", repr(TIME_SCALE)]
+    command += ["--board-timeout", repr(BOARD_TIMEOUT)]
     duration = DURATION_TIMED if fault.timed else DURATION
     command += ["--duration", repr(duration), "--output", str(out), "--no-figures", "--quiet"]
     return [*command, *fault.run_args]
@@ -648,7 +681,7 @@ def _run(fault: Fault, folder: Path, executable: str | None, at: float) -> Outco
         wait_boot=not fault.boot,
     )
     with emulator, emulator.tracker(history=100_000) as monitor:
-        ports = _Ports(emulator, folder / "ports")
+        ports = _Ports(emulator, folder / "ports", monitor, _closes(emulator_args))
         relay = _Relay(emulator.tracker_address, fault.relay)
         feed = relay.address if fault.relay is not None else emulator.tracker_address
         stderr_path, stdout_path = folder / "stderr.txt", folder / "stdout.txt"
@@ -680,7 +713,7 @@ def _run(fault: Fault, folder: Path, executable: str | None, at: float) -> Outco
                     process.kill()
                     process.wait()
             ended = monitor.wait_for_frame(5.0)[0].t
-            monitor.wait_for_frame(10.0, min_t=ended + END_WITHIN + 0.2)
+            monitor.wait_for_frame(10.0, min_t=ended + END_WITHIN + 1.0)
             frames = [f for f, _ in monitor.frames()]
         finally:
             relay.close()
@@ -708,12 +741,19 @@ def run_fault(fault: Fault, folder: Path | str, *, executable: str | None = None
     folder.mkdir(parents=True, exist_ok=True)
     at = FAULT_AT
     outcome = _run(fault, folder, executable, at)
+    attempts = [(at, outcome.running)]
     for _attempt in range(2):
         started = outcome.running
         if not fault.timed or (started is not None and at - 14.0 <= started <= at - 1.0):
             break
         at = at + 8.0 if started is None else started + 5.0
         outcome = _run(fault, folder, executable, at)
+        attempts.append((at, outcome.running))
+    if len(attempts) > 1 and not outcome.kept:
+        tried = ", ".join(
+            f"fault {a:g} s, loop {'-' if r is None else f'{r:.1f}'} s" for a, r in attempts
+        )
+        outcome.broken.append(f"attempts: {tried}")
     return outcome
 
 
@@ -731,6 +771,17 @@ def _seen(fault: Fault, text: str, printed: str) -> str:
     return "the summary" if " ticks, " in printed else "nothing"
 
 
+def _settled(frames: list[Frame]) -> float | None:
+    """The emulated time from which every wheel stays at rest to the last frame (None: still
+    moving at the last frame)."""
+    settled: float | None = None
+    for frame in reversed(frames):
+        if frame.wheels is not None and any(abs(w) >= REST for pair in frame.wheels for w in pair):
+            return settled
+        settled = frame.t
+    return settled
+
+
 def _stalled(frames: list[Frame], start: float, end: float) -> float:
     """Emulated seconds in ``[start, end]`` during which the emulator itself did not run (a
     loaded host descheduled it): its feed's frames, 0.01 s apart, came with a gap."""
@@ -743,8 +794,10 @@ def _robots(outcome: Outcome, frames: list[Frame], struck: float | None, ended: 
     fault = outcome.fault
     everyone = range(ROBOTS)
     outcome.moved = _peak(frames, everyone, -math.inf, math.inf) > MOVING
-    calm = [f for f in frames if f.t >= ended + END_WITHIN]
-    outcome.rest_at_end = bool(calm) and _peak(calm, everyone, -math.inf, math.inf) < REST
+    settled = _settled(frames)
+    outcome.rest_at_end = settled is not None and (
+        settled - ended - _stalled(frames, ended, settled) <= END_WITHIN
+    )
     if struck is None or not fault.affected:
         return
     rest = _at_rest(frames, fault.affected, struck)
@@ -824,7 +877,7 @@ def _judge(outcome: Outcome) -> None:
     elif fault.log_kind == "until" and outcome.log_rows % ROBOTS:
         broken.append("log holds half a tick")
     for mark in fault.marks:
-        if not outcome.marks.get(mark):
+        if not any(outcome.marks.get(m) for m in mark.split("|")):
             broken.append(f"log has no {mark!r} state for robots {list(fault.affected)}")
 
 

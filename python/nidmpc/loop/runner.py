@@ -178,15 +178,15 @@ class ControlLoop:
                     "controller_errors": [
                         self.controller.failure(i) for i in range(self.controller.count)
                     ],
-                    "stale_longest": self._stale_longest(),
+                    "idle_longest": self._idle_longest(),
                 },
             )
             write_json(self.folder / SUMMARY_NAME, summary)
         return LoopResult(end, summary, self.folder, stops)
 
-    def _stale_longest(self) -> list[float]:
+    def _idle_longest(self) -> list[float]:
         links = self._links
-        longest = {} if links is None else links.stale_longest
+        longest = {} if links is None else links.idle_longest
         return [longest.get(i, 0.0) for i in range(self.controller.count)]
 
     def _link_texts(self) -> list[str]:

@@ -269,10 +269,11 @@ class LinkMonitor:
         self.link_errors: dict[int, int] = {}
         """Per robot index, the ticks whose link state was an error (neither ``ok``, ``pending``,
         ``busy`` nor ``stale``)."""
-        self.stale_longest: dict[int, float] = {}
-        """Per robot index, the longest run of stale ticks (s, controller time, from the first
-        stale tick to the first fresh one after it)."""
-        self._stale_since: dict[int, float] = {}
+        self.idle_longest: dict[int, float] = {}
+        """Per robot index, the longest run of ticks in which it was sent no command (a stale
+        pose, a busy or failed link; s, controller time, from the first such tick to the next
+        one with a command)."""
+        self._idle_since: dict[int, float] = {}
         self.no_input: dict[int, int] = {}
         """Per robot index, the ticks it got no input from the controller (stopped)."""
         self._was_problem: dict[int, bool] = {}
@@ -303,7 +304,7 @@ class LinkMonitor:
             last = self._announced_at.get(index, -math.inf)
             if problem != announced and t - last >= self.min_interval:
                 self._announce(index, t, state, float(age[index]), problem)
-            self._stretch(index, t, state == "stale")
+            self._stretch(index, t, state not in ("ok", "pending", NO_INPUT))
             if state == "stale":
                 self.stale_total += 1
             elif state == NO_INPUT:
@@ -315,13 +316,13 @@ class LinkMonitor:
         self.states = list(states)
         self._ages = [float(a) for a in age]
 
-    def _stretch(self, index: int, t: float, stale: bool) -> None:
-        """Keep the longest run of stale ticks of robot ``index``."""
-        if stale:
-            since = self._stale_since.setdefault(index, t)
+    def _stretch(self, index: int, t: float, idle: bool) -> None:
+        """Keep the longest run of ticks without a command of robot ``index``."""
+        if idle:
+            since = self._idle_since.setdefault(index, t)
         else:
-            since = self._stale_since.pop(index, t)
-        self.stale_longest[index] = max(self.stale_longest.get(index, 0.0), t - since)
+            since = self._idle_since.pop(index, t)
+        self.idle_longest[index] = max(self.idle_longest.get(index, 0.0), t - since)
 
     def finish(self, t: float) -> None:
         """At the end of a run (time ``t``, s): announce every robot whose state changed since
