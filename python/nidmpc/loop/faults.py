@@ -54,17 +54,18 @@ __all__ = [
 ]
 
 #: Emulated time (s, the emulator's clock) at which a board or link fault (an emulator option)
-#: strikes; the loop runs by then (it starts about 1 s of real time, 4 s emulated, after the
+#: strikes; the loop runs by then (it starts about 1 s of real time, 2 s emulated, after the
 #: emulator; see :func:`run_fault` for a loop that starts too late).
-FAULT_AT = 16.0
+FAULT_AT = 8.0
 #: Emulated seconds after the loop's first ticks at which the other faults strike.
 LEAD = 1.5
 #: Emulated seconds the loop runs: long enough to see the robots driven again after a fault
 #: that lasts 1 s, longer for faults at a fixed time.
-DURATION = 7.0
-DURATION_TIMED = 17.0
-#: Time scale of the emulator and the loop: 4 times faster than real time.
-TIME_SCALE = 4.0
+DURATION = 5.0
+DURATION_TIMED = 9.0
+#: Time scale of the emulator and the loop: twice as fast as real time (at 4, a loaded host
+#: leaves a robot without a command for 0.5 s, 125 ms real, now and then).
+TIME_SCALE = 2.0
 #: Reply timeout of the boards (s, real; ``--board-timeout``): the default 0.1 s is exceeded now
 #: and then on a loaded host, which is a link error and so a degraded run.
 BOARD_TIMEOUT = 0.5
@@ -238,7 +239,7 @@ FAULTS: tuple[Fault, ...] = (
     ),
     Fault(
         "link back",
-        "robot 1's serial link closes; the port is back 0.25 s (real) later",
+        "robot 1's serial link closes; the port is back 0.5 s (real) later",
         "`t=... robot 1: link busy ...` (the command waits up to the reply timeout for the port "
         "to come back), then `nidmpc run: degraded: robot 1: ... no command for ... s in a row`",
         (r"degraded: robot 1: .*no command for [\d.]+ s in a row",),
@@ -251,7 +252,7 @@ FAULTS: tuple[Fault, ...] = (
         resumes=True,
         others_run=True,
         marks=("busy|LinkClosed",),
-        emulator_args=("--close-link-after", "1:{at}", "--reopen-after", "1:0.25"),
+        emulator_args=("--close-link-after", "1:{at}", "--reopen-after", "1:0.5"),
     ),
     Fault(
         "board silent",
@@ -500,9 +501,9 @@ class _Relay:
 
 class _Ports:
     """Symbolic links to the emulator's ptys, as udev's ``/dev/serial/by-id`` links to boards:
-    a link is removed when its pty closes (at the emulated times ``closes``, robot -> s, read
-    on ``clock``) and made again when the emulator announces the reopened one. A link left to
-    a closed pty could lead to another program's pty once the system reuses its number."""
+    a link is removed as its pty closes (1 s before the emulated times ``closes``, robot -> s,
+    read on ``clock``) and made again when the emulator announces the reopened one. A link left
+    to a closed pty could lead to another program's pty once the system reuses its number."""
 
     def __init__(
         self, emulator: Emulator, folder: Path, clock: Tracker, closes: dict[int, float]
@@ -522,7 +523,9 @@ class _Ports:
         newest = self.clock.newest()
         now = newest[0].t if newest is not None else -math.inf
         for robot, at in list(self.closes.items()):
-            if now >= at or self.emulator.devices[robot] != self._targets[robot]:
+            # Removed a little before the pty closes: the board keeps its open port, and no
+            # attempt to reopen it can reach the closed pty's number once another program has it.
+            if now >= at - 1.0 or self.emulator.devices[robot] != self._targets[robot]:
                 if self.emulator.devices[robot] == self._targets[robot]:  # not reopened yet
                     with contextlib.suppress(FileNotFoundError):
                         self.links[robot].unlink()
@@ -735,7 +738,7 @@ def run_fault(fault: Fault, folder: Path | str, *, executable: str | None = None
 
     A board or link fault strikes at :data:`FAULT_AT` of the emulator's clock; should the loop
     start too late for it (a loaded machine) or so early that it would end before the fault has
-    shown its effect, the row runs again (at most twice) with the fault 5 s after the time the
+    shown its effect, the row runs again (at most twice) with the fault 3 s after the time the
     loop started at."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -744,9 +747,9 @@ def run_fault(fault: Fault, folder: Path | str, *, executable: str | None = None
     attempts = [(at, outcome.running)]
     for _attempt in range(2):
         started = outcome.running
-        if not fault.timed or (started is not None and at - 14.0 <= started <= at - 1.0):
+        if not fault.timed or (started is not None and at - 6.0 <= started <= at - 1.0):
             break
-        at = at + 8.0 if started is None else started + 5.0
+        at = at + 4.0 if started is None else started + 3.0
         outcome = _run(fault, folder, executable, at)
         attempts.append((at, outcome.running))
     if len(attempts) > 1 and not outcome.kept:
