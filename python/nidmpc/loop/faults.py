@@ -514,7 +514,8 @@ class _Ports:
         folder.mkdir(parents=True, exist_ok=True)
         self.links = [folder / f"robot{i}" for i in range(emulator.robots)]
         self._targets = [""] * emulator.robots
-        self._update()
+        self._point()
+        self._before = {robot: self._targets[robot] for robot in self.closes}
         self._closing = threading.Event()
         self._thread = threading.Thread(target=self._follow, name="fault-ports", daemon=True)
         self._thread.start()
@@ -523,13 +524,17 @@ class _Ports:
         newest = self.clock.newest()
         now = newest[0].t if newest is not None else -math.inf
         for robot, at in list(self.closes.items()):
+            reopened = self.emulator.devices[robot] != self._before[robot]
             # Removed a little before the pty closes: the board keeps its open port, and no
             # attempt to reopen it can reach the closed pty's number once another program has it.
-            if now >= at - 1.0 or self.emulator.devices[robot] != self._targets[robot]:
-                if self.emulator.devices[robot] == self._targets[robot]:  # not reopened yet
+            if reopened or now >= at - 1.0:
+                if not reopened:
                     with contextlib.suppress(FileNotFoundError):
                         self.links[robot].unlink()
                 del self.closes[robot]
+        self._point()
+
+    def _point(self) -> None:
         for i, device in enumerate(list(self.emulator.devices)):
             if device != self._targets[i]:
                 new = self.links[i].with_suffix(".new")
