@@ -52,3 +52,43 @@ def test_state_changes_are_rate_limited_per_robot() -> None:
     assert "more changes in the last 5 s not shown" in robot0[1]
     assert len(robot1) == 1 and robot1[0].startswith("t=5.00 s robot 1: link LinkTimeout")
     assert monitor.link_total == 150 + 150
+
+
+def test_a_robot_without_controller_input_is_sent_a_stop_and_marked() -> None:
+    from nidmpc.loop.tick import NO_INPUT, Observation, Sent, tick
+
+    poses = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    seen = Observation(poses, poses, np.zeros(2), np.ones(2, dtype=bool), np.zeros((2, 2)))
+    sent: list[np.ndarray] = []
+
+    def decide(p: np.ndarray, t: float, active: np.ndarray) -> ControlOutput:
+        out = ControlOutput.blank(2)
+        out.v[:] = [0.05, np.nan]  # robot 1: its solver failed
+        return out
+
+    def send(wheels: np.ndarray, mask: np.ndarray) -> Sent:
+        sent.append(wheels.copy())
+        return Sent(["ok", "ok"])
+
+    record = tick(0.0, seen, decide, ROBOT, "scaled", send)
+    assert sent[0][1].tolist() == [0.0, 0.0] and sent[0][0, 0] > 0
+    assert record.states == ["ok", NO_INPUT]
+    lines: list[str] = []
+    monitor = LinkMonitor(_Links(), 0.1, lines.append)  # type: ignore[arg-type]
+    monitor.report(0.0, record.states, np.zeros(2))
+    assert monitor.no_input == {1: 1} and not monitor.link_errors
+    assert lines == [
+        "t=0.00 s robot 1: no input from the controller (its solver failed); stopped; "
+        "the others keep running"
+    ]
+
+
+def test_the_longest_stretch_without_a_command_is_kept_per_robot() -> None:
+    """Stale, then busy (the board still on the previous command): 20 ticks without a command;
+    a late acknowledgement (pending) is a command sent."""
+    monitor = LinkMonitor(_Links(), 0.1, lambda line: None)  # type: ignore[arg-type]
+    for k in range(60):
+        first = "stale" if 10 <= k < 25 else "busy" if 25 <= k < 30 or 40 <= k < 44 else "ok"
+        monitor.report(k * 0.033, [first, "pending"], np.zeros(2))
+    assert monitor.idle_longest[0] == pytest.approx(20 * 0.033)
+    assert monitor.idle_longest[1] == 0.0
