@@ -34,16 +34,22 @@ from typing import Any
 import numpy as np
 
 import nidmpc
-from nidmpc.analysis.metrics import format_metrics_markdown, paper_metrics
+from nidmpc.analysis.metrics import (
+    PaperMetrics,
+    format_metrics_markdown,
+    largest_l,
+    paper_metrics_log,
+)
 from nidmpc.cli import options
 from nidmpc.control.base import Controller, ControllerGroups
 from nidmpc.control.goto import GoToPose
 from nidmpc.control.single_integrator import SingleIntegratorController, consensus
 from nidmpc.control.tracking import TRACKER_MODES, ReferenceTracker, tracker_mode
 from nidmpc.driver.emulator import BOARDS
-from nidmpc.loop.log import format_summary, open_output, read_log, summarize
+from nidmpc.loop.log import LogChunks, format_summary, open_output, read_log
 from nidmpc.loop.runner import ControlLoop, run_simulated
 from nidmpc.loop.settings import LoopResult, LoopSettings, Saturation
+from nidmpc.loop.summary import SummaryAccumulator
 from nidmpc.network import commands as network
 from nidmpc.plant.boards import BoardFleet, TrackerPoses
 from nidmpc.plant.sim import PlantProfile, SimPlant, SimSettings
@@ -290,16 +296,35 @@ def _settings(args: argparse.Namespace, time_scale: float) -> LoopSettings:
 
 def paper_metrics_table(log_folder: Path) -> str | None:
     """The paper experiment's metrics table for the robots of a log that tracked the paper's
-    ellipse (phase 0, centred), or None if none did."""
-    runs = paper_metrics(read_log(log_folder))
+    ellipse (phase 0, centred), or None if none did. The log is read in chunks."""
+    runs = paper_metrics_log(log_folder)
     return format_metrics_markdown(runs) if runs else None
 
 
-def _report(log_folder: Path, out: Path, figures: bool, extra: dict[str, Any] | None) -> None:
-    log = read_log(log_folder)
-    summary = summarize(log, extra=extra)
-    print(format_summary(summary))
-    table = paper_metrics_table(log_folder)
+def _report(
+    log_folder: Path,
+    out: Path,
+    figures: bool,
+    extra: dict[str, Any] | None,
+    summary: dict[str, Any] | None = None,
+) -> None:
+    """Print the summary (``summary``: the run's own, else the log's, read in chunks), the
+    paper metrics and, with ``figures``, draw the figures (they need the whole log in memory)."""
+    chunks = LogChunks(log_folder)
+    metrics = PaperMetrics(chunks.meta)
+    if metrics.needs_upper:
+        metrics = PaperMetrics(chunks.meta, largest_l(log_folder, metrics.chosen))
+    accumulator = SummaryAccumulator(chunks.meta) if summary is None else None
+    if accumulator is not None or metrics.chosen:  # one pass for both
+        for chunk in chunks:
+            metrics.add(chunk)
+            if accumulator is not None:
+                accumulator.add_rows(chunk.columns, chunk.controller, chunk.link)
+    if accumulator is not None:
+        summary = accumulator.summary(dropped=chunks.dropped, extra=extra)
+    print(format_summary(summary or {}))
+    runs = metrics.metrics()
+    table = format_metrics_markdown(runs) if runs else None
     out.mkdir(parents=True, exist_ok=True)
     if table is not None:
         with open_output(out / "metrics.md") as file:
@@ -308,7 +333,7 @@ def _report(log_folder: Path, out: Path, figures: bool, extra: dict[str, Any] | 
     if figures:
         from nidmpc.analysis.plots import save_figures
 
-        written = save_figures(log, out)
+        written = save_figures(read_log(log_folder), out)
         print(f"figures: {', '.join(p.name for p in written)}")
     print(f"output: {out.resolve()}")
 
@@ -486,5 +511,5 @@ def run_main(args: argparse.Namespace) -> int:
     except (DriverError, nidmpc.IntegrationError, OSError) as error:
         print(f"nidmpc run: {type(error).__name__}: {error}", file=sys.stderr)
         return 1
-    _report(folder, folder, not args.no_figures, {"end": result.end, "stops": result.stops})
+    _report(folder, folder, not args.no_figures, None, result.summary)
     return _exit_code(result)

@@ -28,7 +28,7 @@ from typing import Any, TextIO
 import numpy as np
 
 import nidmpc
-from nidmpc.analysis.metrics import compute_metrics, paper_metrics, sweep_row
+from nidmpc.analysis.metrics import compute_metrics, paper_metrics_log, sweep_row
 from nidmpc.control.base import Controller, ControllerGroups
 from nidmpc.control.tracking import TRACKER_MODES, ReferenceTracker
 from nidmpc.loop.log import read_log
@@ -215,7 +215,7 @@ def run_experiment(
 
 def experiment_metrics(folder: Path | str) -> dict[str, dict[str, float]]:
     """The metrics of every robot of an experiment's log, by controller name."""
-    return paper_metrics(read_log(folder))
+    return paper_metrics_log(folder)
 
 
 def run_sweep(

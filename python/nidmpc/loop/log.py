@@ -29,11 +29,12 @@ from __future__ import annotations
 import csv
 import errno
 import io
+import itertools
 import json
 import math
 import os
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -47,20 +48,23 @@ from nidmpc.control.base import Controller, ControllerGroups
 from nidmpc.control.goto import GoToPose
 from nidmpc.control.tracking import ReferenceTracker
 from nidmpc.driver.lifetime import Closing
-from nidmpc.loop.clock import describe
 from nidmpc.loop.settings import LoopSettings
+from nidmpc.loop.summary import SummaryAccumulator
 
 __all__ = [
     "LOG_COLUMNS",
     "LOG_NAME",
     "META_NAME",
     "SUMMARY_NAME",
+    "LogChunks",
     "LoopLog",
     "TickLog",
     "format_summary",
     "read_log",
+    "read_meta",
     "run_meta",
     "summarize",
+    "summarize_log",
     "write_json",
 ]
 
@@ -115,6 +119,7 @@ _TEXT_COLUMNS = ("controller", "link")
 _ROBOT_COLUMNS = LOG_COLUMNS[5:-4]
 _NUMERIC_ROBOT = tuple(c for c in _ROBOT_COLUMNS if c != "link")
 _LINK_AT = _ROBOT_COLUMNS.index("link")
+_SUMMARY_ROBOT = ("stale", "sent", "body_error", "nid_error", "l", "dt", "w", "saturated")
 
 
 def _number(value: float) -> str:
@@ -128,8 +133,16 @@ class TickLog(Closing):
     without it a tick survives the death of the process, not of the machine.
     """
 
-    def __init__(self, path: Path | str, names: Sequence[str], *, fsync: bool = False) -> None:
-        """Create (truncate) ``path``, write the header; ``names``: each robot's controller."""
+    def __init__(
+        self,
+        path: Path | str,
+        names: Sequence[str],
+        *,
+        fsync: bool = False,
+        meta: Mapping[str, Any] | None = None,
+    ) -> None:
+        """Create (truncate) ``path``, write the header; ``names``: each robot's controller,
+        ``meta``: the run's ``run.json`` (period, time scale) for :attr:`accumulator`."""
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.names = [str(n) for n in names]
@@ -138,6 +151,12 @@ class TickLog(Closing):
         self._file.write(",".join(LOG_COLUMNS) + "\n")
         self._file.flush()
         self.ticks = 0
+        info = dict(meta or {})
+        info["robots"] = len(self.names)
+        info.setdefault("controllers", self.names)
+        self.accumulator = SummaryAccumulator(info)
+        """The run's summary so far, fed every tick as it is written (no re-read of the log)."""
+        self._robot = np.arange(len(self.names), dtype=np.float64)
 
     def write_tick(
         self,
@@ -170,6 +189,20 @@ class TickLog(Closing):
         if self.fsync:
             os.fsync(self._file.fileno())
         self.ticks += 1
+        columns: dict[str, FloatArray | float] = {
+            c: table[:, j] for j, c in enumerate(_NUMERIC_ROBOT) if c in _SUMMARY_ROBOT
+        }
+        columns.update(
+            tick=float(tick),
+            t=float(t),
+            wall=float(wall),
+            robot=self._robot,
+            solve_time=float(solve_time),
+            lateness=float(lateness),
+            latency=float(latency),
+            overrun=float(overrun),
+        )
+        self.accumulator.add_rows(columns, self.names, link)
 
     def close(self) -> None:
         """Flush and close the file. Closing twice is harmless."""
@@ -243,145 +276,185 @@ class LoopLog:
         return values
 
 
+def read_meta(path: Path | str) -> dict[str, Any]:
+    """The ``run.json`` beside ``ticks.csv`` (``path``: the log or its run folder); empty if it
+    is absent or is not a JSON object."""
+    target = _log_path(path)
+    meta_path = target.parent / META_NAME
+    if not meta_path.exists():
+        return {}
+    try:
+        loaded = json.loads(meta_path.read_text(encoding="utf-8"))
+    except ValueError:
+        return {}
+    return loaded if isinstance(loaded, dict) else {}
+
+
+def _log_path(path: Path | str) -> Path:
+    target = Path(path)
+    return target / LOG_NAME if target.is_dir() else target
+
+
+_NUMERIC_AT = [i for i, c in enumerate(LOG_COLUMNS) if c not in _TEXT_COLUMNS]
+_NUMERIC_NAMES = [LOG_COLUMNS[i] for i in _NUMERIC_AT]
+_CONTROLLER_AT = LOG_COLUMNS.index("controller")
+_LINK_AT_ROW = LOG_COLUMNS.index("link")
+_TICK_AT = _NUMERIC_NAMES.index("tick")
+_ROBOT_AT = _NUMERIC_NAMES.index("robot")
+
+
+class LogChunks:
+    """``ticks.csv`` (or a run folder holding it) read in chunks of at most about ``rows`` rows,
+    each a :class:`LoopLog` of whole ticks, in memory independent of the log's length.
+
+    Iterate once. Left out, as :func:`read_log` does: a last line without its newline, rows that
+    do not parse, and a last tick with fewer rows than robots (the loop was killed while writing
+    it); :attr:`dropped` counts them once the iteration has ended, :attr:`robots` is the fleet
+    size (``run.json``'s, else the highest robot index + 1).
+    """
+
+    def __init__(self, path: Path | str, rows: int = 8192) -> None:
+        """Open nothing yet; ``rows`` (>= 1) bounds a chunk."""
+        self.path = _log_path(path)
+        self.meta = read_meta(self.path)
+        self.rows = max(1, int(rows))
+        self.dropped = 0
+        self.robots = int(self.meta.get("robots", 0) or 0)
+        self._highest = -1
+
+    def __iter__(self) -> Iterator[LoopLog]:
+        """The chunks, in file order."""
+        with self.path.open(encoding="utf-8") as file:
+            lines = self._complete_lines(file)
+            header = next(csv.reader(itertools.islice(lines, 1)), None)
+            if header is None or tuple(header) != LOG_COLUMNS:
+                raise ValueError(
+                    f"{self.path}: header {header!r} is not the loop log's {list(LOG_COLUMNS)}"
+                )
+            held: tuple[FloatArray, list[str], list[str]] | None = None
+            while True:
+                batch = list(itertools.islice(lines, self.rows))
+                if not batch:
+                    break
+                table, controller, link = self._parse(batch)
+                if held is not None:
+                    table = np.concatenate((held[0], table))
+                    controller = held[1] + controller
+                    link = held[2] + link
+                    held = None
+                if not link:
+                    continue
+                # The rows of the newest tick wait for the next chunk: it may be incomplete.
+                ticks = table[:, _TICK_AT]
+                newest = np.flatnonzero(ticks != ticks[-1])
+                split = int(newest[-1]) + 1 if newest.size else 0
+                limit = self.robots if self.robots else self.rows
+                if len(link) - split < limit:
+                    held = (table[split:], controller[split:], link[split:])
+                    table, controller, link = table[:split], controller[:split], link[:split]
+                if link:
+                    yield self._chunk(table, controller, link)
+            if held is not None:
+                if not self.robots:
+                    self.robots = self._highest + 1
+                if len(held[2]) < self.robots:
+                    self.dropped += len(held[2])
+                else:
+                    yield self._chunk(*held)
+        if not self.robots:
+            self.robots = self._highest + 1
+
+    def _complete_lines(self, file: Iterable[str]) -> Iterator[str]:
+        for line in file:
+            if line.endswith("\n"):
+                yield line
+            else:
+                self.dropped += 1
+
+    def _parse(self, batch: list[str]) -> tuple[FloatArray, list[str], list[str]]:
+        """The rows of ``batch`` (complete lines) that parse: numbers, controllers, links."""
+        width = len(LOG_COLUMNS)
+        table: FloatArray | None = None
+        if any('"' in line for line in batch):  # quoted names: the csv module's reader
+            parsed = list(csv.reader(batch))
+            rows = [row for row in parsed if len(row) == width]
+            self.dropped += len(parsed) - len(rows)
+        else:
+            lines = [line for line in batch if line.count(",") == width - 1]
+            self.dropped += len(batch) - len(lines)
+            try:  # NumPy's C parser, every row at once; the text columns by splitting
+                table = (
+                    np.loadtxt(lines, delimiter=",", usecols=_NUMERIC_AT, ndmin=2, comments=None)
+                    if lines
+                    else np.zeros((0, len(_NUMERIC_AT)))
+                )
+                heads = [line.split(",", _LINK_AT_ROW + 1) for line in lines]
+                controller = [head[_CONTROLLER_AT] for head in heads]
+                link = [head[_LINK_AT_ROW] for head in heads]
+            except ValueError:  # some row does not parse: row by row
+                rows = [line[:-1].split(",") for line in lines]
+        if table is None:
+            kept: list[list[str]] = []
+            numbers: list[list[float]] = []
+            for row in rows:
+                try:
+                    numbers.append([float(row[i]) for i in _NUMERIC_AT])
+                except ValueError:
+                    self.dropped += 1
+                    continue
+                kept.append(row)
+            table = np.asarray(numbers, dtype=np.float64).reshape(len(kept), len(_NUMERIC_AT))
+            controller = [row[_CONTROLLER_AT] for row in kept]
+            link = [row[_LINK_AT_ROW] for row in kept]
+        if table.size:
+            self._highest = max(self._highest, int(np.max(table[:, _ROBOT_AT])))
+        return table, controller, link
+
+    def _chunk(self, table: FloatArray, controller: list[str], link: list[str]) -> LoopLog:
+        columns = {name: table[:, j].copy() for j, name in enumerate(_NUMERIC_NAMES)}
+        return LoopLog(columns, controller, link, self.robots, self.meta)
+
+
 def read_log(path: Path | str) -> LoopLog:
-    """Read ``ticks.csv`` (or a run folder holding it) up to its last complete tick.
+    """Read ``ticks.csv`` (or a run folder holding it) up to its last complete tick, whole, into
+    arrays (for plots and analysis; a summary needs only :func:`summarize_log`).
 
     A last line without its newline, rows that do not parse, and a last tick with fewer rows
     than robots (the loop was killed while writing it) are left out and counted in ``dropped``.
     """
-    target = Path(path)
-    if target.is_dir():
-        target = target / LOG_NAME
-    meta_path = target.parent / META_NAME
-    meta: dict[str, Any] = {}
-    if meta_path.exists():
-        try:
-            loaded = json.loads(meta_path.read_text(encoding="utf-8"))
-            meta = loaded if isinstance(loaded, dict) else {}
-        except ValueError:
-            meta = {}
-    text = target.read_text(encoding="utf-8")
-    dropped = 0
-    if text and not text.endswith("\n"):
-        text = text[: text.rfind("\n") + 1]
-        dropped += 1
-    reader = csv.reader(io.StringIO(text))
-    header = next(reader, None)
-    if header is None or tuple(header) != LOG_COLUMNS:
-        raise ValueError(f"{target}: header {header!r} is not the loop log's {list(LOG_COLUMNS)}")
-    numeric = [i for i, c in enumerate(LOG_COLUMNS) if c not in _TEXT_COLUMNS]
-    text_index = {c: LOG_COLUMNS.index(c) for c in _TEXT_COLUMNS}
-    numbers: list[list[float]] = []
-    texts: dict[str, list[str]] = {c: [] for c in _TEXT_COLUMNS}
-    for row in reader:
-        if len(row) != len(LOG_COLUMNS):
-            dropped += 1
-            continue
-        try:
-            values = [float(row[i]) for i in numeric]
-        except ValueError:
-            dropped += 1
-            continue
-        numbers.append(values)
-        for name, index in text_index.items():
-            texts[name].append(row[index])
-    table = np.asarray(numbers, dtype=np.float64).reshape(-1, len(numeric))
-    robots = int(meta.get("robots", 0)) or (int(np.max(table[:, 3])) + 1 if table.size else 0)
-    keep = table.shape[0]
-    if robots and table.size:
-        ticks = table[:, 0]
-        last = ticks[-1]
-        count_last = int(np.count_nonzero(ticks == last))
-        if count_last < robots:
-            keep -= count_last
-            dropped += count_last
-    columns = {LOG_COLUMNS[i]: table[:keep, j].copy() for j, i in enumerate(numeric)}
-    return LoopLog(
-        columns,
-        texts["controller"][:keep],
-        texts["link"][:keep],
-        robots,
-        meta,
-        dropped,
-    )
-
-
-def _last(values: FloatArray) -> float:
-    finite = values[np.isfinite(values)]
-    return float(finite[-1]) if finite.size else math.nan
-
-
-def _mean(values: FloatArray) -> float:
-    finite = values[np.isfinite(values)]
-    return float(np.mean(finite)) if finite.size else math.nan
-
-
-def _max(values: FloatArray) -> float:
-    finite = values[np.isfinite(values)]
-    return float(np.max(finite)) if finite.size else math.nan
-
-
-def _robot_summary(log: LoopLog, index: int) -> dict[str, Any]:
-    run = log.robot(index)
-    links = log.robot_links(index)
-    t = run["t"]
-    late = t >= 10.0
-    w = run["w"]
-    sent = run["sent"] > 0
-    problems = [state for state in links if state not in ("ok", "stale")]
-    errors = [k for k, state in enumerate(links) if state not in ("ok", "stale", "busy", "pending")]
-    return {
-        "robot": index,
-        "controller": log.robot_controller(index),
-        "ticks": len(links),
-        "sent": int(np.count_nonzero(sent)),
-        "stale": int(np.count_nonzero(run["stale"] > 0)),
-        "link_problems": len(problems),
-        "link_errors": len(errors),
-        "link_busy": links.count("busy"),
-        "link_late": links.count("pending"),
-        "first_link_error_t": float(t[errors[0]]) if errors else math.nan,
-        "body_error_mean": _mean(run["body_error"]),
-        "body_error_max": _max(run["body_error"]),
-        "body_error_final": _last(run["body_error"]),
-        "body_error_mean_after_10s": _mean(run["body_error"][late]),
-        "nid_error_mean": _mean(run["nid_error"]),
-        "nid_error_max": _max(run["nid_error"]),
-        "nid_error_final": _last(run["nid_error"]),
-        "l_mean": _mean(run["l"]),
-        "dt_mean": _mean(run["dt"]),
-        "w_rms": float(np.sqrt(_mean(w[sent] ** 2))) if np.any(sent) else math.nan,
-        "saturated_fraction": float(np.mean(run["saturated"][sent] > 0)) if np.any(sent) else 0.0,
+    chunks = LogChunks(path, rows=65536)
+    parts = list(chunks)
+    columns = {
+        name: np.concatenate([part.columns[name] for part in parts]) if parts else np.zeros(0)
+        for name in _NUMERIC_NAMES
     }
+    controller = [name for part in parts for name in part.controller]
+    link = [state for part in parts for state in part.link]
+    return LoopLog(columns, controller, link, chunks.robots, chunks.meta, chunks.dropped)
 
 
 def summarize(log: LoopLog, *, extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """The summary of a run from its log: loop timing statistics (ms, real time) and one entry
-    per robot (ticks, commands sent, stale skips, link problems, tracking errors, ``l``, ``dt``).
+    """The summary of a run from its log read whole (:class:`nidmpc.loop.summary.SummaryAccumulator`
+    over all its rows): loop timing statistics (ms, real time) and one entry per robot (ticks,
+    commands sent, stale skips, link problems, tracking errors, ``l``, ``dt``).
 
     ``extra`` entries (e.g. how the run ended) are added at the top level.
     """
-    ticks = log.per_tick("tick")
-    gaps = np.diff(ticks) - 1 if ticks.size > 1 else np.zeros(0)
-    overrun = log.per_tick("overrun")
-    summary: dict[str, Any] = {
-        "robots": log.robots,
-        "ticks": int(ticks.size),
-        "duration": float(log.per_tick("t")[-1]) if ticks.size else 0.0,
-        "wall": float(log.per_tick("wall")[-1]) if ticks.size else 0.0,
-        "time_scale": float(log.meta.get("time_scale", 1.0)),
-        "period": float(log.meta.get("period", math.nan)),
-        "overruns": int(np.count_nonzero(overrun > 0)),
-        "missed": int(np.sum(gaps[gaps > 0])) if gaps.size else 0,
-        "jitter_ms": describe(log.per_tick("lateness"), 1e3),
-        "solve_ms": describe(log.per_tick("solve_time"), 1e3),
-        "latency_ms": describe(log.per_tick("latency"), 1e3),
-        "dropped_rows": log.dropped,
-        "per_robot": [_robot_summary(log, i) for i in range(log.robots)],
-    }
-    if extra:
-        summary.update(extra)
-    return summary
+    meta = dict(log.meta)
+    meta["robots"] = log.robots
+    accumulator = SummaryAccumulator(meta)
+    accumulator.add_rows(log.columns, log.controller, log.link)
+    return accumulator.summary(dropped=log.dropped, extra=extra)
+
+
+def summarize_log(path: Path | str, *, extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """:func:`summarize` of the log at ``path`` (``ticks.csv`` or its run folder), read in chunks:
+    the memory it needs does not grow with the log."""
+    chunks = LogChunks(path)
+    accumulator = SummaryAccumulator(chunks.meta)
+    for chunk in chunks:
+        accumulator.add_rows(chunk.columns, chunk.controller, chunk.link)
+    return accumulator.summary(dropped=chunks.dropped, extra=extra)
 
 
 def _cell(value: Any) -> str:

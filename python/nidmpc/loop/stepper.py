@@ -32,8 +32,6 @@ from nidmpc.loop.log import (
     META_NAME,
     SUMMARY_NAME,
     TickLog,
-    read_log,
-    summarize,
     write_json,
 )
 from nidmpc.loop.settings import LoopSettings
@@ -106,7 +104,9 @@ class Stepper(Closing):
             }
             info.update(meta or {})
             write_json(self.folder / META_NAME, info)
-            self._log = TickLog(self.folder / LOG_NAME, [name] * count, fsync=self.settings.fsync)
+            self._log = TickLog(
+                self.folder / LOG_NAME, [name] * count, fsync=self.settings.fsync, meta=info
+            )
 
     def _warn(self, text: str) -> None:
         sys.stderr.write(text + "\n")
@@ -260,5 +260,5 @@ class Stepper(Closing):
         finally:
             if self._log is not None and self.folder is not None:
                 self._log.close()
-                summary = summarize(read_log(self.folder / LOG_NAME), extra={"stops": self.stops})
+                summary = self._log.accumulator.summary(extra={"stops": self.stops})
                 write_json(self.folder / SUMMARY_NAME, summary)
