@@ -187,3 +187,45 @@ def test_an_absurd_finite_pose_makes_that_robot_stale_not_the_run_fail(tmp_path:
     assert stale[1][-1] == 1 and stale[1].sum() >= 1  # robot 1 stale once its pose is absurd
     assert sink.sent[-1][1].tolist() == [True, False]  # nothing acts on it
     assert any("robot 1: pose missing or implausible" in w for w in warnings)
+
+
+class SlowStream:
+    """A progress stream (a slow terminal or pipe) whose ``at``-th write takes ``delay`` s."""
+
+    def __init__(self, at: int, delay: float) -> None:
+        self.at, self.delay, self.writes = at, delay, 0
+
+    def write(self, text: str) -> int:
+        self.writes += 1
+        if self.writes == self.at:
+            time.sleep(self.delay)
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+
+@pytest.mark.timeout(20)
+def test_a_tick_made_late_by_its_bookkeeping_is_an_overrun(tmp_path: Path) -> None:
+    # The progress line runs after the commands: a tick whose progress write takes 2.5 periods
+    # skips deadlines, so its row must say overrun and the summary must count it.
+    settings = LoopSettings(
+        period=0.02, duration=0.6, progress=SlowStream(3, 0.05), progress_interval=0.001
+    )
+    loop = ControlLoop(
+        ReferenceTracker(ROBOT, [nidmpc.EllipseReference()], mode="static"),
+        ROBOT,
+        FakePoses(np.array([[0.4, 0.0, 1.5]])),
+        FakeSink(1),
+        settings,
+        tmp_path,
+    )
+    result = loop.run()
+    log = read_log(tmp_path)
+    ticks = log.per_tick("tick")
+    overrun = log.per_tick("overrun") > 0
+    gaps = np.diff(ticks) - 1
+    assert result.summary["missed"] == int(np.sum(gaps)) >= 2
+    # every skipped deadline follows a row flagged overrun, every overrun row is followed by a gap
+    assert np.array_equal(gaps > 0, overrun[:-1])
+    assert result.summary["overruns"] == int(np.count_nonzero(overrun)) >= 1

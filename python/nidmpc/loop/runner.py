@@ -41,9 +41,7 @@ from nidmpc.loop.log import (
     META_NAME,
     SUMMARY_NAME,
     TickLog,
-    read_log,
     run_meta,
-    summarize,
     write_json,
 )
 from nidmpc.loop.progress import Progress
@@ -138,7 +136,10 @@ class ControlLoop:
         self.folder.mkdir(parents=True, exist_ok=True)
         write_json(self.folder / META_NAME, self.meta)
         log = TickLog(
-            self.folder / LOG_NAME, self.controller.robot_names(), fsync=self.settings.fsync
+            self.folder / LOG_NAME,
+            self.controller.robot_names(),
+            fsync=self.settings.fsync,
+            meta=self.meta,
         )
         previous = self._install_signals()
         end = "completed"
@@ -168,9 +169,8 @@ class ControlLoop:
             for signum, handler in previous.items():
                 signal.signal(signum, handler)
             log.close()
-            summary = summarize(
-                read_log(self.folder / LOG_NAME),
-                extra={"end": end, "stops": stops, "link_error_text": self._link_texts()},
+            summary = log.accumulator.summary(
+                extra={"end": end, "stops": stops, "link_error_text": self._link_texts()}
             )
             write_json(self.folder / SUMMARY_NAME, summary)
         return LoopResult(end, summary, self.folder, stops)
@@ -230,7 +230,23 @@ class ControlLoop:
 
             record = tick(t, seen, controller.compute, self.robot, settings.saturation, send)
             latency = time.monotonic() - sample.received if sample is not None else math.nan
-            overrun = time.monotonic() > clock.deadline(k + 1)
+            links.report(t, record.states, seen.age)
+            worst_lateness = max(worst_lateness, lateness)
+            if progress is not None:
+                progress.update(
+                    k + 1,
+                    f"t={t:6.2f} s  late max {1e3 * worst_lateness:6.2f} ms"
+                    f"  solve {1e3 * record.solve_time:6.2f} ms  overruns {overruns}"
+                    f"  stale {links.stale_total}  link {links.link_total}"
+                    f"  worst err {_worst_error(record.values):.4f} m",
+                    force=k + 1 >= total,
+                )
+            # The tick's work is done but for the write: if it ran past the next deadline, this
+            # tick is an overrun and the deadlines it covered are skipped. A slow write makes the
+            # next tick late (its lateness), never a deadline skipped without an overrun.
+            following = clock.next_index(k, time.monotonic())
+            overrun = following > k + 1
+            overruns += int(overrun)
             log.write_tick(
                 k,
                 t,
@@ -242,19 +258,7 @@ class ControlLoop:
                 latency,
                 overrun,
             )
-            links.report(t, record.states, seen.age)
-            overruns += int(overrun)
-            worst_lateness = max(worst_lateness, lateness)
-            if progress is not None:
-                progress.update(
-                    k + 1,
-                    f"t={t:6.2f} s  late max {1e3 * worst_lateness:6.2f} ms"
-                    f"  solve {1e3 * record.solve_time:6.2f} ms  overruns {overruns}"
-                    f"  stale {links.stale_total}  link {links.link_total}"
-                    f"  worst err {_worst_error(record.values):.4f} m",
-                    force=k + 1 >= total,
-                )
-            k = clock.next_index(k, time.monotonic())
+            k = following
 
 
 def run_simulated(
@@ -275,7 +279,6 @@ def run_simulated(
         raise ValueError(f"plant has {plant.count} robots: expected {controller.count}")
     info = dict(meta or {})
     info.setdefault("source", "simulation")
-    write_json(folder / META_NAME, run_meta(controller, robot, settings, info))
     count = controller.count
     fresh = np.ones(count, dtype=bool)
     no_age = np.zeros(count)
@@ -285,7 +288,9 @@ def run_simulated(
     def send(wheels: FloatArray, mask: BoolArray) -> Sent:
         return Sent(["ok"] * count, plant.step(wheels))
 
-    with TickLog(folder / LOG_NAME, controller.robot_names()) as log:
+    meta_json = run_meta(controller, robot, settings, info)
+    write_json(folder / META_NAME, meta_json)
+    with TickLog(folder / LOG_NAME, controller.robot_names(), meta=meta_json) as log:
         controller.start(plant.true_poses(), 0.0)
         total = settings.ticks
         for k in range(total):
@@ -299,7 +304,7 @@ def run_simulated(
                 progress.update(k + 1, f"t={t:6.2f} s", force=k + 1 >= total)
     if progress is not None:
         progress.finish()
-    summary = summarize(read_log(folder / LOG_NAME), extra={"end": "completed"})
+    summary = log.accumulator.summary(extra={"end": "completed"})
     write_json(folder / SUMMARY_NAME, summary)
     return LoopResult("completed", summary, folder, [""] * count)
 
