@@ -9,10 +9,16 @@ import numpy as np
 import pytest
 
 from nidmpc.analysis import metrics
-from nidmpc.analysis.metrics import compute_metrics, paper_metrics
+from nidmpc.analysis.metrics import (
+    PaperMetrics,
+    compute_metrics,
+    paper_metrics,
+    paper_metrics_log,
+)
 from nidmpc.analysis.plots import save_figures
 from nidmpc.experiments.paper import ExperimentSettings, run_experiment
-from nidmpc.loop.log import read_log
+from nidmpc.loop.log import LogChunks, read_log
+from nidmpc.loop.summary import QUANTILE_RELATIVE_ERROR
 from nidmpc.plant.sim import Saturation
 
 
@@ -110,3 +116,25 @@ def test_sweep_figure_draws_l_and_dt_per_upper_bound(tmp_path: Path) -> None:
     ]
     path = plot_sweep(rows, tmp_path / "sweep.png", static_l=0.078)
     assert path.exists() and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.timeout(60)
+def test_metrics_read_in_chunks_equal_the_metrics_of_the_whole_log(tmp_path: Path) -> None:
+    settings = ExperimentSettings(duration=11.0, pose_noise_std=(0.01, 0.01, 0.0))
+    run_experiment(settings, tmp_path)
+    want = paper_metrics(read_log(tmp_path))
+    assert len(want) == 3
+    chunks = LogChunks(tmp_path, rows=5)
+    streamed = PaperMetrics(chunks.meta)
+    for chunk in chunks:
+        streamed.add(chunk)
+    for got in (streamed.metrics(), paper_metrics_log(tmp_path)):
+        assert list(got) == list(want)
+        for name, values in want.items():
+            for key, value in values.items():
+                if math.isnan(value):
+                    assert math.isnan(got[name][key]), key
+                elif key == "solve_time_median_ms":
+                    assert got[name][key] == pytest.approx(value, rel=QUANTILE_RELATIVE_ERROR)
+                else:
+                    assert got[name][key] == pytest.approx(value, rel=1e-12), key

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import nidmpc
@@ -13,8 +14,10 @@ from nidmpc.control import (
 )
 from nidmpc.loop import (
     LoopSettings,
+    TickLog,
     read_log,
 )
+from nidmpc.loop.log import LOG_COLUMNS, LogChunks
 
 ROBOT = nidmpc.RobotProfile.gritsbot()
 
@@ -31,3 +34,34 @@ def test_log_reader_drops_a_truncated_line_and_an_incomplete_tick(tmp_path: Path
     log = read_log(tmp_path)
     assert log.ticks == 9 and log.dropped == 2
     assert log.per_tick("tick").tolist() == list(range(9))
+
+
+@pytest.mark.timeout(20)
+def test_chunks_of_any_size_hold_the_whole_log_and_drop_the_same_rows(tmp_path: Path) -> None:
+    tracker = ReferenceTracker(ROBOT, [nidmpc.EllipseReference()] * 3, mode="static")
+    simulate(tracker, ROBOT, [[0.4, 0.0, 1.5]] * 3, LoopSettings(duration=0.66), tmp_path)
+    path = tmp_path / "ticks.csv"
+    lines = path.read_text().splitlines(keepends=True)
+    lines.insert(7, "not,a,row\n")  # a row that does not parse
+    path.write_text("".join(lines[:-1]))  # the last tick lacks its last row
+    whole = read_log(tmp_path)
+    assert whole.ticks == 19 and whole.dropped == 1 + 2
+    for rows in (1, 2, 5, 64, 10_000):
+        chunks = LogChunks(tmp_path, rows=rows)
+        parts = list(chunks)
+        assert max(part.rows for part in parts) < rows + 3  # whole ticks, bounded
+        assert all(part.rows % 3 == 0 for part in parts)
+        assert chunks.dropped == whole.dropped and chunks.robots == 3
+        for name, values in whole.columns.items():
+            joined = np.concatenate([p.columns[name] for p in parts])
+            assert np.array_equal(joined, values, equal_nan=True)
+        assert [s for p in parts for s in p.link] == whole.link
+
+
+def test_a_quoted_controller_name_is_read_back(tmp_path: Path) -> None:
+    values = {c: np.zeros(1) for c in LOG_COLUMNS[5:-4] if c != "link"}
+    with TickLog(tmp_path / "ticks.csv", ['pmpc, "fast"']) as log:
+        for k in range(3):
+            log.write_tick(k, 0.033 * k, 0.0, values, ["ok"], 0.0, 0.0, 0.0, False)
+    log_read = read_log(tmp_path)
+    assert log_read.ticks == 3 and log_read.controller == ['pmpc, "fast"'] * 3

@@ -5,31 +5,45 @@
 :class:`nidmpc.plant.boards.TrackerPoses` and :class:`nidmpc.plant.boards.BoardFleet`);
 :func:`run_simulated` runs the same tick on a :class:`nidmpc.plant.sim.SimPlant`; a
 :class:`Stepper` is driven step by step by a script. All three write one log schema
-(:mod:`nidmpc.loop.log`), read back with :func:`read_log` and summarised with :func:`summarize`.
-See docs/loop.md.
+(:mod:`nidmpc.loop.log`) and keep the run's summary as they go
+(:class:`nidmpc.loop.summary.SummaryAccumulator`); a log is read back whole with :func:`read_log`
+(arrays, for plots and analysis) or in chunks with :class:`LogChunks` (:func:`summarize_log`:
+memory independent of its length). See docs/loop.md.
 """
 
 from __future__ import annotations
 
 from nidmpc._deprecated import moved
 from nidmpc.loop.clock import Deadlines, describe
-from nidmpc.loop.log import LOG_COLUMNS, LoopLog, TickLog, format_summary, read_log, summarize
+from nidmpc.loop.log import (
+    LOG_COLUMNS,
+    LogChunks,
+    LoopLog,
+    TickLog,
+    format_summary,
+    read_log,
+    summarize,
+    summarize_log,
+)
 from nidmpc.loop.progress import Progress
 from nidmpc.loop.runner import ControlLoop, run_simulated, simulate
 from nidmpc.loop.settings import LoopResult, LoopSettings, Saturation
 from nidmpc.loop.stepper import Stepper
+from nidmpc.loop.summary import SummaryAccumulator
 from nidmpc.loop.tick import tick, wheel_commands
 
 __all__ = [
     "LOG_COLUMNS",
     "ControlLoop",
     "Deadlines",
+    "LogChunks",
     "LoopLog",
     "LoopResult",
     "LoopSettings",
     "Progress",
     "Saturation",
     "Stepper",
+    "SummaryAccumulator",
     "TickLog",
     "describe",
     "format_summary",
@@ -37,6 +51,7 @@ __all__ = [
     "run_simulated",
     "simulate",
     "summarize",
+    "summarize_log",
     "tick",
     "wheel_commands",
 ]

@@ -4,8 +4,12 @@ A run folder holds ``run.json`` (written before the first tick: robots, controll
 period, time scale, references), ``ticks.csv`` (one row per robot per tick, columns
 :data:`LOG_COLUMNS`, the whole tick written with one ``write`` and flushed, so a crash of the loop
 loses at most the tick it was in) and, after a run that ended normally or by an exception or a
-signal, ``summary.json``. :func:`read_log` reads a log up to its last complete tick, so the log of
-a killed run is readable; :func:`summarize` and :mod:`nidmpc.analysis` work from it alone.
+signal, ``summary.json``. :class:`TickLog` feeds every tick it writes to its
+:class:`nidmpc.loop.summary.SummaryAccumulator`, so the run's summary needs no re-read of the log.
+:class:`LogChunks` reads a log in chunks of whole ticks up to its last complete tick (so the log of
+a killed run is readable) in memory independent of its length: :func:`summarize_log` and
+:func:`nidmpc.analysis.metrics.paper_metrics_log` use it; :func:`read_log` reads it whole into
+arrays for plots and analysis (about 300 bytes per row: 0.7 GB for an hour of 20 robots).
 
 Column meanings (units): ``tick`` index of the deadline (gaps are missed deadlines), ``t`` the
 controller's time ``tick * period`` (s, emulated), ``wall`` real seconds since the first deadline,
@@ -20,8 +24,9 @@ error's name), ``body_error = ||xbar - r||`` and ``nid_error = ||x_si - r||`` (m
 controller acted on, ``iterations`` of the solver, ``x_true, y_true, theta_true`` the true pose of
 a simulated plant (NaN for real robots), and per tick: ``solve_time`` (s, real) of the
 controller, ``lateness`` (s, real) after the deadline, ``latency`` (s, real) from the pose's
-arrival to the commands' acknowledgement, ``overrun`` 1 if the tick's work ran past the next
-deadline.
+arrival to the commands' acknowledgement, ``overrun`` 1 if the tick's work up to its log write
+(pose, controller, send, link report, progress line) ended after the next deadline: the deadlines
+it covered are skipped, so every gap in ``tick`` follows a row with ``overrun`` 1.
 """
 
 from __future__ import annotations

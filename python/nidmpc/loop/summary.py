@@ -166,25 +166,35 @@ _INPUTS = (
 _MEANS = ("body_error", "body_error_after_10s", "nid_error", "l", "dt", "w2")
 
 
-_FIELDS = (
+_ADDITIVE = (
     "rows",
     "sent",
     "stale",
+    "saturated_sent",
     "link_ok",
     "link_stale",
     "link_busy",
     "link_pending",
     "link_error",
-    "first_error_t",
-    "saturated_sent",
     *(f"{m}_sum" for m in _MEANS),
     *(f"{m}_count" for m in _MEANS),
+)
+"""Per-robot fields that are sums over rows (one column each of a block's contributions)."""
+_FIELDS = (
+    *_ADDITIVE,
+    "first_error_t",
     "body_error_max",
     "nid_error_max",
     "body_error_final",
     "nid_error_final",
 )
 _AT = {name: i for i, name in enumerate(_FIELDS)}
+_SUMS = slice(0, len(_ADDITIVE))
+_MAXIMA = slice(_AT["body_error_max"], _AT["nid_error_max"] + 1)
+_FINALS = slice(_AT["body_error_final"], _AT["nid_error_final"] + 1)
+_FIRST = _AT["first_error_t"]
+_ONE_HOT = np.eye(5)
+_PER_TICK = ("tick", "t", "wall", "solve_time", "lateness", "latency", "overrun")
 
 
 def _column(values: FloatArray | float, count: int) -> FloatArray:
@@ -195,13 +205,43 @@ def _column(values: FloatArray | float, count: int) -> FloatArray:
     return array if array.shape == (count,) else np.broadcast_to(array, (count,))
 
 
+def _contributions(
+    cols: Mapping[str, FloatArray | float], link: Sequence[str]
+) -> tuple[FloatArray, FloatArray, IntArray]:
+    """Per row: its terms of the :data:`_ADDITIVE` sums, its ``(body_error, nid_error)`` (for
+    maxima and last values) and its link state's code. Per-robot columns are arrays of one entry
+    per row; ``t`` may be one number."""
+    count = len(link)
+    sent = np.greater(cols["sent"], 0)
+    body = cols["body_error"]
+    values = np.empty((count, 6))
+    values[:, 0] = body
+    values[:, 1] = np.where(np.greater_equal(cols["t"], 10.0), body, math.nan)
+    values[:, 2] = cols["nid_error"]
+    values[:, 3] = cols["l"]
+    values[:, 4] = cols["dt"]
+    values[:, 5] = np.where(sent, np.square(cols["w"]), math.nan)
+    finite = np.isfinite(values)
+    codes = np.fromiter((_LINK_CODES.get(s, _ERROR) for s in link), np.intp, count)
+    terms = np.empty((count, len(_ADDITIVE)))
+    terms[:, 0] = 1.0
+    terms[:, 1] = sent
+    terms[:, 2] = np.greater(cols["stale"], 0)
+    terms[:, 3] = sent & np.greater(cols["saturated"], 0)
+    terms[:, 4:9] = _ONE_HOT[codes]
+    terms[:, 9 : 9 + len(_MEANS)] = np.where(finite, values, 0.0)
+    terms[:, 9 + len(_MEANS) :] = finite
+    return terms, values[:, [0, 2]], codes
+
+
 class SummaryAccumulator:
     """The summary of a run (:meth:`summary`), fed blocks of log rows as they come.
 
     ``meta`` is the run's ``run.json`` (robots, controller names, period, time scale); without
-    ``robots`` in it the fleet is as large as the highest robot index seen. State: about 20
-    numbers per robot and three :class:`Quantiles` (lateness, solve time, latency), whatever the
-    number of rows.
+    ``robots`` in it the fleet is as large as the highest robot index seen. State: 26 numbers
+    per robot and three :class:`Quantiles` (lateness, solve time, latency), whatever the number
+    of rows. A block of one row per robot in robot order (one tick, as :class:`TickLog` writes
+    it) takes a short path: a few dozen NumPy operations whatever the fleet size.
     """
 
     def __init__(self, meta: Mapping[str, Any] | None = None) -> None:
@@ -211,6 +251,8 @@ class SummaryAccumulator:
         self._robots = 0
         self._per = np.zeros((0, len(_FIELDS)))
         self._names: list[str | None] = []
+        self._missing_names = False
+        self._order = np.zeros(0, dtype=np.intp)
         self._grow(self._fixed)
         self.ticks = 0
         self.overruns = 0
@@ -226,14 +268,15 @@ class SummaryAccumulator:
         if robots <= self._robots:
             return
         per = np.zeros((robots, len(_FIELDS)))
-        per[:, [_AT[n] for n in ("first_error_t", "body_error_final", "nid_error_final")]] = (
-            math.nan
-        )
-        per[:, [_AT["body_error_max"], _AT["nid_error_max"]]] = -math.inf
+        per[:, _FIRST] = math.nan
+        per[:, _FINALS] = math.nan
+        per[:, _MAXIMA] = -math.inf
         per[: self._robots] = self._per
         self._per = per
         self._names += [None] * (robots - self._robots)
+        self._missing_names = True
         self._robots = robots
+        self._order = np.arange(robots, dtype=np.intp)
 
     @property
     def robots(self) -> int:
@@ -253,8 +296,11 @@ class SummaryAccumulator:
         count = len(link)
         if count == 0:
             return
+        robot = _column(columns["robot"], count)
+        if count == self._robots and np.array_equal(robot, self._order):
+            self._add_tick(columns, controller, link)
+            return
         cols = {name: _column(columns[name], count) for name in _INPUTS}
-        robot = cols["robot"]
         valid = (robot >= 0) & (robot == np.floor(robot))
         if not self._fixed and np.any(valid):
             self._grow(int(np.max(robot[valid])) + 1)
@@ -270,6 +316,46 @@ class SummaryAccumulator:
         self._add_robots(index, cols, controller, link)
         self._add_ticks(index == 0, cols)
 
+    def _add_tick(
+        self,
+        columns: Mapping[str, FloatArray | float],
+        controller: Sequence[str],
+        link: Sequence[str],
+    ) -> None:
+        """One row per robot in robot order: elementwise, no scatter."""
+        per = self._per
+        terms, extremes, codes = _contributions(columns, link)
+        per[:, _SUMS] += terms
+        per[:, _MAXIMA] = np.fmax(per[:, _MAXIMA], extremes)
+        per[:, _FINALS] = np.where(np.isfinite(extremes), extremes, per[:, _FINALS])
+        errors = codes == _ERROR
+        if np.any(errors):
+            new = errors & np.isnan(per[:, _FIRST])
+            per[new, _FIRST] = np.broadcast_to(columns["t"], (len(link),))[new]
+        self._names_from(self._order, controller)
+        scalars = [columns[name] for name in _PER_TICK]
+        if all(isinstance(value, float) for value in scalars):
+            tick, t, wall, solve, late, latency, overrun = (float(v) for v in scalars)
+            if tick - self._last_tick > 1:
+                self.missed += int(tick - self._last_tick - 1)
+            self.ticks += 1
+            self._last_tick, self._last_t, self._last_wall = tick, t, wall
+            self.overruns += int(overrun > 0)
+            self.jitter.add_value(late * 1e3)
+            self.solve.add_value(solve * 1e3)
+            self.latency.add_value(latency * 1e3)
+        else:
+            cols = {name: _column(columns[name], len(link)) for name in _PER_TICK}
+            self._add_ticks(self._order == 0, cols)
+
+    def _names_from(self, index: IntArray, controller: Sequence[str]) -> None:
+        if not self._missing_names:
+            return
+        for robot, name in zip(index.tolist(), controller):
+            if self._names[robot] is None:
+                self._names[robot] = name
+        self._missing_names = any(name is None for name in self._names)
+
     def _add_robots(
         self,
         index: IntArray,
@@ -277,61 +363,27 @@ class SummaryAccumulator:
         controller: Sequence[str],
         link: Sequence[str],
     ) -> None:
-        per, at, robots = self._per, _AT, self._robots
-
-        def add(
-            field: str, mask: BoolArray | None = None, weights: FloatArray | None = None
-        ) -> None:
-            chosen = index if mask is None else index[mask]
-            if weights is not None and mask is not None:
-                weights = weights[mask]
-            per[:, at[field]] += np.bincount(chosen, weights=weights, minlength=robots)
-
-        t = cols["t"]
-        sent = cols["sent"] > 0
-        add("rows")
-        add("sent", sent)
-        add("stale", cols["stale"] > 0)
-        add("saturated_sent", sent & (cols["saturated"] > 0))
-        codes = np.fromiter((_LINK_CODES.get(s, _ERROR) for s in link), np.intp, len(link))
-        states = np.bincount(index * 5 + codes, minlength=5 * robots).reshape(robots, 5)
-        per[:, at["link_ok"] : at["link_error"] + 1] += states
+        """Rows of any robots in any order: scattered by robot index."""
+        per, robots = self._per, self._robots
+        terms, extremes, codes = _contributions(cols, link)
+        np.add.at(per[:, _SUMS], index, terms)
+        finite = np.isfinite(extremes)
+        np.maximum.at(per[:, _MAXIMA], index, np.where(finite, extremes, -math.inf))
+        for j in range(2):
+            rows = np.flatnonzero(finite[:, j])
+            if rows.size:
+                last = np.full(robots, -1)
+                np.maximum.at(last, index[rows], rows)
+                found = last >= 0
+                per[found, _FINALS.start + j] = extremes[last[found], j]
         errors = codes == _ERROR
         if np.any(errors):
             rows = np.flatnonzero(errors)
             first = np.full(robots, len(link))
             np.minimum.at(first, index[rows], rows)
-            found = (first < len(link)) & np.isnan(per[:, at["first_error_t"]])
-            per[found, at["first_error_t"]] = t[first[found]]
-        body = cols["body_error"]
-        w = cols["w"]
-        sources = {
-            "body_error": (body, None),
-            "body_error_after_10s": (body, t >= 10.0),
-            "nid_error": (cols["nid_error"], None),
-            "l": (cols["l"], None),
-            "dt": (cols["dt"], None),
-            "w2": (w * w, sent),
-        }
-        for name, (values, mask) in sources.items():
-            finite = np.isfinite(values) if mask is None else mask & np.isfinite(values)
-            add(f"{name}_sum", finite, values)
-            add(f"{name}_count", finite)
-        for name in ("body_error", "nid_error"):
-            values = body if name == "body_error" else cols["nid_error"]
-            finite = np.isfinite(values)
-            if not np.any(finite):
-                continue
-            rows = np.flatnonzero(finite)
-            np.maximum.at(per[:, at[f"{name}_max"]], index[rows], values[rows])
-            last = np.full(robots, -1)
-            np.maximum.at(last, index[rows], rows)
-            found = last >= 0
-            per[found, at[f"{name}_final"]] = values[last[found]]
-        if any(name is None for name in self._names):
-            for robot, name in zip(index.tolist(), controller):
-                if self._names[robot] is None:
-                    self._names[robot] = name
+            found = (first < len(link)) & np.isnan(per[:, _FIRST])
+            per[found, _FIRST] = cols["t"][first[found]]
+        self._names_from(index, controller)
 
     def _add_ticks(self, first: BoolArray, cols: Mapping[str, FloatArray]) -> None:
         if not np.any(first):
