@@ -95,7 +95,7 @@ class MetricsAccumulator:
 
     ``omega`` (rad/s) is the reference's rate (for :func:`sharp_mask`), ``wheel_speed_limit``
     (rad/s) the robot's, ``l_upper`` the upper bound on ``l``. The median solve time comes from
-    a :class:`nidmpc.loop.summary.Quantiles` histogram (within 2.5e-4 relative); every other
+    a :class:`nidmpc.loop.summary.Quantiles` histogram (within 2.4e-4 relative); every other
     metric is exact up to the rounding of a sum.
     """
 

@@ -28,10 +28,10 @@ from typing import Any, TextIO
 import numpy as np
 
 import nidmpc
-from nidmpc.analysis.metrics import compute_metrics, paper_metrics_log, sweep_row
+from nidmpc.analysis.metrics import MetricsAccumulator, paper_metrics_log, sweep_row
 from nidmpc.control.base import Controller, ControllerGroups
 from nidmpc.control.tracking import TRACKER_MODES, ReferenceTracker
-from nidmpc.loop.log import read_log
+from nidmpc.loop.log import LogChunks
 from nidmpc.loop.runner import run_simulated
 from nidmpc.loop.settings import LoopResult, LoopSettings, Saturation
 from nidmpc.plant.sim import PlantProfile, SimPlant, SimSettings
@@ -234,9 +234,10 @@ def run_sweep(
             settings = replace(base, beta=beta, l_upper=l_upper, controllers=(controller,))
             run = Path(folder) / f"beta={beta:g}_l_upper={l_upper:g}"
             run_experiment(settings, run, progress)
-            log = read_log(run)
-            metrics = compute_metrics(
-                log.robot(0), settings.ellipse[2], settings.robot.wheel_speed_limit, l_upper
+            metrics = MetricsAccumulator(
+                settings.ellipse[2], settings.robot.wheel_speed_limit, l_upper
             )
-            rows.append(sweep_row(metrics, beta, l_upper, settings.static_l))
+            for chunk in LogChunks(run):
+                metrics.add(chunk.robot(0))
+            rows.append(sweep_row(metrics.metrics(), beta, l_upper, settings.static_l))
     return rows

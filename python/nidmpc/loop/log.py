@@ -124,7 +124,11 @@ _TEXT_COLUMNS = ("controller", "link")
 _ROBOT_COLUMNS = LOG_COLUMNS[5:-4]
 _NUMERIC_ROBOT = tuple(c for c in _ROBOT_COLUMNS if c != "link")
 _LINK_AT = _ROBOT_COLUMNS.index("link")
-_SUMMARY_ROBOT = ("stale", "sent", "body_error", "nid_error", "l", "dt", "w", "saturated")
+_SUMMARY_ROBOT = [
+    (c, _NUMERIC_ROBOT.index(c))
+    for c in ("stale", "sent", "body_error", "nid_error", "l", "dt", "w", "saturated")
+]
+"""The per-robot columns the summary needs, with their place in a tick's table."""
 
 
 def _number(value: float) -> str:
@@ -194,9 +198,7 @@ class TickLog(Closing):
         if self.fsync:
             os.fsync(self._file.fileno())
         self.ticks += 1
-        columns: dict[str, FloatArray | float] = {
-            c: table[:, j] for j, c in enumerate(_NUMERIC_ROBOT) if c in _SUMMARY_ROBOT
-        }
+        columns: dict[str, FloatArray | float] = {c: table[:, j] for c, j in _SUMMARY_ROBOT}
         columns.update(
             tick=float(tick),
             t=float(t),

@@ -8,8 +8,8 @@ and three fixed histograms (:class:`Quantiles`), so an hour of 20 robots costs w
 Exactness against the same statistics computed on whole arrays: counts, maxima, last values and
 the first link error are exact; means are sums in file order (equal to NumPy's pairwise mean to
 within rounding, about 1e-15 relative); the percentiles p50 and p99 come from the histogram and are
-within 2.5e-4 relative of NumPy's (``np.percentile``, linear interpolation), and exact when the
-order statistics they interpolate are alone in their bin.
+within 2**-12 (2.4e-4) relative of NumPy's (``np.percentile``, linear interpolation), and exact
+when the order statistics they interpolate are alone in their bin.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from nidmpc._types import BoolArray, FloatArray
 
 IntArray = NDArray[np.intp]
 
-__all__ = ["Quantiles", "SummaryAccumulator"]
+__all__ = ["QUANTILE_RELATIVE_ERROR", "Quantiles", "SummaryAccumulator"]
 
 _SUB_BITS = 12
 _SUB = 1 << _SUB_BITS
@@ -40,7 +40,7 @@ QUANTILE_RELATIVE_ERROR = 2.0**-_SUB_BITS
 class Quantiles:
     """``count``, ``mean``, ``p50``, ``p99`` and ``max`` of a stream of values in fixed memory.
 
-    A histogram with 4096 bins per octave (each bin's count and sum) over ``2**-31`` to ``2**32``
+    A histogram with 4096 bins per octave (each bin's count and sum) over ``2**-30`` to ``2**32``
     in the values' unit; values below (zero, negative) share one bin and values above another,
     each with its exact minimum and maximum. A percentile interpolates like ``np.percentile``
     between the two order statistics it needs, each taken as the mean of its bin: within
