@@ -9,7 +9,8 @@ signal, ``summary.json``. :class:`TickLog` feeds every tick it writes to its
 :class:`LogChunks` reads a log in chunks of whole ticks up to its last complete tick (so the log of
 a killed run is readable) in memory independent of its length: :func:`summarize_log` and
 :func:`nidmpc.analysis.metrics.paper_metrics_log` use it; :func:`read_log` reads it whole into
-arrays for plots and analysis (about 300 bytes per row: 0.7 GB for an hour of 20 robots).
+arrays for plots and analysis (its peak is about 830 bytes per row: 1.8 GB for an hour of 20
+robots).
 
 Column meanings (units): ``tick`` index of the deadline (gaps are missed deadlines), ``t`` the
 controller's time ``tick * period`` (s, emulated), ``wall`` real seconds since the first deadline,
