@@ -9,7 +9,8 @@ prints:
 - the RSS of this process before the first tick and after the last one: what the summary kept
   during the run costs (the accumulator fed every tick), and the accumulator's time per tick;
 - the peak RSS (``getrusage`` of the child) and wall time of ``nidmpc run --from-log FOLDER
-  --no-figures``: the report of the log, read in chunks.
+  --no-figures``: the report of the log, read in chunks; with ``--figures`` also with its
+  figures, drawn from the log thinned to at most ``FIGURE_TICKS`` ticks.
 
 The folder is deleted at the end (``--keep`` keeps it). Run::
 
@@ -31,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 import nidmpc
+from nidmpc.analysis.plots import FIGURE_TICKS
 from nidmpc.control import ReferenceTracker
 from nidmpc.loop import LoopSettings, TickLog
 from nidmpc.loop.log import LOG_COLUMNS, LOG_NAME, META_NAME, run_meta, write_json
@@ -130,10 +132,10 @@ def child(command: list[str], output: Path) -> tuple[int, float, int]:
     return usage.ru_maxrss, time.perf_counter() - began, process.returncode
 
 
-def report_child(folder: Path, out: Path) -> tuple[int, float, str]:
+def report_child(folder: Path, out: Path, figures: bool = False) -> tuple[int, float, str]:
     """Peak RSS (kB) and wall time of ``nidmpc run --from-log`` in a child; its stdout."""
     command = [sys.executable, "-m", "nidmpc", "run", "--from-log", str(folder)]
-    command += ["--no-figures", "--output", str(out)]
+    command += ([] if figures else ["--no-figures"]) + ["--output", str(out)]
     text = out.parent / "report.txt"
     peak, seconds, code = child(command, text)
     if code != 0:
@@ -153,6 +155,9 @@ def main() -> int:
     parser.add_argument("--duration", type=float, default=3600.0, help="emulated seconds")
     parser.add_argument("--robots", type=int, default=20)
     parser.add_argument("--keep", action="store_true", help="keep the generated folder")
+    parser.add_argument(
+        "--figures", action="store_true", help="also measure the report with its figures"
+    )
     parser.add_argument(
         "--read-log", action="store_true", help="also measure read_log (the whole log in arrays)"
     )
@@ -179,6 +184,12 @@ def main() -> int:
             f"{wall:.1f} s wall ({ticks * args.robots / wall / 1e3:.0f} k rows/s)"
         )
         print(stdout.split("\n\n")[0])
+        if args.figures:
+            peak, wall, _ = report_child(folder, root / "figures", figures=True)
+            print(
+                f"nidmpc run --from-log (figures, the log thinned to at most {FIGURE_TICKS} "
+                f"ticks): peak RSS {peak / 1024:.1f} MB, {wall:.1f} s wall"
+            )
         if args.read_log:
             peak, wall = read_log_child(folder)
             print(f"read_log (whole, arrays): peak RSS {peak / 1024:.1f} MB, {wall:.1f} s wall")

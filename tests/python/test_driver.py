@@ -491,6 +491,7 @@ def test_closed_link_is_reopened(variant: Variant) -> None:
         assert board.reopen_count == 1
         assert board.port == emu.devices[0]
         assert emu.events == [{"event": "reopened", "robot": 0, "device": emu.devices[0]}]
+        assert emu.reopen_count(0) == 1  # the new pty may well have the old one's number
         start, end, (lo, _), _ = run(board, tracker, lambda: board.set_wheels(5.0, 5.0), 0.5)
         assert end[0] - start[0] >= 5.0 * R_W * (lo - START_LAG) - 1e-4
         assert board.supports_extensions() is True  # asked again on the new connection

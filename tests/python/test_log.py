@@ -65,3 +65,21 @@ def test_a_quoted_controller_name_is_read_back(tmp_path: Path) -> None:
             log.write_tick(k, 0.033 * k, 0.0, values, ["ok"], 0.0, 0.0, 0.0, False)
     log_read = read_log(tmp_path)
     assert log_read.ticks == 3 and log_read.controller == ['pmpc, "fast"'] * 3
+
+
+@pytest.mark.timeout(20)
+def test_a_long_log_is_read_thinned_to_at_most_max_ticks_whole_ticks(tmp_path: Path) -> None:
+    tracker = ReferenceTracker(ROBOT, [nidmpc.EllipseReference()] * 3, mode="static")
+    simulate(tracker, ROBOT, [[0.4, 0.0, 1.5]] * 3, LoopSettings(duration=3.3), tmp_path)
+    whole = read_log(tmp_path)
+    assert whole.ticks == 100
+    assert read_log(tmp_path, max_ticks=100).columns.keys() == whole.columns.keys()
+    assert np.array_equal(read_log(tmp_path, max_ticks=100).columns["t"], whole.columns["t"])
+    thin = read_log(tmp_path, max_ticks=30)  # every 4th tick: 25 of them (every 2nd: 50 > 30)
+    keep = np.remainder(whole.columns["tick"], 4) == 0
+    assert thin.ticks == 25 and thin.rows == 75
+    for name, values in whole.columns.items():
+        assert np.array_equal(thin.columns[name], values[keep], equal_nan=True), name
+    assert thin.link == [s for s, k in zip(whole.link, keep, strict=True) if k]
+    with pytest.raises(ValueError, match="max_ticks must be a positive integer"):
+        read_log(tmp_path, max_ticks=0)

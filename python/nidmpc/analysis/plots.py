@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from nidmpc.loop.log import LoopLog
 
 __all__ = [
+    "FIGURE_TICKS",
     "plot_angular_velocity",
     "plot_parameter_and_horizon",
     "plot_path",
@@ -257,6 +258,12 @@ def save_all_figures(
         )
     )
     return written
+
+
+#: Ticks a loop log's figures draw at the most: a longer log is read thinned
+#: (:func:`nidmpc.loop.log.read_log` ``max_ticks``), so drawing a long run's figures needs bounded
+#: memory. 20 000 ticks are 11 minutes at the 0.033 s period.
+FIGURE_TICKS = 20_000
 
 
 def save_figures(log: LoopLog, folder: Path | str, *, max_robots: int = 8) -> list[Path]:

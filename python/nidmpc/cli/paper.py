@@ -123,7 +123,7 @@ def add_paper_arguments(parser: argparse.ArgumentParser) -> None:
 
 def paper_main(args: argparse.Namespace) -> int:
     """Run ``nidmpc paper``; returns the exit status."""
-    from nidmpc.analysis.plots import save_figures
+    from nidmpc.analysis.plots import FIGURE_TICKS, save_figures
 
     try:
         settings = _settings_from(args)
@@ -143,7 +143,7 @@ def paper_main(args: argparse.Namespace) -> int:
     metrics = experiment_metrics(folder)
     save_metrics(metrics, folder)
     if not args.no_figures:
-        save_figures(read_log(folder), folder)
+        save_figures(read_log(folder, max_ticks=FIGURE_TICKS), folder)
     parts = (
         [part for part, _ in controller.parts]
         if isinstance(controller, ControllerGroups)

@@ -331,9 +331,9 @@ def _report(
             file.write(table)
         print(table)
     if figures:
-        from nidmpc.analysis.plots import save_figures
+        from nidmpc.analysis.plots import FIGURE_TICKS, save_figures
 
-        written = save_figures(read_log(log_folder), out)
+        written = save_figures(read_log(log_folder, max_ticks=FIGURE_TICKS), out)
         print(f"figures: {', '.join(p.name for p in written)}")
     print(f"output: {out.resolve()}")
 

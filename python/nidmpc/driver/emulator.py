@@ -388,6 +388,12 @@ class Emulator:
         """Sleep for ``emulated`` seconds of emulated time."""
         time.sleep(self.real_seconds(emulated))
 
+    def reopen_count(self, robot: int = 0) -> int:
+        """How many times ``robot``'s link has been reopened (announced) so far. A reopened pty
+        may get the number of the one that closed, so the device name alone does not tell."""
+        with self._cond:
+            return self._generations[robot] if robot < len(self._generations) else 0
+
     # -- clients ---------------------------------------------------------------------------
 
     def device_provider(self, robot: int = 0) -> Callable[[], str]:

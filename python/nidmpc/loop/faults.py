@@ -513,9 +513,10 @@ class _Ports:
         self.closes = dict(closes)
         folder.mkdir(parents=True, exist_ok=True)
         self.links = [folder / f"robot{i}" for i in range(emulator.robots)]
-        self._targets = [""] * emulator.robots
+        # (device, reopen count) each link points to: a reopened pty may reuse the number.
+        self._targets: list[tuple[str, int]] = [("", -1)] * emulator.robots
         self._point()
-        self._before = {robot: self._targets[robot] for robot in self.closes}
+        self._before = {robot: emulator.reopen_count(robot) for robot in self.closes}
         self._closing = threading.Event()
         self._thread = threading.Thread(target=self._follow, name="fault-ports", daemon=True)
         self._thread.start()
@@ -524,7 +525,7 @@ class _Ports:
         newest = self.clock.newest()
         now = newest[0].t if newest is not None else -math.inf
         for robot, at in list(self.closes.items()):
-            reopened = self.emulator.devices[robot] != self._before[robot]
+            reopened = self.emulator.reopen_count(robot) != self._before[robot]
             # Removed a little before the pty closes: the board keeps its open port, and no
             # attempt to reopen it can reach the closed pty's number once another program has it.
             if reopened or now >= at - 1.0:
@@ -536,13 +537,14 @@ class _Ports:
 
     def _point(self) -> None:
         for i, device in enumerate(list(self.emulator.devices)):
-            if device != self._targets[i]:
+            target = (device, self.emulator.reopen_count(i))
+            if target != self._targets[i]:
                 new = self.links[i].with_suffix(".new")
                 with contextlib.suppress(FileNotFoundError):
                     new.unlink()
                 new.symlink_to(device)
                 os.replace(new, self.links[i])
-                self._targets[i] = device
+                self._targets[i] = target
 
     def _follow(self) -> None:
         while not self._closing.wait(0.002):

@@ -424,15 +424,47 @@ class LogChunks:
         return LoopLog(columns, controller, link, self.robots, self.meta)
 
 
-def read_log(path: Path | str) -> LoopLog:
-    """Read ``ticks.csv`` (or a run folder holding it) up to its last complete tick, whole, into
-    arrays (for plots and analysis; a summary needs only :func:`summarize_log`).
+def _thinned(part: LoopLog, step: int) -> LoopLog:
+    """The rows of ``part`` whose tick number is a multiple of ``step`` (whole ticks)."""
+    if step == 1:
+        return part
+    keep = np.remainder(part.columns["tick"], step) == 0
+    rows = np.flatnonzero(keep)
+    return LoopLog(
+        {name: values[keep] for name, values in part.columns.items()},
+        [part.controller[i] for i in rows],
+        [part.link[i] for i in rows],
+        part.robots,
+        part.meta,
+        part.dropped,
+    )
+
+
+def read_log(path: Path | str, *, max_ticks: int | None = None) -> LoopLog:
+    """Read ``ticks.csv`` (or a run folder holding it) up to its last complete tick into arrays
+    (for plots and analysis; a summary needs only :func:`summarize_log`).
+
+    With ``max_ticks``, a log of more ticks is thinned as it is read: only the ticks whose
+    number is a multiple of a power of two are kept, the smallest that keeps at most
+    ``max_ticks`` of them, so memory is bounded whatever the log's length (figures of a long
+    run); a log of at most ``max_ticks`` ticks is read whole either way.
 
     A last line without its newline, rows that do not parse, and a last tick with fewer rows
     than robots (the loop was killed while writing it) are left out and counted in ``dropped``.
     """
+    if max_ticks is not None and (isinstance(max_ticks, bool) or max_ticks < 1):
+        raise ValueError(f"max_ticks must be a positive integer or None, got {max_ticks!r}")
     chunks = LogChunks(path, rows=65536)
-    parts = list(chunks)
+    parts: list[LoopLog] = []
+    step = 1
+    kept = 0
+    for part in chunks:
+        parts.append(_thinned(part, step))
+        kept += len(np.unique(parts[-1].columns["tick"]))
+        while max_ticks is not None and kept > max_ticks:
+            step *= 2
+            parts = [_thinned(p, step) for p in parts]
+            kept = sum(len(np.unique(p.columns["tick"])) for p in parts)
     columns = {
         name: np.concatenate([part.columns[name] for part in parts]) if parts else np.zeros(0)
         for name in _NUMERIC_NAMES
