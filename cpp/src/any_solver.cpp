@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
 #include "any_solver.hpp"
 
+#include <limits>
 #include <stdexcept>
 #include <type_traits>
 #include <utility>
@@ -68,24 +69,25 @@ class SolverImpl final : public AnySolver {
 
   bool has_solution() const override { return solver_.has_solution(); }
   void reset() override { solver_.reset(); }
+  const char* message() const override { return solver_.message(); }
 
   void solve_tick(const double* pose, double t0, double l0, double dt0, TickOutput& out) override {
     if constexpr (S::Types::kStateDim == 3 && S::Types::kParamDim == 1) {
       const State x(pose[0], pose[1], pose[2]);
       Param l;
       l << l0;
-      tick(x, t0, raise_on_failure(solver_.solve(x, t0, l, dt0)), out);
+      tick(x, t0, solver_.solve(x, t0, l, dt0), out);
     } else {
-      throw std::logic_error("fleet ticks need the tracking problem (n = 3, m = 1)");
+      throw std::logic_error("fleet ticks need a problem of 3 states and one parameter");
     }
   }
 
   void step_tick(const double* pose, double t0, int max_iterations, TickOutput& out) override {
     if constexpr (S::Types::kStateDim == 3 && S::Types::kParamDim == 1) {
       const State x(pose[0], pose[1], pose[2]);
-      tick(x, t0, raise_on_failure(solver_.step(x, t0, max_iterations)), out);
+      tick(x, t0, solver_.step(x, t0, max_iterations), out);
     } else {
-      throw std::logic_error("fleet ticks need the tracking problem (n = 3, m = 1)");
+      throw std::logic_error("fleet ticks need a problem of 3 states and one parameter");
     }
   }
 
@@ -119,16 +121,21 @@ class SolverImpl final : public AnySolver {
 
   template <class Result>
   void tick(const State& x, double t0, const Result& r, TickOutput& out) const {
+    out.iterations = r.iterations;
+    out.sweeps = r.sweeps;
+    out.status = static_cast<int>(r.status);
+    if (static_cast<int>(r.status) >= static_cast<int>(SolverStatus::kNoSolution)) {
+      out.cost = out.grad_l = out.grad_dt = std::numeric_limits<double>::quiet_NaN();
+      out.v = out.w = 0.0;  // a robot whose solve failed stops; l and dt stay as they were
+      return;
+    }
     out.l = r.p(0);
     out.dt = r.dt;
     out.cost = r.cost;
     out.grad_l = r.grad_p(0);
     out.grad_dt = r.grad_dt;
-    out.iterations = r.iterations;
-    out.sweeps = r.sweeps;
-    out.status = static_cast<int>(r.status);
     if constexpr (!HasControl<Problem>::value) {
-      out.v = out.w = 0.0;
+      out.v = out.w = std::numeric_limits<double>::quiet_NaN();  // no tracking controller
     } else {
       const Eigen::Vector2d u = problem_.control(x, r.p(0), t0);
       out.v = u(0);

@@ -49,7 +49,15 @@ class AnySolver {
   virtual bool has_solution() const = 0;
   virtual void reset() = 0;
 
-  // Fleet hot path for tracking problems (n = 3, m = 1): no dynamic allocation.
+  /// Why the last call failed (the solver's message; empty when it did not).
+  virtual const char* message() const = 0;
+
+  // Fleet hot path for problems of 3 states and one parameter (n = 3, m = 1): no dynamic
+  // allocation, and no exception for what the solver reports as a status. A failed status
+  // (no_solution, invalid_input, integration_failed) leaves l and dt as they were in `out`,
+  // sets cost and gradients to NaN and (v, w) to 0 (stop); message() says why. (v, w) are NaN
+  // for a problem without a tracking controller (a compiled problem). An exception of the
+  // problem's own code (a Python reference's) propagates.
   struct TickOutput {
     double l, dt, cost, grad_l, grad_dt, v, w;
     int iterations, sweeps, status;

@@ -1,11 +1,14 @@
 // SPDX-License-Identifier: MIT
+#include <exception>
 #include <limits>
+#include <map>
 #include <mutex>
 #include <sstream>
 #include <vector>
 
 #include "any_solver.hpp"
 #include "bindings.hpp"
+#include "nidmpc/detail/thread_pool.hpp"
 #include "nidmpc/detail/validate.hpp"
 
 namespace nidmpc::python {
@@ -109,25 +112,33 @@ struct FleetOutput {
   py::array_t<double> l, dt, cost, grad_l, grad_dt, v, w;
   py::array_t<int> iterations, sweeps, status;
   py::array_t<bool> updated;
+  /// robot index -> why its solve failed, for the robots this call advanced (allocates only then)
+  std::map<int, std::string> failures;
 };
 
-/// N tracking solvers advanced by one call.
+bool failed(int status) { return status >= static_cast<int>(SolverStatus::kNoSolution); }
+
+/// N solvers (TrackingProblems, or CompiledProblems of 3 states and one parameter) advanced by
+/// one call, on a fixed pool of threads created in the constructor: robot i belongs to thread
+/// i * threads / N (contiguous blocks), as in nidmpc::FleetSolver. Each robot runs exactly as a
+/// Solver of its own would, so results do not depend on the thread count. A robot's failure
+/// (its status, or an exception of its problem's code) is its own: it is caught on the thread
+/// that ran the robot and reported in the robot's status and in `failures`; the others run on.
 class FleetSolver {
  public:
   FleetSolver(const py::object& problems, const SolverSettings& settings,
-              const BackendOptions& options, const py::object& count) {
+              const BackendOptions& options, const py::object& count, int threads) {
     std::vector<py::object> list;
-    if (py::isinstance<TrackingSpec>(problems)) {
-      if (count.is_none())
-        throw std::invalid_argument("count: required when one TrackingProblem is given");
+    if (py::isinstance<TrackingSpec>(problems) || py::isinstance<CompiledProblem<>>(problems)) {
+      if (count.is_none()) throw std::invalid_argument("count: required when one problem is given");
       const int n = count.cast<int>();
       if (n < 1) detail::throw_invalid("count", std::to_string(n), ">= 1");
       list.assign(static_cast<std::size_t>(n), problems);
     } else if (!py::isinstance<py::iterable>(problems)) {
       throw std::invalid_argument(
-          "problems: FleetSolver takes TrackingProblems (one with count, or a list of them), got " +
-          std::string(py::str(py::type::handle_of(problems).attr("__name__"))) +
-          "; a Python-defined Problem runs on a Solver");
+          "problems: FleetSolver takes TrackingProblems or CompiledProblems (one with count, or "
+          "a list of them), got " +
+          type_name(problems) + "; a Python-defined Problem runs on a Solver");
     } else {
       for (const py::handle item : problems)
         list.push_back(py::reinterpret_borrow<py::object>(item));
@@ -137,22 +148,40 @@ class FleetSolver {
                                     " differs from the " + std::to_string(list.size()) +
                                     " problems given");
     }
-    for (const auto& p : list) {
-      if (!py::isinstance<TrackingSpec>(p))
+    // Checked before any solver or thread is made.
+    const int pool = detail::ThreadPool::size_for(static_cast<int>(list.size()), threads);
+    for (std::size_t k = 0; k < list.size(); ++k) {
+      const py::object& p = list[k];
+      if (py::isinstance<TrackingSpec>(p)) {
+        solvers_.push_back(make_tracking_solver(p.cast<const TrackingSpec&>(), settings, options));
+      } else if (py::isinstance<CompiledProblem<>>(p)) {
+        const auto& c = p.cast<const CompiledProblem<>&>();
+        if (c.state_dim() != 3 || c.param_dim() != 1) {
+          throw std::invalid_argument(
+              "problems[" + std::to_string(k) + "]: CompiledProblem '" + c.name() + "' has " +
+              std::to_string(c.state_dim()) + " states and " + std::to_string(c.param_dim()) +
+              " parameters: FleetSolver takes problems of 3 states (poses (N, 3)) and one "
+              "parameter (l); solve this one on a Solver");
+        }
+        solvers_.push_back(make_compiled_solver(c, settings, options));
+      } else {
         throw std::invalid_argument(
-            "problems: FleetSolver takes TrackingProblems, got an entry of type " +
-            std::string(py::str(py::type::handle_of(p).attr("__name__"))));
-      solvers_.push_back(make_tracking_solver(p.cast<const TrackingSpec&>(), settings, options));
+            "problems: FleetSolver takes TrackingProblems or CompiledProblems, got an entry of "
+            "type " +
+            type_name(p));
+      }
     }
     problems_ = std::move(list);
     backend_ = options.backend;
-    last_.resize(solvers_.size());
-    for (auto& t : last_)
-      t = {std::numeric_limits<double>::quiet_NaN(),      0, 0, 0, 0, 0, 0, 0, 0,
-           static_cast<int>(SolverStatus::kMaxIterations)};
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    last_.assign(solvers_.size(), {nan, nan, nan, nan, nan, 0, 0, 0, 0,
+                                   static_cast<int>(SolverStatus::kMaxIterations)});
+    errors_.resize(solvers_.size());
+    pool_ = std::make_unique<detail::ThreadPool>(pool);
   }
 
   std::size_t size() const { return solvers_.size(); }
+  int threads() const { return pool_->threads(); }
   const std::string& backend() const { return backend_; }
   const py::object& problem(py::ssize_t i) const {
     const auto n = static_cast<py::ssize_t>(problems_.size());
@@ -168,16 +197,17 @@ class FleetSolver {
     const Rows x = rows(poses);
     detail::require_finite("t0", t0);
     const Eigen::VectorXd l = broadcast(l0, "l0"), dt = broadcast(dt0, "dt0");
-    std::vector<AnySolver::TickOutput> ticks;
-    {
-      py::gil_scoped_release release;
-      std::lock_guard<std::mutex> lock(mutex_);
-      for (std::size_t i = 0; i < solvers_.size(); ++i) {
-        solvers_[i]->solve_tick(x.row(static_cast<py::ssize_t>(i)), t0, l(i), dt(i), last_[i]);
-      }
-      ticks = last_;
-    }
-    return output(ticks, std::vector<bool>(solvers_.size(), true));
+    FleetOutput out = new_output();
+    py::gil_scoped_release release;
+    std::lock_guard<std::mutex> lock(mutex_);  // Python threads sharing the fleet take turns
+    run(out, nullptr, [&](std::size_t i) {
+      const auto r = static_cast<Eigen::Index>(i);
+      solvers_[i]->solve_tick(x.row(r), t0, l(r), dt(r), last_[i]);
+    });
+    solved_ = true;
+    py::gil_scoped_acquire gil;
+    report(out, nullptr);
+    return out;
   }
 
   FleetOutput step(const py::handle& poses, double t0, int max_iterations,
@@ -186,31 +216,105 @@ class FleetSolver {
     detail::require_finite("t0", t0);
     if (max_iterations < 0)
       detail::throw_invalid("max_iterations", std::to_string(max_iterations), ">= 0");
-    std::vector<bool> mask(solvers_.size(), true);
-    if (!active.is_none()) {
-      mask = bool_mask(active, "active");
+    py::array_t<bool> mask;
+    if (!active.is_none()) mask = bool_mask(active, "active");
+    const bool* on = active.is_none() ? nullptr : mask.data();
+    FleetOutput out = new_output();
+    py::gil_scoped_release release;
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!solved_) {
+      throw std::runtime_error(
+          "FleetSolver.step: no previous solve() to warm-start from; call solve() first");
     }
-    std::vector<AnySolver::TickOutput> ticks;
-    {
-      py::gil_scoped_release release;
-      std::lock_guard<std::mutex> lock(mutex_);  // Python threads sharing the fleet take turns
-      for (std::size_t i = 0; i < solvers_.size(); ++i) {
-        if (mask[i] && !solvers_[i]->has_solution())
-          throw std::runtime_error("robot " + std::to_string(i) +
-                                   " has no previous solution to warm-start from; call solve()");
-      }
-      for (std::size_t i = 0; i < solvers_.size(); ++i) {
-        if (mask[i])
-          solvers_[i]->step_tick(x.row(static_cast<py::ssize_t>(i)), t0, max_iterations, last_[i]);
-      }
-      ticks = last_;
-    }
-    return output(ticks, mask);
+    run(out, on, [&](std::size_t i) {
+      solvers_[i]->step_tick(x.row(static_cast<py::ssize_t>(i)), t0, max_iterations, last_[i]);
+    });
+    py::gil_scoped_acquire gil;
+    report(out, on);
+    return out;
   }
 
  private:
+  static std::string type_name(const py::handle& value) {
+    return std::string(py::str(py::type::handle_of(value).attr("__name__")));
+  }
+
+  // Runs tick(i) for every robot i where on[i] (all when on is null) on the pool, and writes
+  // every robot's last values into out's arrays (no Python object is touched: the GIL is
+  // released). An exception of robot i is caught on its thread and kept in errors_[i].
+  template <class Tick>
+  void run(FleetOutput& out, const bool* on, const Tick& tick) {
+    double *l = out.l.mutable_data(), *dt = out.dt.mutable_data(), *cost = out.cost.mutable_data(),
+           *grad_l = out.grad_l.mutable_data(), *grad_dt = out.grad_dt.mutable_data(),
+           *v = out.v.mutable_data(), *w = out.w.mutable_data();
+    int *iterations = out.iterations.mutable_data(), *sweeps = out.sweeps.mutable_data(),
+        *status = out.status.mutable_data();
+    bool* updated = out.updated.mutable_data();
+    const std::size_t n = size(), parts = static_cast<std::size_t>(threads());
+    auto task = [&](int part) {
+      const std::size_t p = static_cast<std::size_t>(part);
+      for (std::size_t i = p * n / parts, end = (p + 1) * n / parts; i < end; ++i) {
+        AnySolver::TickOutput& t = last_[i];
+        const bool advance = on == nullptr || on[i];
+        if (advance) {
+          const double l_before = t.l, dt_before = t.dt;
+          try {
+            tick(i);
+          } catch (...) {
+            errors_[i] = std::current_exception();
+            const double nan = std::numeric_limits<double>::quiet_NaN();
+            t = {l_before, dt_before, nan, nan, nan,
+                 0.0,      0.0,       0,   0,   static_cast<int>(SolverStatus::kIntegrationFailed)};
+          }
+        }
+        l[i] = t.l;
+        dt[i] = t.dt;
+        cost[i] = t.cost;
+        grad_l[i] = t.grad_l;
+        grad_dt[i] = t.grad_dt;
+        v[i] = t.v;
+        w[i] = t.w;
+        iterations[i] = t.iterations;
+        sweeps[i] = t.sweeps;
+        status[i] = t.status;
+        updated[i] = advance;
+      }
+    };
+    pool_->run(task);
+  }
+
+  // With the GIL: out.failures from the robots this call advanced (the solver's message, or
+  // the text of the exception its problem's code threw). A KeyboardInterrupt or SystemExit
+  // raised in a robot's Python code is re-raised once every robot has been reported.
+  void report(FleetOutput& out, const bool* on) {
+    std::exception_ptr interrupt;
+    for (std::size_t i = 0; i < size(); ++i) {
+      if ((on != nullptr && !on[i]) || !failed(last_[i].status)) continue;
+      const int key = static_cast<int>(i);
+      if (!errors_[i]) {
+        out.failures[key] = solvers_[i]->message();
+        continue;
+      }
+      std::string text;
+      try {
+        std::rethrow_exception(errors_[i]);
+      } catch (py::error_already_set& e) {
+        if (!e.matches(PyExc_Exception) && !interrupt) interrupt = errors_[i];
+        text = e.what();
+      } catch (const std::exception& e) {
+        text = e.what();
+      } catch (...) {
+        text = "an unknown exception";
+      }
+      errors_[i] = nullptr;
+      out.failures[key] = "the problem's code raised: " + text;
+    }
+    if (interrupt) std::rethrow_exception(interrupt);
+  }
+
   Rows rows(const py::handle& poses) const {
-    Rows x = as_rows(poses, 3, "poses");
+    // Non-finite poses are not refused here: such a robot reports invalid_input on its own.
+    Rows x = as_rows(poses, 3, "poses", /*finite=*/false);
     if (static_cast<std::size_t>(x.count) != solvers_.size() ||
         x.single != (solvers_.size() == 1 && x.single)) {
       throw std::invalid_argument("poses has " + std::to_string(x.count) + " rows: expected (" +
@@ -221,7 +325,7 @@ class FleetSolver {
 
   // A bool array of shape (N,); ints, strings or any other dtype are refused (NumPy would read
   // every non-empty string as True).
-  std::vector<bool> bool_mask(const py::object& value, const char* name) const {
+  py::array_t<bool> bool_mask(const py::object& value, const char* name) const {
     const std::string expected =
         ": expected a bool array of shape (" + std::to_string(size()) + ",)";
     py::array raw;
@@ -242,10 +346,7 @@ class FleetSolver {
       throw std::invalid_argument(std::string("shape of ") + name + " = " + shape_of(raw) +
                                   expected);
     }
-    const auto a = py::array_t<bool, py::array::c_style | py::array::forcecast>::ensure(raw);
-    std::vector<bool> mask(size());
-    for (std::size_t i = 0; i < mask.size(); ++i) mask[i] = a.data()[i];
-    return mask;
+    return py::array_t<bool, py::array::c_style | py::array::forcecast>::ensure(raw);
   }
 
   Eigen::VectorXd broadcast(const py::handle& value, const char* name) const {
@@ -257,34 +358,21 @@ class FleetSolver {
     return v;
   }
 
-  static FleetOutput output(const std::vector<AnySolver::TickOutput>& ticks,
-                            const std::vector<bool>& mask) {
-    const auto n = static_cast<py::ssize_t>(ticks.size());
-    FleetOutput o{py::array_t<double>(n), py::array_t<double>(n), py::array_t<double>(n),
-                  py::array_t<double>(n), py::array_t<double>(n), py::array_t<double>(n),
-                  py::array_t<double>(n), py::array_t<int>(n),    py::array_t<int>(n),
-                  py::array_t<int>(n),    py::array_t<bool>(n)};
-    for (py::ssize_t i = 0; i < n; ++i) {
-      const auto& t = ticks[static_cast<std::size_t>(i)];
-      o.l.mutable_at(i) = t.l;
-      o.dt.mutable_at(i) = t.dt;
-      o.cost.mutable_at(i) = t.cost;
-      o.grad_l.mutable_at(i) = t.grad_l;
-      o.grad_dt.mutable_at(i) = t.grad_dt;
-      o.v.mutable_at(i) = t.v;
-      o.w.mutable_at(i) = t.w;
-      o.iterations.mutable_at(i) = t.iterations;
-      o.sweeps.mutable_at(i) = t.sweeps;
-      o.status.mutable_at(i) = t.status;
-      o.updated.mutable_at(i) = mask[static_cast<std::size_t>(i)];
-    }
-    return o;
+  FleetOutput new_output() const {
+    const auto n = static_cast<py::ssize_t>(size());
+    return {py::array_t<double>(n), py::array_t<double>(n), py::array_t<double>(n),
+            py::array_t<double>(n), py::array_t<double>(n), py::array_t<double>(n),
+            py::array_t<double>(n), py::array_t<int>(n),    py::array_t<int>(n),
+            py::array_t<int>(n),    py::array_t<bool>(n),   {}};
   }
 
   std::vector<py::object> problems_;
   std::vector<std::unique_ptr<AnySolver>> solvers_;
-  std::vector<AnySolver::TickOutput> last_;
+  std::vector<AnySolver::TickOutput> last_;   // robot i's last values, written by its thread
+  std::vector<std::exception_ptr> errors_;    // robot i's exception in this call, if any
+  std::unique_ptr<detail::ThreadPool> pool_;  // created once, in the constructor
   std::string backend_;
+  bool solved_ = false;
   std::mutex mutex_;
 };
 
@@ -300,7 +388,16 @@ void bind_solvers(py::module_& m) {
       .value("converged", SolverStatus::kConverged)
       .value("max_iterations", SolverStatus::kMaxIterations)
       .value("line_search_failed", SolverStatus::kLineSearchFailed)
-      .value("sweep_limit", SolverStatus::kSweepLimit);
+      .value("sweep_limit", SolverStatus::kSweepLimit)
+      .value("no_solution", SolverStatus::kNoSolution,
+             "FleetSolver only (Solver raises RuntimeError): step() of a robot without a "
+             "solution, its last solve() having failed")
+      .value("invalid_input", SolverStatus::kInvalidInput,
+             "FleetSolver only (Solver raises ValueError): the robot's pose or start was "
+             "invalid (not finite, l0 or dt0 not positive)")
+      .value("integration_failed", SolverStatus::kIntegrationFailed,
+             "FleetSolver only (Solver raises nidmpc.IntegrationError): the sweep at the start "
+             "failed (a CVODES flag, a non-finite J), or the problem's code raised");
   py::enum_<CvodesMethod>(m, "CvodesMethod", "CVODES linear multistep family.")
       .value("adams", CvodesMethod::kAdams)
       .value("bdf", CvodesMethod::kBdf);
@@ -484,39 +581,58 @@ void bind_solvers(py::module_& m) {
       .def_readonly("sweeps", &FleetOutput::sweeps)
       .def_readonly("status", &FleetOutput::status, "SolverStatus values as int")
       .def_readonly("updated", &FleetOutput::updated, "False where the robot was skipped")
+      .def_readonly("failures", &FleetOutput::failures,
+                    "{robot index: why} for every robot this call advanced whose status is "
+                    "no_solution, invalid_input or integration_failed (empty when none)")
       .def("__repr__", [](const FleetOutput& o) {
         return "FleetResult(N=" + std::to_string(o.l.size()) + ")";
       });
 
-  py::class_<FleetSolver>(m, "FleetSolver",
-                          "Online PMPC of N robots (tracking problems) advanced in one call.")
+  py::class_<FleetSolver>(
+      m, "FleetSolver",
+      "Online PMPC of N robots (TrackingProblems, or CompiledProblems of 3 states and one "
+      "parameter) advanced in one call, on a fixed pool of threads.")
       .def(py::init([](const py::object& problems, const SolverSettings& settings,
-                       const py::object& count, const std::string& backend, int rk4_steps,
-                       double rtol, double atol, CvodesMethod cvodes_method, long max_steps) {
+                       const py::object& count, int threads, const std::string& backend,
+                       int rk4_steps, double rtol, double atol, CvodesMethod cvodes_method,
+                       long max_steps) {
              return std::make_unique<FleetSolver>(
                  problems, settings,
-                 backend_options(backend, rk4_steps, rtol, atol, cvodes_method, max_steps), count);
+                 backend_options(backend, rk4_steps, rtol, atol, cvodes_method, max_steps), count,
+                 threads);
            }),
            py::arg("problems"), py::arg("settings") = SolverSettings(), py::kw_only(),
-           py::arg("count") = py::none(), py::arg("backend") = "rk4", py::arg("rk4_steps") = 50,
-           py::arg("rtol") = 1e-6, py::arg("atol") = 1e-9,
+           py::arg("count") = py::none(), py::arg("threads") = 1, py::arg("backend") = "rk4",
+           py::arg("rk4_steps") = 50, py::arg("rtol") = 1e-6, py::arg("atol") = 1e-9,
            py::arg("cvodes_method") = CvodesMethod::kAdams, py::arg("max_steps") = 20000,
-           "problems: one TrackingProblem (with count) or a list, one per robot; the backend "
-           "options are Solver's.")
+           "problems: one TrackingProblem or CompiledProblem (with count) or a list, one per "
+           "robot (a CompiledProblem must have 3 states and one parameter; its (v, w) are NaN, "
+           "as it has no tracking controller). threads: the robots are split across this many "
+           "threads (0: one per core; never more than N), created once here and reused by every "
+           "call, with the GIL released; the results are the same for any thread count. The "
+           "default 1 runs them on the calling thread: waking a pool costs tens of "
+           "microseconds, more than small fleets take, and a shared machine may have no core "
+           "to spare. The backend options are Solver's.")
       .def("__len__", &FleetSolver::size)
+      .def_property_readonly("threads", &FleetSolver::threads,
+                             "The number of threads the robots are split across.")
       .def("__repr__",
            [](const FleetSolver& f) {
              return "FleetSolver(N=" + std::to_string(f.size()) + ", backend='" + f.backend() +
-                    "')";
+                    "', threads=" + std::to_string(f.threads()) + ")";
            })
       .def("problem", &FleetSolver::problem, py::arg("index"), "The problem of robot index.")
       .def("solve", &FleetSolver::solve, py::arg("poses"), py::arg("t0"), py::arg("l0") = 0.078,
            py::arg("dt0") = 1.0,
-           "Solve every robot from (l0, dt0) (scalars or (N,)) at poses (N, 3) and time t0.")
+           "Solve every robot from (l0, dt0) (scalars or (N,)) at poses (N, 3) and time t0. A "
+           "robot whose pose is not finite, or whose solve fails, reports it in its status and "
+           "in `failures`, with (v, w) = 0 and its previous l and dt; the others are not "
+           "affected.")
       .def("step", &FleetSolver::step, py::arg("poses"), py::arg("t0"),
            py::arg("max_iterations") = 1, py::arg("active") = py::none(),
            "Online tick for every robot whose `active` entry is True (default all): at most "
-           "max_iterations warm-started steps; skipped robots keep their last values.");
+           "max_iterations warm-started steps; skipped robots keep their last values. Failures "
+           "are per robot, as in solve(); raises RuntimeError before any solve().");
 }
 
 }  // namespace nidmpc::python

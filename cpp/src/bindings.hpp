@@ -34,7 +34,7 @@ Eigen::VectorXd as_real_vector(const py::handle& object, const char* name);
 
 /// A C-contiguous float64 view of `array` with `cols` columns: accepts shape (cols,) as one row
 /// or (N, cols). Throws std::invalid_argument naming `name` for any other shape, a non-real
-/// dtype or a non-finite entry.
+/// dtype or (when `finite`) a non-finite entry.
 struct Rows {
   RealArray array;
   const char* name = "";
@@ -46,7 +46,7 @@ struct Rows {
   std::string describe(py::ssize_t i) const;
 };
 
-Rows as_rows(const py::handle& object, py::ssize_t cols, const char* name);
+Rows as_rows(const py::handle& object, py::ssize_t cols, const char* name, bool finite = true);
 
 /// A scalar or one value per row, each finite and > 0 (the NID distance l of each robot).
 struct PerRow {

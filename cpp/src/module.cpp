@@ -72,7 +72,7 @@ Eigen::VectorXd as_real_vector(const py::handle& object, const char* name) {
   return v;
 }
 
-Rows as_rows(const py::handle& object, py::ssize_t cols, const char* name) {
+Rows as_rows(const py::handle& object, py::ssize_t cols, const char* name, bool finite) {
   Rows rows;
   rows.cols = cols;
   rows.name = name;
@@ -88,7 +88,7 @@ Rows as_rows(const py::handle& object, py::ssize_t cols, const char* name) {
                                 ": expected (" + std::to_string(cols) + ",) or (N, " +
                                 std::to_string(cols) + ")");
   }
-  require_finite_entries(a, name);
+  if (finite) require_finite_entries(a, name);
   return rows;
 }
 

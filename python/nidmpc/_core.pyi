@@ -259,11 +259,20 @@ class SolverStatus:
       line_search_failed
     
       sweep_limit
+    
+      no_solution : FleetSolver only (Solver raises RuntimeError): step() of a robot without a solution, its last solve() having failed
+    
+      invalid_input : FleetSolver only (Solver raises ValueError): the robot's pose or start was invalid (not finite, l0 or dt0 not positive)
+    
+      integration_failed : FleetSolver only (Solver raises nidmpc.IntegrationError): the sweep at the start failed (a CVODES flag, a non-finite J), or the problem's code raised
     """
     __members__: typing.ClassVar[dict[str, SolverStatus]]
     converged: typing.ClassVar[SolverStatus]
+    integration_failed: typing.ClassVar[SolverStatus]
+    invalid_input: typing.ClassVar[SolverStatus]
     line_search_failed: typing.ClassVar[SolverStatus]
     max_iterations: typing.ClassVar[SolverStatus]
+    no_solution: typing.ClassVar[SolverStatus]
     sweep_limit: typing.ClassVar[SolverStatus]
     @typing.overload
     def __eq__(self, other: SolverStatus) -> bool:
@@ -530,6 +539,11 @@ class FleetResult:
         horizon Δt (s)
         """
     @property
+    def failures(self) -> dict[int, str]:
+        """
+        {robot index: why} for every robot this call advanced whose status is no_solution, invalid_input or integration_failed (empty when none)
+        """
+    @property
     def grad_dt(self) -> numpy.typing.NDArray[numpy.float64]:
         ...
     @property
@@ -568,11 +582,11 @@ class FleetResult:
         """
 class FleetSolver:
     """
-    Online PMPC of N robots (tracking problems) advanced in one call.
+    Online PMPC of N robots (TrackingProblems, or CompiledProblems of 3 states and one parameter) advanced in one call, on a fixed pool of threads.
     """
-    def __init__(self, problems: typing.Any, settings: SolverSettings = ..., *, count: typing.Any = None, backend: str = 'rk4', rk4_steps: typing.SupportsInt | typing.SupportsIndex = 50, rtol: typing.SupportsFloat | typing.SupportsIndex = 1e-06, atol: typing.SupportsFloat | typing.SupportsIndex = 1e-09, cvodes_method: CvodesMethod = CvodesMethod.adams, max_steps: typing.SupportsInt | typing.SupportsIndex = 20000) -> None:
+    def __init__(self, problems: typing.Any, settings: SolverSettings = ..., *, count: typing.Any = None, threads: typing.SupportsInt | typing.SupportsIndex = 1, backend: str = 'rk4', rk4_steps: typing.SupportsInt | typing.SupportsIndex = 50, rtol: typing.SupportsFloat | typing.SupportsIndex = 1e-06, atol: typing.SupportsFloat | typing.SupportsIndex = 1e-09, cvodes_method: CvodesMethod = CvodesMethod.adams, max_steps: typing.SupportsInt | typing.SupportsIndex = 20000) -> None:
         """
-        problems: one TrackingProblem (with count) or a list, one per robot; the backend options are Solver's.
+        problems: one TrackingProblem or CompiledProblem (with count) or a list, one per robot (a CompiledProblem must have 3 states and one parameter; its (v, w) are NaN, as it has no tracking controller). threads: the robots are split across this many threads (0: one per core; never more than N), created once here and reused by every call, with the GIL released; the results are the same for any thread count. The default 1 runs them on the calling thread: waking a pool costs tens of microseconds, more than small fleets take, and a shared machine may have no core to spare. The backend options are Solver's.
         """
     def __len__(self) -> int:
         ...
@@ -584,11 +598,16 @@ class FleetSolver:
         """
     def solve(self, poses: typing.Any, t0: typing.SupportsFloat | typing.SupportsIndex, l0: typing.Any = 0.078, dt0: typing.Any = 1.0) -> FleetResult:
         """
-        Solve every robot from (l0, dt0) (scalars or (N,)) at poses (N, 3) and time t0.
+        Solve every robot from (l0, dt0) (scalars or (N,)) at poses (N, 3) and time t0. A robot whose pose is not finite, or whose solve fails, reports it in its status and in `failures`, with (v, w) = 0 and its previous l and dt; the others are not affected.
         """
     def step(self, poses: typing.Any, t0: typing.SupportsFloat | typing.SupportsIndex, max_iterations: typing.SupportsInt | typing.SupportsIndex = 1, active: typing.Any = None) -> FleetResult:
         """
-        Online tick for every robot whose `active` entry is True (default all): at most max_iterations warm-started steps; skipped robots keep their last values.
+        Online tick for every robot whose `active` entry is True (default all): at most max_iterations warm-started steps; skipped robots keep their last values. Failures are per robot, as in solve(); raises RuntimeError before any solve().
+        """
+    @property
+    def threads(self) -> int:
+        """
+        The number of threads the robots are split across.
         """
 def abstraction_cost(l: typing.SupportsFloat | typing.SupportsIndex, alpha: typing.SupportsFloat | typing.SupportsIndex, robot: RobotProfile) -> float:
     """

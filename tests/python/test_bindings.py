@@ -245,6 +245,156 @@ def test_fleet_skips_inactive_robots(problem: nidmpc.TrackingProblem) -> None:
         fleet.step(poses, 0.0, active=np.array([True]))
 
 
+def random_poses(n: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return np.column_stack(
+        [rng.uniform(-0.5, 0.5, n), rng.uniform(-0.3, 0.3, n), rng.uniform(-np.pi, np.pi, n)]
+    )
+
+
+FLEET_FIELDS = ("l", "dt", "cost", "grad_l", "grad_dt", "v", "w", "iterations", "sweeps", "status")
+
+
+def assert_same_fleet_result(a: nidmpc.FleetResult, b: nidmpc.FleetResult) -> None:
+    for field in FLEET_FIELDS:
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("backend", ["rk4", "cvodes"])
+def test_fleet_on_threads_gives_the_results_of_one_thread(
+    problem: nidmpc.TrackingProblem, backend: str
+) -> None:
+    n = 60 if backend == "rk4" else 12
+    poses = random_poses(n, 11)
+    fleets = [
+        nidmpc.FleetSolver(problem, paper_settings(), count=n, threads=t, backend=backend)
+        for t in (1, 2, 0)
+    ]
+    assert [f.threads for f in fleets[:2]] == [1, 2] and fleets[2].threads >= 1
+    assert "threads=2" in repr(fleets[1])
+    results = [f.solve(poses, 0.0, l0=0.078, dt0=1.0) for f in fleets]
+    # Robots on random headings: most converge, and whatever they end with is the same.
+    assert np.mean(results[0].status == int(nidmpc.SolverStatus.converged)) > 0.8
+    for other in results[1:]:
+        assert_same_fleet_result(results[0], other)
+    for k in range(1, 4):
+        poses = poses + 0.033 * np.column_stack(
+            (results[0].v * np.cos(poses[:, 2]), results[0].v * np.sin(poses[:, 2]), results[0].w)
+        )
+        active = np.arange(n) % 5 != k  # a different fifth skipped each tick
+        results = [f.step(poses, 0.033 * k, max_iterations=50, active=active) for f in fleets]
+        for other in results[1:]:
+            assert_same_fleet_result(results[0], other)
+            np.testing.assert_array_equal(other.updated, active)
+
+
+def test_fleet_threads_are_checked(problem: nidmpc.TrackingProblem) -> None:
+    assert nidmpc.FleetSolver(problem, count=3, threads=8).threads == 3  # never more than N
+    with pytest.raises(ValueError, match=r"threads = -1: expected an integer >= 0"):
+        nidmpc.FleetSolver(problem, count=3, threads=-1)
+
+
+@pytest.mark.timeout(60)
+def test_fleet_on_threads_releases_the_gil(problem: nidmpc.TrackingProblem) -> None:
+    settings = paper_settings(
+        method=nidmpc.SolverMethod.gradient_descent, tolerance=1e-9, max_iterations=4000
+    )
+    fleet = nidmpc.FleetSolver(problem, settings, count=8, threads=2)
+    done = threading.Event()
+
+    def work() -> None:
+        fleet.solve(random_poses(8, 3), 0.0)
+        done.set()
+
+    thread = threading.Thread(target=work)
+    started = time.perf_counter()
+    thread.start()
+    ticks = 0
+    while not done.is_set():
+        ticks += 1
+        time.sleep(0.001)
+    thread.join()
+    elapsed = time.perf_counter() - started
+    assert elapsed > 0.1  # the solve is long enough to measure
+    assert ticks > 0.3 * elapsed / 0.001 * 0.1  # this thread kept running during the solve
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("threads", [1, 2])
+def test_fleet_failures_stay_with_their_robot(
+    problem: nidmpc.TrackingProblem, threads: int
+) -> None:
+    n = 6
+    poses = random_poses(n, 5)
+    bad = poses.copy()
+    bad[1] = [np.nan, 0.0, 0.0]  # a tracker that lost robot 1
+    bad[3] = [1e300, 0.0, 0.0]  # finite, but J overflows
+    fleet = nidmpc.FleetSolver(problem, paper_settings(), count=n, threads=threads)
+    good = nidmpc.FleetSolver(problem, paper_settings(), count=n, threads=threads)
+    first, reference = fleet.solve(bad, 0.0), good.solve(poses, 0.0)
+    invalid, failed = (
+        int(nidmpc.SolverStatus.invalid_input),
+        int(nidmpc.SolverStatus.integration_failed),
+    )
+    assert first.status[1] == invalid and first.status[3] == failed
+    assert sorted(first.failures) == [1, 3]
+    assert "x0" in first.failures[1] and "nan" in first.failures[1]
+    assert "non-finite" in first.failures[3]
+    # A failed robot is told to stop and has no cost; before any result its l and dt are NaN.
+    for i in (1, 3):
+        assert first.v[i] == 0.0 and first.w[i] == 0.0 and np.isnan(first.cost[i])
+        assert np.isnan(first.l[i]) and np.isnan(first.dt[i])
+    others = [0, 2, 4, 5]
+    for field in FLEET_FIELDS:
+        np.testing.assert_array_equal(
+            getattr(first, field)[others], getattr(reference, field)[others], err_msg=field
+        )
+    # The next tick: robot 1 has nothing to warm-start from and says so; robot 3's pose is good
+    # again but its solve had failed, so neither has a solution; the others run on.
+    moved = poses + 0.001
+    tick, reference = fleet.step(moved, 0.033), good.step(moved, 0.033)
+    no_solution = int(nidmpc.SolverStatus.no_solution)
+    assert tick.status[1] == no_solution and tick.status[3] == no_solution
+    assert "no previous solution" in tick.failures[1]
+    for field in FLEET_FIELDS:
+        np.testing.assert_array_equal(
+            getattr(tick, field)[others], getattr(reference, field)[others], err_msg=field
+        )
+    # A solve from good poses recovers them; a NaN pose after a result keeps that l and dt.
+    again = fleet.solve(poses, 0.1)
+    assert not again.failures and (again.status < no_solution).all()
+    stale = poses.copy()
+    stale[2, 2] = np.inf
+    held = fleet.step(stale, 0.133)
+    assert held.status[2] == invalid and held.v[2] == 0.0 and held.w[2] == 0.0
+    assert held.l[2] == again.l[2] and held.dt[2] == again.dt[2]
+    assert list(held.failures) == [2]
+    with pytest.raises(RuntimeError, match="no previous solve"):
+        nidmpc.FleetSolver(problem, count=2).step(poses[:2], 0.0)
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("threads", [1, 2])
+def test_fleet_robot_whose_reference_raises_fails_alone(threads: int) -> None:
+    ellipse = nidmpc.EllipseReference()
+
+    def broken(t: float) -> tuple[np.ndarray, np.ndarray]:
+        if t > 0.5:
+            raise ZeroDivisionError("the reference ends at t = 0.5")
+        return ellipse(t)
+
+    problems = [nidmpc.TrackingProblem(reference=r) for r in (ellipse, broken, ellipse)]
+    fleet = nidmpc.FleetSolver(problems, paper_settings(), threads=threads)
+    result = fleet.solve(np.array([POSE_A, POSE_A, POSE_B]), 0.0)
+    assert result.status[1] == int(nidmpc.SolverStatus.integration_failed)
+    assert "ZeroDivisionError" in result.failures[1] and "t = 0.5" in result.failures[1]
+    assert list(result.failures) == [1]
+    single = nidmpc.Solver(problems[0], paper_settings()).solve(POSE_B, 0.0, 0.078, 1.0)
+    assert result.l[2] == single.p[0] and result.dt[2] == single.dt
+    assert result.status[0] == int(nidmpc.SolverStatus.converged)
+
+
 def test_vectorised_maps_equal_the_nid_formula() -> None:
     rng = np.random.default_rng(1)
     poses = rng.uniform(-1, 1, (50, 3))
@@ -355,7 +505,7 @@ def test_profiles_and_reprs() -> None:
         (result, "SolveResult(p=["),
         (solver.evaluate(POSE_B, 0.0, 0.1, 1.0), "SweepResult(cost="),
         (nidmpc.FleetSolver(problem, count=2).solve(np.zeros((2, 3)), 0.0), "FleetResult(N=2)"),
-        (nidmpc.FleetSolver(problem, count=2), "FleetSolver(N=2, backend='rk4')"),
+        (nidmpc.FleetSolver(problem, count=2), "FleetSolver(N=2, backend='rk4', threads=1)"),
         (numpy_tracking_problem(), "Problem(state_dim=3, param_dim=1)"),
     ]:
         assert repr(obj).startswith(text), repr(obj)
@@ -546,8 +696,9 @@ def test_line_search_settings_reach_the_solver(problem: nidmpc.TrackingProblem) 
 
 def test_fleet_takes_the_cvodes_options(problem: nidmpc.TrackingProblem) -> None:
     poses = np.array([POSE_A, POSE_B])
-    with pytest.raises(nidmpc.IntegrationError, match="CV_TOO_MUCH_WORK"):
-        nidmpc.FleetSolver(problem, count=2, backend="cvodes", max_steps=2).solve(poses, 0.0)
+    short = nidmpc.FleetSolver(problem, count=2, backend="cvodes", max_steps=2).solve(poses, 0.0)
+    assert (short.status == int(nidmpc.SolverStatus.integration_failed)).all()
+    assert "CV_TOO_MUCH_WORK" in short.failures[0] and "CV_TOO_MUCH_WORK" in short.failures[1]
     bdf = nidmpc.FleetSolver(
         problem, count=2, backend="cvodes", cvodes_method=nidmpc.CvodesMethod.bdf
     ).solve(poses, 0.0)

@@ -230,7 +230,11 @@ def test_fleet_arguments_name_the_rule() -> None:
         dcost_dp=lambda x, p, t: np.zeros(1),
         horizon_cost_derivative=lambda dt: 0.0,
     )
-    with pytest.raises(ValueError, match=r"FleetSolver takes TrackingProblems .* got Problem"):
+    with pytest.raises(
+        ValueError, match=r"FleetSolver takes TrackingProblems or CompiledProblems .* got Problem"
+    ):
         nidmpc.FleetSolver(python_problem, count=2)  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match=r"FleetSolver takes TrackingProblems, got an entry of"):
+    with pytest.raises(
+        ValueError, match=r"FleetSolver takes TrackingProblems or CompiledProblems, got an entry"
+    ):
         nidmpc.FleetSolver([problem, python_problem])  # type: ignore[list-item]

@@ -199,6 +199,48 @@ def test_compile_and_load_failures_are_reported(tmp_path: Path) -> None:
         nidmpc.CompiledProblem(str(tmp_path / "empty.so"))
 
 
-def test_fleet_solver_takes_tracking_problems_only(paper: nidmpc.CompiledProblem) -> None:
-    with pytest.raises(ValueError, match="FleetSolver takes TrackingProblems"):
-        nidmpc.FleetSolver([paper])
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("backend", ["rk4", "cvodes"])
+def test_fleet_of_compiled_problems_matches_the_fleet_of_tracking_problems(
+    paper: nidmpc.CompiledProblem, backend: str
+) -> None:
+    # The tolerances of the single-solver tests above: RK4 sweeps agree to rounding, so the
+    # optima to 1e-9 and J to 1e-12; CVODES chooses its steps from values that differ in the last
+    # bits. Where a robot's gradient norm ends within rounding of the tolerance, one of the
+    # two may stop by a failed line search instead: robots are compared where both converged.
+    options: dict[str, object] = {"rtol": 1e-10, "atol": 1e-12} if backend == "cvodes" else {}
+    n = 24 if backend == "rk4" else 6
+    rng = np.random.default_rng(3)
+    poses = np.column_stack(
+        [rng.uniform(-0.5, 0.5, n), rng.uniform(-0.3, 0.3, n), rng.uniform(-np.pi, np.pi, n)]
+    )
+    tolerance = 1e-8 if backend == "rk4" else 1e-6  # CVODES's gradients are rounder
+    settings = nidmpc.SolverSettings(p_lower=[0.01], p_upper=[0.5], tolerance=tolerance)
+    hand = nidmpc.FleetSolver(
+        nidmpc.TrackingProblem(), settings, count=n, backend=backend, **options
+    )
+    symbolic = nidmpc.FleetSolver(paper, settings, count=n, threads=2, backend=backend, **options)
+    tol, cost_tol = (1e-9, 1e-12) if backend == "rk4" else (1e-6, 1e-8)
+    a, b = hand.solve(poses, 0.0), symbolic.solve(poses, 0.0)
+    for k in range(3):
+        done = int(nidmpc.SolverStatus.converged)
+        converged = (a.status == done) & (b.status == done)
+        assert converged.mean() > 0.8, (k, a.status, b.status)
+        np.testing.assert_allclose(b.l[converged], a.l[converged], rtol=0, atol=tol)
+        np.testing.assert_allclose(b.dt[converged], a.dt[converged], rtol=0, atol=tol)
+        np.testing.assert_allclose(b.cost[converged], a.cost[converged], rtol=cost_tol)
+        assert np.isnan(b.v).all() and np.isnan(b.w).all()  # no tracking controller to map
+        assert not b.failures
+        poses = poses + 0.001
+        a, b = (f.step(poses, 0.033 * (k + 1), max_iterations=50) for f in (hand, symbolic))
+
+
+def test_fleet_solver_takes_compiled_problems_of_three_states_and_one_parameter(
+    paper: nidmpc.CompiledProblem, cache: Path
+) -> None:
+    mixed = nidmpc.FleetSolver([paper, nidmpc.TrackingProblem()])
+    assert len(mixed) == 2 and mixed.problem(0) is paper
+    with pytest.raises(ValueError, match=r"problems\[1\]: CompiledProblem 'oscillator' has 2 "):
+        nidmpc.FleetSolver([paper, oscillator(cache)])
+    with pytest.raises(ValueError, match="count: required"):
+        nidmpc.FleetSolver(paper)

@@ -66,10 +66,7 @@ class FleetSolver {
 
  private:
   static int pool_size(int robots, int threads) {
-    if (robots < 1) detail::throw_invalid("robots", std::to_string(robots), "an integer >= 1");
-    if (threads < 0) detail::throw_invalid("threads", std::to_string(threads), "an integer >= 0");
-    if (threads == 0) threads = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-    return std::min(threads, robots);
+    return detail::ThreadPool::size_for(robots, threads);
   }
 
   template <class F>

@@ -355,7 +355,9 @@ class PmpcMapping:
         self.calls = 0
         """Number of ``si_to_uni_dyn`` calls."""
         self.failures = 0
-        """Calls where the solver raised (the robots kept their previous ``l``)."""
+        """Calls where a robot's solve failed (those robots kept their previous ``l``)."""
+        self.failed_solves = 0
+        """Robot solves that failed, over all calls (the result's status says why)."""
         self.last_result: core.FleetResult | None = None
         """The :class:`nidmpc.FleetResult` of the last solve (active robots only), or ``None``."""
         self.last_active = np.zeros(0, dtype=bool)
@@ -437,9 +439,12 @@ class PmpcMapping:
         result = fleet.solve(
             np.ascontiguousarray(x[:, index].T), 0.0, self._l[index], self._dt[index]
         )
-        self._target[index] = np.asarray(result.l, dtype=np.float64)
-        self._dt[index] = np.asarray(result.dt, dtype=np.float64)
-        self._solved[index] = True
+        # A robot whose solve failed (its status says why) keeps its l and dt.
+        ok = np.asarray(result.status) < int(core.SolverStatus.no_solution)
+        self._target[index[ok]] = np.asarray(result.l, dtype=np.float64)[ok]
+        self._dt[index[ok]] = np.asarray(result.dt, dtype=np.float64)[ok]
+        self._solved[index[ok]] = True
+        self.failed_solves += int(np.count_nonzero(~ok))
         self.last_result = result
 
     def _move(
@@ -478,14 +483,13 @@ class PmpcMapping:
         self.calls += 1
         active = np.hypot(u[0], u[1]) > self.settings.min_speed
         self.last_active = active
-        previous_l, previous_dt = self._l.copy(), self._dt.copy()
+        previous_l = self._l.copy()
         self._target = self._l.copy()
         start = time.perf_counter()
-        try:
-            self._solve(x, u, np.flatnonzero(active & self._solved), cold=False)
-            self._solve(x, u, np.flatnonzero(active & ~self._solved), cold=True)
-        except core.IntegrationError:
-            self._target, self._dt = previous_l, previous_dt
+        failed_before = self.failed_solves
+        self._solve(x, u, np.flatnonzero(active & self._solved), cold=False)
+        self._solve(x, u, np.flatnonzero(active & ~self._solved), cold=True)
+        if self.failed_solves > failed_before:
             self.failures += 1
         self.last_solve_time = time.perf_counter() - start
         return u, x, active, previous_l

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
 #pragma once
 
+#include <algorithm>
 #include <condition_variable>
 #include <cstdint>
 #include <exception>
@@ -41,6 +42,16 @@ class ThreadPool {
   }
 
   int threads() const { return static_cast<int>(errors_.size()); }
+
+  /// The pool size for `tasks` tasks asked to run on `threads` threads: 0 means
+  /// std::thread::hardware_concurrency() (at least 1), and never more threads than tasks.
+  /// Throws std::invalid_argument naming tasks (< 1) or threads (< 0).
+  static int size_for(int tasks, int threads) {
+    if (tasks < 1) throw_invalid("robots", std::to_string(tasks), "an integer >= 1");
+    if (threads < 0) throw_invalid("threads", std::to_string(threads), "an integer >= 0");
+    if (threads == 0) threads = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+    return std::min(threads, tasks);
+  }
 
   template <class Task>
   void run(Task& task) {
