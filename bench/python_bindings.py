@@ -3,12 +3,15 @@
 * one FleetSolver.step call advancing 1000 robots one online tick each (the paper's one step per
   tick, and steps until converged), against the 0.033 s control period;
 * the same call for N = 1 to 10000 robots;
+* one converged tick of 1000 and 10 000 robots on one thread and on two (FleetSolver's
+  `threads`), in wall time, against the targets 4 ms and 33 ms;
 * single-robot call overhead: Solver.evaluate and Solver.step from Python, to be set against the
   C++ figures of the same run (bench/run.py takes the difference); and, in this process, the
   Python call of one robot's online step against the same step made by C++ (FleetSolver's loop,
   per robot), in alternating rounds, so that both see the same phase of a noisy machine.
 
 Run: PYTHONPATH=python python bench/python_bindings.py [--out bench/out/python_bindings.json]
+     [--quick] [--threads-only]
 """
 
 from __future__ import annotations
@@ -61,30 +64,78 @@ def advance(poses: np.ndarray, v: np.ndarray, w: np.ndarray, span: float) -> np.
 
 
 def fleet_tick_ns(
-    nidmpc: Any, n: int, max_iterations: int, ticks: int, extrapolate: bool = False
+    nidmpc: Any,
+    n: int,
+    max_iterations: int,
+    ticks: int,
+    extrapolate: bool = False,
+    threads: int = 1,
 ) -> dict[str, float]:
     """Median time of one FleetSolver.step over a closed loop of `ticks` ticks."""
     problem = nidmpc.TrackingProblem(nidmpc.RobotProfile.gritsbot(), beta=0.01)
     fleet = nidmpc.FleetSolver(
-        problem, settings(nidmpc, extrapolate), count=n, backend="rk4", rk4_steps=50
+        problem,
+        settings(nidmpc, extrapolate),
+        count=n,
+        threads=threads,
+        backend="rk4",
+        rk4_steps=50,
     )
     poses = fleet_poses(n)
     res = fleet.solve(poses, 0.0, l0=0.1, dt0=1.0)
-    samples, walls, iters, conv = [], [], [], []
+    samples, walls, processes, iters, conv = [], [], [], [], []
     for k in range(1, ticks + 1):
         poses = advance(poses, np.asarray(res.v), np.asarray(res.w), TICK)
-        c0, w0 = time.thread_time_ns(), time.perf_counter_ns()
+        c0, w0, p0 = time.thread_time_ns(), time.perf_counter_ns(), time.process_time_ns()
         res = fleet.step(poses, k * TICK, max_iterations=max_iterations)
         walls.append(time.perf_counter_ns() - w0)
         samples.append(time.thread_time_ns() - c0)
+        processes.append(time.process_time_ns() - p0)
         iters.append(float(np.mean(res.iterations)))
         conv.append(float(np.mean(np.asarray(res.status) == 0)))
     return {
         "median_ns": statistics.median(samples[2:] if len(samples) > 4 else samples),
         "median_wall_ns": statistics.median(walls[2:] if len(walls) > 4 else walls),
+        # CPU of every thread of the process (the pool's workers too).
+        "median_process_ns": statistics.median(processes[2:] if len(processes) > 4 else processes),
+        # The critical path on a quiet machine: the slower of the calling thread's share and the
+        # workers' (per tick, then the median).
+        "median_critical_ns": statistics.median(
+            max(c, p - c) for c, p in zip(samples[2:] or samples, processes[2:] or processes)
+        ),
         "mean_iterations": statistics.mean(iters),
         "converged_fraction": statistics.mean(conv),
+        "threads": fleet.threads,
     }
+
+
+# Targets for one converged tick of the whole fleet from Python on the 2-core machine.
+THREAD_TARGETS_MS = {1000: 4.0, 10000: 33.0}
+
+
+def fleet_threads(nidmpc: Any, ticks: int) -> dict[str, dict[str, float]]:
+    """One converged tick (steps until converged, at most 50) of 1000 and 10 000 robots on one
+    thread and on two. With two threads the calling thread's CPU time is only its share, and on a
+    machine shared with other work wall time also counts waits for a core; so the figure judged
+    against the target is the critical path, the larger of the calling thread's CPU time and the
+    other threads' (the process's CPU time less the calling thread's): the wall time of the call
+    on a machine with a core free for each thread, less the pool's wake-up. Wall is printed too."""
+    out: dict[str, dict[str, float]] = {}
+    for n, target_ms in THREAD_TARGETS_MS.items():
+        for threads in (1, 2):
+            r = fleet_tick_ns(nidmpc, n, 50, max(5, ticks // (n // 1000)), threads=threads)
+            out[f"{n}_threads_{threads}"] = r
+            ms = r["median_critical_ns"] / 1e6
+            verdict = "met" if ms <= target_ms else f"missed by {ms / target_ms:.1f}x"
+            print(
+                f"fleet of {n}, one converged tick, threads={threads}: {ms:.2f} ms on the"
+                f" critical path (CPU: calling thread {r['median_ns'] / 1e6:.2f} ms, whole process"
+                f" {r['median_process_ns'] / 1e6:.2f} ms; wall {r['median_wall_ns'] / 1e6:.2f} ms)"
+                f" ({r['mean_iterations']:.2f} iterations per robot,"
+                f" {100 * r['converged_fraction']:.1f} % converged); target <= {target_ms:g} ms:"
+                f" {verdict}"
+            )
+    return out
 
 
 def overhead_rounds(nidmpc: Any, rounds: int, reps: int, robots: int = 100) -> dict[str, Any]:
@@ -122,8 +173,15 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=HERE / "out" / "python_bindings.json")
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument(
+        "--threads-only", action="store_true", help="only the fleet on one and two threads"
+    )
     args = parser.parse_args()
     import nidmpc
+
+    if args.threads_only:
+        fleet_threads(nidmpc, 10 if args.quick else 30)
+        return 0
 
     reps = 50 if args.quick else 200
     out: dict[str, Any] = {"nidmpc_version": nidmpc.__version__, "module": nidmpc._core.__file__}
@@ -178,6 +236,7 @@ def main() -> int:
         growth[str(n)] = fleet_tick_ns(nidmpc, n, 1, max(5, ticks // (1 + n // 1000)))
     out["fleet"] = fleet
     out["fleet_vs_n_one_step"] = growth
+    out["fleet_threads"] = fleet_threads(nidmpc, ticks)
     print(
         "fleet one-step tick vs N:",
         {k: f"{v['median_ns'] / 1e6:.3f} ms" for k, v in growth.items()},

@@ -429,6 +429,16 @@ def notes(
             )
         parts.append(block("fleet_growth"))
         out += [sentence(parts), ""]
+        th = py.get("fleet_threads", {})
+        keys = [f"{n}_threads_{t}" for n in (1000, 10000) for t in (1, 2)]
+        if all(k in th for k in keys):
+            figures = {}
+            for k in keys:
+                n, t = k.split("_threads_")
+                r = th[k]
+                figures[f"t{n}_{t}"] = fmt_t(r.get("median_critical_ns", r["median_wall_ns"]))
+                figures[f"w{n}_{t}"] = fmt_t(r["median_wall_ns"])
+            out += [block("fleet_threads", **figures), ""]
     n100 = cpu("BM_StateDimRk4/n:100")
     if n100:
         out += [block("state_dimension", time=fmt_t(n100)), ""]

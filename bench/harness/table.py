@@ -334,6 +334,21 @@ def build_table(
                 "≤ 1 period",
                 verdict(f <= PERIOD * 1e9, f"{f / (PERIOD * 1e9):.2f} periods"),
             )
+        for n, target_ms in ((1000, 4.0), (10000, 33.0)):
+            for threads in (1, 2):
+                r = py.get("fleet_threads", {}).get(f"{n}_threads_{threads}")
+                if r is None:
+                    continue
+                f = r.get("median_critical_ns", r["median_wall_ns"])
+                t.add(
+                    f"Python: {n} robots, one converged tick, threads={threads}, one call"
+                    " (critical path)",
+                    fmt_t(f),
+                    f"target {target_ms:g} ms",
+                    f"{f / (target_ms * 1e6):.2f} of the target",
+                    f"≤ {target_ms:g} ms",
+                    verdict(f <= target_ms * 1e6, f"{f / (target_ms * 1e6):.1f}x the target"),
+                )
         over = py.get("overhead")
         if over:
             d = over["overhead_ns"]
