@@ -265,7 +265,7 @@ def assert_same_fleet_result(a: nidmpc.FleetResult, b: nidmpc.FleetResult) -> No
 def test_fleet_on_threads_gives_the_results_of_one_thread(
     problem: nidmpc.TrackingProblem, backend: str
 ) -> None:
-    n = 60 if backend == "rk4" else 12
+    n = 200 if backend == "rk4" else 12
     poses = random_poses(n, 11)
     fleets = [
         nidmpc.FleetSolver(problem, paper_settings(), count=n, threads=t, backend=backend)
@@ -298,13 +298,13 @@ def test_fleet_threads_are_checked(problem: nidmpc.TrackingProblem) -> None:
 @pytest.mark.timeout(60)
 def test_fleet_on_threads_releases_the_gil(problem: nidmpc.TrackingProblem) -> None:
     settings = paper_settings(
-        method=nidmpc.SolverMethod.gradient_descent, tolerance=1e-9, max_iterations=4000
+        method=nidmpc.SolverMethod.gradient_descent, tolerance=1e-9, max_iterations=6000
     )
-    fleet = nidmpc.FleetSolver(problem, settings, count=8, threads=2)
+    fleet = nidmpc.FleetSolver(problem, settings, count=12, threads=2)
     done = threading.Event()
 
     def work() -> None:
-        fleet.solve(random_poses(8, 3), 0.0)
+        fleet.solve(random_poses(12, 3), 0.0)
         done.set()
 
     thread = threading.Thread(target=work)
