@@ -53,7 +53,7 @@ $(STAMPS)/venv: $(STAMPS)/system
 	@touch $@
 
 $(STAMPS)/install: $(STAMPS)/venv $(SOURCES)
-	$(PY) -m pip install -q --no-build-isolation ".[dev,robotarium,symbolic]"
+	$(PY) -m pip install -q --no-build-isolation ".[dev,robotarium,symbolic,cluster]"
 	@touch $@
 
 $(STAMPS)/ctest-build: $(STAMPS)/venv $(SOURCES) $(shell find tests/cpp tests/packaging -type f)

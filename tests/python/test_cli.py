@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import socket
 from pathlib import Path
 
 import pytest
@@ -190,3 +191,55 @@ def test_output_refuses_a_run_folder_and_never_writes_through_a_link(
     assert main([*run, "--output", str(out), "--overwrite"]) == 1
     assert "ticks.csv is a symbolic link" in capsys.readouterr().err
     assert victim.read_text(encoding="utf-8") == "must survive"
+
+
+def test_sweep_on_two_workers_writes_the_sequential_table(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    tables = []
+    for workers in ("1", "2"):
+        folder = tmp_path / f"workers-{workers}"
+        assert main(["sweep", "--duration", "1", "--betas", "0.01,0.95", "--l-uppers", "0.5",
+                     "--workers", workers, "--no-figures", "--quiet",
+                     "--output", str(folder)]) == 0  # fmt: skip
+        tables.append((folder / "sweep.csv").read_bytes())
+    assert tables[0] == tables[1] and tables[0].count(b"\n") == 3
+    assert "| 0.95 | 0.5 |" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--workers", "0"], "'0': expected a whole number of processes >= 1"),
+        (["--workers", "two"], "'two': expected a whole number of processes >= 1"),
+        (["--scheduler", "localhost"], "scheduler 'localhost': expected the address"),
+    ],
+)
+def test_sweep_refuses_bad_workers_and_schedulers(
+    extra: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as exited:
+        main(["sweep", *extra])
+    assert exited.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_sweep_names_a_scheduler_it_cannot_use(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    address = "tcp://127.0.0.1:8786"
+    assert main(["sweep", "--workers", "2", "--scheduler", address, "--output", str(tmp_path)]) == 2
+    assert f"workers = 2 with scheduler {address}" in capsys.readouterr().err
+    assert main(["sweep", "--scheduler-timeout", "0", "--output", str(tmp_path)]) == 2
+    assert "timeout = 0.0" in capsys.readouterr().err
+    pytest.importorskip("distributed", reason="no dask.distributed (the cluster extra)")
+    with socket.socket() as probe:  # a port nothing listens on: bound, then released
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    assert main(["sweep", "--scheduler", address, "--scheduler-timeout", "1",
+                 "--output", str(tmp_path)]) == 2  # fmt: skip
+    assert f"nidmpc sweep: scheduler {address}: no Dask scheduler answered within 1 s" in (
+        capsys.readouterr().err
+    )
+    assert not any(tmp_path.iterdir())  # nothing was run

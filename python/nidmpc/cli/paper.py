@@ -17,6 +17,12 @@ from nidmpc.analysis.metrics import (
 from nidmpc.cli import options
 from nidmpc.control.base import ControllerGroups
 from nidmpc.control.tracking import ReferenceTracker, tracker_mode
+from nidmpc.experiments.executor import (
+    DEFAULT_SCHEDULER_TIMEOUT,
+    check_scheduler,
+    check_workers,
+    make_executor,
+)
 from nidmpc.experiments.paper import (
     CONTROLLERS,
     ExperimentSettings,
@@ -183,25 +189,67 @@ def add_sweep_arguments(parser: argparse.ArgumentParser) -> None:
         default="pmpc_converged",
         help="which PMPC to sweep",
     )
+    where = parser.add_argument_group("where the runs go (one task per run)")
+    where.add_argument(
+        "--workers",
+        type=_workers,
+        default=1,
+        metavar="N",
+        help="run the sweep on N processes of this machine; default 1 (in this process)",
+    )
+    where.add_argument(
+        "--scheduler",
+        type=_scheduler,
+        metavar="tcp://HOST:PORT",
+        help="run the sweep on the Dask cluster of this scheduler (the cluster extra); its "
+        "workers must see the output folder",
+    )
+    where.add_argument(
+        "--scheduler-timeout",
+        type=float,
+        default=DEFAULT_SCHEDULER_TIMEOUT,
+        metavar="S",
+        help=f"give up on --scheduler after S seconds; default {DEFAULT_SCHEDULER_TIMEOUT:g}",
+    )
     options.add_output(parser, "sweep")
+
+
+def _workers(text: str) -> int:
+    try:
+        return check_workers(int(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: expected a whole number of processes >= 1"
+        ) from None
+
+
+def _scheduler(text: str) -> str:
+    try:
+        return check_scheduler(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 def sweep_main(args: argparse.Namespace) -> int:
     """Run ``nidmpc sweep``; returns the exit status."""
     from nidmpc.analysis.plots import plot_sweep
 
-    folder = options.output_folder(args, "sweep")
     try:
+        folder = options.output_folder(args, "sweep")
         settings = _settings_from(args)
-        rows = run_sweep(
-            settings,
-            args.betas,
-            args.l_uppers,
-            folder,
-            args.controller,
-            options.progress_stream(args),
-        )
-    except ValueError as error:
+        with make_executor(
+            args.workers, args.scheduler, timeout=args.scheduler_timeout
+        ) as executor:
+            rows = run_sweep(
+                settings,
+                args.betas,
+                args.l_uppers,
+                folder,
+                args.controller,
+                options.progress_stream(args),
+                executor=executor,
+            )
+    except (ValueError, ImportError, ConnectionError) as error:
         print(f"nidmpc sweep: {error}", file=sys.stderr)
         return 2
     save_sweep(rows, folder)

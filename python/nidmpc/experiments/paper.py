@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from concurrent.futures import Executor, Future
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, TextIO
@@ -31,6 +32,7 @@ import nidmpc
 from nidmpc.analysis.metrics import compute_metrics, paper_metrics, sweep_row
 from nidmpc.control.base import Controller, ControllerGroups
 from nidmpc.control.tracking import TRACKER_MODES, ReferenceTracker
+from nidmpc.experiments.executor import SequentialExecutor
 from nidmpc.loop.log import read_log
 from nidmpc.loop.runner import run_simulated
 from nidmpc.loop.settings import LoopResult, LoopSettings, Saturation
@@ -43,6 +45,7 @@ __all__ = [
     "build_controller",
     "run_experiment",
     "run_sweep",
+    "sweep_run",
 ]
 
 CONTROLLERS = TRACKER_MODES
@@ -218,6 +221,22 @@ def experiment_metrics(folder: Path | str) -> dict[str, dict[str, float]]:
     return paper_metrics(read_log(folder))
 
 
+def sweep_run(
+    settings: ExperimentSettings, folder: Path | str, progress: TextIO | None = None
+) -> dict[str, float]:
+    """One run of a sweep: ``settings`` (one controller) into ``folder``, and its row of the sweep
+    table, computed from the log it wrote. A top-level function of plain arguments, so a process
+    pool or a Dask worker can run it."""
+    run_experiment(settings, folder, progress)
+    metrics = compute_metrics(
+        read_log(folder).robot(0),
+        settings.ellipse[2],
+        settings.robot.wheel_speed_limit,
+        settings.l_upper,
+    )
+    return sweep_row(metrics, settings.beta, settings.l_upper, settings.static_l)
+
+
 def run_sweep(
     base: ExperimentSettings,
     betas: Sequence[float],
@@ -225,18 +244,47 @@ def run_sweep(
     folder: Path | str,
     controller: str = "pmpc_converged",
     progress: TextIO | None = None,
+    *,
+    executor: Executor | None = None,
 ) -> list[dict[str, float]]:
     """Run ``controller`` for every ``(beta, l_upper)`` pair, each into its own subfolder of
-    ``folder`` (``beta=<beta>_l_upper=<l_upper>``); one row of the sweep table per run."""
-    rows: list[dict[str, float]] = []
-    for l_upper in l_uppers:
-        for beta in betas:
-            settings = replace(base, beta=beta, l_upper=l_upper, controllers=(controller,))
-            run = Path(folder) / f"beta={beta:g}_l_upper={l_upper:g}"
-            run_experiment(settings, run, progress)
-            log = read_log(run)
-            metrics = compute_metrics(
-                log.robot(0), settings.ellipse[2], settings.robot.wheel_speed_limit, l_upper
-            )
-            rows.append(sweep_row(metrics, beta, l_upper, settings.static_l))
-    return rows
+    ``folder`` (``beta=<beta>_l_upper=<l_upper>``); one row of the sweep table per run, in the
+    order of the pairs (``l_upper`` outer, ``beta`` inner).
+
+    Each run is one task of :func:`sweep_run` submitted to ``executor``
+    (:func:`nidmpc.experiments.executor.make_executor`; ``None`` runs them here, one after the
+    other). The rows are gathered in submission order, so they equal the sequential run's bit for
+    bit. ``progress`` gets each run's progress display when the runs are in this process, and
+    otherwise one line per run as its row comes back, in order. The first run that fails raises
+    its error here, after the runs not yet started are cancelled."""
+    runs = [
+        (
+            replace(base, beta=beta, l_upper=l_upper, controllers=(controller,)),
+            Path(folder) / f"beta={beta:g}_l_upper={l_upper:g}",
+        )
+        for l_upper in l_uppers
+        for beta in betas
+    ]
+    chosen = executor if executor is not None else SequentialExecutor()
+    here = isinstance(chosen, SequentialExecutor)
+    futures: list[Future[dict[str, float]]] = []
+    try:
+        for settings, run in runs:
+            futures.append(chosen.submit(sweep_run, settings, run, progress if here else None))
+            if futures[-1].done() and futures[-1].exception() is not None:
+                break
+        rows: list[dict[str, float]] = []
+        for index, future in enumerate(futures):
+            rows.append(future.result())
+            if progress is not None and not here:
+                print(
+                    f"sweep: run {index + 1}/{len(runs)} done ({runs[index][1].name})",
+                    file=progress,
+                    flush=True,
+                )
+        return rows
+    finally:
+        for future in futures:
+            future.cancel()
+        if executor is None:
+            chosen.shutdown()
