@@ -89,6 +89,19 @@ def test_a_dask_cluster_gives_the_sequential_sweep(
     _same_sweep(rows, tmp_path, sequential)
 
 
+def test_a_failing_run_raises_its_error_and_stops_the_sweep(tmp_path: Path, cluster: str) -> None:
+    short = ExperimentSettings(duration=0.5)
+    for where in ("here", "cluster"):
+        (tmp_path / where).mkdir()
+        (tmp_path / where / FOLDERS[0]).write_text("not a folder")  # the first run cannot write
+    with pytest.raises(OSError, match=FOLDERS[0]):
+        run_sweep(short, BETAS, L_UPPERS, tmp_path / "here")
+    # In this process the runs after the failed one never start.
+    assert sorted(p.name for p in (tmp_path / "here").iterdir()) == [FOLDERS[0]]
+    with make_executor(scheduler=cluster) as executor, pytest.raises(OSError, match=FOLDERS[0]):
+        run_sweep(short, BETAS, L_UPPERS, tmp_path / "cluster", executor=executor)
+
+
 def test_the_sequential_executor_keeps_a_tasks_error_in_its_future() -> None:
     with SequentialExecutor() as executor:
         future = executor.submit(int, "x")
