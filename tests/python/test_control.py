@@ -122,5 +122,5 @@ def test_a_robot_whose_solver_fails_gets_no_input_and_the_others_run_as_without_
         for i in (0, 2):
             assert (out.v[i], out.w[i], out.l[i]) == (same.v[i], same.w[i], same.l[i])
     assert sum(failed[9:24]) >= 10 and not any(failed[:9]) and not any(failed[26:])
-    assert trackers[0].failure(1).startswith("IntegrationError: ")
+    assert trackers[0].failure(1).startswith("integration_failed: RK4 sweep produced a non-finite")
     assert trackers[0].failure(0) == trackers[0].failure(2) == ""

@@ -262,8 +262,9 @@ def save_all_figures(
 
 #: Ticks a loop log's figures draw at the most: a longer log is read thinned
 #: (:func:`nidmpc.loop.log.read_log` ``max_ticks``), so drawing a long run's figures needs bounded
-#: memory. 20 000 ticks are 11 minutes at the 0.033 s period.
-FIGURE_TICKS = 20_000
+#: memory. 4000 ticks are 2.2 minutes at the 0.033 s period, more points per line than a
+#: figure's width has pixels.
+FIGURE_TICKS = 4000
 
 
 def save_figures(log: LoopLog, folder: Path | str, *, max_robots: int = 8) -> list[Path]:

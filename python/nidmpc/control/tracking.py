@@ -180,36 +180,17 @@ class ReferenceTracker(Controller):
         return self._failures[index]
 
     def _step(self, poses: FloatArray, t: float, iterations: int, active: BoolArray) -> BoolArray:
-        """One fleet step of the ``active`` robots into :attr:`_result`; the robots whose solver
-        failed (returned as a mask) are contained: the others are stepped all the same.
-
-        The fleet steps its robots in index order and gives up at the first that fails, the
-        robots before it already stepped: that robot is found as the first active one whose
-        result did not change, marked, and the step goes on from the robot after it."""
+        """One fleet step of the ``active`` robots into :attr:`_result`; returns the mask of the
+        robots whose solver failed this tick (the fleet reports them in ``failures`` and steps
+        the others all the same), and keeps each one's reason for :meth:`failure`."""
         assert self._online is not None
+        self._result = self._online.step(poses, t, max_iterations=iterations, active=active)
         failed = np.zeros(self.count, dtype=bool)
-        todo = active.copy()
-        while True:
-            try:
-                self._result = self._online.step(poses, t, max_iterations=iterations, active=todo)
-                return failed
-            except (nidmpc.IntegrationError, ValueError) as error:
-                text = f"{type(error).__name__}: {error}"
-            now = self._online.step(poses, t, max_iterations=0, active=np.zeros_like(todo))
-            before = self._result
-            same = np.ones(self.count, dtype=bool)
-            if before is not None:
-                for name in ("l", "dt", "cost", "v", "w", "iterations"):
-                    old, new = np.asarray(getattr(before, name)), np.asarray(getattr(now, name))
-                    same &= (old == new) | (np.isnan(old) & np.isnan(new))
-            stuck = np.flatnonzero(todo & same)
-            first = int(stuck[0]) if stuck.size else int(np.flatnonzero(todo)[0])
-            failed[first] = True
-            self._failures[first] = text
-            todo[: first + 1] = False
-            self._result = now
-            if not todo.any():
-                return failed
+        status = self._result.status
+        for index, reason in self._result.failures.items():
+            failed[index] = True
+            self._failures[index] = f"{nidmpc.SolverStatus(int(status[index])).name}: {reason}"
+        return failed
 
     def compute(self, poses: FloatArray, t: float, active: BoolArray) -> ControlOutput:
         """One tick: the PMPC step for the active robots (with its ``(v, w)``), or the static

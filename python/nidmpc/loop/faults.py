@@ -302,10 +302,10 @@ FAULTS: tuple[Fault, ...] = (
         "overflows",
         "`t=... robot 1: no input from the controller (its solver failed); stopped; ...`, then "
         "`nidmpc run: degraded: robot 1: ... ticks without controller input (stopped), last "
-        "failure: IntegrationError: ...`",
+        "failure: integration_failed: ...`",
         (
             r"degraded: robot 1: .*ticks without controller input \(stopped\), last failure: "
-            r"IntegrationError",
+            r"integration_failed",
         ),
         3,
         f"robot 1 sent a stop every tick (at rest within {_STOPPED_BY_COMMAND:g} s), driven "

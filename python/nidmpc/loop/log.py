@@ -454,7 +454,7 @@ def read_log(path: Path | str, *, max_ticks: int | None = None) -> LoopLog:
     """
     if max_ticks is not None and (isinstance(max_ticks, bool) or max_ticks < 1):
         raise ValueError(f"max_ticks must be a positive integer or None, got {max_ticks!r}")
-    chunks = LogChunks(path, rows=65536)
+    chunks = LogChunks(path, rows=65536 if max_ticks is None else 8192)
     parts: list[LoopLog] = []
     step = 1
     kept = 0
