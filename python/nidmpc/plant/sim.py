@@ -42,6 +42,7 @@ __all__ = [
     "clip_wheels",
     "rk4_step",
     "scale_wheels",
+    "unicycle_from_wheel_rows",
     "unicycle_from_wheels",
     "wheels_from_unicycle",
 ]
@@ -151,13 +152,26 @@ def clip_wheels(wheels: ArrayLike, limit: float) -> FloatArray:
     return np.clip(_as_wheels(wheels), -limit, limit)
 
 
+def _unicycle(left: FloatArray, right: FloatArray, profile: ProfileLike) -> FloatArray:
+    """``[v, w]`` stacked on a new first axis from ``left`` and ``right`` wheel speeds."""
+    r_w = float(profile.wheel_radius)
+    return np.array((0.5 * r_w * (right + left), r_w / float(profile.base_length) * (right - left)))
+
+
 def unicycle_from_wheels(wheels: ArrayLike, profile: ProfileLike) -> tuple[float, float]:
     """``(v, w)`` (m/s, rad/s) from wheel speeds ``[left, right]`` (rad/s), Sec. II."""
-    left, right = _as_wheels(wheels)
-    r_w = float(profile.wheel_radius)
-    v = 0.5 * r_w * (right + left)
-    w = r_w / float(profile.base_length) * (right - left)
+    array = _as_wheels(wheels)
+    v, w = _unicycle(array[0], array[1], profile)
     return float(v), float(w)
+
+
+def unicycle_from_wheel_rows(wheels: ArrayLike, profile: ProfileLike) -> FloatArray:
+    """``[v, w]`` (2, N) (m/s, rad/s) from wheel speeds (N, 2), one row ``[left, right]`` (rad/s)
+    per robot: :func:`unicycle_from_wheels` for all robots at once."""
+    table = np.asarray(wheels, dtype=np.float64)
+    if table.ndim != 2 or table.shape[1] != 2:
+        raise ValueError(f"wheels has shape {table.shape}: expected (N, 2) [left, right] (rad/s)")
+    return _unicycle(table[:, 0], table[:, 1], profile)
 
 
 def wheels_from_unicycle(v: float, w: float, profile: ProfileLike) -> FloatArray:

@@ -1,12 +1,14 @@
-"""The ``Robotarium`` class's real-time plants, column-major, over :mod:`nidmpc.loop`.
+"""The ``Robotarium`` classes' plants, column-major, over :mod:`nidmpc.loop`.
 
 :class:`LoopPlant` adapts the script-driven loop (:class:`nidmpc.loop.stepper.Stepper`: the one
 tick, :func:`nidmpc.loop.tick.tick`; first-pose wait, pose age, link states, absolute deadlines
 at ``period / time_scale`` real seconds, the log) to rps's (3, N) / (2, N) arrays, on one of the
 plants of :mod:`nidmpc.plant`: a ``gritsbot-sim`` emulator (:meth:`LoopPlant.start_emulator`),
-serial boards and a tracker feed (:meth:`LoopPlant.open_boards`), or a fleet over MQTT
-(:meth:`LoopPlant.connect_mqtt`). Its own part is rps's rule that a script acts on every robot:
-a stale or missing pose raises :class:`StalePoseError` (the robots are stopped) instead of
+serial boards and a tracker feed (:meth:`LoopPlant.open_boards`), a fleet over MQTT
+(:meth:`LoopPlant.connect_mqtt`), or an in-process plant advanced one period per step
+(:meth:`LoopPlant.simulate`: rps's forward Euler, :class:`nidmpc.plant.euler.EulerPlant`, or
+:class:`nidmpc.plant.sim.SimPlant`). Its own part is rps's rule that a script acts on every
+robot: a stale or missing pose raises :class:`StalePoseError` (the robots are stopped) instead of
 skipping that robot as the loop would.
 
 :meth:`LoopPlant.close` stops every robot (the Stepper's stop, in parallel and retried once) and
@@ -29,7 +31,7 @@ from nidmpc.driver import GRITSBOT_X, DriverError, Emulator, Tracker, TrackerErr
 from nidmpc.loop.settings import LoopSettings, Saturation
 from nidmpc.loop.stepper import Stepper
 from nidmpc.loop.tick import TickRecord
-from nidmpc.plant.base import Plant, PlantPair
+from nidmpc.plant.base import Plant, PlantPair, SteppedPlant
 from nidmpc.plant.boards import BoardFleet, TrackerPoses
 from nidmpc.profiles import robot_profile
 from nidmpc.robotarium._arrays import FloatArray
@@ -94,17 +96,19 @@ def _shutdown(stepper: Stepper, closers: Sequence[Callable[[], object]]) -> None
 
 
 class LoopPlant:
-    """N robots of a real-time ``plant``, stepped once per real period by a :class:`Stepper`.
+    """N robots of a ``plant``, stepped by a :class:`Stepper`: a real-time plant once per real
+    period, a simulated one (:class:`nidmpc.plant.base.SteppedPlant`) one period per step.
 
     ``closers`` close what the plant is made of (boards, tracker, broker connection, an emulator
     started for it) after the final stop. ``period`` (s, emulated) over ``time_scale`` is the
     real period; ``max_pose_age`` (s, emulated) is the oldest pose :meth:`poses` returns;
-    ``folder``: where the steps are logged as a loop run (None: not logged).
+    ``folder``: where the steps are logged as a loop run (None: not logged); ``robot``: the
+    wheel geometry and limit the tick uses (default the GRITSbot X of classic rps).
     """
 
     def __init__(
         self,
-        plant: Plant,
+        plant: Plant | SteppedPlant,
         count: int,
         closers: Sequence[Callable[[], object]] = (),
         *,
@@ -117,10 +121,12 @@ class LoopPlant:
         stop_timeout: float = 0.5,
         folder: Path | str | None = None,
         meta: Mapping[str, Any] | None = None,
+        robot: nidmpc.RobotProfile | None = None,
     ) -> None:
         """Wait for a complete pose of every robot (closing everything if none comes)."""
         self.count = count
         self.plant = plant
+        self.robot = robot if robot is not None else _robot()
         self.emulator = emulator
         """The ``gritsbot-sim`` this plant started and stops (None: not one of ours)."""
         self.settings = LoopSettings(
@@ -135,7 +141,7 @@ class LoopPlant:
         )
         try:
             self.stepper = Stepper(
-                _robot(), plant, count, self.settings, folder=folder, name="rps", meta=meta
+                self.robot, plant, count, self.settings, folder=folder, name="rps", meta=meta
             )
         except BaseException:
             for close in closers:
@@ -144,6 +150,25 @@ class LoopPlant:
         self._finalizer = weakref.finalize(self, _shutdown, self.stepper, list(closers))
 
     # -- construction ------------------------------------------------------------------------
+
+    @classmethod
+    def simulate(
+        cls,
+        plant: SteppedPlant,
+        robot: nidmpc.RobotProfile,
+        *,
+        folder: Path | str | None = None,
+    ) -> LoopPlant:
+        """Step the in-process ``plant`` one ``robot.period`` per :meth:`step` (simulated time,
+        never paced): the tick with ``robot``'s wheel geometry and per-wheel clipping."""
+        return cls(
+            plant,
+            plant.count,
+            period=robot.period,
+            folder=folder,
+            meta={"source": "simulated"},
+            robot=robot,
+        )
 
     @classmethod
     def start_emulator(
@@ -307,13 +332,26 @@ class LoopPlant:
                 f"max_pose_age = {settings.max_pose_age:g} s: the tracker feed has stalled; the "
                 "robots were stopped"
             )
-        return np.ascontiguousarray(seen.poses.T, dtype=np.float64)
+        return np.asarray(seen.poses, dtype=np.float64).T.copy()
+
+    def true_poses(self) -> FloatArray | None:
+        """A simulated plant's true poses (3, N) the next step starts from (None for real
+        robots)."""
+        true = self.stepper.observation.true_poses
+        return None if true is None else true.T.copy()
 
     def step(self, velocities: FloatArray) -> TickRecord:
         """Run robot ``i``'s ``velocities[:, i]`` ``[v; w]`` (m/s, rad/s) through the loop's tick
-        (wheel speeds, per-wheel clipping, send, log), then wait for the next deadline."""
+        (wheel speeds, per-wheel clipping, send, log), then wait for the next deadline (a
+        real-time plant) or advance the plant one period (a simulated one)."""
         self._require_open()
         return self.stepper.step(velocities[0], velocities[1])
+
+    def applied(self, record: TickRecord) -> FloatArray:
+        """``[v; w]`` (2, N) (m/s, rad/s) that ``record``'s tick sent: its clipped wheel speeds
+        as unicycle inputs (rps's thresholded velocities)."""
+        sent = np.column_stack((record.values["wheel_left"], record.values["wheel_right"]))
+        return np.asarray(nidmpc.wheels_to_unicycle(sent, self.robot)).T.copy()
 
     # -- what the loop counted ---------------------------------------------------------------
 

@@ -9,14 +9,16 @@ Same constructor, methods and constants as classic ``rps`` (GRITSbot X): ``get_p
 ``step()``, ``set_velocities(ids, dxu)``, ``step()``, ``call_at_scripts_end()``. ``step()`` does
 what ``rps`` does (reference notes, Sec. 2.2): count boundary, collision and actuator-limit
 violations on the commanded (unsaturated) velocities, clip each wheel to ``max_wheel_velocity``,
-advance the unicycle one ``time_step`` by forward Euler, wrap ``theta``. ``plant="sim"`` advances
-each robot with :class:`nidmpc.plant.sim.DifferentialDriveSim` instead (exact arcs, optional pose
-noise and actuation delay). ``plant="emulator"``, ``plant="boards"`` and ``plant="mqtt"`` run the
-robots through the script-driven loop (:class:`nidmpc.loop.stepper.Stepper`, adapted in
-:mod:`nidmpc.robotarium.hardware`): poses from the tracker, each ``step()`` one tick of the loop
-(each robot's clipped wheel speeds to its board, or its ``(v, w)`` over MQTT), paced to
-``time_step`` over the time scale with absolute deadlines, every robot stopped at the end, on an
-error and at interpreter exit.
+advance the unicycle one ``time_step`` by forward Euler, wrap ``theta``. On every plant the
+wheel speeds, the clipping and the plant's step are one tick of the script-driven loop
+(:class:`nidmpc.loop.stepper.Stepper`, adapted in :mod:`nidmpc.robotarium.hardware`), the tick
+every front end runs (:func:`nidmpc.loop.tick.tick`). ``plant="euler"`` is rps's forward Euler
+(:class:`nidmpc.plant.euler.EulerPlant`); ``plant="sim"`` advances each robot with
+:class:`nidmpc.plant.sim.DifferentialDriveSim` instead (exact arcs, optional pose noise and
+actuation delay). ``plant="emulator"``, ``plant="boards"`` and ``plant="mqtt"`` take the poses
+from the tracker, send each robot's clipped wheel speeds to its board (or its ``(v, w)`` over
+MQTT), pace each step to ``time_step`` over the time scale with absolute deadlines, and stop
+every robot at the end, on an error and at interpreter exit.
 
 Where ``rps`` misbehaves silently this class raises: integer or non-finite
 ``initial_conditions``, wrong shapes, unknown robot ids, calling ``step()`` without
@@ -38,20 +40,16 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from nidmpc.plant.sim import (
-    DifferentialDriveSim,
-    PlantProfile,
-    SimSettings,
-    clip_wheels,
-    unicycle_from_wheels,
-    wheels_from_unicycle,
-)
+import nidmpc
+from nidmpc.loop.tick import TickRecord
+from nidmpc.plant.euler import EulerPlant
+from nidmpc.plant.sim import PlantProfile, SimPlant, SimSettings
 from nidmpc.robotarium._arrays import FloatArray, as_columns
+from nidmpc.robotarium.hardware import LoopPlant
 from nidmpc.robotarium.misc import generate_initial_conditions
 
 if TYPE_CHECKING:
     from nidmpc.driver import Emulator
-    from nidmpc.robotarium.hardware import LoopPlant
 
 __all__ = ["PLANTS", "ClassicRobotarium", "Robotarium", "RunSummary"]
 
@@ -215,6 +213,8 @@ class ClassicRobotarium:
         )
         self.plant = plant
         self._loop: LoopPlant | None = None
+        """Every plant's loop (None without robots); real-time for :data:`LOOP_PLANTS`."""
+        self._realtime = plant in LOOP_PLANTS
 
         # Classic rps constants (instance attributes, lower case).
         self.time_step = self.TIME_STEP
@@ -237,6 +237,14 @@ class ClassicRobotarium:
             wheel_speed_limit=self.max_wheel_velocity,
             period=self.time_step,
         )
+        self.robot = nidmpc.RobotProfile(
+            wheel_radius=self.wheel_radius,
+            base_length=self.base_length,
+            max_speed=self.max_linear_velocity,
+            wheel_speed_limit=self.max_wheel_velocity,
+            period=self.time_step,
+        )
+        """The same numbers for the loop's tick (wheel speeds and clipping)."""
 
         self.initial_conditions = self._initial_conditions(initial_conditions, seed)
         self.poses = self.initial_conditions.copy()
@@ -245,14 +253,6 @@ class ClassicRobotarium:
         """The commanded (unsaturated) ``[v; w]`` (2, N) that the next step applies."""
         self.applied_velocities = np.zeros((2, self.number_of_robots))
         """``[v; w]`` (2, N) after per-wheel clipping, as applied by the last step."""
-        self._sims = (
-            [
-                DifferentialDriveSim(self.profile, self.poses[:, i], sim_settings)
-                for i in range(self.number_of_robots)
-            ]
-            if plant == "sim"
-            else []
-        )
         self._measured = self.poses.copy()
 
         self._iterations = 0
@@ -264,7 +264,16 @@ class ClassicRobotarium:
         self._checked_poses_already = False
         self._previous_render_time = time.monotonic()
 
-        if plant in LOOP_PLANTS:
+        if self.number_of_robots and not self._realtime:
+            rows = self.poses.T
+            stepped = (
+                EulerPlant(self.profile, rows, heading_first=True)
+                if plant == "euler"
+                else SimPlant(self.profile, rows, sim_settings)
+            )
+            self._loop = LoopPlant.simulate(stepped, self.robot)
+            self._measured = self._loop.poses()
+        if self._realtime:
             self._loop = self._start_loop(
                 initial_conditions is None or np.asarray(initial_conditions).size == 0,
                 time_scale=time_scale,
@@ -383,8 +392,6 @@ class ClassicRobotarium:
             raise ValueError("plant='boards' needs tracker='host:port' (the pose feed)")
 
     def _start_loop(self, unplaced: bool, **options: Any) -> LoopPlant:
-        from nidmpc.robotarium.hardware import LoopPlant
-
         if self.plant == "emulator":
             loop = LoopPlant.start_emulator(
                 self.initial_conditions,
@@ -512,7 +519,8 @@ class ClassicRobotarium:
         """
         if self._checked_poses_already:
             raise RuntimeError("Can only call get_poses() once per call of step().")
-        if self._loop is not None:
+        if self._realtime:
+            assert self._loop is not None
             with self._stopping_on_error():
                 self._measured = self._loop.poses()
             self.poses = self._measured.copy()
@@ -546,7 +554,8 @@ class ClassicRobotarium:
         self.velocities[:, index] = dxu
 
     def step(self) -> None:
-        """Validate, clip each wheel, advance every robot by ``time_step`` (s), redraw."""
+        """Validate, then one tick of the loop: clip each wheel, advance every robot by
+        ``time_step`` (s) (or send the wheel speeds and wait for the next deadline); redraw."""
         if self._called_step_already:
             raise RuntimeError("Make sure to call get_poses before calling step() again.")
         self._called_step_already = True
@@ -554,29 +563,26 @@ class ClassicRobotarium:
 
         self._validate()
         self._iterations += 1
-        self.applied_velocities = self._threshold(self.velocities)
-        if self._loop is not None:
+        if self._realtime:
+            assert self._loop is not None
             with self._stopping_on_error():
                 if self.show_figure:
                     self._draw()
                 # One tick of the loop: the same per-wheel clipping as the in-process plants (the
                 # board clips again), the send, the log row, the wait for the next deadline.
-                self._loop.step(self.velocities)
+                self._applied(self._loop, self._loop.step(self.velocities))
             return
-        if self.plant == "sim":
-            self._step_sim()
-        else:
-            v, w = self.applied_velocities
-            theta = self.poses[2]
-            self.poses = np.vstack(
-                (
-                    self.poses[0] + self.time_step * np.cos(theta) * v,
-                    self.poses[1] + self.time_step * np.sin(theta) * v,
-                    theta + self.time_step * w,
-                )
-            )
-            self.poses[2] = np.arctan2(np.sin(self.poses[2]), np.cos(self.poses[2]))
-            self._measured = self.poses.copy()
+        if self._loop is not None:
+            # One tick of the loop: wheel speeds, per-wheel clipping, the plant's step.
+            self._applied(self._loop, self._loop.step(self.velocities))
+            true = self._loop.true_poses()
+            assert true is not None
+            measured = self._loop.poses()
+            if self.plant == "sim":  # the sim's theta is continuous; rps's is wrapped
+                true[2] = np.arctan2(np.sin(true[2]), np.cos(true[2]))
+                measured[2] = np.arctan2(np.sin(measured[2]), np.cos(measured[2]))
+            self.poses = true
+            self._measured = measured
 
         if self.show_figure:
             if self.sim_in_real_time:
@@ -585,21 +591,6 @@ class ClassicRobotarium:
                     time.sleep(wait)
                 self._previous_render_time = time.monotonic()
             self._draw()
-
-    def _step_sim(self) -> None:
-        for i, sim in enumerate(self._sims):
-            wheels = wheels_from_unicycle(
-                float(self.applied_velocities[0, i]),
-                float(self.applied_velocities[1, i]),
-                self.profile,
-            )
-            sim.step(wheels)
-            true = sim.pose
-            measured = sim.measure()
-            self.poses[:, i] = true
-            self._measured[:, i] = measured
-        self.poses[2] = np.arctan2(np.sin(self.poses[2]), np.cos(self.poses[2]))
-        self._measured[2] = np.arctan2(np.sin(self._measured[2]), np.cos(self._measured[2]))
 
     def call_at_scripts_end(self) -> RunSummary:
         """Stop the robots (:meth:`close`), print the end-of-script report (estimated run time,
@@ -614,14 +605,14 @@ class ClassicRobotarium:
 
     @property
     def loop(self) -> LoopPlant | None:
-        """The loop of ``plant="emulator"``/``"boards"``/``"mqtt"`` (else None)."""
-        return self._loop
+        """The real-time loop of ``plant="emulator"``/``"boards"``/``"mqtt"`` (else None)."""
+        return self._loop if self._realtime else None
 
     def close(self) -> list[str]:
         """Stop every robot and close the links (and an emulator this class started); per robot
         ``""`` or why the stop was not confirmed. Harmless twice; nothing to do on the in-process
         plants."""
-        if self._loop is None:
+        if self._loop is None or not self._realtime:
             return []
         return self._loop.close()
 
@@ -700,17 +691,7 @@ class ClassicRobotarium:
         u = as_columns("dxu", dxu, 2, "v (m/s) and w (rad/s)")
         if u.shape[1] == 0:
             return np.zeros((2, 0))
-        return np.column_stack(
-            [wheels_from_unicycle(float(v), float(w), self.profile) for v, w in u.T]
-        )
-
-    def _threshold(self, dxu: FloatArray) -> FloatArray:
-        out = np.empty_like(dxu)
-        for i, wheels in enumerate(self.wheel_speeds(dxu).T):
-            out[:, i] = unicycle_from_wheels(
-                clip_wheels(wheels, self.max_wheel_velocity), self.profile
-            )
-        return out
+        return np.ascontiguousarray(nidmpc.unicycle_to_wheels(u.T, self.robot).T)
 
     def _validate(self) -> None:
         x, y = self.poses[0], self.poses[1]
@@ -729,10 +710,15 @@ class ClassicRobotarium:
                 hit[j] = True
                 hit[j + 1 :][close] = True
         self._collision += hit
-        exceeded = np.any(np.abs(self.wheel_speeds(self.velocities)) > self.max_wheel_velocity, 0)
+
+    def _applied(self, loop: LoopPlant, record: TickRecord) -> None:
+        """Count the robots whose command the tick clipped (a wheel over the limit) and keep
+        what it sent."""
+        exceeded = record.values["saturated"] > 0.0
         self._actuator_robot += exceeded
         if np.any(exceeded):
             self._actuator_iterations += 1
+        self.applied_velocities = loop.applied(record)
 
 
 class _StopOnError:

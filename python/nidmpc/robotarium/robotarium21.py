@@ -6,7 +6,9 @@ off by default, ``sim_in_real_time`` paces every ``step()`` to ``TIME_STEP`` of 
 (figure or not), random initial conditions 0.5 m apart when none are given, and a
 drive-to-initial-conditions phase from the chargers (skipped with ``skip_initialization=True``)
 whose steps are not validated. ``step()`` validates (see :mod:`nidmpc.robotarium.robotarium_abc`),
-clips each wheel, advances by forward Euler and simulates the encoders, distance sensors and
+clips each wheel and advances by forward Euler in one tick of the loop that every front end runs
+(:func:`nidmpc.loop.tick.tick`, through :class:`nidmpc.robotarium.hardware.LoopPlant` on
+:class:`nidmpc.plant.euler.EulerPlant`), and simulates the encoders, distance sensors and
 IMU. ``debug()`` prints rps 2.1's verdict and returns it: a run with robots too close or outside
 the arena is rejected, actuator-limit steps only warned about.
 
@@ -24,6 +26,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from nidmpc.plant.euler import EulerPlant
+from nidmpc.robotarium.hardware import LoopPlant
 from nidmpc.robotarium.robotarium_abc import ARobotarium
 from nidmpc.robotarium.utilities.controllers import create_pose_controller_hybrid
 from nidmpc.robotarium.utilities.misc import (
@@ -228,7 +232,11 @@ class Robotarium(ARobotarium):
         self._iteration = 0
         if skip:
             self._poses = initial.copy()
-        else:
+        self._loop = (
+            LoopPlant.simulate(EulerPlant(self._robot, self._poses.T), self._robot) if n else None
+        )
+        """rps 2.1's forward Euler through the loop's tick (None without robots)."""
+        if not skip:
             self.initialize(initial)
         self.initializing = False
 
@@ -319,16 +327,14 @@ class Robotarium(ARobotarium):
             raise RuntimeError("Make sure you call get_poses before calling step()!")
         self._called_step_already = True
         self._checked_poses_already = False
-        self._errors = self._validate(self._errors)
+        if self._loop is not None:
+            # One tick of the loop: wheel speeds, per-wheel clipping, rps 2.1's Euler step.
+            record = self._loop.step(self._velocities)
+            self._errors = self._validate(self._errors, bool(np.any(record.values["saturated"])))
+            self._velocities = self._loop.applied(record)
+            self._poses = self._loop.poses()
         self._iteration += 1
-        self._velocities = self._threshold(self._velocities)
         self._velocities_old = self._velocities.copy()
-        p, dt = self._poses, self.TIME_STEP
-        distance = dt * self._velocities[0]
-        p[0] += distance * np.cos(p[2])
-        p[1] += distance * np.sin(p[2])
-        p[2] += dt * self._velocities[1]
-        p[2] = np.arctan2(np.sin(p[2]), np.cos(p[2]))
         if self._distance_sensors_enabled:
             self._distances = self._simulate_distances()
             self._distance_endpoints = self._calculate_endpoints(self._distances)

@@ -1,8 +1,9 @@
 """``rps.robotarium_abc`` of rps 2.1: the abstract Robotarium, its constants and counters.
 
 :class:`ARobotarium` holds rps 2.1's constants (GTernal: base length 0.11 m), the state a
-script reads (poses, encoders, distance sensors, IMU), the per-wheel thresholding and rps 2.1's
-validation: per step, ``robots_outside_boundaries`` (some robot outside the arena),
+script reads (poses, encoders, distance sensors, IMU), the wheel geometry as a
+:class:`nidmpc.RobotProfile` for the loop's tick (which does rps's per-wheel thresholding) and
+rps 2.1's validation: per step, ``robots_outside_boundaries`` (some robot outside the arena),
 ``robots_too_close`` (one count per pair whose collision centres, ``COLLISION_OFFSET`` ahead
 of the axle, are at most ``COLLISION_DIAMETER`` apart) and ``exceeded_actuator_limits`` (some
 commanded wheel speed above ``MAX_WHEEL_VELOCITY``), none of them while initialising.
@@ -16,6 +17,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+import nidmpc
 
 FloatArray = NDArray[np.float64]
 
@@ -76,6 +79,14 @@ class ARobotarium(ABC):
         if not 0 <= n <= 50:
             raise ValueError(f"number_of_robots = {n}: expected 0 to 50")
         self.number_of_robots = int(n)
+        self._robot = nidmpc.RobotProfile(
+            wheel_radius=self.WHEEL_RADIUS,
+            base_length=self.BASE_LENGTH,
+            max_speed=self.MAX_LINEAR_VELOCITY,
+            wheel_speed_limit=self.MAX_WHEEL_VELOCITY,
+            period=self.TIME_STEP,
+        )
+        self._pairs = np.triu_indices(self.number_of_robots, 1)
         self.show_figure = bool(kwargs.get("show_figure", False))
         self.show_obstacles = kwargs.get("show_obstacles", True)
         self.show_arena_boundaries = kwargs.get("show_arena_boundaries", True)
@@ -182,31 +193,25 @@ class ARobotarium(ABC):
     # ------------------------------------------------------------------ rules
 
     def _uni_to_diff(self, dxu: FloatArray) -> FloatArray:
-        r, b = self.WHEEL_RADIUS, self.BASE_LENGTH
-        return np.vstack(((2 * dxu[0] - b * dxu[1]) / (2 * r), (2 * dxu[0] + b * dxu[1]) / (2 * r)))
+        """Wheel speeds (2, N) ``[left; right]`` (rad/s) of ``[v; w]`` (2, N)."""
+        return np.asarray(nidmpc.unicycle_to_wheels(dxu.T, self._robot)).T.copy()
 
-    def _diff_to_uni(self, dxdd: FloatArray) -> FloatArray:
-        r, b = self.WHEEL_RADIUS, self.BASE_LENGTH
-        return np.vstack((r / 2 * (dxdd[0] + dxdd[1]), r / b * (dxdd[1] - dxdd[0])))
-
-    def _threshold(self, dxu: FloatArray) -> FloatArray:
-        wheels = np.clip(self._uni_to_diff(dxu), -self.MAX_WHEEL_VELOCITY, self.MAX_WHEEL_VELOCITY)
-        return self._diff_to_uni(wheels)
-
-    def _validate(self, errors: dict[str, int]) -> dict[str, int]:
+    def _validate(self, errors: dict[str, int], exceeded: bool) -> dict[str, int]:
+        """Count this step's errors on the poses it starts from; ``exceeded``: the loop's tick
+        clipped some robot's command (a wheel over ``MAX_WHEEL_VELOCITY``)."""
         if self.initializing:
             return errors
         p, b = self._poses, self.BOUNDARIES
         if np.any((p[0] < b[0]) | (p[0] > b[1]) | (p[1] < b[2]) | (p[1] > b[3])):
             errors["robots_outside_boundaries"] = errors.get("robots_outside_boundaries", 0) + 1
         centres = p[:2] + self.COLLISION_OFFSET * np.vstack((np.cos(p[2]), np.sin(p[2])))
-        i, j = np.triu_indices(self.number_of_robots, 1)
+        i, j = self._pairs
         close = int(
             np.count_nonzero(np.hypot(*(centres[:, i] - centres[:, j])) <= self.COLLISION_DIAMETER)
         )
         if close:
             errors["robots_too_close"] = errors.get("robots_too_close", 0) + close
-        if np.any(np.abs(self._uni_to_diff(self._velocities)) > self.MAX_WHEEL_VELOCITY):
+        if exceeded:
             errors["exceeded_actuator_limits"] = errors.get("exceeded_actuator_limits", 0) + 1
         return errors
 
