@@ -17,6 +17,7 @@ from nidmpc.plant.sim import (
     clip_wheels,
     rk4_step,
     scale_wheels,
+    unicycle_from_wheel_rows,
     unicycle_from_wheels,
     wheels_from_unicycle,
 )
@@ -77,6 +78,17 @@ def test_wheel_kinematics_round_trip_and_paper_formula() -> None:
     assert (v, w) == pytest.approx((0.0, 0.005 / 0.03 * 12.0))
     wheels = wheels_from_unicycle(0.07, -1.3, GRITSBOT)
     assert unicycle_from_wheels(wheels, GRITSBOT) == pytest.approx((0.07, -1.3))
+
+
+def test_the_wheel_map_of_many_rows_is_the_one_robot_map_row_by_row() -> None:
+    table = np.random.default_rng(2).uniform(-20.0, 20.0, (50, 2))
+    rows = unicycle_from_wheel_rows(table, GRITSBOT)
+    assert rows.shape == (2, 50)
+    each = np.array([unicycle_from_wheels(wheels, GRITSBOT) for wheels in table]).T
+    np.testing.assert_array_equal(rows, each)
+    assert unicycle_from_wheel_rows(np.zeros((0, 2)), GRITSBOT).shape == (2, 0)
+    with pytest.raises(ValueError, match=r"expected \(N, 2\)"):
+        unicycle_from_wheel_rows(np.zeros(2), GRITSBOT)
 
 
 def test_scaled_saturation_keeps_direction_and_clipped_clips_each_wheel() -> None:

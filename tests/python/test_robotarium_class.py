@@ -8,7 +8,12 @@ import time
 import numpy as np
 import pytest
 
-from nidmpc.plant.sim import SimSettings, arc_step
+import nidmpc
+from nidmpc.control.base import ControlOutput
+from nidmpc.loop.tick import Observation, Sent, tick
+from nidmpc.plant.base import SteppedPlant
+from nidmpc.plant.euler import EulerPlant
+from nidmpc.plant.sim import PlantProfile, SimPlant, SimSettings, arc_step
 from nidmpc.robotarium import ClassicRobotarium as Robotarium
 
 R_W, L_W, WHEEL_LIMIT, T = 0.016, 0.105, 12.5, 0.033
@@ -68,6 +73,57 @@ def test_scripted_run_matches_euler_with_per_wheel_clipping_step_by_step() -> No
     assert clipped_steps > 50
     assert r.actuator_limit_iterations == clipped_steps
     assert np.all(np.abs(r.get_poses()[2]) <= math.pi)
+
+
+@pytest.mark.parametrize("plant", ["euler", "sim"])
+def test_step_is_one_tick_of_the_loop_bit_for_bit(plant: str) -> None:
+    start = np.array([[-0.5, 0.0, 0.6, 1.0], [0.2, -0.4, 0.3, 0.8], [0.0, 2.0, -3.0, 1.5]])
+    settings = SimSettings(delay=0.05) if plant == "sim" else None
+    r = Robotarium(
+        number_of_robots=4,
+        show_figure=False,
+        initial_conditions=start,
+        plant=plant,
+        sim_settings=settings,
+    )
+    # The same commands through the loop's tick directly, on the same plant.
+    robot = nidmpc.RobotProfile(
+        wheel_radius=R_W, base_length=L_W, max_speed=0.2, wheel_speed_limit=WHEEL_LIMIT, period=T
+    )
+    profile = PlantProfile.of(robot)
+    direct: SteppedPlant = (
+        EulerPlant(profile, start.T, heading_first=True)
+        if plant == "euler"
+        else SimPlant(profile, start.T, settings)
+    )
+    rng = np.random.default_rng(4)
+    clipped = 0
+    for k in range(300):
+        truth = direct.true_poses()
+        if plant == "sim":  # the sim's theta is continuous, the Robotarium's wrapped
+            truth[:, 2] = np.arctan2(np.sin(truth[:, 2]), np.cos(truth[:, 2]))
+        np.testing.assert_array_equal(r.get_poses(), truth.T, err_msg=f"step {k}")
+        dxu = np.vstack((rng.uniform(-0.3, 0.3, 4), rng.uniform(-6.0, 6.0, 4)))
+        r.set_velocities(np.arange(4), dxu)
+        r.step()
+        out = ControlOutput.blank(4)
+        out.v, out.w = dxu[0].copy(), dxu[1].copy()
+        now = direct.true_poses()
+        seen = Observation(now, now, np.zeros(4), np.ones(4, bool), np.full((4, 2), np.nan), now)
+        record = tick(
+            k * T,
+            seen,
+            lambda poses, t, active: out,
+            robot,
+            "clipped",
+            lambda wheels, mask: Sent(["ok"] * 4, direct.step(wheels)),
+        )
+        clipped += bool(np.any(record.values["saturated"]))
+        sent = np.column_stack((record.values["wheel_left"], record.values["wheel_right"]))
+        np.testing.assert_array_equal(
+            r.applied_velocities, nidmpc.wheels_to_unicycle(sent, robot).T
+        )
+    assert clipped > 100 and r.actuator_limit_iterations == clipped
 
 
 def test_sim_plant_follows_exact_arcs() -> None:

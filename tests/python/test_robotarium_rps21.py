@@ -8,14 +8,21 @@ Names are checked against rps 2.1's source when ``NIDMPC_RPS_PATH`` points at it
 from __future__ import annotations
 
 import ast
+import json
 import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+import nidmpc
 import nidmpc.robotarium.robotarium as robotarium
+from nidmpc.control.base import ControlOutput
+from nidmpc.loop.tick import Observation, Sent, tick
+from nidmpc.plant.euler import EulerPlant
 from nidmpc.robotarium import robotarium_abc
 from nidmpc.robotarium.robotarium import ClassicRobotarium, Robotarium
 from nidmpc.robotarium.utilities import controllers, misc, transformations
@@ -93,6 +100,100 @@ def test_step_is_euler_after_per_wheel_clipping_at_base_length_0_11() -> None:
         expected[1] += 0.033 * v * np.sin(expected[2])
         expected[2] = np.arctan2(np.sin(expected[2] + 0.033 * w), np.cos(expected[2] + 0.033 * w))
     np.testing.assert_allclose(r.get_poses(), expected, atol=1e-12)
+
+
+def commands(seed: int, n: int, steps: int) -> list[np.ndarray]:
+    """Unicycle commands (2, n) per step, many over the wheel limit."""
+    rng = np.random.default_rng(seed)
+    return [np.vstack((rng.uniform(-0.3, 0.3, n), rng.uniform(-6, 6, n))) for _ in range(steps)]
+
+
+def test_step_is_one_tick_of_the_loop_on_rps_euler_bit_for_bit() -> None:
+    rng = np.random.default_rng(5)
+    n = 6
+    poses = np.vstack((rng.uniform(-1, 1, n), rng.uniform(-0.8, 0.8, n), rng.uniform(-3, 3, n)))
+    r = make(n, poses.copy())
+    # The same commands through the loop's tick directly, on the same plant.
+    robot = nidmpc.RobotProfile(
+        wheel_radius=0.016, base_length=0.11, max_speed=0.2, wheel_speed_limit=12.5, period=0.033
+    )
+    plant = EulerPlant(robot, poses.T)
+    # And written out as rps 2.1 writes its step: wheels, per-wheel clip, back, Euler, wrap.
+    p = poses.copy()
+    clipped = 0
+    for k, dxu in enumerate(commands(8, n, 300)):
+        np.testing.assert_array_equal(r.get_poses(), plant.true_poses().T, err_msg=f"step {k}")
+        np.testing.assert_array_equal(r._poses, p, err_msg=f"step {k}")
+        r.set_velocities(np.arange(n), dxu)
+        r.step()
+        out = ControlOutput.blank(n)
+        out.v, out.w = dxu[0].copy(), dxu[1].copy()
+        now = plant.true_poses()
+        seen = Observation(now, now, np.zeros(n), np.ones(n, bool), np.full((n, 2), np.nan), now)
+        record = tick(
+            k * 0.033,
+            seen,
+            lambda poses, t, active: out,
+            robot,
+            "clipped",
+            lambda wheels, mask: Sent(["ok"] * n, plant.step(wheels)),
+        )
+        clipped += bool(np.any(record.values["saturated"]))
+        wheels = np.vstack(
+            ((2 * dxu[0] - 0.11 * dxu[1]) / 0.032, (2 * dxu[0] + 0.11 * dxu[1]) / 0.032)
+        )
+        wheels = np.clip(wheels, -12.5, 12.5)
+        u = np.vstack((0.008 * (wheels[0] + wheels[1]), 0.016 / 0.11 * (wheels[1] - wheels[0])))
+        np.testing.assert_array_equal(r._velocities, u)
+        distance = 0.033 * u[0]
+        p[0] += distance * np.cos(p[2])
+        p[1] += distance * np.sin(p[2])
+        p[2] += 0.033 * u[1]
+        p[2] = np.arctan2(np.sin(p[2]), np.cos(p[2]))
+    np.testing.assert_array_equal(r.get_poses(), p)
+    assert clipped > 100 and r.verdict.exceeded_actuator_limits == clipped
+
+
+@pytest.mark.skipif(not (Path(RPS) / "rps" / "robotarium.py").is_file(), reason="no rps 2.1")
+@pytest.mark.timeout(120)
+def test_step_moves_the_robots_as_rps_2_1_does() -> None:
+    n = 6
+    poses = np.vstack((np.linspace(-1.2, 1.2, n), np.linspace(-0.7, 0.7, n), np.linspace(-3, 3, n)))
+    steps = commands(9, n, 300)
+    script = (
+        "import json, sys\n"
+        f"sys.path.insert(0, {RPS!r})\n"
+        "import numpy as np\n"
+        "from rps.robotarium import Robotarium\n"
+        "data = json.load(sys.stdin)\n"
+        "r = Robotarium(number_of_robots=len(data['poses'][0]), show_figure=False,\n"
+        "    sim_in_real_time=False, initial_conditions=np.array(data['poses']),\n"
+        "    skip_initialization=True)\n"
+        "for dxu in data['commands']:\n"
+        "    r.get_poses()\n"
+        "    r.set_velocities(np.arange(len(dxu[0])), np.array(dxu))\n"
+        "    r.step()\n"
+        "print(json.dumps({'poses': r.get_poses().tolist(), 'errors': r._errors}))\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", script],
+        input=json.dumps({"poses": poses.tolist(), "commands": [c.tolist() for c in steps]}),
+        env={**os.environ, "MPLBACKEND": "Agg"},
+        capture_output=True,
+        text=True,
+        timeout=100,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    theirs = json.loads(done.stdout.splitlines()[-1])
+    r = make(n, poses.copy())
+    for dxu in steps:
+        r.get_poses()
+        r.set_velocities(np.arange(n), dxu)
+        r.step()
+    # rps 2.1 multiplies by 1 / (2 r) where the tick divides by r: the same to rounding.
+    np.testing.assert_allclose(r.get_poses(), np.array(theirs["poses"]), rtol=0, atol=1e-12)
+    assert r._errors == theirs["errors"]
 
 
 def test_counters_and_verdict_are_rps_2_1s(capsys: pytest.CaptureFixture[str]) -> None:

@@ -43,6 +43,14 @@ from nidmpc.plant.base import Plant, SteppedPlant
 __all__ = ["Stepper"]
 
 
+def _per_robot(value: ArrayLike, count: int) -> FloatArray:
+    """``value`` (a scalar or one per robot) as a new array (count,)."""
+    array = np.asarray(value, dtype=np.float64)
+    if array.shape == (count,):
+        return array.copy()
+    return np.broadcast_to(array, (count,)).copy()
+
+
 class Stepper(Closing):
     """Step ``count`` robots of ``plant`` on the script's inputs, one period per :meth:`step`.
 
@@ -179,10 +187,16 @@ class Stepper(Closing):
         """Send ``(v, w)`` (m/s, rad/s; shape (N,) each) through the tick, log it, then wait for
         the next deadline (real-time plant) or advance the plant one period (simulated)."""
         self._require_open()
-        out = ControlOutput.blank(self.count)
-        out.v = np.broadcast_to(np.asarray(v, dtype=np.float64), (self.count,)).copy()
-        out.w = np.broadcast_to(np.asarray(w, dtype=np.float64), (self.count,)).copy()
-        out.l = np.broadcast_to(np.asarray(l, dtype=np.float64), (self.count,)).copy()
+        count = self.count
+        out = ControlOutput(
+            _per_robot(v, count),
+            _per_robot(w, count),
+            _per_robot(l, count),
+            np.full(count, np.nan),
+            np.full((count, 2), np.nan),
+            np.full((count, 2), np.nan),
+            np.zeros(count),
+        )
 
         def decide(poses: FloatArray, t: float, active: BoolArray) -> ControlOutput:
             return out

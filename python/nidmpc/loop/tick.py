@@ -71,9 +71,10 @@ def wheel_commands(
         raise ValueError(
             f"saturation = {saturation!r}: expected one of {[s.value for s in Saturation]}"
         ) from None
-    u = np.column_stack([out.v, out.w]).astype(np.float64)
-    finite = np.all(np.isfinite(u), axis=1)
-    u[~finite] = 0.0
+    u = np.column_stack((out.v, out.w)).astype(np.float64, copy=False)  # a new array
+    finite = np.isfinite(u).all(axis=1)
+    if not finite.all():
+        u[~finite] = 0.0
     commanded = np.asarray(nidmpc.unicycle_to_wheels(u, robot), dtype=np.float64).reshape(-1, 2)
     limit = float(robot.wheel_speed_limit)
     if mode is Saturation.SCALED:
@@ -144,7 +145,12 @@ def tick(
     count = len(result.states)
     sent_mask = np.array([s not in ("stale", "busy") for s in result.states], dtype=bool)
     measured = seen.wheels if result.applied is None else result.applied
-    xsi = nid_points(seen.controlled, out.l)
+    # A controller without an NID (an rps script, go-to-pose) has NaN l: NaN points, no NID call.
+    xsi = (
+        nid_points(seen.controlled, out.l)
+        if np.isfinite(out.l).any()
+        else np.full((count, 2), np.nan)
+    )
     fresh = seen.fresh
     true = seen.true_poses if seen.true_poses is not None else np.full((count, 3), np.nan)
     values = {

@@ -201,13 +201,15 @@ class ARobotarium(ABC):
         clipped some robot's command (a wheel over ``MAX_WHEEL_VELOCITY``)."""
         if self.initializing:
             return errors
-        p, b = self._poses, self.BOUNDARIES
-        if np.any((p[0] < b[0]) | (p[0] > b[1]) | (p[1] < b[2]) | (p[1] > b[3])):
+        x, y, theta = self._poses
+        b = self.BOUNDARIES
+        if np.any((x < b[0]) | (x > b[1]) | (y < b[2]) | (y > b[3])):
             errors["robots_outside_boundaries"] = errors.get("robots_outside_boundaries", 0) + 1
-        centres = p[:2] + self.COLLISION_OFFSET * np.vstack((np.cos(p[2]), np.sin(p[2])))
+        cx = x + self.COLLISION_OFFSET * np.cos(theta)
+        cy = y + self.COLLISION_OFFSET * np.sin(theta)
         i, j = self._pairs
         close = int(
-            np.count_nonzero(np.hypot(*(centres[:, i] - centres[:, j])) <= self.COLLISION_DIAMETER)
+            np.count_nonzero(np.hypot(cx[i] - cx[j], cy[i] - cy[j]) <= self.COLLISION_DIAMETER)
         )
         if close:
             errors["robots_too_close"] = errors.get("robots_too_close", 0) + close
