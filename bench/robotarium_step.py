@@ -1,8 +1,9 @@
 """Time of one ``step()`` of the rps façades (not a test): 20 robots, headless, not paced.
 
 A user script calls ``get_poses()``, ``set_velocities()`` and ``step()`` once per 0.033 s; this
-prints the median CPU and wall time of ``step()`` alone and of the three calls together, for rps
-2.1's ``Robotarium`` and for the classic one on its in-process plants (``euler``, ``sim``). The
+prints the median wall and CPU time of ``step()`` alone and timeit's best time of the three calls
+together, for rps 2.1's ``Robotarium`` and for the classic one on its in-process plants
+(``euler``, ``sim``). The
 commands change every step and exceed the wheel limit now and then, as a script's do. Run::
 
     PYTHONPATH=python .venv/bin/python bench/robotarium_step.py [--robots 20] [--steps 2000]
@@ -13,6 +14,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+import timeit
 from collections.abc import Callable
 from typing import Any
 
@@ -52,33 +54,42 @@ def make(kind: str, count: int) -> Any:
 
 
 def measure(kind: str, count: int, steps: int) -> dict[str, float]:
-    """Median times (µs) of ``step()`` and of a whole script step over ``steps`` steps."""
+    """Times (µs) over ``steps`` steps: median of ``step()`` alone (wall, thread CPU), and
+    timeit's best mean of a whole script step (``get_poses``, ``set_velocities``, ``step``)
+    over 7 rounds."""
     r = make(kind, count)
     rng = np.random.default_rng(0)
-    commands = np.stack(
-        [np.vstack((rng.uniform(-0.2, 0.2, count), rng.uniform(-3.0, 3.0, count)))] * 1
-    ).repeat(steps + 10, axis=0)
-    commands *= rng.uniform(0.2, 1.0, (steps + 10, 1, 1))
+    commands = [
+        np.vstack((rng.uniform(-0.2, 0.2, count), rng.uniform(-3.0, 3.0, count)))
+        * rng.uniform(0.2, 1.0)
+        for _ in range(64)
+    ]
     ids = np.arange(count)
     cpu: list[float] = []
     wall: list[float] = []
-    whole: list[float] = []
     clock: Callable[[], int] = time.thread_time_ns
     for k in range(steps + 10):
-        w0 = time.perf_counter_ns()
         r.get_poses()
-        r.set_velocities(ids, commands[k])
+        r.set_velocities(ids, commands[k % 64])
         c1, w1 = clock(), time.perf_counter_ns()
         r.step()
         c2, w2 = clock(), time.perf_counter_ns()
         if k >= 10:  # warm-up
             cpu.append((c2 - c1) / 1e3)
             wall.append((w2 - w1) / 1e3)
-            whole.append((w2 - w0) / 1e3)
+    index = iter(range(1 << 62))
+
+    def script_step() -> None:
+        r.get_poses()
+        r.set_velocities(ids, commands[next(index) % 64])
+        r.step()
+
+    per_round = max(steps // 7, 1)
+    best = min(timeit.repeat(script_step, repeat=7, number=per_round)) / per_round
     return {
         "step_wall": statistics.median(wall),
         "step_cpu": statistics.median(cpu),
-        "script_step_wall": statistics.median(whole),
+        "script_step_timeit": best * 1e6,
     }
 
 
@@ -90,12 +101,12 @@ def main() -> None:
     parser.add_argument("--kinds", default="rps2.1,euler,sim")
     args = parser.parse_args()
     print(f"{args.robots} robots, median of {args.steps} steps (µs)")
-    print(f"{'façade':<10} {'step wall':>10} {'step cpu':>10} {'get+set+step':>13}")
+    print(f"{'façade':<10} {'step wall':>10} {'step cpu':>10} {'script step (timeit)':>21}")
     for kind in args.kinds.split(","):
         t = measure(kind, args.robots, args.steps)
         print(
             f"{kind:<10} {t['step_wall']:>10.1f} {t['step_cpu']:>10.1f} "
-            f"{t['script_step_wall']:>13.1f}"
+            f"{t['script_step_timeit']:>21.1f}"
         )
 
 

@@ -50,6 +50,10 @@ def test_constants_are_the_gritsbot_x_of_classic_rps() -> None:
     assert r.boundaries == [-1.6, -1.0, 3.2, 2.0]
     assert (r.collision_diameter, r.collision_offset) == (0.135, 0.025)
     assert Robotarium.BOUNDARIES == (-1.6, 1.6, -1.0, 1.0)
+    # The loop's tick uses the same numbers.
+    tick_robot = (r.robot.wheel_radius, r.robot.base_length, r.robot.wheel_speed_limit)
+    assert tick_robot == (r.wheel_radius, r.base_length, r.max_wheel_velocity)
+    assert (r.robot.max_speed, r.robot.period) == (r.max_linear_velocity, r.time_step)
 
 
 def test_scripted_run_matches_euler_with_per_wheel_clipping_step_by_step() -> None:
@@ -113,7 +117,7 @@ def test_step_is_one_tick_of_the_loop_bit_for_bit(plant: str) -> None:
         record = tick(
             k * T,
             seen,
-            lambda poses, t, active: out,
+            lambda poses, t, active, out=out: out,
             robot,
             "clipped",
             lambda wheels, mask: Sent(["ok"] * 4, direct.step(wheels)),

@@ -68,6 +68,10 @@ def test_constants_and_defaults_are_rps_2_1s() -> None:
     assert Robotarium.COLLISION_DIAMETER == 0.135
     r = Robotarium(number_of_robots=2, sim_in_real_time=False, skip_initialization=True)
     assert r.show_figure is False
+    # The loop's tick uses the same numbers.
+    tick_robot = (r._robot.wheel_radius, r._robot.base_length, r._robot.wheel_speed_limit)
+    assert tick_robot == (r.WHEEL_RADIUS, r.BASE_LENGTH, r.MAX_WHEEL_VELOCITY)
+    assert (r._robot.max_speed, r._robot.period) == (r.MAX_LINEAR_VELOCITY, r.TIME_STEP)
     poses = r.get_poses()
     assert poses.shape == (3, 2) and np.all(np.abs(poses[:2]) < 1.4)
     with pytest.raises(ValueError, match="number_of_robots"):
@@ -133,7 +137,7 @@ def test_step_is_one_tick_of_the_loop_on_rps_euler_bit_for_bit() -> None:
         record = tick(
             k * 0.033,
             seen,
-            lambda poses, t, active: out,
+            lambda poses, t, active, out=out: out,
             robot,
             "clipped",
             lambda wheels, mask: Sent(["ok"] * n, plant.step(wheels)),

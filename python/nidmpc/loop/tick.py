@@ -72,7 +72,7 @@ def wheel_commands(
             f"saturation = {saturation!r}: expected one of {[s.value for s in Saturation]}"
         ) from None
     u = np.column_stack((out.v, out.w)).astype(np.float64, copy=False)  # a new array
-    finite = np.isfinite(u).all(axis=1)
+    finite = np.all(np.isfinite(u), axis=1)
     if not finite.all():
         u[~finite] = 0.0
     commanded = np.asarray(nidmpc.unicycle_to_wheels(u, robot), dtype=np.float64).reshape(-1, 2)

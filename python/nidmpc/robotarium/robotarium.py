@@ -44,6 +44,7 @@ import nidmpc
 from nidmpc.loop.tick import TickRecord
 from nidmpc.plant.euler import EulerPlant
 from nidmpc.plant.sim import PlantProfile, SimPlant, SimSettings
+from nidmpc.profiles import robot_profile
 from nidmpc.robotarium._arrays import FloatArray, as_columns
 from nidmpc.robotarium.hardware import LoopPlant
 from nidmpc.robotarium.misc import generate_initial_conditions
@@ -237,14 +238,8 @@ class ClassicRobotarium:
             wheel_speed_limit=self.max_wheel_velocity,
             period=self.time_step,
         )
-        self.robot = nidmpc.RobotProfile(
-            wheel_radius=self.wheel_radius,
-            base_length=self.base_length,
-            max_speed=self.max_linear_velocity,
-            wheel_speed_limit=self.max_wheel_velocity,
-            period=self.time_step,
-        )
-        """The same numbers for the loop's tick (wheel speeds and clipping)."""
+        self.robot = robot_profile("gritsbot-x")
+        """The GRITSbot X's numbers (the constants above) for the loop's tick."""
 
         self.initial_conditions = self._initial_conditions(initial_conditions, seed)
         self.poses = self.initial_conditions.copy()

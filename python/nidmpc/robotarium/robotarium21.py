@@ -405,13 +405,13 @@ class Robotarium(ARobotarium):
         dv = (v - self._velocities_old[0]) / dt
         dw = (w - self._velocities_old[1]) / dt
         ix, iy = self.IMU_ORIENTATION[0], self.IMU_ORIENTATION[1]
-        imu = np.vstack((dv - dw * iy - w**2 * ix, dw * ix - w**2 * iy, np.full(n, -9.81)))
+        imu = np.array((dv - dw * iy - w**2 * ix, dw * ix - w**2 * iy, np.full(n, -9.81)))
         self._accelerations = imu + self.ACCELEROMETER_NOISE_STDS[:, None] * np.random.randn(3, n)
-        self._gyros = np.vstack((np.zeros(n), np.zeros(n), w)) + (
-            self.GYRO_NOISE_STDS[:, None] * np.random.randn(3, n)
-        )
+        gyro = np.zeros((3, n))
+        gyro[2] = w
+        self._gyros = gyro + self.GYRO_NOISE_STDS[:, None] * np.random.randn(3, n)
         theta = self._poses[2]
-        field = np.vstack(
+        field = np.array(
             (
                 self.MAGNETOMETER_XY_AVG * np.cos(theta),
                 -self.MAGNETOMETER_XY_AVG * np.sin(theta),

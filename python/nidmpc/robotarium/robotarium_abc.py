@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 import nidmpc
+from nidmpc.profiles import robot_profile
 
 FloatArray = NDArray[np.float64]
 
@@ -79,13 +80,8 @@ class ARobotarium(ABC):
         if not 0 <= n <= 50:
             raise ValueError(f"number_of_robots = {n}: expected 0 to 50")
         self.number_of_robots = int(n)
-        self._robot = nidmpc.RobotProfile(
-            wheel_radius=self.WHEEL_RADIUS,
-            base_length=self.BASE_LENGTH,
-            max_speed=self.MAX_LINEAR_VELOCITY,
-            wheel_speed_limit=self.MAX_WHEEL_VELOCITY,
-            period=self.TIME_STEP,
-        )
+        self._robot = robot_profile("gternal")
+        """The GTernal's numbers (the constants above) for the loop's tick."""
         self._pairs = np.triu_indices(self.number_of_robots, 1)
         self.show_figure = bool(kwargs.get("show_figure", False))
         self.show_obstacles = kwargs.get("show_obstacles", True)
