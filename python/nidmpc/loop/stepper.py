@@ -48,6 +48,8 @@ def _per_robot(value: ArrayLike, count: int) -> FloatArray:
     array = np.asarray(value, dtype=np.float64)
     if array.shape == (count,):
         return array.copy()
+    if array.ndim == 0:
+        return np.full(count, float(array))
     return np.broadcast_to(array, (count,)).copy()
 
 

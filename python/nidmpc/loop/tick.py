@@ -145,13 +145,13 @@ def tick(
     count = len(result.states)
     sent_mask = np.array([s not in ("stale", "busy") for s in result.states], dtype=bool)
     measured = seen.wheels if result.applied is None else result.applied
-    # A controller without an NID (an rps script, go-to-pose) has NaN l: NaN points, no NID call.
-    xsi = (
-        nid_points(seen.controlled, out.l)
-        if np.isfinite(out.l).any()
-        else np.full((count, 2), np.nan)
-    )
     fresh = seen.fresh
+    if np.isfinite(out.l).any():
+        xsi = nid_points(seen.controlled, out.l)
+        nid_error = np.where(fresh, np.hypot(*(xsi - out.reference).T), np.nan)
+    else:  # no NID (an rps script, go-to-pose): NaN l, NaN points and errors, no NID call
+        xsi = np.full((count, 2), np.nan)
+        nid_error = np.full(count, np.nan)
     true = seen.true_poses if seen.true_poses is not None else np.full((count, 3), np.nan)
     values = {
         "x": seen.poses[:, 0],
@@ -180,7 +180,7 @@ def tick(
         "body_error": np.where(
             fresh, np.hypot(*(seen.controlled[:, :2] - out.reference).T), np.nan
         ),
-        "nid_error": np.where(fresh, np.hypot(*(xsi - out.reference).T), np.nan),
+        "nid_error": nid_error,
         "iterations": out.iterations,
         "x_true": true[:, 0],
         "y_true": true[:, 1],
