@@ -76,9 +76,10 @@ def wheel_commands(
         raise ValueError(
             f"saturation = {saturation!r}: expected one of {[s.value for s in Saturation]}"
         ) from None
-    u = np.column_stack([out.v, out.w]).astype(np.float64)
+    u = np.column_stack((out.v, out.w)).astype(np.float64, copy=False)  # a new array
     finite = np.all(np.isfinite(u), axis=1)
-    u[~finite] = 0.0
+    if not finite.all():
+        u[~finite] = 0.0
     commanded = np.asarray(nidmpc.unicycle_to_wheels(u, robot), dtype=np.float64).reshape(-1, 2)
     limit = float(robot.wheel_speed_limit)
     if mode is Saturation.SCALED:
@@ -152,8 +153,13 @@ def tick(
             result.states[index] = NO_INPUT  # sent a stop: the controller had nothing for it
     sent_mask = np.array([s not in ("stale", "busy") for s in result.states], dtype=bool)
     measured = seen.wheels if result.applied is None else result.applied
-    xsi = nid_points(seen.controlled, out.l)
     fresh = seen.fresh
+    if np.isfinite(out.l).any():
+        xsi = nid_points(seen.controlled, out.l)
+        nid_error = np.where(fresh, np.hypot(*(xsi - out.reference).T), np.nan)
+    else:  # no NID (an rps script, go-to-pose): NaN l, NaN points and errors, no NID call
+        xsi = np.full((count, 2), np.nan)
+        nid_error = np.full(count, np.nan)
     true = seen.true_poses if seen.true_poses is not None else np.full((count, 3), np.nan)
     values = {
         "x": seen.poses[:, 0],
@@ -182,7 +188,7 @@ def tick(
         "body_error": np.where(
             fresh, np.hypot(*(seen.controlled[:, :2] - out.reference).T), np.nan
         ),
-        "nid_error": np.where(fresh, np.hypot(*(xsi - out.reference).T), np.nan),
+        "nid_error": nid_error,
         "iterations": out.iterations,
         "x_true": true[:, 0],
         "y_true": true[:, 1],
