@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+import nidmpc._core as core
 from nidmpc.plant.euler import EulerPlant
 from nidmpc.robotarium.hardware import LoopPlant
 from nidmpc.robotarium.robotarium_abc import ARobotarium
@@ -304,12 +305,14 @@ class Robotarium(ARobotarium):
         print("At initial conditions... Starting Experiment")
 
     def _safe_unicycle(self, dxu: FloatArray, x: FloatArray) -> FloatArray:
+        """rps 2.1's barrier on the NID points (l = 0.05 m) of the poses ``x``, applied to the
+        unicycle commands ``dxu`` of the drive to the initial conditions (the compiled maps)."""
         d = 0.05
-        c, s = np.cos(x[2]), np.sin(x[2])
-        dxi = np.vstack((c * dxu[0] - s * d * dxu[1], s * dxu[0] + c * d * dxu[1]))
-        points = x[:2] + d * np.vstack((c, s))
+        poses = np.ascontiguousarray(x.T)
+        dxi = core.unicycle_to_si(poses, np.ascontiguousarray(dxu.T), d).T
+        points = core.nid_point(poses, d).T
         safe = _barrier(dxi, points, 0.15, 100.0, 0.2)
-        return np.vstack((c * safe[0] + s * safe[1], (-s * safe[0] + c * safe[1]) / d))
+        return np.ascontiguousarray(core.si_to_unicycle(poses, np.ascontiguousarray(safe.T), d).T)
 
     def get_poses(self) -> FloatArray:
         """The poses (3, N) ``[x; y; theta]`` (m, m, rad), a copy; once per :meth:`step`."""
