@@ -154,7 +154,8 @@ def create_uni_to_si_mapping(
 
     def si_to_uni(uni_states: ArrayLike, si_states: ArrayLike) -> FloatArray:
         p, x = _pair(si_states, uni_states, "si_states")
-        return p - d * np.vstack((np.cos(x[2]), np.sin(x[2])))
+        offset = core.nid_point(np.ascontiguousarray(x.T), d).T - x[:2]  # d [cos; sin]
+        return p - offset
 
     return uni_to_si, si_to_uni
 
