@@ -6,6 +6,7 @@ import math
 import re
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -45,6 +46,28 @@ def problem() -> nidmpc.TrackingProblem:
     [("cvodes", {"rtol": 1e-11, "atol": 1e-13}), ("rk4", {"rk4_steps": 2000})],
 )
 @pytest.mark.parametrize(("pose", "l", "dt", "grad_l", "grad_dt"), GOLDEN)
+def _keeps_running_during(solve: Callable[[], object]) -> None:
+    """Run ``solve`` on another thread and check that this thread kept running meanwhile (the
+    GIL released): it counts its 1 ms sleeps while the solve lasts at least 0.1 s."""
+    done = threading.Event()
+
+    def work() -> None:
+        solve()
+        done.set()
+
+    thread = threading.Thread(target=work)
+    started = time.perf_counter()
+    thread.start()
+    ticks = 0
+    while not done.is_set():
+        ticks += 1
+        time.sleep(0.001)
+    thread.join()
+    elapsed = time.perf_counter() - started
+    assert elapsed > 0.1  # the solve is long enough to measure
+    assert ticks > 0.3 * elapsed / 0.001 * 0.1  # this thread kept running during the solve
+
+
 def test_gradients_equal_the_golden_values(
     problem: nidmpc.TrackingProblem,
     backend: str,
@@ -301,23 +324,7 @@ def test_fleet_on_threads_releases_the_gil(problem: nidmpc.TrackingProblem) -> N
         method=nidmpc.SolverMethod.gradient_descent, tolerance=1e-9, max_iterations=6000
     )
     fleet = nidmpc.FleetSolver(problem, settings, count=12, threads=2)
-    done = threading.Event()
-
-    def work() -> None:
-        fleet.solve(random_poses(12, 3), 0.0)
-        done.set()
-
-    thread = threading.Thread(target=work)
-    started = time.perf_counter()
-    thread.start()
-    ticks = 0
-    while not done.is_set():
-        ticks += 1
-        time.sleep(0.001)
-    thread.join()
-    elapsed = time.perf_counter() - started
-    assert elapsed > 0.1  # the solve is long enough to measure
-    assert ticks > 0.3 * elapsed / 0.001 * 0.1  # this thread kept running during the solve
+    _keeps_running_during(lambda: fleet.solve(random_poses(12, 3), 0.0))
 
 
 @pytest.mark.timeout(60)
@@ -532,23 +539,7 @@ def test_solves_release_the_gil(problem: nidmpc.TrackingProblem) -> None:
         ),
         backend="rk4",
     )
-    done = threading.Event()
-
-    def work() -> None:
-        solver.solve(POSE_A, 0.0, 0.078, 1.0)
-        done.set()
-
-    thread = threading.Thread(target=work)
-    started = time.perf_counter()
-    thread.start()
-    ticks = 0
-    while not done.is_set():
-        ticks += 1
-        time.sleep(0.001)
-    thread.join()
-    elapsed = time.perf_counter() - started
-    assert elapsed > 0.1  # the solve is long enough to measure
-    assert ticks > 0.3 * elapsed / 0.001 * 0.1  # this thread kept running during the solve
+    _keeps_running_during(lambda: solver.solve(POSE_A, 0.0, 0.078, 1.0))
 
 
 def test_version_is_the_one_in_pyproject() -> None:
