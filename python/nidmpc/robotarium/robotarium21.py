@@ -13,7 +13,7 @@ IMU. ``debug()`` prints rps 2.1's verdict and returns it: a run with robots too 
 the arena is rejected, actuator-limit steps only warned about.
 
 ``Robotarium(..., rps_version="0.0.0")`` gives the classic simulator instead
-(:class:`nidmpc.robotarium.robotarium.ClassicRobotarium`: base length 0.105 m, ``w`` clipped in
+(:class:`nidmpc.robotarium.classic.ClassicRobotarium`: base length 0.105 m, ``w`` clipped in
 the NID maps, ``call_at_scripts_end()``, nidmpc's plants).
 """
 
@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 
 import nidmpc._core as core
 from nidmpc.plant.euler import EulerPlant
+from nidmpc.robotarium.classic import ClassicRobotarium
 from nidmpc.robotarium.hardware import LoopPlant
 from nidmpc.robotarium.robotarium_abc import ARobotarium
 from nidmpc.robotarium.utilities.controllers import create_pose_controller_hybrid
@@ -151,8 +152,6 @@ class Robotarium(ARobotarium):
         if version not in RPS_VERSIONS:
             raise ValueError(f"rps_version = {version!r}: expected one of {RPS_VERSIONS}")
         if version == "0.0.0":
-            from nidmpc.robotarium.robotarium import ClassicRobotarium
-
             kwargs.pop("rps_version")
             return ClassicRobotarium(*args, **kwargs)
         return super().__new__(cls)
