@@ -27,10 +27,12 @@ demo: $(STAMPS)/install
 	  --output $(OUT)/run --overwrite
 	$(VENV)/bin/nidmpc paper --output $(OUT)/paper --overwrite
 
-# The two cross-build tests (ARM toolchains and qemu, about 5 minutes of both cores) run at the
-# lowest CPU priority beside the Python suite and the fuzz run, which leave a core mostly idle;
+# The two cross-build tests (ARM toolchains and qemu, about 5 minutes of both cores) run under
+# SCHED_IDLE (CPU time only when nothing else wants it) beside the Python suite and the fuzz
+# run, which leave a core mostly idle;
 # their output follows at the end, and a failure of either part fails the target.
 CROSS_TESTS := ^packaging\.Cross\.
+IDLE := $(shell chrt --idle 0 true 2>/dev/null && echo chrt --idle 0)
 test: lint test-cpp-native
 	@$(MAKE) --no-print-directory test-cross > $(CTEST_BUILD)/cross.log 2>&1 & cross=$$!; \
 	status=0; $(MAKE) --no-print-directory test-python test-fuzz || status=$$?; \
@@ -71,7 +73,7 @@ test-cpp-native: $(STAMPS)/ctest-build
 
 # Needs the native controller's trace, which test-cpp-native's packaging test writes.
 test-cross: $(STAMPS)/ctest-build
-	nice -n 19 $(VENV)/bin/ctest --test-dir $(CTEST_BUILD) --output-on-failure -j2 \
+	$(IDLE) nice -n 19 $(VENV)/bin/ctest --test-dir $(CTEST_BUILD) --output-on-failure -j2 \
 	  --no-tests=error -R '$(CROSS_TESTS)' -FA nidmpc_native_controller
 
 # rps 2.1 (the Robotarium simulator), when a copy sits beside the checkout, for the tests that

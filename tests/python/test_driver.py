@@ -53,9 +53,11 @@ class Variant:
         self.l_w = PROFILES["gternal" if name == "gternal" else "gritsbot-x"].l_w
         self.counts_per_rev = COUNTS[name]
 
-    def start(self, extensions: bool = False, extra_args: Sequence[str] = ()) -> Emulator:
+    def start(
+        self, extensions: bool = False, extra_args: Sequence[str] = (), scale: float = SCALE
+    ) -> Emulator:
         emu = self.factory(
-            time_scale=SCALE,
+            time_scale=scale,
             extra_args=extra_args,
             board=self.name,
             extensions=extensions,
@@ -338,9 +340,10 @@ def test_stop_on_an_extended_board_returns_with_the_wheels_at_rest(variant: Vari
 
 @pytest.mark.timeout(20)
 def test_stop_of_a_board_that_ignores_motion_fails_loudly(variant: Variant) -> None:
-    # From 0.6 s (emulated) on the board acknowledges every write but keeps its set-points: the
-    # acknowledged stop does not stop it, which only the encoder read-back can see.
-    emu = variant.start(extensions=True, extra_args=["--ignore-motion-after", "0.6"])
+    # From 0.6 s on the board acknowledges every write but keeps its set-points: the acknowledged
+    # stop does not stop it, which only the encoder read-back can see. In real time, so that a
+    # stalled host cannot let the watchdog stop the robot before the fault begins.
+    emu = variant.start(extensions=True, extra_args=["--ignore-motion-after", "0.6"], scale=1.0)
     with emu.board(timeout=1.0) as board, emu.tracker(history=5000) as tracker:
         drive(board, tracker, lambda: board.set_wheels(5.0, 5.0), 0.5)
         while tracker.wait_for_frame(1.0)[0].t < 0.65:
