@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+import nidmpc._core as core
 from nidmpc.robotarium.utilities.transformations import (
     create_pmpc_si_to_uni_dynamics,
     create_pmpc_si_to_uni_mapping,
@@ -121,7 +122,12 @@ def create_pose_controller_clf(
     (alpha + h theta)``, each robot scaled down so neither wheel exceeds
     ``wheel_velocity_limit`` (rad/s)."""
     gamma, k, h = approach_angle_gain, desired_angle_gain, rotation_error_gain
-    r, b = wheel_radius, base_length
+    robot = core.RobotProfile(
+        wheel_radius=wheel_radius,
+        base_length=base_length,
+        max_speed=wheel_radius * wheel_velocity_limit,
+        wheel_speed_limit=wheel_velocity_limit,
+    )
 
     def controller_clf(states: ArrayLike, poses: ArrayLike) -> FloatArray:
         x = _columns("states", states, 3)
@@ -138,9 +144,8 @@ def create_pose_controller_clf(
         sinc = np.where(np.abs(alpha) < 1e-6, 1.0, np.sin(alpha) / safe)
         v = gamma * e * np.cos(alpha)
         w = k * alpha + gamma * np.cos(alpha) * sinc * (alpha + h * theta)
-        # Wheel speeds of [v; w] (the inverse of v = r (wl + wr) / 2, w = r (wr - wl) / b).
-        wheels = np.abs(np.vstack((v / r - w * b / (2 * r), v / r + w * b / (2 * r))))
-        largest = wheels.max(axis=0)
+        # The larger wheel speed of [v; w], by the compiled wheel map.
+        largest = np.abs(core.unicycle_to_wheels(np.column_stack((v, w)), robot)).max(axis=1)
         scale = np.where(largest > wheel_velocity_limit, wheel_velocity_limit / largest, 1.0)
         return np.vstack((v * scale, w * scale))
 
