@@ -27,17 +27,18 @@ demo: $(STAMPS)/install
 	  --output $(OUT)/run --overwrite
 	$(VENV)/bin/nidmpc paper --output $(OUT)/paper --overwrite
 
-# The two cross-build tests (ARM toolchains and qemu, about 5 minutes of both cores) run under
-# SCHED_IDLE (CPU time only when nothing else wants it) beside the Python suite and the fuzz
-# run, which leave a core mostly idle;
-# their output follows at the end, and a failure of either part fails the target.
+# The two cross-build tests (ARM toolchains and qemu, about 5 minutes of both cores) run in the
+# background at the lowest priority while the fuzz run (one core, not timed) goes on; the Python
+# suite, whose real-time tests need the machine to themselves, runs after both. A failure of any
+# part fails the target.
 CROSS_TESTS := ^packaging\.Cross\.
 IDLE := $(shell chrt --idle 0 true 2>/dev/null && echo chrt --idle 0)
 test: lint test-cpp-native
 	@$(MAKE) --no-print-directory test-cross > $(CTEST_BUILD)/cross.log 2>&1 & cross=$$!; \
-	status=0; $(MAKE) --no-print-directory test-python test-fuzz || status=$$?; \
+	status=0; $(MAKE) --no-print-directory test-fuzz || status=$$?; \
 	wait $$cross || status=$$((status ? status : 2)); \
 	echo "---- cross builds ($(CTEST_BUILD)/cross.log) ----"; cat $(CTEST_BUILD)/cross.log; \
+	$(MAKE) --no-print-directory test-python || status=$$((status ? status : 2)); \
 	exit $$status
 
 setup: $(STAMPS)/install $(STAMPS)/ctest-build

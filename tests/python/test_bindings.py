@@ -41,11 +41,6 @@ def problem() -> nidmpc.TrackingProblem:
     return nidmpc.TrackingProblem(nidmpc.RobotProfile.gritsbot(), beta=0.01)
 
 
-@pytest.mark.parametrize(
-    ("backend", "options"),
-    [("cvodes", {"rtol": 1e-11, "atol": 1e-13}), ("rk4", {"rk4_steps": 2000})],
-)
-@pytest.mark.parametrize(("pose", "l", "dt", "grad_l", "grad_dt"), GOLDEN)
 def _keeps_running_during(solve: Callable[[], object]) -> None:
     """Run ``solve`` on another thread and check that this thread kept running meanwhile (the
     GIL released): it counts its 1 ms sleeps while the solve lasts at least 0.1 s."""
@@ -68,6 +63,11 @@ def _keeps_running_during(solve: Callable[[], object]) -> None:
     assert ticks > 0.3 * elapsed / 0.001 * 0.1  # this thread kept running during the solve
 
 
+@pytest.mark.parametrize(
+    ("backend", "options"),
+    [("cvodes", {"rtol": 1e-11, "atol": 1e-13}), ("rk4", {"rk4_steps": 2000})],
+)
+@pytest.mark.parametrize(("pose", "l", "dt", "grad_l", "grad_dt"), GOLDEN)
 def test_gradients_equal_the_golden_values(
     problem: nidmpc.TrackingProblem,
     backend: str,
