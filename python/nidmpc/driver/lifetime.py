@@ -11,8 +11,9 @@ _Self = TypeVar("_Self", bound="Closing")
 class Closing:
     """Mixin: ``with obj:`` gives ``obj`` and calls ``obj.close()`` on leaving, also on errors."""
 
-    def close(self) -> None:
-        """Release the resource; subclasses implement it (idempotently)."""
+    def close(self) -> object:
+        """Release the resource; subclasses implement it (idempotently; what it returns, if
+        anything, is theirs to say)."""
         raise NotImplementedError
 
     def __enter__(self: _Self) -> _Self:

@@ -37,6 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 import nidmpc
+from nidmpc.driver.lifetime import Closing
 from nidmpc.loop.tick import TickRecord
 from nidmpc.plant.euler import EulerPlant
 from nidmpc.plant.sim import PlantProfile, SimPlant, SimSettings
@@ -121,7 +122,7 @@ def _require_bool(name: str, value: object) -> bool:
     return bool(value)
 
 
-class ClassicRobotarium:
+class ClassicRobotarium(Closing):
     """Classic rps (0.0.0)'s Robotarium on nidmpc's plants (``Robotarium(rps_version="0.0.0")``).
 
     ``number_of_robots``: N in [0, 50]; ``show_figure``: draw the arena with matplotlib (with
@@ -609,19 +610,6 @@ class ClassicRobotarium:
 
     def _stopping_on_error(self) -> _StopOnError:
         return _StopOnError(self)
-
-    def __enter__(self) -> ClassicRobotarium:
-        """Return the Robotarium; leaving the block stops the robots (:meth:`close`)."""
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        """Stop every robot and close the links, whether the block ended normally or not."""
-        self.close()
 
     # ------------------------------------------------------------------ counters
 
