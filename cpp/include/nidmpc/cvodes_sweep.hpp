@@ -234,9 +234,8 @@ class CvodesSweep {
   /// Throws as evaluate() does; under NIDMPC_NO_EXCEPTIONS returns NaN on failure.
   double evaluate_cost(const State& x0, double t0, const Param& p, double dt) {
     double j = 0.0;
-    result_.status = try_evaluate_cost(x0, t0, p, dt, j);
-    detail::raise_on_failure(result_, message_);
-    return result_.status == SweepStatus::kOk ? j : std::numeric_limits<double>::quiet_NaN();
+    const SweepStatus status = try_evaluate_cost(x0, t0, p, dt, j);  // sets j first
+    return detail::cost_or_raise(status, j, result_, message_);
   }
 
   /// J only, without exceptions for a failure: the status, and J in `cost` when it is kOk.

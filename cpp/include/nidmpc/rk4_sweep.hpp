@@ -126,11 +126,8 @@ class Rk4Sweep {
   /// Throws as evaluate() does; under NIDMPC_NO_EXCEPTIONS returns NaN on failure.
   double evaluate_cost(const State& x0, double t0, const Param& p, double dt) {
     double j = 0.0;
-    result_.status = try_evaluate_cost(x0, t0, p, dt, j);
-    result_.flag =
-        result_.status == SweepStatus::kIntegrationFailed ? IntegrationError::kNonFiniteFlag : 0;
-    detail::raise_on_failure(result_, message_);
-    return result_.status == SweepStatus::kOk ? j : std::numeric_limits<double>::quiet_NaN();
+    const SweepStatus status = try_evaluate_cost(x0, t0, p, dt, j);  // sets j first
+    return detail::cost_or_raise(status, j, result_, message_);
   }
 
   /// J only, never throwing: the status, and J in `cost` when it is kOk.

@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include "nidmpc/detail/validate.hpp"
@@ -79,6 +80,21 @@ const Result& raise_on_failure(const Result& r, const Message& why) {
   (void)why;
 #endif
   return r;
+}
+
+/// evaluate_cost() of the sweeps: `status` from their try_evaluate_cost() into `r` (with the
+/// non-finite flag for a failure that set no flag of its own), raised as evaluate() raises, and
+/// `cost`, or NaN for a failure under NIDMPC_NO_EXCEPTIONS.
+template <class Result>
+double cost_or_raise(SweepStatus status, double cost, Result& r, const Message& why) {
+  r.status = status;
+  if (status != SweepStatus::kIntegrationFailed) {
+    r.flag = 0;
+  } else if (r.flag == 0) {
+    r.flag = IntegrationError::kNonFiniteFlag;
+  }
+  raise_on_failure(r, why);
+  return status == SweepStatus::kOk ? cost : std::numeric_limits<double>::quiet_NaN();
 }
 
 }  // namespace detail

@@ -63,14 +63,12 @@ class TrackingFloorSweep {
   const ProblemType& problem() const { return problem_; }
   int steps() const { return steps_; }
 
-  /// J only. x0 = [x, y, θ] (m, m, rad), p = [l] (m, > 0), Δt > 0 (s). Throws as evaluate().
+  /// J only. x0 = [x, y, θ] (m, m, rad), p = [l] (m, > 0), Δt > 0 (s). Throws as evaluate();
+  /// under NIDMPC_NO_EXCEPTIONS returns NaN on failure.
   double evaluate_cost(const State& x0, double t0, const Param& p, double dt) {
     double j = 0.0;
-    result_.status = try_evaluate_cost(x0, t0, p, dt, j);
-    result_.flag =
-        result_.status == SweepStatus::kIntegrationFailed ? IntegrationError::kNonFiniteFlag : 0;
-    detail::raise_on_failure(result_, message_);
-    return j;
+    const SweepStatus status = try_evaluate_cost(x0, t0, p, dt, j);  // sets j first
+    return detail::cost_or_raise(status, j, result_, message_);
   }
 
   /// J only, never throwing: the status, and J in `cost_out` when it is kOk.
