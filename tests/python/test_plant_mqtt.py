@@ -22,10 +22,11 @@ import pytest
 
 import nidmpc
 from conftest import EmulatorFactory
+from nidmpc.cli import network as commands
 from nidmpc.control import ReferenceTracker
 from nidmpc.driver import DriverError, Emulator, Tracker
 from nidmpc.loop import ControlLoop, LoopSettings, read_log
-from nidmpc.network import commands, vizier
+from nidmpc.network import vizier
 from nidmpc.network.client import BrokerOptions, Connection
 from nidmpc.network.launch import Child, Mosquitto, start_agent, start_bridge
 from nidmpc.network.wire import TRACKER_TOPIC

@@ -15,9 +15,9 @@ import argparse
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from nidmpc.cli.network import AGENT
 from nidmpc.cli.paper import add_paper_arguments, add_sweep_arguments, paper_main, sweep_main
 from nidmpc.cli.run import add_run_arguments, run_main
-from nidmpc.network.commands import AGENT
 
 __all__ = ["COMMANDS", "Command", "build_parser", "main"]
 

@@ -40,7 +40,7 @@ from nidmpc.analysis.metrics import (
     largest_l,
     paper_metrics_log,
 )
-from nidmpc.cli import options
+from nidmpc.cli import network, options
 from nidmpc.control.base import Controller, ControllerGroups
 from nidmpc.control.goto import GoToPose
 from nidmpc.control.single_integrator import SingleIntegratorController, consensus
@@ -50,7 +50,6 @@ from nidmpc.loop.log import LogChunks, format_summary, open_output, read_log
 from nidmpc.loop.runner import ControlLoop, run_simulated
 from nidmpc.loop.settings import LoopResult, LoopSettings, Saturation
 from nidmpc.loop.summary import SummaryAccumulator
-from nidmpc.network import commands as network
 from nidmpc.plant.boards import BoardFleet, TrackerPoses
 from nidmpc.plant.sim import PlantProfile, SimPlant, SimSettings
 from nidmpc.profiles import driver_profile, robot_profile
