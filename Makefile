@@ -60,7 +60,7 @@ $(STAMPS)/install: $(STAMPS)/venv $(SOURCES)
 	@touch $@
 
 $(STAMPS)/ctest-build: $(STAMPS)/venv $(SOURCES) $(shell find tests/cpp tests/packaging -type f)
-	$(VENV)/bin/cmake -S . -B $(CTEST_BUILD) -G Ninja -DNIDMPC_BUILD_TESTS=ON \
+	$(VENV)/bin/cmake -S . -B $(CTEST_BUILD) -G Ninja -DNIDMPC_BUILD_TESTS=ON -DNIDMPC_TEST_UNITY=ON \
 	  -DNIDMPC_BUILD_PYTHON=OFF -DCMAKE_BUILD_TYPE=Release
 	$(VENV)/bin/cmake --build $(CTEST_BUILD) -j2
 	@touch $@

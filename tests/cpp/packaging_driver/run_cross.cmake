@@ -1,9 +1,10 @@
 # Cross-builds for TRIPLE (aarch64-linux-gnu or arm-linux-gnueabihf) with Debian's cross g++ and
 # runs under qemu-user: (1) the RK4 core tests (this source tree with the CVODES backend off and
-# GoogleTest built from source for the target; ctest runs them through qemu), (2) the on-robot
-# controller of examples/embedded against the installed package, compared tick by tick with the
-# native build's trace NATIVE_TRACE. No SUNDIALS is visible to either build: the cross compiler
-# searches only the target's sysroot, where no SUNDIALS is installed.
+# GoogleTest built from source for the target, the tests in one translation unit, as
+# NIDMPC_TEST_UNITY does by default there; ctest runs all but two long ones through qemu), (2) the
+# on-robot controller of examples/embedded against the installed package, compared tick by tick
+# with the native build's trace NATIVE_TRACE. No SUNDIALS is visible to either build: the cross
+# compiler searches only the target's sysroot, where no SUNDIALS is installed.
 include(${CMAKE_CURRENT_LIST_DIR}/common.cmake)
 string(TIMESTAMP _start "%s")
 if(TRIPLE STREQUAL "aarch64-linux-gnu")
@@ -31,7 +32,14 @@ run(${CMAKE_COMMAND} -S ${SOURCE_DIR} -B ${WORK_DIR}/core -G ${GENERATOR}
 cache_value(${WORK_DIR}/core NIDMPC_GTEST_SOURCE_DIR _gtest)
 run(${CMAKE_COMMAND} --build ${WORK_DIR}/core -j2)
 get_filename_component(_bin ${CMAKE_COMMAND} DIRECTORY)
-run(${_bin}/ctest --test-dir ${WORK_DIR}/core --output-on-failure -j2 --no-tests=error)
+# Two tests run the paper's Alg. 1 for thousands of sweeps (0.3 to 0.4 s natively, 20 to 30 s
+# under qemu); what they check is the algorithm's sweep counts, the same on every target, and the
+# arithmetic they exercise is that of the other sweep and solver tests, which run here.
+set(_native_only "^core\\.(GradientDescent\\.AlgorithmOneReachesTheSameOptimumInFarMoreSweeps|"
+                 "OnlineMode\\.WarmStartTakesAtMostTheGivenStepsPerTick)$")
+string(CONCAT _native_only ${_native_only})
+run(${_bin}/ctest --test-dir ${WORK_DIR}/core --output-on-failure -j2 --no-tests=error
+    -E ${_native_only})
 string(REGEX MATCH "[0-9]+% tests passed[^\n]*out of [0-9]+" _summary
        "${RUN_OUTPUT}")
 message(STATUS "nidmpc-cross ${TRIPLE}: core tests under ${_qemu}: ${_summary}")
