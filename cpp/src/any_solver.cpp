@@ -29,7 +29,12 @@ class SolverImpl final : public AnySolver {
   template <class... SweepArgs>
   SolverImpl(Problem problem, const SolverSettings& settings, SweepArgs&&... args)
       : problem_(std::move(problem)),
-        solver_(settings, problem_, std::forward<SweepArgs>(args)...) {}
+        solver_(settings, problem_, std::forward<SweepArgs>(args)...) {
+    x_tick_.resize(problem_.state_dim());
+    p_tick_.resize(problem_.param_dim());
+    x_tick_.setZero();
+    p_tick_.setZero();
+  }
 
   int state_dim() const override { return problem_.state_dim(); }
   int param_dim() const override { return problem_.param_dim(); }
@@ -71,24 +76,16 @@ class SolverImpl final : public AnySolver {
   void reset() override { solver_.reset(); }
   const char* message() const override { return solver_.message(); }
 
-  void solve_tick(const double* pose, double t0, double l0, double dt0, TickOutput& out) override {
-    if constexpr (S::Types::kStateDim == 3 && S::Types::kParamDim == 1) {
-      const State x(pose[0], pose[1], pose[2]);
-      Param l;
-      l << l0;
-      tick(x, t0, solver_.solve(x, t0, l, dt0), out);
-    } else {
-      throw std::logic_error("fleet ticks need a problem of 3 states and one parameter");
-    }
+  void solve_tick(const double* x, double t0, const double* p0, double dt0,
+                  TickOutput& out) override {
+    x_tick_ = Eigen::Map<const Eigen::VectorXd>(x, x_tick_.size());
+    p_tick_ = Eigen::Map<const Eigen::VectorXd>(p0, p_tick_.size());
+    tick(t0, solver_.solve(x_tick_, t0, p_tick_, dt0), out);
   }
 
-  void step_tick(const double* pose, double t0, int max_iterations, TickOutput& out) override {
-    if constexpr (S::Types::kStateDim == 3 && S::Types::kParamDim == 1) {
-      const State x(pose[0], pose[1], pose[2]);
-      tick(x, t0, solver_.step(x, t0, max_iterations), out);
-    } else {
-      throw std::logic_error("fleet ticks need a problem of 3 states and one parameter");
-    }
+  void step_tick(const double* x, double t0, int max_iterations, TickOutput& out) override {
+    x_tick_ = Eigen::Map<const Eigen::VectorXd>(x, x_tick_.size());
+    tick(t0, solver_.step(x_tick_, t0, max_iterations), out);
   }
 
  private:
@@ -120,27 +117,36 @@ class SolverImpl final : public AnySolver {
   }
 
   template <class Result>
-  void tick(const State& x, double t0, const Result& r, TickOutput& out) const {
+  void tick(double t0, const Result& r, TickOutput& out) const {
+    const Eigen::Index m = p_tick_.size();
+    if (static_cast<int>(r.status) >= static_cast<int>(SolverStatus::kNoSolution)) {
+      out.iterations = r.iterations;
+      out.sweeps = r.sweeps;
+      out.status = static_cast<int>(r.status);
+      out.cost = out.grad_dt = std::numeric_limits<double>::quiet_NaN();
+      for (Eigen::Index k = 0; k < m; ++k) out.grad_p[k] = std::numeric_limits<double>::quiet_NaN();
+      out.v = out.w = 0.0;  // a robot whose solve failed stops; p and dt stay as they were
+      return;
+    }
+    double v = std::numeric_limits<double>::quiet_NaN(), w = v;  // no tracking controller
+    if constexpr (HasControl<Problem>::value) {
+      // First, as a reference written in Python may raise here: out is then left as it was.
+      const Eigen::Vector2d u = problem_.control(x_tick_, r.p(0), t0);
+      v = u(0);
+      w = u(1);
+    }
     out.iterations = r.iterations;
     out.sweeps = r.sweeps;
     out.status = static_cast<int>(r.status);
-    if (static_cast<int>(r.status) >= static_cast<int>(SolverStatus::kNoSolution)) {
-      out.cost = out.grad_l = out.grad_dt = std::numeric_limits<double>::quiet_NaN();
-      out.v = out.w = 0.0;  // a robot whose solve failed stops; l and dt stay as they were
-      return;
+    for (Eigen::Index k = 0; k < m; ++k) {
+      out.p[k] = r.p(k);
+      out.grad_p[k] = r.grad_p(k);
     }
-    out.l = r.p(0);
     out.dt = r.dt;
     out.cost = r.cost;
-    out.grad_l = r.grad_p(0);
     out.grad_dt = r.grad_dt;
-    if constexpr (!HasControl<Problem>::value) {
-      out.v = out.w = std::numeric_limits<double>::quiet_NaN();  // no tracking controller
-    } else {
-      const Eigen::Vector2d u = problem_.control(x, r.p(0), t0);
-      out.v = u(0);
-      out.w = u(1);
-    }
+    out.v = v;
+    out.w = w;
   }
 
   template <class, class>
@@ -148,6 +154,8 @@ class SolverImpl final : public AnySolver {
 
   Problem problem_;  // declared before solver_, which keeps a reference to it
   S solver_;
+  State x_tick_;  // the fleet tick's state and start, sized once: a tick allocates nothing
+  Param p_tick_;
 };
 
 template <class Problem>

@@ -52,19 +52,23 @@ class AnySolver {
   /// Why the last call failed (the solver's message; empty when it did not).
   virtual const char* message() const = 0;
 
-  // Fleet hot path for problems of 3 states and one parameter (n = 3, m = 1): no dynamic
-  // allocation, and no exception for what the solver reports as a status. A failed status
-  // (no_solution, invalid_input, integration_failed) leaves l and dt as they were in `out`,
-  // sets cost and gradients to NaN and (v, w) to 0 (stop); message() says why. (v, w) are NaN
-  // for a problem without a tracking controller (a compiled problem). An exception of the
-  // problem's own code (a Python reference's) propagates.
+  // Fleet hot path, for problems of any size (n, m): no dynamic allocation (the state and
+  // parameters are copied into work vectors made in the constructor), and no exception for what
+  // the solver reports as a status. A failed status (no_solution, invalid_input,
+  // integration_failed) leaves p and dt as they were in `out`, sets cost and gradients to NaN and
+  // (v, w) to 0 (stop); message() says why. (v, w) are NaN for a problem without a tracking
+  // controller (a compiled problem). An exception of the problem's own code (a Python
+  // reference's) propagates, with `out` as it was.
   struct TickOutput {
-    double l, dt, cost, grad_l, grad_dt, v, w;
+    double* p;       ///< m values, owned by the caller: the last parameters
+    double* grad_p;  ///< m values, owned by the caller: ∂J/∂p there
+    double dt, cost, grad_dt, v, w;
     int iterations, sweeps, status;
   };
-  virtual void solve_tick(const double* pose, double t0, double l0, double dt0,
+  /// x: state_dim() values; p0: param_dim() values.
+  virtual void solve_tick(const double* x, double t0, const double* p0, double dt0,
                           TickOutput& out) = 0;
-  virtual void step_tick(const double* pose, double t0, int max_iterations, TickOutput& out) = 0;
+  virtual void step_tick(const double* x, double t0, int max_iterations, TickOutput& out) = 0;
 };
 
 /// Backend choice and settings.

@@ -109,6 +109,7 @@ class PySolver {
 
 /// Per-robot arrays returned by a fleet call.
 struct FleetOutput {
+  py::array_t<double> p, grad_p;  // (N, m)
   py::array_t<double> l, dt, cost, grad_l, grad_dt, v, w;
   py::array_t<int> iterations, sweeps, status;
   py::array_t<bool> updated;
@@ -118,12 +119,19 @@ struct FleetOutput {
 
 bool failed(int status) { return status >= static_cast<int>(SolverStatus::kNoSolution); }
 
-/// N solvers (TrackingProblems, or CompiledProblems of 3 states and one parameter) advanced by
-/// one call, on a fixed pool of threads created in the constructor: robot i belongs to thread
-/// i * threads / N (contiguous blocks), as in nidmpc::FleetSolver. Each robot runs exactly as a
-/// Solver of its own would, so results do not depend on the thread count. A robot's failure
-/// (its status, or an exception of its problem's code) is its own: it is caught on the thread
-/// that ran the robot and reported in the robot's status and in `failures`; the others run on.
+std::string count_of(int k, const char* what) {
+  return std::to_string(k) + " " + what + (k == 1 ? "" : "s");
+}
+
+using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+/// N solvers (TrackingProblems, or CompiledProblems of any n states and m parameters, the same
+/// n and m for every robot) advanced by one call, on a fixed pool of threads created in the
+/// constructor: robot i belongs to thread i * threads / N (contiguous blocks), as in
+/// nidmpc::FleetSolver. Each robot runs exactly as a Solver of its own would, so results do not
+/// depend on the thread count. A robot's failure (its status, or an exception of its problem's
+/// code) is its own: it is caught on the thread that ran the robot and reported in the robot's
+/// status and in `failures`; the others run on.
 class FleetSolver {
  public:
   FleetSolver(const py::object& problems, const SolverSettings& settings,
@@ -148,40 +156,62 @@ class FleetSolver {
                                     " differs from the " + std::to_string(list.size()) +
                                     " problems given");
     }
-    // Checked before any solver or thread is made.
-    const int pool = detail::ThreadPool::size_for(static_cast<int>(list.size()), threads);
-    for (std::size_t k = 0; k < list.size(); ++k) {
-      const py::object& p = list[k];
-      if (py::isinstance<TrackingSpec>(p)) {
-        solvers_.push_back(make_tracking_solver(p.cast<const TrackingSpec&>(), settings, options));
-      } else if (py::isinstance<CompiledProblem<>>(p)) {
-        const auto& c = p.cast<const CompiledProblem<>&>();
-        if (c.state_dim() != 3 || c.param_dim() != 1) {
-          throw std::invalid_argument(
-              "problems[" + std::to_string(k) + "]: CompiledProblem '" + c.name() + "' has " +
-              std::to_string(c.state_dim()) + " states and " + std::to_string(c.param_dim()) +
-              " parameters: FleetSolver takes problems of 3 states (poses (N, 3)) and one "
-              "parameter (l); solve this one on a Solver");
-        }
-        solvers_.push_back(make_compiled_solver(c, settings, options));
-      } else {
+    // Checked before any solver or thread is made: the kinds, then the sizes, then the threads.
+    for (const py::object& p : list) {
+      if (!py::isinstance<TrackingSpec>(p) && !py::isinstance<CompiledProblem<>>(p)) {
         throw std::invalid_argument(
             "problems: FleetSolver takes TrackingProblems or CompiledProblems, got an entry of "
             "type " +
             type_name(p));
       }
     }
+    const auto [n0, m0] = sizes(list[0]);
+    for (std::size_t k = 1; k < list.size(); ++k) {
+      const auto [n, m] = sizes(list[k]);
+      if (n != n0 || m != m0) {
+        throw std::invalid_argument(
+            "problems[" + std::to_string(k) + "]: " + describe(list[k]) + " has " +
+            count_of(n, "state") + " and " + count_of(m, "parameter") + ", problems[0] (" +
+            describe(list[0]) + ") " + count_of(n0, "state") + " and " + count_of(m0, "parameter") +
+            ": the robots of one fleet share n and m");
+      }
+    }
+    n_ = n0;
+    m_ = m0;
+    const int pool = detail::ThreadPool::size_for(static_cast<int>(list.size()), threads);
+    for (const py::object& p : list) {
+      solvers_.push_back(
+          py::isinstance<TrackingSpec>(p)
+              ? make_tracking_solver(p.cast<const TrackingSpec&>(), settings, options)
+              : make_compiled_solver(p.cast<const CompiledProblem<>&>(), settings, options));
+    }
     problems_ = std::move(list);
     backend_ = options.backend;
     const double nan = std::numeric_limits<double>::quiet_NaN();
-    last_.assign(solvers_.size(), {nan, nan, nan, nan, nan, 0, 0, 0, 0,
-                                   static_cast<int>(SolverStatus::kMaxIterations)});
+    const std::size_t m = static_cast<std::size_t>(m_);
+    p_.assign(solvers_.size() * m, nan);
+    grad_p_.assign(solvers_.size() * m, nan);
+    last_.resize(solvers_.size());
+    for (std::size_t i = 0; i < solvers_.size(); ++i) {
+      last_[i] = {p_.data() + i * m,
+                  grad_p_.data() + i * m,
+                  nan,
+                  nan,
+                  nan,
+                  nan,
+                  nan,
+                  0,
+                  0,
+                  static_cast<int>(SolverStatus::kMaxIterations)};
+    }
     errors_.resize(solvers_.size());
     pool_ = std::make_unique<detail::ThreadPool>(pool);
   }
 
   std::size_t size() const { return solvers_.size(); }
   int threads() const { return pool_->threads(); }
+  int state_dim() const { return n_; }
+  int param_dim() const { return m_; }
   const std::string& backend() const { return backend_; }
   const py::object& problem(py::ssize_t i) const {
     const auto n = static_cast<py::ssize_t>(problems_.size());
@@ -192,27 +222,33 @@ class FleetSolver {
     return problems_[static_cast<std::size_t>(i)];
   }
 
-  FleetOutput solve(const py::handle& poses, double t0, const py::handle& l0,
-                    const py::handle& dt0) {
-    const Rows x = rows(poses);
-    detail::require_finite("t0", t0);
-    const Eigen::VectorXd l = broadcast(l0, "l0"), dt = broadcast(dt0, "dt0");
-    FleetOutput out = new_output();
-    py::gil_scoped_release release;
-    std::lock_guard<std::mutex> lock(mutex_);  // Python threads sharing the fleet take turns
-    run(out, nullptr, [&](std::size_t i) {
-      const auto r = static_cast<Eigen::Index>(i);
-      solvers_[i]->solve_tick(x.row(r), t0, l(r), dt(r), last_[i]);
-    });
-    solved_ = true;
-    py::gil_scoped_acquire gil;
-    report(out, nullptr);
-    return out;
+  /// The name the states go by in messages when given positionally: poses for a fleet of
+  /// poses (x, y, θ), states otherwise.
+  const char* positional_states() const { return n_ == 3 ? "poses" : "states"; }
+
+  /// solve(poses, t0, l0, dt0, *, p0): l0 is p0 of a problem of one parameter.
+  FleetOutput solve_poses(const py::handle& poses, double t0, const py::object& l0,
+                          const py::handle& dt0, const py::object& p0) {
+    if (!l0.is_none() && !p0.is_none())
+      throw std::invalid_argument("l0 and p0: give one of them (l0 is p0 when m = 1)");
+    if (!l0.is_none() && m_ != 1) {
+      throw std::invalid_argument("l0: the problems of this fleet have " +
+                                  count_of(m_, "parameter") + ": give p0, of shape " + p_shapes() +
+                                  " instead");
+    }
+    return solve(poses, positional_states(), t0, p0.is_none() ? l0 : p0, p0.is_none() ? "l0" : "p0",
+                 dt0);
   }
 
-  FleetOutput step(const py::handle& poses, double t0, int max_iterations,
+  /// solve(*, states, t0, p0, dt0).
+  FleetOutput solve_states(const py::handle& states, double t0, const py::object& p0,
+                           const py::handle& dt0) {
+    return solve(states, "states", t0, p0, "p0", dt0);
+  }
+
+  FleetOutput step(const py::handle& states, const char* states_name, double t0, int max_iterations,
                    const py::object& active) {
-    const Rows x = rows(poses);
+    const RealArray x = rows(states, states_name);
     detail::require_finite("t0", t0);
     if (max_iterations < 0)
       detail::throw_invalid("max_iterations", std::to_string(max_iterations), ">= 0");
@@ -226,8 +262,9 @@ class FleetSolver {
       throw std::runtime_error(
           "FleetSolver.step: no previous solve() to warm-start from; call solve() first");
     }
+    const double* data = x.data();
     run(out, on, [&](std::size_t i) {
-      solvers_[i]->step_tick(x.row(static_cast<py::ssize_t>(i)), t0, max_iterations, last_[i]);
+      solvers_[i]->step_tick(data + i * static_cast<std::size_t>(n_), t0, max_iterations, last_[i]);
     });
     py::gil_scoped_acquire gil;
     report(out, on);
@@ -239,38 +276,77 @@ class FleetSolver {
     return std::string(py::str(py::type::handle_of(value).attr("__name__")));
   }
 
+  static std::pair<int, int> sizes(const py::object& p) {
+    if (py::isinstance<TrackingSpec>(p)) return {3, 1};
+    const auto& c = p.cast<const CompiledProblem<>&>();
+    return {c.state_dim(), c.param_dim()};
+  }
+
+  static std::string describe(const py::object& p) {
+    if (py::isinstance<TrackingSpec>(p)) return "TrackingProblem";
+    return std::string("CompiledProblem '") + p.cast<const CompiledProblem<>&>().name() + "'";
+  }
+
+  FleetOutput solve(const py::handle& states, const char* states_name, double t0,
+                    const py::object& p0, const char* p0_name, const py::handle& dt0) {
+    const RealArray x = rows(states, states_name);
+    detail::require_finite("t0", t0);
+    const RowMatrix p = start(p0, p0_name);
+    const Eigen::VectorXd dt = broadcast(dt0, "dt0");
+    FleetOutput out = new_output();
+    py::gil_scoped_release release;
+    std::lock_guard<std::mutex> lock(mutex_);  // Python threads sharing the fleet take turns
+    const double* data = x.data();
+    run(out, nullptr, [&](std::size_t i) {
+      const auto r = static_cast<Eigen::Index>(i);
+      solvers_[i]->solve_tick(data + i * static_cast<std::size_t>(n_), t0, p.row(r).data(), dt(r),
+                              last_[i]);
+    });
+    solved_ = true;
+    py::gil_scoped_acquire gil;
+    report(out, nullptr);
+    return out;
+  }
+
   // Runs tick(i) for every robot i where on[i] (all when on is null) on the pool, and writes
   // every robot's last values into out's arrays (no Python object is touched: the GIL is
   // released). An exception of robot i is caught on its thread and kept in errors_[i].
   template <class Tick>
   void run(FleetOutput& out, const bool* on, const Tick& tick) {
-    double *l = out.l.mutable_data(), *dt = out.dt.mutable_data(), *cost = out.cost.mutable_data(),
+    double *p = out.p.mutable_data(), *grad_p = out.grad_p.mutable_data(),
+           *l = out.l.mutable_data(), *dt = out.dt.mutable_data(), *cost = out.cost.mutable_data(),
            *grad_l = out.grad_l.mutable_data(), *grad_dt = out.grad_dt.mutable_data(),
            *v = out.v.mutable_data(), *w = out.w.mutable_data();
     int *iterations = out.iterations.mutable_data(), *sweeps = out.sweeps.mutable_data(),
         *status = out.status.mutable_data();
     bool* updated = out.updated.mutable_data();
-    const std::size_t n = size(), parts = static_cast<std::size_t>(threads());
+    const std::size_t n = size(), m = static_cast<std::size_t>(m_),
+                      parts = static_cast<std::size_t>(threads());
     auto task = [&](int part) {
-      const std::size_t p = static_cast<std::size_t>(part);
-      for (std::size_t i = p * n / parts, end = (p + 1) * n / parts; i < end; ++i) {
+      const std::size_t k = static_cast<std::size_t>(part);
+      for (std::size_t i = k * n / parts, end = (k + 1) * n / parts; i < end; ++i) {
         AnySolver::TickOutput& t = last_[i];
         const bool advance = on == nullptr || on[i];
         if (advance) {
-          const double l_before = t.l, dt_before = t.dt;
           try {
             tick(i);
           } catch (...) {
+            // The tick left t as it was (p and dt of the last result); the robot stops.
             errors_[i] = std::current_exception();
             const double nan = std::numeric_limits<double>::quiet_NaN();
-            t = {l_before, dt_before, nan, nan, nan,
-                 0.0,      0.0,       0,   0,   static_cast<int>(SolverStatus::kIntegrationFailed)};
+            std::fill(t.grad_p, t.grad_p + m, nan);
+            t.cost = t.grad_dt = nan;
+            t.v = t.w = 0.0;
+            t.iterations = t.sweeps = 0;
+            t.status = static_cast<int>(SolverStatus::kIntegrationFailed);
           }
         }
-        l[i] = t.l;
+        std::copy(t.p, t.p + m, p + i * m);
+        std::copy(t.grad_p, t.grad_p + m, grad_p + i * m);
+        l[i] = t.p[0];
         dt[i] = t.dt;
         cost[i] = t.cost;
-        grad_l[i] = t.grad_l;
+        grad_l[i] = t.grad_p[0];
         grad_dt[i] = t.grad_dt;
         v[i] = t.v;
         w[i] = t.w;
@@ -312,17 +388,6 @@ class FleetSolver {
     if (interrupt) std::rethrow_exception(interrupt);
   }
 
-  Rows rows(const py::handle& poses) const {
-    // Non-finite poses are not refused here: such a robot reports invalid_input on its own.
-    Rows x = as_rows(poses, 3, "poses", /*finite=*/false);
-    if (static_cast<std::size_t>(x.count) != solvers_.size() ||
-        x.single != (solvers_.size() == 1 && x.single)) {
-      throw std::invalid_argument("poses has " + std::to_string(x.count) + " rows: expected (" +
-                                  std::to_string(solvers_.size()) + ", 3)");
-    }
-    return x;
-  }
-
   // A bool array of shape (N,); ints, strings or any other dtype are refused (NumPy would read
   // every non-empty string as True).
   py::array_t<bool> bool_mask(const py::object& value, const char* name) const {
@@ -349,6 +414,61 @@ class FleetSolver {
     return py::array_t<bool, py::array::c_style | py::array::forcecast>::ensure(raw);
   }
 
+  std::string shape() const {
+    return "(N, " + std::to_string(n_) + ") with N = " + std::to_string(size());
+  }
+
+  std::string p_shapes() const {
+    if (m_ == 1) return "a scalar, (N,) or (N, 1) with N = " + std::to_string(size());
+    return "(N, " + std::to_string(m_) + ") with N = " + std::to_string(size()) + ", or (" +
+           std::to_string(m_) + ",) for every robot";
+  }
+
+  // The states, shape (N, n) (or (n,) when N = 1), as float64. Non-finite states are not
+  // refused here: such a robot reports invalid_input on its own.
+  RealArray rows(const py::handle& states, const char* name) const {
+    RealArray x = as_real_array(states, name);
+    const auto n = static_cast<py::ssize_t>(n_), count = static_cast<py::ssize_t>(size());
+    const bool ok = (x.ndim() == 2 && x.shape(0) == count && x.shape(1) == n) ||
+                    (count == 1 && x.ndim() == 1 && x.shape(0) == n);
+    if (!ok) {
+      throw std::invalid_argument(std::string(name) + ": expected shape " + shape() + ", got " +
+                                  shape_of(x));
+    }
+    return x;
+  }
+
+  // The start parameters, one row per robot: (N, m), or (m,) for every robot; when m = 1 also
+  // a scalar or (N,). None when m = 1: the default l0 = 0.078 m.
+  RowMatrix start(const py::object& value, const char* name) const {
+    const auto m = static_cast<Eigen::Index>(m_), count = static_cast<Eigen::Index>(size());
+    RowMatrix p(count, m);
+    if (value.is_none()) {
+      if (m_ != 1) {
+        throw std::invalid_argument(std::string(name) + ": required for problems of " +
+                                    count_of(m_, "parameter") + ": the start parameters, of " +
+                                    "shape " + p_shapes());
+      }
+      p.setConstant(0.078);
+      return p;
+    }
+    const RealArray a = as_real_array(value, name);
+    if (a.ndim() == 0 && m == 1) {
+      p.setConstant(*a.data());
+    } else if (a.ndim() == 1 && a.shape(0) == m) {
+      p.rowwise() = Eigen::Map<const Eigen::RowVectorXd>(a.data(), m);
+    } else if (a.ndim() == 1 && m == 1 && a.shape(0) == count) {
+      p.col(0) = Eigen::Map<const Eigen::VectorXd>(a.data(), count);
+    } else if (a.ndim() == 2 && a.shape(0) == count && a.shape(1) == m) {
+      p = Eigen::Map<const RowMatrix>(a.data(), count, m);
+    } else {
+      throw std::invalid_argument(std::string(name) + ": expected shape " + p_shapes() + ", got " +
+                                  shape_of(a));
+    }
+    detail::require_finite(name, p);
+    return p;
+  }
+
   Eigen::VectorXd broadcast(const py::handle& value, const char* name) const {
     Eigen::VectorXd v = as_vector(value, name);
     if (v.size() == 1) v = Eigen::VectorXd::Constant(static_cast<Eigen::Index>(size()), v(0));
@@ -359,16 +479,21 @@ class FleetSolver {
   }
 
   FleetOutput new_output() const {
-    const auto n = static_cast<py::ssize_t>(size());
-    return {py::array_t<double>(n), py::array_t<double>(n), py::array_t<double>(n),
-            py::array_t<double>(n), py::array_t<double>(n), py::array_t<double>(n),
-            py::array_t<double>(n), py::array_t<int>(n),    py::array_t<int>(n),
-            py::array_t<int>(n),    py::array_t<bool>(n),   {}};
+    const auto n = static_cast<py::ssize_t>(size()), m = static_cast<py::ssize_t>(m_);
+    return {py::array_t<double>({n, m}), py::array_t<double>({n, m}),
+            py::array_t<double>(n),      py::array_t<double>(n),
+            py::array_t<double>(n),      py::array_t<double>(n),
+            py::array_t<double>(n),      py::array_t<double>(n),
+            py::array_t<double>(n),      py::array_t<int>(n),
+            py::array_t<int>(n),         py::array_t<int>(n),
+            py::array_t<bool>(n),        {}};
   }
 
   std::vector<py::object> problems_;
   std::vector<std::unique_ptr<AnySolver>> solvers_;
-  std::vector<AnySolver::TickOutput> last_;   // robot i's last values, written by its thread
+  int n_ = 3, m_ = 1;                         // every robot's numbers of states and parameters
+  std::vector<double> p_, grad_p_;            // (N, m): robot i's last p and ∂J/∂p, row i
+  std::vector<AnySolver::TickOutput> last_;   // robot i's last values (into p_, grad_p_)
   std::vector<std::exception_ptr> errors_;    // robot i's exception in this call, if any
   std::unique_ptr<detail::ThreadPool> pool_;  // created once, in the constructor
   std::string backend_;
@@ -569,14 +694,21 @@ void bind_solvers(py::module_& m) {
         return "Solver(backend='" + s.options().backend + "', " + repr(s.settings()) + ")";
       });
 
-  py::class_<FleetOutput>(m, "FleetResult", "Per-robot arrays of one fleet call, shape (N,).")
-      .def_readonly("l", &FleetOutput::l, "NID distance l (m)")
+  py::class_<FleetOutput>(m, "FleetResult",
+                          "Per-robot arrays of one fleet call: shape (N,), p and grad_p (N, m).")
+      .def_readonly("p", &FleetOutput::p, "parameters p, shape (N, m)")
+      .def_readonly("l", &FleetOutput::l, "p[:, 0]: for a TrackingProblem the NID distance l (m)")
       .def_readonly("dt", &FleetOutput::dt, "horizon Δt (s)")
       .def_readonly("cost", &FleetOutput::cost)
-      .def_readonly("grad_l", &FleetOutput::grad_l)
+      .def_readonly("grad_p", &FleetOutput::grad_p, "∂J/∂p, shape (N, m)")
+      .def_readonly("grad_l", &FleetOutput::grad_l, "grad_p[:, 0]")
       .def_readonly("grad_dt", &FleetOutput::grad_dt)
-      .def_readonly("v", &FleetOutput::v, "linear velocity of the tracking controller (m/s)")
-      .def_readonly("w", &FleetOutput::w, "angular velocity of the tracking controller (rad/s)")
+      .def_readonly("v", &FleetOutput::v,
+                    "linear velocity of the tracking controller (m/s); NaN for a "
+                    "CompiledProblem, which has no tracking controller")
+      .def_readonly("w", &FleetOutput::w,
+                    "angular velocity of the tracking controller (rad/s); NaN for a "
+                    "CompiledProblem")
       .def_readonly("iterations", &FleetOutput::iterations)
       .def_readonly("sweeps", &FleetOutput::sweeps)
       .def_readonly("status", &FleetOutput::status, "SolverStatus values as int")
@@ -590,8 +722,8 @@ void bind_solvers(py::module_& m) {
 
   py::class_<FleetSolver>(
       m, "FleetSolver",
-      "Online PMPC of N robots (TrackingProblems, or CompiledProblems of 3 states and one "
-      "parameter) advanced in one call, on a fixed pool of threads.")
+      "Online PMPC of N robots (TrackingProblems, or CompiledProblems of any n states and m "
+      "parameters, the same for every robot) advanced in one call, on a fixed pool of threads.")
       .def(py::init([](const py::object& problems, const SolverSettings& settings,
                        const py::object& count, int threads, const std::string& backend,
                        int rk4_steps, double rtol, double atol, CvodesMethod cvodes_method,
@@ -606,33 +738,60 @@ void bind_solvers(py::module_& m) {
            py::arg("rk4_steps") = 50, py::arg("rtol") = 1e-6, py::arg("atol") = 1e-9,
            py::arg("cvodes_method") = CvodesMethod::kAdams, py::arg("max_steps") = 20000,
            "problems: one TrackingProblem or CompiledProblem (with count) or a list, one per "
-           "robot (a CompiledProblem must have 3 states and one parameter; its (v, w) are NaN, "
-           "as it has no tracking controller). threads: the robots are split across this many "
-           "threads (0: one per core; never more than N), created once here and reused by every "
-           "call, with the GIL released; the results are the same for any thread count. The "
-           "default 1 runs them on the calling thread: waking a pool costs tens of "
-           "microseconds, more than small fleets take, and a shared machine may have no core "
-           "to spare. The backend options are Solver's.")
+           "robot; all of them have the same n states and m parameters (a TrackingProblem: 3 "
+           "and 1; a CompiledProblem: any; a CompiledProblem's (v, w) are NaN, as it has no "
+           "tracking controller). threads: the robots are split across this many threads (0: "
+           "one per core; never more than N), created once here and reused by every call, with "
+           "the GIL released; the results are the same for any thread count, and robot by robot "
+           "those of a Solver of its own. The default 1 runs them on the calling thread: waking "
+           "a pool costs tens of microseconds, more than small fleets take, and a shared machine "
+           "may have no core to spare. The backend options are Solver's.")
       .def("__len__", &FleetSolver::size)
       .def_property_readonly("threads", &FleetSolver::threads,
                              "The number of threads the robots are split across.")
+      .def_property_readonly("state_dim", &FleetSolver::state_dim,
+                             "n, the number of states of every robot's problem.")
+      .def_property_readonly("param_dim", &FleetSolver::param_dim,
+                             "m, the number of parameters of every robot's problem.")
       .def("__repr__",
            [](const FleetSolver& f) {
              return "FleetSolver(N=" + std::to_string(f.size()) + ", backend='" + f.backend() +
                     "', threads=" + std::to_string(f.threads()) + ")";
            })
       .def("problem", &FleetSolver::problem, py::arg("index"), "The problem of robot index.")
-      .def("solve", &FleetSolver::solve, py::arg("poses"), py::arg("t0"), py::arg("l0") = 0.078,
-           py::arg("dt0") = 1.0,
-           "Solve every robot from (l0, dt0) (scalars or (N,)) at poses (N, 3) and time t0. A "
-           "robot whose pose is not finite, or whose solve fails, reports it in its status and "
-           "in `failures`, with (v, w) = 0 and its previous l and dt; the others are not "
+      .def("solve", &FleetSolver::solve_poses, py::arg("poses"), py::arg("t0"),
+           py::arg("l0") = py::none(), py::arg("dt0") = 1.0, py::kw_only(),
+           py::arg("p0") = py::none(),
+           "Solve every robot from its start (p0, dt0) at its state and time t0. poses: the "
+           "states, (N, n) (for TrackingProblems the poses (x, y, θ), (N, 3)); or give them as "
+           "states=. The start: dt0 a scalar or (N,); p0 (N, m), or (m,) for every robot; l0 "
+           "is p0 when m = 1 (a scalar or (N,); None: 0.078 m), as for TrackingProblems. A "
+           "robot whose state is not finite, or whose solve fails, reports it in its status "
+           "and in `failures`, with (v, w) = 0 and its previous p and dt; the others are not "
            "affected.")
-      .def("step", &FleetSolver::step, py::arg("poses"), py::arg("t0"),
-           py::arg("max_iterations") = 1, py::arg("active") = py::none(),
-           "Online tick for every robot whose `active` entry is True (default all): at most "
-           "max_iterations warm-started steps; skipped robots keep their last values. Failures "
-           "are per robot, as in solve(); raises RuntimeError before any solve().");
+      .def("solve", &FleetSolver::solve_states, py::kw_only(), py::arg("states"), py::arg("t0"),
+           py::arg("p0") = py::none(), py::arg("dt0") = 1.0,
+           "solve() with the states (N, n) given by keyword.")
+      .def(
+          "step",
+          [](FleetSolver& f, const py::handle& poses, double t0, int max_iterations,
+             const py::object& active) {
+            return f.step(poses, f.positional_states(), t0, max_iterations, active);
+          },
+          py::arg("poses"), py::arg("t0"), py::arg("max_iterations") = 1,
+          py::arg("active") = py::none(),
+          "Online tick for every robot whose `active` entry is True (default all), at its "
+          "state (poses (N, n), or states=): at most max_iterations warm-started steps; "
+          "skipped robots keep their last values. Failures are per robot, as in solve(); "
+          "raises RuntimeError before any solve().")
+      .def(
+          "step",
+          [](FleetSolver& f, const py::handle& states, double t0, int max_iterations,
+             const py::object& active) {
+            return f.step(states, "states", t0, max_iterations, active);
+          },
+          py::kw_only(), py::arg("states"), py::arg("t0"), py::arg("max_iterations") = 1,
+          py::arg("active") = py::none(), "step() with the states (N, n) given by keyword.");
 }
 
 }  // namespace nidmpc::python
