@@ -236,8 +236,9 @@ class FleetSolver {
                                   count_of(m_, "parameter") + ": give p0, of shape " + p_shapes() +
                                   " instead");
     }
-    return solve(poses, positional_states(), t0, p0.is_none() ? l0 : p0, p0.is_none() ? "l0" : "p0",
-                 dt0);
+    // Named as given; neither given: l0 (its default) when m = 1, else p0 (required).
+    const bool by_l0 = !l0.is_none() || (p0.is_none() && m_ == 1);
+    return solve(poses, positional_states(), t0, by_l0 ? l0 : p0, by_l0 ? "l0" : "p0", dt0);
   }
 
   /// solve(*, states, t0, p0, dt0).

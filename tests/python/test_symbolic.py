@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import subprocess
+import sys
 import threading
+from collections.abc import Callable
 from pathlib import Path
 
 import casadi as ca
@@ -15,6 +17,7 @@ from nidmpc.symbolic import compile_problem
 from nidmpc.symbolic.build import cache_dir
 from nidmpc.symbolic.paper import compile_tracking_problem
 
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "own_problem"
 POSE_A = np.array([0.4, 0.0, np.pi / 2])
 POINTS = [
     (POSE_A, 0.0, 0.078, 1.0),
@@ -235,12 +238,177 @@ def test_fleet_of_compiled_problems_matches_the_fleet_of_tracking_problems(
         a, b = (f.step(poses, 0.033 * (k + 1), max_iterations=50) for f in (hand, symbolic))
 
 
-def test_fleet_solver_takes_compiled_problems_of_three_states_and_one_parameter(
-    paper: nidmpc.CompiledProblem, cache: Path
+@pytest.fixture(scope="session")
+def vehicle(cache: Path) -> nidmpc.CompiledProblem:
+    """The 6-state vehicle of examples/own_problem (n = 6, m = 2, fixed sizes in the solver)."""
+    sys.path.insert(0, str(EXAMPLES))
+    try:
+        import vehicle as example
+    finally:
+        sys.path.remove(str(EXAMPLES))
+    return example.problem(cache)  # type: ignore[no-any-return]
+
+
+@pytest.fixture(scope="session")
+def chain(cache: Path) -> nidmpc.CompiledProblem:
+    """Two damped oscillators and a driven lag (n = 5, m = 3: sizes the solver keeps dynamic)."""
+    return compile_problem(
+        5,
+        3,
+        dynamics=lambda x, p, t: [
+            x[1],
+            -p[0] * x[0] - p[1] * x[1] + x[2],
+            x[3],
+            -p[2] * x[2] - x[3],
+            -x[4] + ca.sin(t),
+        ],
+        running_cost=lambda x, p, t: x[0] ** 2 + x[2] ** 2 + x[4] ** 2 + 0.1 * ca.sumsqr(p),
+        horizon_cost=lambda dt: 1 / dt,
+        name="chain",
+        cache=cache,
+    )
+
+
+FLEET_STARTS = {
+    "vehicle": (np.array([0.0, 1.0, 0.0, 10.0, 0.0, 0.0]), np.array([0.1, 0.5]), 2.0),
+    "chain": (np.array([1.0, 0.0, 0.5, 0.0, 0.2]), np.array([1.0, 1.0, 1.0]), 1.0),
+}
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.parametrize("backend", ["rk4", "cvodes"])
+@pytest.mark.parametrize("name", ["vehicle", "chain"])
+def test_fleet_of_a_compiled_problem_equals_one_solver_per_robot(
+    request: pytest.FixtureRequest, name: str, backend: str, threads: int
 ) -> None:
-    mixed = nidmpc.FleetSolver([paper, nidmpc.TrackingProblem()])
+    # Each robot of the fleet runs exactly as a Solver of its own: the same floating-point
+    # operations, so the same bits, whatever the backend and the thread count.
+    problem = request.getfixturevalue(name)
+    x0, p0, dt0 = FLEET_STARTS[name]
+    n, m, count = len(x0), len(p0), 4
+    rng = np.random.default_rng(11)
+    states = x0 + rng.normal(0.0, 0.1, (count, n))
+    starts = p0 + rng.uniform(0.0, 0.2, (count, m))
+    fleet = nidmpc.FleetSolver(problem, count=count, threads=threads, backend=backend)
+    solvers = [nidmpc.Solver(problem, backend=backend) for _ in range(count)]
+    assert (fleet.state_dim, fleet.param_dim) == (n, m)
+    result = fleet.solve(states, 0.0, p0=starts, dt0=dt0)
+    singles = [s.solve(states[i], 0.0, starts[i], dt0) for i, s in enumerate(solvers)]
+    for k in range(4):
+        assert result.p.shape == (count, m) and result.grad_p.shape == (count, m)
+        assert not result.failures
+        for i, single in enumerate(singles):
+            np.testing.assert_array_equal(result.p[i], single.p)
+            np.testing.assert_array_equal(result.grad_p[i], single.grad_p)
+            assert result.dt[i] == single.dt and result.cost[i] == single.cost
+            assert result.grad_dt[i] == single.grad_dt
+            assert result.iterations[i] == single.iterations
+            assert result.sweeps[i] == single.sweeps
+            assert result.status[i] == int(single.status)
+        np.testing.assert_array_equal(result.l, result.p[:, 0])
+        np.testing.assert_array_equal(result.grad_l, result.grad_p[:, 0])
+        assert np.isnan(result.v).all() and np.isnan(result.w).all()  # no tracking controller
+        states = states + 0.01
+        t = 0.033 * (k + 1)
+        result = fleet.step(states, t, max_iterations=5)
+        singles = [s.step(states[i], t, max_iterations=5) for i, s in enumerate(solvers)]
+
+
+def test_fleet_start_parameters_broadcast_and_states_go_by_keyword(
+    vehicle: nidmpc.CompiledProblem,
+) -> None:
+    x0, p0, dt0 = FLEET_STARTS["vehicle"]
+    states = np.array([x0, x0 + 0.05, x0 - 0.05])
+    a = nidmpc.FleetSolver(vehicle, count=3).solve(states, 0.0, p0=p0, dt0=dt0)
+    b = nidmpc.FleetSolver(vehicle, count=3).solve(
+        states=states, t0=0.0, p0=np.tile(p0, (3, 1)), dt0=[dt0] * 3
+    )
+    for field in ("p", "grad_p", "dt", "cost", "grad_dt", "iterations", "status"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+    fleet = nidmpc.FleetSolver(vehicle, count=3)
+    fleet.solve(states, 0.0, p0=p0, dt0=dt0)
+    by_keyword = fleet.step(states=states + 0.01, t0=0.033, active=np.array([True, False, True]))
+    assert list(by_keyword.updated) == [True, False, True]
+    # A fleet of TrackingProblems has m = 1: p is l as a column, l0 and p0 say the same.
+    poses = np.array([POSE_A, POSE_A + 0.1])
+    by_l0 = nidmpc.FleetSolver(nidmpc.TrackingProblem(), count=2).solve(
+        poses, 0.0, l0=np.array([0.078, 0.1])
+    )
+    by_p0 = nidmpc.FleetSolver(nidmpc.TrackingProblem(), count=2).solve(
+        poses, 0.0, p0=np.array([[0.078], [0.1]])
+    )
+    assert by_l0.p.shape == (2, 1) and not by_l0.failures
+    np.testing.assert_array_equal(by_l0.p[:, 0], by_l0.l)
+    np.testing.assert_array_equal(by_p0.p, by_l0.p)
+    np.testing.assert_array_equal(by_p0.grad_p[:, 0], by_l0.grad_l)
+    np.testing.assert_array_equal(by_p0.v, by_l0.v)
+
+
+def test_fleet_robots_share_their_sizes(
+    paper: nidmpc.CompiledProblem, vehicle: nidmpc.CompiledProblem, cache: Path
+) -> None:
+    mixed = nidmpc.FleetSolver([paper, nidmpc.TrackingProblem()])  # 3 states, 1 parameter each
     assert len(mixed) == 2 and mixed.problem(0) is paper
-    with pytest.raises(ValueError, match=r"problems\[1\]: CompiledProblem 'oscillator' has 2 "):
+    with pytest.raises(
+        ValueError,
+        match=r"problems\[1\]: CompiledProblem 'oscillator' has 2 states and 2 parameters, "
+        r"problems\[0\] \(CompiledProblem 'paper_tracking'\) 3 states and 1 parameter: the "
+        r"robots of one fleet share n and m",
+    ):
         nidmpc.FleetSolver([paper, oscillator(cache)])
+    with pytest.raises(
+        ValueError,
+        match=r"problems\[2\]: CompiledProblem 'vehicle' has 6 states and 2 parameters, "
+        r"problems\[0\] \(TrackingProblem\) 3 states and 1 parameter",
+    ):
+        nidmpc.FleetSolver([nidmpc.TrackingProblem(), nidmpc.TrackingProblem(), vehicle])
     with pytest.raises(ValueError, match="count: required"):
         nidmpc.FleetSolver(paper)
+
+
+def test_fleet_shapes_are_named(vehicle: nidmpc.CompiledProblem) -> None:
+    x0, p0, _ = FLEET_STARTS["vehicle"]
+    fleet = nidmpc.FleetSolver(vehicle, count=4)
+    states = np.tile(x0, (4, 1))
+    calls: list[tuple[Callable[[], object], str]] = [
+        (
+            lambda: fleet.solve(np.zeros((4, 3)), 0.0, p0=p0),
+            r"^states: expected shape \(N, 6\) with N = 4, got \(4, 3\)$",
+        ),
+        (
+            lambda: fleet.solve(states=states[:3], t0=0.0, p0=p0),
+            r"^states: expected shape \(N, 6\) with N = 4, got \(3, 6\)$",
+        ),
+        (
+            lambda: fleet.solve(states, 0.0, p0=np.array([0.1, 0.5, 1.0])),
+            r"^p0: expected shape \(N, 2\) with N = 4, or \(2,\) for every robot, got \(3,\)$",
+        ),
+        (
+            lambda: fleet.solve(states, 0.0, p0=np.zeros((4, 3))),
+            r"^p0: expected shape \(N, 2\) .* got \(4, 3\)$",
+        ),
+        (lambda: fleet.solve(states, 0.0), r"^p0: required for problems of 2 parameters"),
+        (lambda: fleet.solve(states, 0.0, 0.1), r"^l0: the problems of this fleet have 2 param"),
+        (
+            lambda: fleet.solve(states, 0.0, p0=np.array([0.1, np.nan])),
+            r"^p0 = .*nan.*: expected finite",
+        ),
+        (
+            lambda: fleet.solve(states, 0.0, p0=p0, dt0=np.array([1.0, 2.0])),
+            r"^dt0 has 2 entries",
+        ),
+    ]
+    for call, match in calls:
+        with pytest.raises(ValueError, match=match):
+            call()
+    fleet.solve(states, 0.0, p0=p0)
+    with pytest.raises(ValueError, match=r"^states: expected shape \(N, 6\) .* got \(6,\)$"):
+        fleet.step(x0, 0.033)
+    tracking = nidmpc.FleetSolver(nidmpc.TrackingProblem(), count=3)
+    with pytest.raises(ValueError, match=r"^poses: expected shape \(N, 3\) with N = 3, got \(2,"):
+        tracking.solve(np.zeros((2, 3)), 0.0)
+    with pytest.raises(ValueError, match=r"^l0 and p0: give one of them"):
+        tracking.solve(np.zeros((3, 3)), 0.0, l0=0.1, p0=0.1)
+    with pytest.raises(ValueError, match=r"^l0: expected shape a scalar, \(N,\) or \(N, 1\)"):
+        tracking.solve(np.zeros((3, 3)), 0.0, l0=np.array([0.1, 0.2]))
