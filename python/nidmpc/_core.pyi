@@ -526,7 +526,7 @@ class Solver:
         ...
 class FleetResult:
     """
-    Per-robot arrays of one fleet call, shape (N,).
+    Per-robot arrays of one fleet call: shape (N,), p and grad_p (N, m).
     """
     def __repr__(self) -> str:
         ...
@@ -548,14 +548,26 @@ class FleetResult:
         ...
     @property
     def grad_l(self) -> numpy.typing.NDArray[numpy.float64]:
-        ...
+        """
+        grad_p[:, 0]
+        """
+    @property
+    def grad_p(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        ∂J/∂p, shape (N, m)
+        """
     @property
     def iterations(self) -> numpy.typing.NDArray[numpy.int32]:
         ...
     @property
     def l(self) -> numpy.typing.NDArray[numpy.float64]:
         """
-        NID distance l (m)
+        p[:, 0]: for a TrackingProblem the NID distance l (m)
+        """
+    @property
+    def p(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        parameters p, shape (N, m)
         """
     @property
     def status(self) -> numpy.typing.NDArray[numpy.int32]:
@@ -573,20 +585,20 @@ class FleetResult:
     @property
     def v(self) -> numpy.typing.NDArray[numpy.float64]:
         """
-        linear velocity of the tracking controller (m/s)
+        linear velocity of the tracking controller (m/s); NaN for a CompiledProblem, which has no tracking controller
         """
     @property
     def w(self) -> numpy.typing.NDArray[numpy.float64]:
         """
-        angular velocity of the tracking controller (rad/s)
+        angular velocity of the tracking controller (rad/s); NaN for a CompiledProblem
         """
 class FleetSolver:
     """
-    Online PMPC of N robots (TrackingProblems, or CompiledProblems of 3 states and one parameter) advanced in one call, on a fixed pool of threads.
+    Online PMPC of N robots (TrackingProblems, or CompiledProblems of any n states and m parameters, the same for every robot) advanced in one call, on a fixed pool of threads.
     """
     def __init__(self, problems: typing.Any, settings: SolverSettings = ..., *, count: typing.Any = None, threads: typing.SupportsInt | typing.SupportsIndex = 1, backend: str = 'rk4', rk4_steps: typing.SupportsInt | typing.SupportsIndex = 50, rtol: typing.SupportsFloat | typing.SupportsIndex = 1e-06, atol: typing.SupportsFloat | typing.SupportsIndex = 1e-09, cvodes_method: CvodesMethod = CvodesMethod.adams, max_steps: typing.SupportsInt | typing.SupportsIndex = 20000) -> None:
         """
-        problems: one TrackingProblem or CompiledProblem (with count) or a list, one per robot (a CompiledProblem must have 3 states and one parameter; its (v, w) are NaN, as it has no tracking controller). threads: the robots are split across this many threads (0: one per core; never more than N), created once here and reused by every call, with the GIL released; the results are the same for any thread count. The default 1 runs them on the calling thread: waking a pool costs tens of microseconds, more than small fleets take, and a shared machine may have no core to spare. The backend options are Solver's.
+        problems: one TrackingProblem or CompiledProblem (with count) or a list, one per robot; all of them have the same n states and m parameters (a TrackingProblem: 3 and 1; a CompiledProblem: any; a CompiledProblem's (v, w) are NaN, as it has no tracking controller). threads: the robots are split across this many threads (0: one per core; never more than N), created once here and reused by every call, with the GIL released; the results are the same for any thread count, and robot by robot those of a Solver of its own. The default 1 runs them on the calling thread: waking a pool costs tens of microseconds, more than small fleets take, and a shared machine may have no core to spare. The backend options are Solver's.
         """
     def __len__(self) -> int:
         ...
@@ -596,13 +608,35 @@ class FleetSolver:
         """
         The problem of robot index.
         """
-    def solve(self, poses: typing.Any, t0: typing.SupportsFloat | typing.SupportsIndex, l0: typing.Any = 0.078, dt0: typing.Any = 1.0) -> FleetResult:
+    @typing.overload
+    def solve(self, poses: typing.Any, t0: typing.SupportsFloat | typing.SupportsIndex, l0: typing.Any = None, dt0: typing.Any = 1.0, *, p0: typing.Any = None) -> FleetResult:
         """
-        Solve every robot from (l0, dt0) (scalars or (N,)) at poses (N, 3) and time t0. A robot whose pose is not finite, or whose solve fails, reports it in its status and in `failures`, with (v, w) = 0 and its previous l and dt; the others are not affected.
+        Solve every robot from its start (p0, dt0) at its state and time t0. poses: the states, (N, n) (for TrackingProblems the poses (x, y, θ), (N, 3)); or give them as states=. The start: dt0 a scalar or (N,); p0 (N, m), or (m,) for every robot; l0 is p0 when m = 1 (a scalar or (N,); None: 0.078 m), as for TrackingProblems. A robot whose state is not finite, or whose solve fails, reports it in its status and in `failures`, with (v, w) = 0 and its previous p and dt; the others are not affected.
         """
+    @typing.overload
+    def solve(self, *, states: typing.Any, t0: typing.SupportsFloat | typing.SupportsIndex, p0: typing.Any = None, dt0: typing.Any = 1.0) -> FleetResult:
+        """
+        solve() with the states (N, n) given by keyword.
+        """
+    @typing.overload
     def step(self, poses: typing.Any, t0: typing.SupportsFloat | typing.SupportsIndex, max_iterations: typing.SupportsInt | typing.SupportsIndex = 1, active: typing.Any = None) -> FleetResult:
         """
-        Online tick for every robot whose `active` entry is True (default all): at most max_iterations warm-started steps; skipped robots keep their last values. Failures are per robot, as in solve(); raises RuntimeError before any solve().
+        Online tick for every robot whose `active` entry is True (default all), at its state (poses (N, n), or states=): at most max_iterations warm-started steps; skipped robots keep their last values. Failures are per robot, as in solve(); raises RuntimeError before any solve().
+        """
+    @typing.overload
+    def step(self, *, states: typing.Any, t0: typing.SupportsFloat | typing.SupportsIndex, max_iterations: typing.SupportsInt | typing.SupportsIndex = 1, active: typing.Any = None) -> FleetResult:
+        """
+        step() with the states (N, n) given by keyword.
+        """
+    @property
+    def param_dim(self) -> int:
+        """
+        m, the number of parameters of every robot's problem.
+        """
+    @property
+    def state_dim(self) -> int:
+        """
+        n, the number of states of every robot's problem.
         """
     @property
     def threads(self) -> int:
