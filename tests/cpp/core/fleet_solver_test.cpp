@@ -118,4 +118,61 @@ TEST(FleetSolver, ReportsARobotsErrorAndKeepsWorking) {
   }
 }
 
+// Any problem size, on either backend: a fleet of a problem with dynamic sizes (n = m = 2, as a
+// compiled or Python-defined problem of a size without fixed sizes has) runs as separate solvers.
+using DynamicOscillator = nidmpc::AutoDiffProblem<nidmpc::testing::DynamicOscillatorModel>;
+
+template <class DynamicSweep, class... SweepArgs>
+void expect_dynamic_fleet_bit_identical(const SweepArgs&... sweep_args) {
+  using DynamicSolver = Solver<DynamicSweep>;
+  constexpr int kRobots = 5;
+  const DynamicOscillator problem;
+  nidmpc::SolverSettings s;
+  s.tolerance = 1e-6;
+  std::vector<std::unique_ptr<DynamicSolver>> single;
+  for (int i = 0; i < kRobots; ++i)
+    single.push_back(std::make_unique<DynamicSolver>(s, problem, sweep_args...));
+  FleetSolver<DynamicSweep> fleet(kRobots, 2, s, problem, sweep_args...);
+  auto states = [](int tick) {
+    std::vector<Eigen::VectorXd> x;
+    for (int i = 0; i < kRobots; ++i) x.push_back(Eigen::Vector2d(0.3 * i - 0.5, 0.01 * tick));
+    return x;
+  };
+  const Eigen::VectorXd p0 = Eigen::Vector2d(1.0, 0.5);
+  auto expect_same = [](const typename DynamicSolver::Result& a,
+                        const typename DynamicSolver::Result& b, int i) {
+    EXPECT_EQ(a.status, b.status) << "robot " << i;
+    EXPECT_LT(static_cast<int>(a.status), static_cast<int>(nidmpc::SolverStatus::kNoSolution));
+    EXPECT_TRUE((a.p.array() == b.p.array()).all()) << "robot " << i;
+    EXPECT_TRUE((a.grad_p.array() == b.grad_p.array()).all()) << "robot " << i;
+    EXPECT_EQ(a.dt, b.dt);
+    EXPECT_EQ(a.cost, b.cost);
+    EXPECT_EQ(a.grad_dt, b.grad_dt);
+    EXPECT_EQ(a.sweeps, b.sweeps);
+  };
+  std::vector<Eigen::VectorXd> x = states(0);
+  fleet.solve(x.data(), 0.0, p0, 1.0);
+  for (int i = 0; i < kRobots; ++i) {
+    EXPECT_EQ(fleet.result(i).p.size(), 2);
+    expect_same(fleet.result(i), single[i]->solve(x[i], 0.0, p0, 1.0), i);
+  }
+  for (int tick = 1; tick <= 3; ++tick) {
+    x = states(tick);
+    fleet.step(x.data(), 0.033 * tick, 3);
+    for (int i = 0; i < kRobots; ++i)
+      expect_same(fleet.result(i), single[i]->step(x[i], 0.033 * tick, 3), i);
+  }
+}
+
+TEST(FleetSolver, DynamicSizesOnRk4RunAsSeparateSolvers) {
+  expect_dynamic_fleet_bit_identical<Rk4Sweep<DynamicOscillator>>(50);
+}
+
+#if NIDMPC_WITH_CVODES
+TEST(FleetSolver, DynamicSizesOnCvodesRunAsSeparateSolvers) {
+  expect_dynamic_fleet_bit_identical<nidmpc::CvodesSweep<DynamicOscillator>>(
+      nidmpc::CvodesSettings());
+}
+#endif
+
 }  // namespace
