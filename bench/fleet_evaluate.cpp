@@ -1,0 +1,105 @@
+// SPDX-License-Identifier: MIT
+// Value and gradient of the paper's problem for a batch of robots, one Rk4Sweep per robot on one
+// thread (the path of FleetSolver's per-robot sweeps, as bench_nidmpc's BM_FleetRk4), on the
+// poses bench/jax_peer.py gives JAX: pose i = (0.5 sin(0.7 i), 0.5 cos(1.3 i), wrap(0.37 i)),
+// l = 0.1, Δt = 1, t0 = 0. bench/jax_peer.py runs it between its own rounds so that both sides
+// are timed in the same run. Prints one JSON object: for each batch size the median over rounds
+// of the batch's thread CPU time and wall time, and sums of J and of the gradient to compare.
+//
+//   fleet_evaluate [--robots N]... [--steps S] [--rounds R]
+
+#include <time.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <memory>
+#include <nidmpc/rk4_sweep.hpp>
+#include <nidmpc/tracking_problem.hpp>
+#include <vector>
+
+namespace {
+
+using Problem = nidmpc::TrackingProblem<>;
+using State = Problem::State;
+using Param = Problem::Param;
+using Rk4 = nidmpc::Rk4Sweep<Problem>;
+
+double thread_seconds() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+State pose(int i) {
+  const double pi = 3.141592653589793;
+  const double th = std::fmod(0.37 * i + pi, 2.0 * pi) - pi;
+  return State(0.5 * std::sin(0.7 * i), 0.5 * std::cos(1.3 * i), th);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::vector<int> batches;
+  int steps = 50, rounds = 11;
+  for (int i = 1; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--robots") && i + 1 < argc) {
+      batches.push_back(std::atoi(argv[++i]));
+    } else if (!std::strcmp(argv[i], "--steps") && i + 1 < argc) {
+      steps = std::atoi(argv[++i]);
+    } else if (!std::strcmp(argv[i], "--rounds") && i + 1 < argc) {
+      rounds = std::atoi(argv[++i]);
+    } else {
+      std::fprintf(stderr, "usage: %s [--robots N]... [--steps S] [--rounds R]\n", argv[0]);
+      return 2;
+    }
+  }
+  if (batches.empty()) batches = {1, 1000, 10000};
+  const Problem problem(nidmpc::RobotProfile::gritsbot(), nidmpc::TrackingSettings{0.01});
+  const Param p = Param::Constant(0.1);
+  std::printf("{\"steps\": %d, \"batches\": [", steps);
+  for (std::size_t b = 0; b < batches.size(); ++b) {
+    const int n = batches[b];
+    std::vector<std::unique_ptr<Rk4>> sweeps;
+    std::vector<State> poses;
+    for (int i = 0; i < n; ++i) {
+      sweeps.push_back(std::make_unique<Rk4>(problem, steps));
+      poses.push_back(pose(i));
+    }
+    // Calls per round: about 20 ms of work, at least one batch.
+    const int calls = std::max(1, 4000 / n);
+    std::vector<double> cpu, wall;
+    double sum_j = 0.0, sum_gl = 0.0, sum_gdt = 0.0;
+    for (int r = 0; r < rounds; ++r) {
+      const auto w0 = std::chrono::steady_clock::now();
+      const double c0 = thread_seconds();
+      for (int c = 0; c < calls; ++c) {
+        sum_j = sum_gl = sum_gdt = 0.0;
+        for (int i = 0; i < n; ++i) {
+          const auto& res = sweeps[i]->evaluate(poses[i], 0.0, p, 1.0);
+          sum_j += res.cost;
+          sum_gl += res.grad_p(0);
+          sum_gdt += res.grad_dt;
+        }
+      }
+      cpu.push_back((thread_seconds() - c0) / calls);
+      wall.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - w0).count() /
+                     calls);
+    }
+    std::printf(
+        "%s{\"robots\": %d, \"cpu_s\": %.6g, \"wall_s\": %.6g, \"sum_J\": %.15g, "
+        "\"sum_dJ_dl\": %.15g, \"sum_dJ_ddt\": %.15g}",
+        b ? ", " : "", n, median(cpu), median(wall), sum_j, sum_gl, sum_gdt);
+  }
+  std::printf("]}\n");
+  return 0;
+}
