@@ -21,6 +21,7 @@
 #include <memory>
 #include <nidmpc/rk4_sweep.hpp>
 #include <nidmpc/solver.hpp>
+#include <nidmpc/tracking_floor.hpp>
 #include <nidmpc/tracking_problem.hpp>
 #include <random>
 #include <string>
@@ -38,6 +39,9 @@ using State = Problem::State;
 using Param = Problem::Param;
 using Rk4 = nidmpc::Rk4Sweep<Problem>;
 using Rk4Solver = nidmpc::Solver<Rk4>;
+// nidmpc's structural sweep for this problem (closed-form NID point, only θ integrated).
+using Structural = nidmpc::TrackingFloorSweep;
+using StructuralSolver = nidmpc::Solver<Structural>;
 
 constexpr double kHalfPi = 1.5707963267948966;
 constexpr double kTick = 0.033;
@@ -282,8 +286,9 @@ Accuracy accuracy_of(const std::function<void(const Point&, double[3])>& f) {
   return a;
 }
 
+template <class Sweep>
 Accuracy nidmpc_accuracy() {
-  Rk4 sweep(problem(), kRk4Steps);
+  Sweep sweep(problem(), kRk4Steps);
   return accuracy_of([&](const Point& q, double out[3]) {
     const auto& r = sweep.evaluate(state_of(q.which), 0.0, param(q.l), q.dt);
     out[0] = r.cost;
@@ -440,12 +445,17 @@ int main(int argc, char** argv) {
   put("grampc_tick_iterations", fixed.tick_iterations);
 
   // 1. Gradient accuracy: nidmpc's RK4-50 against GRAMPC's integrators on grids of growing size.
-  const Accuracy nid_acc = nidmpc_accuracy();
+  const Accuracy nid_acc = nidmpc_accuracy<Rk4>();
+  const Accuracy st_acc = nidmpc_accuracy<Structural>();
   std::fprintf(stderr,
-               "accuracy against RK4-%d over %zu points: nidmpc rk4-50 grad %.1e cost %.1e\n",
-               kAccurateSteps, std::size(kPoints), nid_acc.grad, nid_acc.cost);
+               "accuracy against RK4-%d over %zu points: nidmpc rk4-50 grad %.1e cost %.1e; "
+               "structural-50 grad %.1e cost %.1e\n",
+               kAccurateSteps, std::size(kPoints), nid_acc.grad, nid_acc.cost, st_acc.grad,
+               st_acc.cost);
   put("nidmpc_grad_err", nid_acc.grad);
   put("nidmpc_cost_err", nid_acc.cost);
+  put("nidmpc_structural_grad_err", st_acc.grad);
+  put("nidmpc_structural_cost_err", st_acc.cost);
   const Accuracy tuned_acc = grampc_accuracy(tuned);
   std::fprintf(stderr, "grampc %s: grad %.1e cost %.1e\n", tuned.describe().c_str(), tuned_acc.grad,
                tuned_acc.cost);
@@ -478,6 +488,7 @@ int main(int argc, char** argv) {
   {
     const State x = state_of(0);
     Rk4 sweep(problem(), kRk4Steps);
+    Structural structural(problem(), kRk4Steps);
     std::vector<std::unique_ptr<Grampc>> peers;
     peers.push_back(std::make_unique<Grampc>(tuned));
     for (const auto& c : equal) peers.push_back(std::make_unique<Grampc>(c));
@@ -487,6 +498,14 @@ int main(int argc, char** argv) {
       double sink = 0.0;
       const double t = thread_seconds();
       for (int i = 0; i < calls; ++i) sink += sweep.evaluate(x, 0.0, param(0.1), 1.0).cost;
+      const double s = thread_seconds() - t;
+      if (sink == 42.0) std::fprintf(stderr, " ");
+      return std::make_pair(s, calls);
+    });
+    runs.push_back([&] {
+      double sink = 0.0;
+      const double t = thread_seconds();
+      for (int i = 0; i < calls; ++i) sink += structural.evaluate(x, 0.0, param(0.1), 1.0).cost;
       const double s = thread_seconds() - t;
       if (sink == 42.0) std::fprintf(stderr, " ");
       return std::make_pair(s, calls);
@@ -507,14 +526,15 @@ int main(int argc, char** argv) {
     }
     const auto med = interleaved(runs, rounds);
     put("nidmpc_value_grad_s", med[0]);
-    put("grampc_value_grad_s", med[1]);
-    std::fprintf(stderr, "value+gradient: nidmpc %.2f us, grampc tuned %.2f us", 1e6 * med[0],
-                 1e6 * med[1]);
+    put("nidmpc_structural_value_grad_s", med[1]);
+    put("grampc_value_grad_s", med[2]);
+    std::fprintf(stderr, "value+gradient: nidmpc %.2f us, structural %.2f us, grampc tuned %.2f us",
+                 1e6 * med[0], 1e6 * med[1], 1e6 * med[2]);
     for (std::size_t i = 0; i < equal.size(); ++i) {
       put(("grampc_value_grad_equal_" + equal[i].integrator + "_" + equal[i].cost + "_s").c_str(),
-          med[2 + i]);
+          med[3 + i]);
       std::fprintf(stderr, ", grampc %s %s Nhor %d %.2f us", equal[i].integrator.c_str(),
-                   equal[i].cost.c_str(), equal[i].nhor, 1e6 * med[2 + i]);
+                   equal[i].cost.c_str(), equal[i].nhor, 1e6 * med[3 + i]);
     }
     std::fprintf(stderr, "\n");
   }
@@ -529,6 +549,9 @@ int main(int argc, char** argv) {
     Rk4Solver one(solver_settings(), problem(), kRk4Steps);
     Rk4Solver coarse(solver_settings(), problem(), kCoarseSteps),
         fine(solver_settings(), problem(), kRk4Steps);
+    StructuralSolver s_one(solver_settings(), problem(), kRk4Steps);
+    StructuralSolver s_coarse(solver_settings(), problem(), kCoarseSteps),
+        s_fine(solver_settings(), problem(), kRk4Steps);
     Grampc g(tuned);
     GrampcConfig def;
     def.defaults = true;
@@ -538,11 +561,16 @@ int main(int argc, char** argv) {
     one.solve(x, 0.0, param(kColdL), kColdDt);
     coarse.solve(x, 0.0, param(kColdL), kColdDt);
     fine.solve_from(coarse, x, 0.0);
+    s_one.solve(x, 0.0, param(kColdL), kColdDt);
+    s_coarse.solve(x, 0.0, param(kColdL), kColdDt);
+    s_fine.solve_from(s_coarse, x, 0.0);
     g.solve(x, 0.0);
     gdef.solve(x, 0.0);
     auto rel = [&](double l, double dt) { return (accurate_cost(x, 0.0, l, dt) - best) / best; };
     const double e_one = rel(one.result().p(0), one.result().dt);
     const double e_two = rel(fine.result().p(0), fine.result().dt);
+    const double e_s = std::max(rel(s_one.result().p(0), s_one.result().dt),
+                                rel(s_fine.result().p(0), s_fine.result().dt));
     const double e_g = rel(g.l(), g.T()), e_def = rel(gdef.l(), gdef.T());
     std::fprintf(stderr,
                  "cold x0=%c: optimum l=%.6f dt=%.6f J=%.10f | nidmpc one level rel err %.1e, two "
@@ -557,6 +585,7 @@ int main(int argc, char** argv) {
     put(("cold_grampc_defaults_iterations_" + t).c_str(), gdef.iterations());
     put(("cold_grampc_defaults_rel_err_" + t).c_str(), e_def);
     put(("cold_nidmpc_rel_err_" + t).c_str(), std::max(e_one, e_two));
+    put(("cold_nidmpc_structural_rel_err_" + t).c_str(), e_s);
     const int calls = quick ? 5 : 20;
     std::vector<std::function<std::pair<double, int>()>> runs;
     runs.push_back([&] {
@@ -582,15 +611,31 @@ int main(int argc, char** argv) {
       gdef.solve(x, 0.0);
       return std::make_pair(thread_seconds() - t0, 1);
     });
+    runs.push_back([&] {
+      const double t0 = thread_seconds();
+      for (int i = 0; i < calls; ++i) s_one.solve(x, 0.0, param(kColdL), kColdDt);
+      return std::make_pair(thread_seconds() - t0, calls);
+    });
+    runs.push_back([&] {
+      const double t0 = thread_seconds();
+      for (int i = 0; i < calls; ++i) {
+        s_coarse.solve(x, 0.0, param(kColdL), kColdDt);
+        s_fine.solve_from(s_coarse, x, 0.0);
+      }
+      return std::make_pair(thread_seconds() - t0, calls);
+    });
     const auto med = interleaved(runs, quick ? 3 : 9);
     put(("cold_nidmpc_one_level_s_" + t).c_str(), med[0]);
     put(("cold_nidmpc_two_level_s_" + t).c_str(), med[1]);
     put(("cold_grampc_s_" + t).c_str(), med[2]);
     put(("cold_grampc_defaults_s_" + t).c_str(), med[3]);
+    put(("cold_nidmpc_structural_one_level_s_" + t).c_str(), med[4]);
+    put(("cold_nidmpc_structural_two_level_s_" + t).c_str(), med[5]);
     std::fprintf(stderr,
-                 "cold x0=%c: nidmpc one level %.1f us, two level %.1f us; grampc tuned %.1f us, "
-                 "defaults %.1f us\n",
-                 tag, 1e6 * med[0], 1e6 * med[1], 1e6 * med[2], 1e6 * med[3]);
+                 "cold x0=%c: nidmpc one level %.1f us, two level %.1f us, structural %.1f / %.1f "
+                 "us (rel err %.1e); grampc tuned %.1f us, defaults %.1f us\n",
+                 tag, 1e6 * med[0], 1e6 * med[1], 1e6 * med[4], 1e6 * med[5], e_s, 1e6 * med[2],
+                 1e6 * med[3]);
   }
 
   // 4. Warm closed-loop ticks, x0 = A and B, each checked against the true optimum.
@@ -602,44 +647,46 @@ int main(int argc, char** argv) {
     auto ex_settings = solver_settings();
     ex_settings.extrapolate_warm_start = true;
     Rk4Solver extrapolated(ex_settings, problem(), kRk4Steps);
+    StructuralSolver structural(ex_settings, problem(), kRk4Steps);
     Grampc g_check(tuned), g_fixed(fixed);
-    // One pass over the loop: ticks 1..kTicks-1 after an untimed cold solve at pose 0; counts
-    // the ticks at the true optimum.
+    // One pass over the loop: ticks 1..kTicks-1 after an untimed cold solve at pose 0, timed as
+    // a whole; with check, counts the ticks at the true optimum instead (its time is not used).
     struct Pass {
       double seconds = 0.0;
       int at_optimum = 0, says_converged = 0;
       long iterations = 0;
     };
-    auto pass_nidmpc = [&](Rk4Solver& s, bool check) {
+    auto pass_nidmpc = [&](auto& s, bool check) {
       Pass p;
       s.solve(loop.poses[0], 0.0, param(kColdL), kColdDt);
+      const double t0 = thread_seconds();
       for (int k = 1; k < kTicks; ++k) {
-        const double t0 = thread_seconds();
         const auto& r = s.step(loop.poses[k], k * kTick, 50);
-        p.seconds += thread_seconds() - t0;
         p.iterations += r.iterations;
         p.says_converged += r.status == nidmpc::SolverStatus::kConverged;
         if (check)
           p.at_optimum += at_optimum(loop.poses[k], k * kTick, r.p(0), r.dt, loop.optimum[k]);
       }
+      p.seconds = thread_seconds() - t0;
       return p;
     };
     auto pass_grampc = [&](Grampc& g, bool check) {
       Pass p;
       g.solve(loop.poses[0], 0.0);
+      const double t0 = thread_seconds();
       for (int k = 1; k < kTicks; ++k) {
-        const double t0 = thread_seconds();
         g.tick(loop.poses[k], k * kTick);
-        p.seconds += thread_seconds() - t0;
         p.iterations += g.iterations();
         p.says_converged += g.says_converged();
         if (check)
           p.at_optimum += at_optimum(loop.poses[k], k * kTick, g.l(), g.T(), loop.optimum[k]);
       }
+      p.seconds = thread_seconds() - t0;
       return p;
     };
     const Pass cp = pass_nidmpc(plain, true), ce = pass_nidmpc(extrapolated, true),
-               cg = pass_grampc(g_check, true), cf = pass_grampc(g_fixed, true);
+               cg = pass_grampc(g_check, true), cf = pass_grampc(g_fixed, true),
+               cs = pass_nidmpc(structural, true);
     const int n = kTicks - 1;
     std::fprintf(stderr,
                  "warm x0=%c, %d ticks at the true optimum (1e-6): nidmpc %d (extrapolated %d), "
@@ -651,6 +698,7 @@ int main(int argc, char** argv) {
                  "true optimum\n",
                  tag, fixed.tick_iterations, cf.at_optimum);
     put(("warm_grampc_fixed_at_optimum_" + t).c_str(), cf.at_optimum);
+    put(("warm_nidmpc_structural_at_optimum_" + t).c_str(), cs.at_optimum);
     put(("warm_ticks_" + t).c_str(), n);
     put(("warm_nidmpc_at_optimum_" + t).c_str(), cp.at_optimum);
     put(("warm_nidmpc_extrapolated_at_optimum_" + t).c_str(), ce.at_optimum);
@@ -662,16 +710,19 @@ int main(int argc, char** argv) {
     runs.push_back([&] { return std::make_pair(pass_nidmpc(extrapolated, false).seconds, n); });
     runs.push_back([&] { return std::make_pair(pass_grampc(g_check, false).seconds, n); });
     runs.push_back([&] { return std::make_pair(pass_grampc(g_fixed, false).seconds, n); });
+    runs.push_back([&] { return std::make_pair(pass_nidmpc(structural, false).seconds, n); });
     const auto med = interleaved(runs, quick ? 3 : 11);
+    put(("warm_nidmpc_structural_s_" + t).c_str(), med[4]);
     put(("warm_grampc_fixed_s_" + t).c_str(), med[3]);
     put(("warm_nidmpc_s_" + t).c_str(), med[0]);
     put(("warm_nidmpc_extrapolated_s_" + t).c_str(), med[1]);
     put(("warm_grampc_s_" + t).c_str(), med[2]);
     std::fprintf(stderr,
-                 "warm x0=%c: nidmpc %.2f us, extrapolated %.2f us; grampc %.2f us (convergence "
-                 "test), %.2f us (%d iterations)\n",
-                 tag, 1e6 * med[0], 1e6 * med[1], 1e6 * med[2], 1e6 * med[3],
-                 fixed.tick_iterations);
+                 "warm x0=%c: nidmpc %.2f us, extrapolated %.2f us, structural extrapolated %.2f "
+                 "us (%d at the optimum); grampc %.2f us (convergence test), %.2f us (%d "
+                 "iterations)\n",
+                 tag, 1e6 * med[0], 1e6 * med[1], 1e6 * med[4], cs.at_optimum, 1e6 * med[2],
+                 1e6 * med[3], fixed.tick_iterations);
   }
   put("grampc_tuned", tuned.describe());
   put("grampc_fixed", fixed.describe());

@@ -9,10 +9,15 @@ Python-side benchmarks of the bindings when they import (bench/python_bindings.p
 every ratio from figures of this same run against the targets, profile the CVODES sweep with
 perf when its target is missed, and write the table, the machine and the library versions to
 docs/benchmarks.md (growth plots beside it), its prose from the template bench/notes.md.in.
-The steps live in bench/harness (build, sundials, gbench, table, report).
+Then the peers a user would pick instead (bench/harness/peers.py): GRAMPC built from the source
+tree NIDMPC_GRAMPC_DIR names (skipped with a message where it is not set), JAX + diffrax
+(skipped where they do not import; NIDMPC_JAX_PYTHON may name another Python), and the growth
+of nidmpc's fleet path; their section of docs/benchmarks.md is replaced in place.
+The steps live in bench/harness (build, sundials, gbench, table, report, peers).
 
 Run: python bench/run.py [--quick] [--no-build] [--skip-casadi] [--skip-python]
-     [--skip-release-sundials] [--no-doc]
+     [--skip-release-sundials] [--no-doc] [--skip-peers]
+     python bench/run.py --peers [--quick] [--no-doc]   (the peers alone)
 These are benchmarks: they print figures and assert nothing about speed.
 """
 
@@ -25,6 +30,7 @@ import subprocess
 import sys
 import time
 
+from harness import peers
 from harness.build import BUILD, DOC, HERE, OUT, PLOT, ROOT, build, machine, sh
 from harness.gbench import RK4_ROUNDS, google_benchmark, profile_cvodes, rk4_rounds
 from harness.report import render_doc
@@ -44,8 +50,12 @@ def main() -> int:
         action="store_true",
         help="do not build SUNDIALS Release from Debian's source to time CVODES against it too",
     )
+    parser.add_argument("--peers", action="store_true", help="only the GRAMPC and JAX peers")
+    parser.add_argument("--skip-peers", action="store_true")
     args = parser.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
+    if args.peers:
+        return run_peers(args.quick, not args.no_doc)
     start = time.time()
     info = machine()
     print("machine:", info)
@@ -142,6 +152,27 @@ def main() -> int:
             )
         )
         print("wrote", DOC, "and" if plotted else "", PLOT if plotted else "")
+    if not args.skip_peers:
+        run_peers(args.quick, not args.no_doc)
+    return 0
+
+
+def run_peers(quick: bool, doc: bool) -> int:
+    """GRAMPC and JAX + diffrax against nidmpc, and the fleet path's growth; prints the tables
+    and, with doc, replaces the peers' section of docs/benchmarks.md."""
+    start = time.time()
+    load = " ".join(f"{x:.2f}" for x in os.getloadavg())
+    g = peers.run_grampc(quick)
+    j = peers.run_jax(quick)
+    growth = peers.run_growth(quick)
+    plotted = peers.plot_growth(growth) if doc else False
+    text = peers.section(g, j, growth, plotted, load, time.time() - start)
+    print()
+    print(text)
+    if doc:
+        old = DOC.read_text() if DOC.exists() else "# Benchmarks\n"
+        DOC.write_text(peers.splice(old, text))
+        print("wrote", DOC, "and" if plotted else "", peers.PEER_PLOT if plotted else "")
     return 0
 
 
