@@ -4,7 +4,9 @@
 // poses bench/jax_peer.py gives JAX: pose i = (0.5 sin(0.7 i), 0.5 cos(1.3 i), wrap(0.37 i)),
 // l = 0.1, Δt = 1, t0 = 0. bench/jax_peer.py runs it between its own rounds so that both sides
 // are timed in the same run. Prints one JSON object: for each batch size the median over rounds
-// of the batch's thread CPU time and wall time, and sums of J and of the gradient to compare.
+// of the batch's thread CPU time and wall time, and sums of J and of the gradient to compare;
+// also the CPU time of the same batch by the structural sweep (TrackingFloorSweep: another
+// discretisation of the same J, so its sums differ at the discretisation error).
 //
 //   fleet_evaluate [--robots N]... [--steps S] [--rounds R]
 
@@ -18,6 +20,7 @@
 #include <cstring>
 #include <memory>
 #include <nidmpc/rk4_sweep.hpp>
+#include <nidmpc/tracking_floor.hpp>
 #include <nidmpc/tracking_problem.hpp>
 #include <vector>
 
@@ -46,6 +49,45 @@ State pose(int i) {
   return State(0.5 * std::sin(0.7 * i), 0.5 * std::cos(1.3 * i), th);
 }
 
+struct Timing {
+  double cpu, wall, sum_j, sum_gl, sum_gdt;
+};
+
+// Medians over rounds of one batch's value and gradient, every robot by its own sweep.
+template <class Sweep>
+Timing time_batch(const Problem& problem, int n, int steps, int rounds) {
+  std::vector<std::unique_ptr<Sweep>> sweeps;
+  std::vector<State> poses;
+  for (int i = 0; i < n; ++i) {
+    sweeps.push_back(std::make_unique<Sweep>(problem, steps));
+    poses.push_back(pose(i));
+  }
+  const Param p = Param::Constant(0.1);
+  // Calls per round: about 20 ms of work, at least one batch.
+  const int calls = std::max(1, 4000 / n);
+  std::vector<double> cpu, wall;
+  Timing t{};
+  for (int r = 0; r < rounds; ++r) {
+    const auto w0 = std::chrono::steady_clock::now();
+    const double c0 = thread_seconds();
+    for (int c = 0; c < calls; ++c) {
+      t.sum_j = t.sum_gl = t.sum_gdt = 0.0;
+      for (int i = 0; i < n; ++i) {
+        const auto& res = sweeps[i]->evaluate(poses[i], 0.0, p, 1.0);
+        t.sum_j += res.cost;
+        t.sum_gl += res.grad_p(0);
+        t.sum_gdt += res.grad_dt;
+      }
+    }
+    cpu.push_back((thread_seconds() - c0) / calls);
+    wall.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - w0).count() /
+                   calls);
+  }
+  t.cpu = median(cpu);
+  t.wall = median(wall);
+  return t;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -65,40 +107,17 @@ int main(int argc, char** argv) {
   }
   if (batches.empty()) batches = {1, 1000, 10000};
   const Problem problem(nidmpc::RobotProfile::gritsbot(), nidmpc::TrackingSettings{0.01});
-  const Param p = Param::Constant(0.1);
   std::printf("{\"steps\": %d, \"batches\": [", steps);
   for (std::size_t b = 0; b < batches.size(); ++b) {
     const int n = batches[b];
-    std::vector<std::unique_ptr<Rk4>> sweeps;
-    std::vector<State> poses;
-    for (int i = 0; i < n; ++i) {
-      sweeps.push_back(std::make_unique<Rk4>(problem, steps));
-      poses.push_back(pose(i));
-    }
-    // Calls per round: about 20 ms of work, at least one batch.
-    const int calls = std::max(1, 4000 / n);
-    std::vector<double> cpu, wall;
-    double sum_j = 0.0, sum_gl = 0.0, sum_gdt = 0.0;
-    for (int r = 0; r < rounds; ++r) {
-      const auto w0 = std::chrono::steady_clock::now();
-      const double c0 = thread_seconds();
-      for (int c = 0; c < calls; ++c) {
-        sum_j = sum_gl = sum_gdt = 0.0;
-        for (int i = 0; i < n; ++i) {
-          const auto& res = sweeps[i]->evaluate(poses[i], 0.0, p, 1.0);
-          sum_j += res.cost;
-          sum_gl += res.grad_p(0);
-          sum_gdt += res.grad_dt;
-        }
-      }
-      cpu.push_back((thread_seconds() - c0) / calls);
-      wall.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - w0).count() /
-                     calls);
-    }
+    const Timing rk4 = time_batch<Rk4>(problem, n, steps, rounds);
+    const Timing structural = time_batch<nidmpc::TrackingFloorSweep>(problem, n, steps, rounds);
     std::printf(
         "%s{\"robots\": %d, \"cpu_s\": %.6g, \"wall_s\": %.6g, \"sum_J\": %.15g, "
-        "\"sum_dJ_dl\": %.15g, \"sum_dJ_ddt\": %.15g}",
-        b ? ", " : "", n, median(cpu), median(wall), sum_j, sum_gl, sum_gdt);
+        "\"sum_dJ_dl\": %.15g, \"sum_dJ_ddt\": %.15g, \"structural_cpu_s\": %.6g, "
+        "\"structural_sum_J\": %.15g}",
+        b ? ", " : "", n, rk4.cpu, rk4.wall, rk4.sum_j, rk4.sum_gl, rk4.sum_gdt, structural.cpu,
+        structural.sum_j);
   }
   std::printf("]}\n");
   return 0;

@@ -473,6 +473,7 @@ int main(int argc, char** argv) {
         const Accuracy a = grampc_accuracy(c);
         std::fprintf(stderr, "grampc %s, cost %s, Nhor %d: grad %.1e cost %.1e\n", integrator, cost,
                      n, a.grad, a.cost);
+        put(("grad_err_" + c.integrator + "_" + c.cost + "_" + std::to_string(n)).c_str(), a.grad);
         if (a.grad <= nid_acc.grad) {
           const std::string key = c.integrator + "_" + c.cost;
           equal.push_back(c);

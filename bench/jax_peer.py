@@ -162,6 +162,7 @@ def main() -> int:
         per: dict[str, list[float]] = {"scan": [], "diffrax": [], "scan_cpu": [], "diffrax_cpu": []}
         nid_cpu: list[float] = []
         nid_wall: list[float] = []
+        nid_structural: list[float] = []
         sums: dict[str, Any] = {}
         for _ in range(rounds):
             for kind, fn in fns.items():
@@ -177,10 +178,12 @@ def main() -> int:
             b = json.loads(run.stdout)["batches"][0]
             nid_cpu.append(b["cpu_s"])
             nid_wall.append(b["wall_s"])
+            nid_structural.append(b["structural_cpu_s"])
             sums["nidmpc"] = (b["sum_J"], b["sum_dJ_dl"], b["sum_dJ_ddt"])
         row = {k: median(v) for k, v in per.items()}
         row["nidmpc_cpu"] = median(nid_cpu)
         row["nidmpc_wall"] = median(nid_wall)
+        row["nidmpc_structural_cpu"] = median(nid_structural)
         ref = sums["nidmpc"]
         row["max_rel_diff"] = max(
             abs(a - r) / max(abs(r), 1e-300)
@@ -192,7 +195,8 @@ def main() -> int:
             f"{n:6d} robots: jax scan {row['scan'] * 1e3:9.3f} ms, diffrax "
             f"{row['diffrax'] * 1e3:9.3f} ms (wall; CPU {row['scan_cpu'] * 1e3:.3f}, "
             f"{row['diffrax_cpu'] * 1e3:.3f} ms) | nidmpc one thread "
-            f"{row['nidmpc_cpu'] * 1e3:9.3f} ms CPU, {row['nidmpc_wall'] * 1e3:.3f} ms wall | "
+            f"{row['nidmpc_cpu'] * 1e3:9.3f} ms CPU, {row['nidmpc_wall'] * 1e3:.3f} ms wall, "
+            f"structural {row['nidmpc_structural_cpu'] * 1e3:.3f} ms | "
             f"sums agree to {row['max_rel_diff']:.1e}",
             flush=True,
         )

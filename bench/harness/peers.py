@@ -156,7 +156,9 @@ def run_growth(quick: bool) -> dict[str, Any]:
                 check=True,
             ).stdout
         )["batches"][0]
-        by_steps.append({"steps": s, "cpu_s": b["cpu_s"]})
+        by_steps.append(
+            {"steps": s, "cpu_s": b["cpu_s"], "structural_cpu_s": b["structural_cpu_s"]}
+        )
     return {"robots": by_robots, "steps": by_steps}
 
 
@@ -340,20 +342,36 @@ def grampc_rows(g: dict[str, Any]) -> Rows:
 
 
 def jax_rows(j: dict[str, Any]) -> Rows:
+    """Wall time against wall time (what a caller waits, both under the same load) decides the
+    target; CPU time against CPU time (JAX's over all its threads) beside it."""
     r = Rows()
     for n, row in j["batches"].items():
-        best = min(row["scan"], row["diffrax"])
-        ratio = best / row["nidmpc_cpu"]
+        kind = "scan" if row["scan"] <= row["diffrax"] else "diffrax"
+        wall = row[kind] / row["nidmpc_wall"]
+        cpu = row[kind + "_cpu"] / row["nidmpc_cpu"]
         target = n == "1000"
         r.add(
             f"{n} robots, value+gradient each",
-            f"{_t(row['nidmpc_cpu'])} (one thread)",
-            f"scan {_t(row['scan'])}, diffrax {_t(row['diffrax'])}",
-            f"{ratio:.1f}x (diffrax {row['diffrax'] / row['nidmpc_cpu']:.1f}x)",
+            f"{_t(row['nidmpc_wall'])} wall, {_t(row['nidmpc_cpu'])} CPU (Rk4Sweep, one thread)",
+            f"scan {_t(row['scan'])} wall, {_t(row['scan_cpu'])} CPU; diffrax"
+            f" {_t(row['diffrax'])} wall, {_t(row['diffrax_cpu'])} CPU",
+            f"{wall:.1f}x wall, {cpu:.1f}x CPU ({kind})",
             "≥ 40x" if target else "(for information)",
-            _verdict(ratio, 40) if target else "n/a",
+            _verdict(wall, 40) if target else "n/a",
             f"{row['max_rel_diff']:.0e}",
         )
+        if "nidmpc_structural_cpu" in row:
+            s = row["nidmpc_structural_cpu"]
+            cpu_s = row[kind + "_cpu"] / s
+            r.add(
+                f"  same, nidmpc's TrackingFloorSweep, {n} robots",
+                f"{_t(s)} CPU (one thread)",
+                f"{_t(row[kind + '_cpu'])} CPU ({kind})",
+                f"{cpu_s:.1f}x CPU",
+                "(for information)",
+                "n/a",
+                "(another discretisation)",
+            )
     return r
 
 
@@ -367,17 +385,26 @@ def plot_growth(growth: dict[str, Any]) -> bool:
         return False
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     rb = growth["robots"]
-    axes[0].loglog([b["robots"] for b in rb], [b["cpu_s"] * 1e3 for b in rb], marker="o")
+    xs = [b["robots"] for b in rb]
+    axes[0].loglog(xs, [b["cpu_s"] * 1e3 for b in rb], marker="o", label="Rk4Sweep")
+    axes[0].loglog(
+        xs, [b["structural_cpu_s"] * 1e3 for b in rb], marker="s", label="TrackingFloorSweep"
+    )
     axes[0].set_xlabel("robots")
     axes[0].set_ylabel("value+gradient of every robot (ms, one thread)")
     axes[0].set_title("nidmpc fleet path, RK4-50")
     st = growth["steps"]
-    axes[1].loglog([s["steps"] for s in st], [s["cpu_s"] * 1e6 for s in st], marker="o")
+    xs = [s["steps"] for s in st]
+    axes[1].loglog(xs, [s["cpu_s"] * 1e6 for s in st], marker="o", label="Rk4Sweep")
+    axes[1].loglog(
+        xs, [s["structural_cpu_s"] * 1e6 for s in st], marker="s", label="TrackingFloorSweep"
+    )
     axes[1].set_xlabel("RK4 steps")
     axes[1].set_ylabel("value+gradient (µs)")
-    axes[1].set_title("nidmpc Rk4Sweep, one robot")
+    axes[1].set_title("nidmpc, one robot")
     for ax in axes:
         ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(PEER_PLOT, dpi=110)
     plt.close(fig)
@@ -400,8 +427,13 @@ def section(
         f" start: {load}). The machine was shared with other work while it ran, so the absolute"
         " times are inflated and noisy; every ratio is taken from figures of this one run, timed"
         " in one process (GRAMPC) or between the rounds of the same script (JAX), with randomly"
-        " ordered interleaved rounds. nidmpc times are the CPU time of one thread; JAX's are wall"
-        " time with XLA on every core.",
+        " ordered interleaved rounds. GRAMPC and nidmpc times are the CPU time of one thread; the"
+        " JAX table gives wall and CPU time on both sides (JAX's CPU time summed over the"
+        " threads XLA runs on every core) and judges its target by wall time.",
+        "",
+        f"Run: `{GRAMPC_ENV}=<GRAMPC source tree> {JAX_PYTHON_ENV}=<a Python with jax and"
+        " diffrax> python bench/run.py --peers` (either peer is skipped, with a message, where"
+        " its variable is not set or does not work).",
         "",
     ]
     if g is None:
@@ -433,7 +465,14 @@ def section(
             f" gradient is second-order in the grid: {g['grampc_grad_err']:.1e} relative on 51"
             f" points against nidmpc's RK4-50 {g['nidmpc_grad_err']:.1e} (the discrete adjoint's"
             " exact gradient of a fourth-order J; both against RK4-4000, the worst of four"
-            " points). Matching it takes the grid sizes in the first row.",
+            " points). Matching it takes the grid sizes in the first row; on 301 points, for"
+            " example, ruku45's gradient is still "
+            + (
+                f"{g['grad_err_ruku45_trapezoidal_301']:.1e}"
+                if "grad_err_ruku45_trapezoidal_301" in g
+                else "n/a"
+            )
+            + " off.",
             "- **Convergence test.** GRAMPC stops on the relative change of the iterates, not on"
             " the gradient. At every ConvergenceGradientRelTol tried, the first warm tick after a"
             " converged cold solve takes one iteration that hardly moves and is reported"
@@ -473,13 +512,25 @@ def section(
         ]
     if growth:
         rb = {b["robots"]: b["cpu_s"] for b in growth["robots"]}
-        per = ", ".join(f"{n}: {rb[n] / n * 1e6:.2f} µs" for n in sorted(rb))
-        steps = ", ".join(f"{s['steps']}: {s['cpu_s'] * 1e6:.1f} µs" for s in growth["steps"])
+        sb = {b["robots"]: b["structural_cpu_s"] for b in growth["robots"]}
+        per = ", ".join(
+            f"{n}: {rb[n] / n * 1e6:.2f} / {sb[n] / n * 1e6:.2f} µs" for n in sorted(rb)
+        )
+        steps = ", ".join(
+            f"{s['steps']}: {s['cpu_s'] * 1e6:.1f} / {s['structural_cpu_s'] * 1e6:.1f} µs"
+            for s in growth["steps"]
+        )
         out += [
             "### Growth of nidmpc's fleet path",
             "",
-            f"Per robot against the batch size (RK4-50, one thread): {per}. One robot against"
-            f" RK4 steps: {steps}.",
+            "bench/fleet_evaluate, one thread, value and gradient, Rk4Sweep / TrackingFloorSweep."
+            f" Per robot against the batch size (50 steps): {per}. One robot against RK4 steps:"
+            f" {steps}. From 10 to 10 000 robots the per-robot time grows"
+            f" {rb[max(rb)] / max(rb) / (rb[10] / 10):.2f}x (Rk4Sweep) and"
+            f" {sb[max(sb)] / max(sb) / (sb[10] / 10):.2f}x (TrackingFloorSweep): every robot has"
+            " its own sweep, nothing is shared, so the work grows linearly and only the memory"
+            " of many sweeps (caches shared with the machine's other work) adds to it; time"
+            " against steps is linear too.",
             "",
         ]
         if plotted:
