@@ -159,7 +159,9 @@ def run_growth(quick: bool) -> dict[str, Any]:
         by_steps.append(
             {"steps": s, "cpu_s": b["cpu_s"], "structural_cpu_s": b["structural_cpu_s"]}
         )
-    return {"robots": by_robots, "steps": by_steps}
+    growth = {"robots": by_robots, "steps": by_steps}
+    (OUT / "peers_growth.json").write_text(json.dumps(growth, indent=1))
+    return growth
 
 
 # ---- tables -------------------------------------------------------------------------------
@@ -375,6 +377,44 @@ def jax_rows(j: dict[str, Any]) -> Rows:
     return r
 
 
+def warm_limit(g: dict[str, Any]) -> str:
+    """What bounds the warm-tick ratio, from this run's figures: each solver's tick in units of
+    its own value+gradient."""
+    nid_vg = min(g["nidmpc_structural_value_grad_s"], g["nidmpc_value_grad_s"])
+    peer_vg = g["grampc_value_grad_s"]
+    nid_tick = min(g["warm_nidmpc_structural_s_A"], g["warm_nidmpc_structural_s_B"])
+    peer_tick = min(g["warm_grampc_fixed_s_A"], g["warm_grampc_fixed_s_B"])
+    return (
+        "- **Warm tick.** nidmpc's tick (extrapolated warm start) is one sweep almost every"
+        f" tick: {nid_tick / nid_vg:.2f} of its value+gradient; GRAMPC's is"
+        f" {peer_tick / peer_vg:.2f} of its own (the iterations and the closing forward pass and"
+        f" cost). Its value+gradient on 51 points takes {peer_vg / nid_vg:.1f}x nidmpc's, so the"
+        f" tick ratio is about {peer_vg / nid_vg:.1f} × {peer_tick / peer_vg:.2f} /"
+        f" {nid_tick / nid_vg:.2f}. With one sweep per tick already, 25x needs nidmpc's sweep"
+        f" itself {25 / (peer_tick / nid_tick):.2f}x faster against GRAMPC's; what bounds a"
+        " sweep (the chain of dependent operations from one RK4 stage to the next, through sin"
+        " and cos of θ) is in the notes on the RK4 sweep above."
+    )
+
+
+def jax_limit(j: dict[str, Any]) -> str:
+    row = j["batches"].get("1000")
+    if not row:
+        return ""
+    kind = "scan" if row["scan"] <= row["diffrax"] else "diffrax"
+    per_stage = row[kind + "_cpu"] / 1000 / (4 * 50)
+    nid_stage = row["nidmpc_cpu"] / 1000 / (4 * 50)
+    return (
+        "What limits the JAX ratio: per robot and RK4 stage, JAX's compiled value and gradient"
+        f" costs {per_stage * 1e9:.0f} ns of CPU at 1000 robots ({kind}) against nidmpc's"
+        f" {nid_stage * 1e9:.0f} ns (not profiled further here; the likely cause is that `vmap`"
+        " makes each stage a few dozen array operations over the batch, each a pass over"
+        " memory, and reverse mode stores and re-reads every stage, where nidmpc keeps a"
+        " robot's sweep in registers in forward mode). nidmpc's figure is one thread;"
+        " FleetSolver spreads robots over a thread pool."
+    )
+
+
 def plot_growth(growth: dict[str, Any]) -> bool:
     try:
         import matplotlib
@@ -485,6 +525,7 @@ def section(
             + f"). So the warm row runs a fixed {int(g.get('grampc_tick_iterations', 0))}"
             " iterations per tick with the test off: the fewest at which every tick of both"
             " loops ends at the optimum.",
+            warm_limit(g),
             "",
         ]
     if j is None:
@@ -508,6 +549,8 @@ def section(
             jax_rows(j).markdown(
                 ["batch", "nidmpc", "JAX", "ratio (best JAX)", "target", "met?", "sums agree"]
             ),
+            "",
+            jax_limit(j),
             "",
         ]
     if growth:
