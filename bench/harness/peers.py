@@ -353,7 +353,7 @@ def jax_rows(j: dict[str, Any]) -> Rows:
         cpu = row[kind + "_cpu"] / row["nidmpc_cpu"]
         target = n == "1000"
         r.add(
-            f"{n} robots, value+gradient each",
+            f"{n} robot{'' if n == '1' else 's'}, value+gradient each",
             f"{_t(row['nidmpc_wall'])} wall, {_t(row['nidmpc_cpu'])} CPU (Rk4Sweep, one thread)",
             f"scan {_t(row['scan'])} wall, {_t(row['scan_cpu'])} CPU; diffrax"
             f" {_t(row['diffrax'])} wall, {_t(row['diffrax_cpu'])} CPU",
@@ -366,7 +366,7 @@ def jax_rows(j: dict[str, Any]) -> Rows:
             s = row["nidmpc_structural_cpu"]
             cpu_s = row[kind + "_cpu"] / s
             r.add(
-                f"  same, nidmpc's TrackingFloorSweep, {n} robots",
+                f"  same, nidmpc's TrackingFloorSweep, {n} robot{'' if n == '1' else 's'}",
                 f"{_t(s)} CPU (one thread)",
                 f"{_t(row[kind + '_cpu'])} CPU ({kind})",
                 f"{cpu_s:.1f}x CPU",
