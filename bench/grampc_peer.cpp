@@ -6,7 +6,7 @@
 // checked against the true optimum (nidmpc converged to a tight tolerance, its cost re-evaluated
 // by RK4 with many steps) on every solve and every tick: a figure counts only where the solver
 // reached it, since GRAMPC's step-size convergence test can report a tick converged without
-// having moved. bench/harness/grampc.py builds this (with GRAMPC's C sources, outside the tree)
+// having moved. bench/harness/peers.py builds this (with GRAMPC's C sources, outside the tree)
 // and runs it. Prints its checks to stderr and one JSON object to stdout (or --out FILE).
 // Times are CPU time of this thread (CLOCK_THREAD_CPUTIME_ID), medians over rounds.
 

@@ -2,7 +2,7 @@
  *
  * The paper's PMPC problem (Sec. V, corrected forms) written against GRAMPC's problem interface
  * (its probfct.h), so that GRAMPC can be timed on it beside nidmpc (bench/grampc_peer.cpp). Our
- * own code: GRAMPC's sources are not part of this repository; bench/harness/grampc.py compiles
+ * own code: GRAMPC's sources are not part of this repository; bench/harness/peers.py compiles
  * them from the directory NIDMPC_GRAMPC_DIR names, together with this file, outside the tree.
  *
  * States x = [x, y, theta], one parameter p = [l], the horizon T free (OptimTime), one control
