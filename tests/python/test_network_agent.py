@@ -7,8 +7,11 @@ emulator runs at time scale 1 so the agent's timeouts (real seconds) compare dir
 from __future__ import annotations
 
 import json
+import os
+import signal
 import time
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -244,3 +247,32 @@ def test_a_killed_agent_leaves_its_robot_to_the_board_watchdog(
     # The board keeps its last command until its 500 ms watchdog brakes (at once).
     assert peaks[0, 0] > 5.0
     assert np.all(peaks[times > killed + 0.5, 0] == 0.0)
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User and system CPU time of process ``pid`` so far (s), from /proc."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def test_agents_wait_out_a_broker_outage_idle_and_end_at_once_on_sigterm(
+    emulator: EmulatorFactory, mosquitto: Mosquitto, agents: list[Child]
+) -> None:
+    emu = emulator(3, 1.0)
+    _start(agents, emu, mosquitto.address, ["5", "6", "7"])
+    mosquitto.kill()
+    time.sleep(1.0)  # the agents see the loss (and stop their robots, which were not moving)
+    before = [_cpu_seconds(child.process.pid) for child in agents]
+    time.sleep(2.0)
+    used = [_cpu_seconds(child.process.pid) - b for child, b in zip(agents, before, strict=True)]
+    # Waiting for the broker is idle: a few status reads a second, not a spin on a core.
+    assert max(used) < 0.2, used
+    for child in agents:
+        start = time.monotonic()
+        child.process.send_signal(signal.SIGTERM)
+        # Its handler once deadlocked on the lock of the Event the agent was waiting on.
+        assert child.process.wait(timeout=3.0) == 0
+        assert time.monotonic() - start < 2.0
+    with emu.tracker() as tracker:
+        frame = tracker.wait_for_frame(5.0)[0]
+    assert all(max(abs(w) for w in pair) == 0.0 for pair in frame.wheels or ())

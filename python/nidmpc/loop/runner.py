@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 import nidmpc
+from nidmpc import _signals as signals
 from nidmpc._deprecated import moved
 from nidmpc._types import BoolArray, FloatArray
 from nidmpc.control.base import Controller
@@ -106,7 +107,8 @@ class ControlLoop:
         stream.flush()
 
     def request_stop(self, reason: str = "stopped") -> None:
-        """Ask the loop to end after the current tick (thread- and signal-safe)."""
+        """Ask the loop to end after the current tick (thread-safe; the loop's signal handler
+        calls it through :func:`nidmpc._signals.in_thread`)."""
         self._reason = reason
         self._stop.set()
 
@@ -116,7 +118,8 @@ class ControlLoop:
             self._sigint_count += 1
             if self._sigint_count > 1:
                 raise KeyboardInterrupt
-        self.request_stop(name)
+        # Not here: the main thread may hold the stop Event's lock (inside its wait).
+        signals.in_thread(lambda: self.request_stop(name))
 
     def _install_signals(self) -> dict[int, Any]:
         if threading.current_thread() is not threading.main_thread():

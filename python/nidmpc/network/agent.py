@@ -27,12 +27,12 @@ import signal
 import sys
 import threading
 import time
-import types
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from nidmpc import _signals as signals
 from nidmpc.driver import Board, DriverError, Profile, StillDriving
 from nidmpc.driver.protocol import led_entry, motor_entry, read_entry
 from nidmpc.network.client import BrokerOptions, Connection
@@ -168,7 +168,8 @@ class Agent:
     # -- the agent's loop ----------------------------------------------------------------
 
     def request_stop(self) -> None:
-        """End :meth:`run` (thread- and signal-safe)."""
+        """End :meth:`run` (thread-safe; a signal handler calls it through
+        :func:`nidmpc._signals.in_thread`)."""
         self._stop.set()
         self._wake.set()
 
@@ -249,6 +250,10 @@ class Agent:
                         self._newest = None  # never act on a command from before the loss
                     if self._moving:
                         self._stop_board("broker connection lost")
+                    else:
+                        # Nothing to do until the connection is back (its listener wakes this
+                        # loop) or a stop is asked for: wait, not spin.
+                        self._wake.wait(self.status_period)
                     continue
                 with self._lock:
                     refused, self._refused = self._refused, None
@@ -412,10 +417,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"nidmpc agent: {exc}", file=sys.stderr)
         return 2
 
-    def on_signal(signum: int, frame: types.FrameType | None) -> None:
-        agent.request_stop()
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous = signals.install((signal.SIGINT, signal.SIGTERM), lambda signum: agent.request_stop())
     connection.start()
     logger.info(
         "robot %s on %s, broker %s, limits |v| <= %.4g m/s, |w| <= %.4g rad/s",
@@ -435,8 +437,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         agent.run()
     finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
+        signals.restore(previous)
         connection.stop()
         board.close()
         if args.stats:

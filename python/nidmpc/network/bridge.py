@@ -22,9 +22,9 @@ import signal
 import sys
 import threading
 import time
-import types
 from collections.abc import Sequence
 
+from nidmpc import _signals as signals
 from nidmpc.driver import DriverError, Tracker
 from nidmpc.network.agent import add_broker_arguments, broker_options
 from nidmpc.network.client import Connection, parse_broker
@@ -94,7 +94,8 @@ class Bridge:
             self.status[index] = (float(batt), bool(charge))
 
     def request_stop(self) -> None:
-        """End :meth:`run` (thread- and signal-safe)."""
+        """End :meth:`run` (thread-safe; a signal handler calls it through
+        :func:`nidmpc._signals.in_thread`)."""
         self._stop.set()
 
     def run(self) -> None:
@@ -175,11 +176,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         pad_to=args.pad,
     )
 
-    def on_signal(signum: int, frame: types.FrameType | None) -> None:
-        bridge.request_stop()
-
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, on_signal)
+    signals.install((signal.SIGINT, signal.SIGTERM), lambda signum: bridge.request_stop())
     connected = connection.wait_subscribed(5.0)
     print(json.dumps({"event": "ready", "ids": ids, "connected": connected}), flush=True)
     try:
