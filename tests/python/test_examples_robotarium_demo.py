@@ -25,7 +25,8 @@ def load() -> ModuleType:
 @pytest.mark.timeout(400)
 def test_demo_table_claims_hold_on_the_emulator(gritsbot_sim: str, tmp_path: Path) -> None:
     demo = load()
-    assert demo.main(["--output", str(tmp_path), "--steps", "600", "--time-scale", "1"]) == 0
+    # The demo as `make demo` runs it (its default time scale, twice real time).
+    assert demo.main(["--output", str(tmp_path), "--steps", "600"]) == 0
     fixed, pmpc = json.loads((tmp_path / "table.json").read_text())
     assert (fixed["mapping"], pmpc["mapping"]) == ("fixed", "pmpc")
     assert pmpc["final_error"] < 0.5 * fixed["final_error"]
