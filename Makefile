@@ -15,7 +15,8 @@ FUZZ_SECONDS ?= 60
 # The venv's cmake, ninja and tools first: a bare machine has no system ninja.
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test test-cpp test-cpp-native test-cross test-python test-fuzz fuzz fuzz-corpus lint bench setup clean stubs
+.PHONY: demo test test-cpp test-cpp-native test-cross test-python test-python-offline \
+  test-python-realtime test-fuzz fuzz fuzz-corpus lint bench setup clean stubs
 
 # First a Robotarium-style script of six robots on emulated boards, the fixed NID against PMPC
 # (out/robotarium: table and l per robot); then the paper's ellipse through the whole stack
@@ -27,18 +28,19 @@ demo: $(STAMPS)/install
 	  --output $(OUT)/run --overwrite
 	$(VENV)/bin/nidmpc paper --output $(OUT)/paper --overwrite
 
-# The two cross-build tests (ARM toolchains and qemu, about 5 minutes of both cores) run in the
-# background at the lowest priority while the fuzz run (one core, not timed) goes on; the Python
-# suite, whose real-time tests need the machine to themselves, runs after both. A failure of any
-# part fails the target.
+# The two cross-build tests (ARM toolchains and qemu, about 4 minutes of both cores) run in the
+# background at the lowest priority while the fuzz run (one core, not timed) and the offline
+# Python tests go on; the real-time Python tests, which need the machine to themselves, run after
+# all of them. A failure of any part fails the target.
 CROSS_TESTS := ^packaging\.Cross\.
 IDLE := $(shell chrt --idle 0 true 2>/dev/null && echo chrt --idle 0)
 test: lint test-cpp-native
 	@$(MAKE) --no-print-directory test-cross > $(CTEST_BUILD)/cross.log 2>&1 & cross=$$!; \
 	status=0; $(MAKE) --no-print-directory test-fuzz || status=$$?; \
+	$(MAKE) --no-print-directory test-python-offline || status=$$((status ? status : 2)); \
 	wait $$cross || status=$$((status ? status : 2)); \
 	echo "---- cross builds ($(CTEST_BUILD)/cross.log) ----"; cat $(CTEST_BUILD)/cross.log; \
-	$(MAKE) --no-print-directory test-python || status=$$((status ? status : 2)); \
+	$(MAKE) --no-print-directory test-python-realtime || status=$$((status ? status : 2)); \
 	exit $$status
 
 setup: $(STAMPS)/install $(STAMPS)/ctest-build
@@ -81,9 +83,24 @@ test-cross: $(STAMPS)/ctest-build
 # judge examples/rps2 by rps's own counters; without it those tests are skipped.
 RPS_PATH ?= $(wildcard $(abspath ../shared/reference/rps-2.1.0))
 
-test-python: $(STAMPS)/install
-	NIDMPC_REQUIRE_EMULATOR=1 MPLBACKEND=Agg $(if $(RPS_PATH),NIDMPC_RPS_PATH=$(RPS_PATH)) \
-	  $(PY) -m pytest -q --durations=15
+# The Python suite in two parts: the offline tests (in-process and CPU only: no emulator, broker,
+# board or real-time loop, so other work beside them only slows them down) and the rest.
+# `make test-python` runs both.
+OFFLINE_TESTS := $(addprefix tests/python/test_,analysis.py bindings.py check.py control.py \
+  driver_checks.py errors.py examples_own_problem.py examples_rps2.py experiments_executor.py \
+  experiments_paper.py log.py loop_tick.py network_wire.py plant_euler.py plant_sim.py \
+  profiles.py robotarium_classic.py robotarium_examples.py robotarium_rps.py \
+  robotarium_rps21.py robotarium_safe_pmpc.py shims.py stubs.py symbolic.py)
+PYTEST := NIDMPC_REQUIRE_EMULATOR=1 MPLBACKEND=Agg $(if $(RPS_PATH),NIDMPC_RPS_PATH=$(RPS_PATH)) \
+  $(PY) -m pytest -q --durations=15
+
+test-python: test-python-offline test-python-realtime
+
+test-python-offline: $(STAMPS)/install
+	$(PYTEST) $(OFFLINE_TESTS)
+
+test-python-realtime: $(STAMPS)/install
+	$(PYTEST) $(addprefix --ignore=,$(OFFLINE_TESTS))
 
 # The emulator's parser under libFuzzer with ASan and UBSan (Debian's clang 14), built in
 # $(FUZZ_BUILD); `make fuzz FUZZ_SECONDS=N` runs it N seconds from the committed seeds (new inputs

@@ -123,7 +123,9 @@ def test_a_board_that_stops_answering_is_reported_and_the_others_keep_running(
 ) -> None:
     refs = [nidmpc.EllipseReference(center_x=1.0 * i) for i in range(3)]
     starts = np.array([_on_reference(r) for r in refs])
-    scale = 4.0
+    # Twice real time (16.5 ms a tick): at four times (8 ms ticks) one run on a 2-core machine
+    # found a live board's link busy on 3 % of the ticks, over the bound below.
+    scale = 2.0
     emu = emulator(3, scale, [*_pose_flags(starts), "--stop-answering-after", "1:2.0"])
     settings = LoopSettings(time_scale=scale, duration=6.0)
     warnings: list[str] = []
