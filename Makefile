@@ -34,7 +34,11 @@ demo: $(STAMPS)/install
 # all of them. A failure of any part fails the target.
 CROSS_TESTS := ^packaging\.Cross\.
 IDLE := $(shell chrt --idle 0 true 2>/dev/null && echo chrt --idle 0)
-test: lint test-cpp-native
+# The package and the C++ test tree build side by side first (each fills the other's idle time:
+# pip's downloads, the last long source of each build).
+test:
+	@$(MAKE) --no-print-directory -j2 $(STAMPS)/install $(STAMPS)/ctest-build
+	@$(MAKE) --no-print-directory lint test-cpp-native
 	@$(MAKE) --no-print-directory test-cross > $(CTEST_BUILD)/cross.log 2>&1 & cross=$$!; \
 	status=0; $(MAKE) --no-print-directory test-fuzz || status=$$?; \
 	$(MAKE) --no-print-directory test-python-offline || status=$$((status ? status : 2)); \
