@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "bench_util.hpp"
 #include "floor_rk4.hpp"
 
 #ifdef NIDMPC_BENCH_CASADI_RK4
@@ -104,19 +105,7 @@ std::vector<State> closed_loop(SolverT& solver, int which, int ticks, int max_it
   solver.solve(x, 0.0, param(kColdL), kColdDt);
   poses.push_back(x);
   for (int k = 1; k < ticks; ++k) {
-    const double l = solver.result().p(0), t = (k - 1) * kTick;
-    constexpr int kSub = 10;
-    const double h = kTick / kSub;
-    State f1, f2, f3, f4;
-    double cost;
-    for (int i = 0; i < kSub; ++i) {
-      const double ti = t + i * h;
-      problem().dynamics(x, param(l), ti, f1, cost);
-      problem().dynamics(x + h / 2 * f1, param(l), ti + h / 2, f2, cost);
-      problem().dynamics(x + h / 2 * f2, param(l), ti + h / 2, f3, cost);
-      problem().dynamics(x + h * f3, param(l), ti + h, f4, cost);
-      x += h / 6 * (f1 + 2 * f2 + 2 * f3 + f4);
-    }
+    nidmpc_bench::advance(problem(), x, param(solver.result().p(0)), (k - 1) * kTick, kTick);
     poses.push_back(x);
     solver.step(x, k * kTick, max_iterations);
   }

@@ -24,6 +24,8 @@
 #include <nidmpc/tracking_problem.hpp>
 #include <vector>
 
+#include "bench_util.hpp"
+
 namespace {
 
 using Problem = nidmpc::TrackingProblem<>;
@@ -31,17 +33,8 @@ using State = Problem::State;
 using Param = Problem::Param;
 using Rk4 = nidmpc::Rk4Sweep<Problem>;
 
-double thread_seconds() {
-  timespec ts;
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
-
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
+using nidmpc_bench::median;
+using nidmpc_bench::thread_seconds;
 
 State pose(int i) {
   const double pi = 3.141592653589793;

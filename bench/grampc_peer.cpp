@@ -32,6 +32,8 @@ extern "C" {
 #include "grampc_problem.h"
 }
 
+#include "bench_util.hpp"
+
 namespace {
 
 using Problem = nidmpc::TrackingProblem<>;
@@ -80,17 +82,8 @@ double accurate_cost(const State& x0, double t0, double l, double dt) {
   return accurate().evaluate_cost(x0, t0, param(l), dt);
 }
 
-double thread_seconds() {
-  timespec ts;
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
-
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
+using nidmpc_bench::median;
+using nidmpc_bench::thread_seconds;
 
 // Runs every contender once per round, in a random order each round, and returns the median
 // over rounds of each one's seconds per call: a contender returns (seconds, calls) of its round.
@@ -321,19 +314,7 @@ Loop closed_loop(int which) {
   solver.solve(x, 0.0, param(kColdL), kColdDt);
   for (int k = 0; k < kTicks; ++k) {
     if (k > 0) {
-      const double l = solver.result().p(0), t = (k - 1) * kTick;
-      constexpr int kSub = 10;
-      const double h = kTick / kSub;
-      State f1, f2, f3, f4;
-      double cost;
-      for (int i = 0; i < kSub; ++i) {
-        const double ti = t + i * h;
-        problem().dynamics(x, param(l), ti, f1, cost);
-        problem().dynamics(x + h / 2 * f1, param(l), ti + h / 2, f2, cost);
-        problem().dynamics(x + h / 2 * f2, param(l), ti + h / 2, f3, cost);
-        problem().dynamics(x + h * f3, param(l), ti + h, f4, cost);
-        x += h / 6 * (f1 + 2 * f2 + 2 * f3 + f4);
-      }
+      nidmpc_bench::advance(problem(), x, param(solver.result().p(0)), (k - 1) * kTick, kTick);
       solver.step(x, k * kTick, 500);
     }
     loop.poses.push_back(x);
