@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from harness.build import HERE, OUT, ROOT, sh
+from harness.table import pyplot
 
 PEER_BUILD = ROOT / "build" / "peers"
 PEER_PLOT = ROOT / "docs" / "benchmarks_fleet_growth.png"
@@ -416,32 +417,33 @@ def jax_limit(j: dict[str, Any]) -> str:
 
 
 def plot_growth(growth: dict[str, Any]) -> bool:
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
+    plt = pyplot()
+    if plt is None:
         return False
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    rb = growth["robots"]
-    xs = [b["robots"] for b in rb]
-    axes[0].loglog(xs, [b["cpu_s"] * 1e3 for b in rb], marker="o", label="Rk4Sweep")
-    axes[0].loglog(
-        xs, [b["structural_cpu_s"] * 1e3 for b in rb], marker="s", label="TrackingFloorSweep"
-    )
-    axes[0].set_xlabel("robots")
-    axes[0].set_ylabel("value+gradient of every robot (ms, one thread)")
-    axes[0].set_title("nidmpc fleet path, RK4-50")
-    st = growth["steps"]
-    xs = [s["steps"] for s in st]
-    axes[1].loglog(xs, [s["cpu_s"] * 1e6 for s in st], marker="o", label="Rk4Sweep")
-    axes[1].loglog(
-        xs, [s["structural_cpu_s"] * 1e6 for s in st], marker="s", label="TrackingFloorSweep"
-    )
-    axes[1].set_xlabel("RK4 steps")
-    axes[1].set_ylabel("value+gradient (µs)")
-    axes[1].set_title("nidmpc, one robot")
+    panels = [
+        (
+            "robots",
+            1e3,
+            "robots",
+            "value+gradient of every robot (ms, one thread)",
+            "nidmpc fleet path, RK4-50",
+        ),
+        ("steps", 1e6, "RK4 steps", "value+gradient (µs)", "nidmpc, one robot"),
+    ]
+    for ax, (key, scale, xlabel, ylabel, title) in zip(axes, panels, strict=True):
+        rows = growth[key]
+        xs = [row[key] for row in rows]
+        ax.loglog(xs, [row["cpu_s"] * scale for row in rows], marker="o", label="Rk4Sweep")
+        ax.loglog(
+            xs,
+            [row["structural_cpu_s"] * scale for row in rows],
+            marker="s",
+            label="TrackingFloorSweep",
+        )
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.set_title(title)
     for ax in axes:
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)

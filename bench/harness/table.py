@@ -475,13 +475,21 @@ def growth_section(
     return "\n".join(md), series
 
 
-def plot(series: dict[str, Any]) -> bool:
+def pyplot() -> Any:
+    """matplotlib.pyplot on the Agg backend, or None where matplotlib is not installed."""
     try:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
+        return None
+    return plt
+
+
+def plot(series: dict[str, Any]) -> bool:
+    plt = pyplot()
+    if plt is None:
         return False
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
     titles = {
