@@ -170,8 +170,7 @@ class ControlLoop:
                             "watchdog stops it 0.5 s after the last command"
                         )
         finally:
-            for signum, handler in previous.items():
-                signal.signal(signum, handler)
+            signals.restore(previous)
             log.close()
             summary = log.accumulator.summary(
                 extra={

@@ -35,9 +35,9 @@ get_filename_component(_bin ${CMAKE_COMMAND} DIRECTORY)
 # Two tests run the paper's Alg. 1 for thousands of sweeps (0.3 to 0.4 s natively, 20 to 30 s
 # under qemu); what they check is the algorithm's sweep counts, the same on every target, and the
 # arithmetic they exercise is that of the other sweep and solver tests, which run here.
-set(_native_only "^core\\.(GradientDescent\\.AlgorithmOneReachesTheSameOptimumInFarMoreSweeps|"
-                 "OnlineMode\\.WarmStartTakesAtMostTheGivenStepsPerTick)$")
-string(CONCAT _native_only ${_native_only})
+string(CONCAT _native_only "^core\\.("
+              "GradientDescent\\.AlgorithmOneReachesTheSameOptimumInFarMoreSweeps|"
+              "OnlineMode\\.WarmStartTakesAtMostTheGivenStepsPerTick)$")
 run(${_bin}/ctest --test-dir ${WORK_DIR}/core --output-on-failure -j2 --no-tests=error
     -E ${_native_only})
 string(REGEX MATCH "[0-9]+% tests passed[^\n]*out of [0-9]+" _summary
