@@ -256,12 +256,22 @@ def _cpu_seconds(pid: int) -> float:
 
 
 def test_agents_wait_out_a_broker_outage_idle_and_end_at_once_on_sigterm(
-    emulator: EmulatorFactory, mosquitto: Mosquitto, agents: list[Child]
+    emulator: EmulatorFactory, mosquitto: Mosquitto, client: Connection, agents: list[Child]
 ) -> None:
     emu = emulator(3, 1.0)
-    _start(agents, emu, mosquitto.address, ["5", "6", "7"])
+    ids = ["5", "6", "7"]
+    _start(agents, emu, mosquitto.address, ids, "--command-timeout", "5")
+    with emu.tracker() as tracker:
+        end = time.monotonic() + 0.6
+        while time.monotonic() < end:
+            for robot_id in ids:
+                client.publish(command_topic(robot_id), encode_command(0.1, 0.0))
+            time.sleep(0.033)
+        frame = tracker.wait_for_frame(1.0)[0]
+    assert frame.wheels is not None and len(frame.wheels) == 3
+    assert all(min(abs(w) for w in pair) > 5.0 for pair in frame.wheels)  # all driving
     mosquitto.kill()
-    time.sleep(1.0)  # the agents see the loss (and stop their robots, which were not moving)
+    time.sleep(1.0)  # the agents see the loss and stop their robots
     before = [_cpu_seconds(child.process.pid) for child in agents]
     time.sleep(2.0)
     used = [_cpu_seconds(child.process.pid) - b for child, b in zip(agents, before, strict=True)]
@@ -275,4 +285,5 @@ def test_agents_wait_out_a_broker_outage_idle_and_end_at_once_on_sigterm(
         assert time.monotonic() - start < 2.0
     with emu.tracker() as tracker:
         frame = tracker.wait_for_frame(5.0)[0]
+    assert frame.wheels is not None and len(frame.wheels) == 3
     assert all(max(abs(w) for w in pair) == 0.0 for pair in frame.wheels or ())
