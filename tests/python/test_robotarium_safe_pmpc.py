@@ -121,14 +121,37 @@ def test_pmpc_keeps_l_above_the_floor_away_from_others() -> None:
     assert abs(dxu[0, 0]) + 0.055 * abs(dxu[1, 0]) <= 0.2 + 1e-9
 
 
-def test_heading_map_drop_in_keeps_the_heading_map_where_it_is_feasible_or_near_others() -> None:
+def test_pmpc_stays_at_or_above_the_fixed_l_while_moving_and_below_it_as_it_stops() -> None:
+    si_to_uni, _ = create_pmpc_si_to_uni_mapping()
+    poses = np.array([[0.0], [0.0], [0.0]])
+    cruise = np.array([[0.1], [0.0]])  # straight ahead: the solver alone would shorten l
+    for _ in range(60):
+        si_to_uni(cruise, poses)
+        assert si_to_uni.l[0] >= 0.05
+    assert si_to_uni.mapping.optimal_l[0] < 0.05
+    fading = np.array([[0.004], [0.0]])  # a fifth of stop_speed: l may fall to 0.018 m
+    for _ in range(60):
+        si_to_uni(fading, poses)
+    assert si_to_uni.l[0] == pytest.approx(0.05 - 0.8 * (0.05 - 0.01))
+    assert si_to_uni.mapping.stop_edge(cruise)[0] == 0.05
+
+
+def test_heading_map_drop_in_uses_pmpc_only_for_saturating_commands_ahead_away_from_others() -> (
+    None
+):
     heading = create_si_to_uni_dynamics()
     drop_in = create_pmpc_si_to_uni_dynamics()
-    poses = np.array([[0.0, 0.2, 1.0], [0.0, 0.0, 0.5], [0.0, 0.0, 0.0]])
-    dxi = np.array([[0.1, -0.1, -0.1], [0.0, 0.0, 0.05]])
+    poses = np.array([[0.0, 0.2, 1.0, -1.0, 1.0], [0.0, 0.0, 0.5, -0.5, -0.5], [0.0] * 5])
+    # 0, 1: 0.2 m apart (near); 0 feasible, 1 behind and saturating. 2: far, behind, saturating
+    # (w about 5.4 rad/s). 3: far, within the limit. 4: far, ahead, saturating (v 0.12 m/s,
+    # w pi/2 rad/s: 0.12 + 0.055 pi/2 > 0.2 m/s; the NID's floor is 0.0825 m).
+    dxi = np.array([[0.1, -0.1, -0.1, 0.05, 0.12], [0.0, 0.02, 0.05, 0.02, 0.12]])
     out = drop_in(dxi, poses)
-    # Robots 0 and 1 are 0.2 m apart (near); robot 2 is far and its heading-map command (w about
-    # 5.4 rad/s) exceeds the wheel limit, so it gets the NID instead.
-    np.testing.assert_array_equal(out[:, :2], heading(dxi, poses)[:, :2])
-    assert drop_in.last_heading.tolist() == [True, True, False]
-    assert abs(out[0, 2]) + 0.055 * abs(out[1, 2]) <= 0.2 + 1e-9
+    expected = heading(dxi, poses)
+    np.testing.assert_array_equal(out[:, :4], expected[:, :4])
+    assert drop_in.last_heading.tolist() == [True, True, True, True, False]
+    # Robot 4 gets the NID [e.u; n.u / l] with PMPC's l above the floor, within the limit.
+    l4 = drop_in.l[4]
+    assert 0.0825 - 1e-9 <= l4 <= 0.1
+    np.testing.assert_allclose(out[:, 4], [0.12, 0.12 / l4], rtol=1e-12)
+    assert abs(out[0, 4]) + 0.055 * abs(out[1, 4]) <= 0.2 + 1e-9

@@ -9,6 +9,12 @@ the fixed mapping (``l = fixed_l``, no compensation motion), and between ``guard
 ``guard_distance + guard_ramp`` its ``l`` may leave ``fixed_l`` only in proportion to the
 distance. ``docs/robotarium.md`` derives why the barrier's guarantee then carries over.
 
+Below ``fixed_l`` it lets ``l`` go only as the command fades (``stop_speed``): a smaller ``l``
+never helps the wheels (``w = n.u / l`` grows); it lets the body stop closer to the point that
+stops on the goal. While a robot moves, an ``l`` below the fixed mapping's would put its body
+further forward than the fixed mapping puts it, which changes what scripts measure between
+bodies (a leader ahead of followers that keep the fixed ``l``).
+
 It also keeps ``l`` above a feasibility floor: the smallest ``l`` for which the command maps to
 wheel speeds within the robot's limit, ``l >= (l_w/2) |n(theta).u| / (r_w w_max - |e(theta).u|)``
 (``e``, ``n``: heading and its normal; ``u``: the command), so that commands near full speed do
@@ -43,7 +49,9 @@ class SafePmpcSettings(PmpcSettings):
     which the fixed mapping is used exactly; ``guard_ramp`` (m): over this much more distance
     ``l`` may leave ``fixed_l`` up to the bounds (``0``: none); ``guard``: apply the band at all;
     ``feasibility_floor``: keep ``l`` at or above the floor (it rises at once, without
-    compensation, when the rate limit would not let it follow).
+    compensation, when the rate limit would not let it follow); ``stop_speed`` (m/s, ``None``:
+    no such edge): for commands at least this fast ``l`` moves towards no less than
+    ``fixed_l``; below it, that edge falls linearly to ``l_min`` as the command fades to zero.
     """
 
     fixed_l: float = 0.05
@@ -53,6 +61,7 @@ class SafePmpcSettings(PmpcSettings):
     guard_ramp: float = 0.3
     guard: bool = True
     feasibility_floor: bool = True
+    stop_speed: float | None = 0.02
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -63,6 +72,10 @@ class SafePmpcSettings(PmpcSettings):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0.0):
                 raise ValueError(f"{name} = {value!r}: expected a finite number >= 0")
+        if self.stop_speed is not None and not (
+            np.isfinite(self.stop_speed) and self.stop_speed > 0.0
+        ):
+            raise ValueError(f"stop_speed = {self.stop_speed!r}: expected a number > 0 or None")
         if self.guard_distance is not None and not (
             np.isfinite(self.guard_distance) and self.guard_distance >= 0.0
         ):
@@ -153,6 +166,18 @@ class SafePmpcMapping(PmpcMapping):
         high = np.minimum(high_bound, st.fixed_l + share * reach)
         return low, high
 
+    def stop_edge(self, dxi: FloatArray) -> FloatArray:
+        """The lowest ``l`` (m, ``(N,)``) PMPC may move towards for the command ``dxi`` (2, N):
+        ``fixed_l`` for ``|dxi| >= stop_speed``, falling linearly to ``l_min`` as ``|dxi|``
+        falls to zero."""
+        st = self.settings
+        low_bound = st.l_bounds[0]
+        if st.stop_speed is None:
+            return np.full(dxi.shape[1], low_bound)
+        fade = np.clip(1.0 - np.hypot(dxi[0], dxi[1]) / st.stop_speed, 0.0, 1.0)
+        edge: FloatArray = st.fixed_l - fade * (st.fixed_l - low_bound)
+        return edge
+
     def si_to_uni_dyn(self, dxi: ArrayLike, poses: ArrayLike) -> FloatArray:
         """Choose each robot's ``l`` by PMPC, inside the guard band and above the floor, then
         map ``dxi`` (2, N) by the NID; ``[v; w]`` (2, N)."""
@@ -165,7 +190,8 @@ class SafePmpcMapping(PmpcMapping):
             else np.full(x.shape[1], st.l_bounds[0])
         )
         self.last_floor = floor
-        target = np.clip(np.maximum(self._target, np.where(active, floor, 0.0)), low, high)
+        lowest = np.maximum(floor, self.stop_edge(u))
+        target = np.clip(np.maximum(self._target, np.where(active, lowest, 0.0)), low, high)
         moved = self._move(previous_l, target, u, x)
         # Rise to the floor at once where the rate limit lags (no compensation: the point moves
         # forwards by the rise; the body does not move for it).

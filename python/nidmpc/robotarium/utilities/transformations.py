@@ -197,10 +197,11 @@ def create_pmpc_si_to_uni_mapping(
 
 
 class PmpcHeadingMap:
-    """``si_to_uni(dxi (2, N), states (3, N)) -> [v; w]``: rps's heading map for robots within
-    the guard distance of another and wherever its command is within the wheel limit, the NID
-    with PMPC's ``l`` (and its wheel-limit floor) for the others (commands the heading map would
-    saturate). ``.l``: each robot's ``l`` (m); ``.mapping``: the :class:`SafePmpcMapping`."""
+    """``si_to_uni(dxi (2, N), states (3, N)) -> [v; w]``: rps's heading map wherever its
+    command is within the wheel limit, for robots within the guard distance of another and for
+    commands behind the robot; the NID with PMPC's ``l`` (and its wheel-limit floor) for the
+    others (commands ahead of the robot that the heading map would saturate). ``.l``: each
+    robot's ``l`` (m); ``.mapping``: the :class:`SafePmpcMapping`."""
 
     def __init__(
         self,
@@ -228,10 +229,13 @@ class PmpcHeadingMap:
             robot.wheel_radius * robot.wheel_speed_limit
         )
         near = nearest_distance(x) < self.mapping.settings.inner_distance
-        keep = near | feasible
-        self.last_heading = keep
-        nid[:, keep] = heading[:, keep]
-        return nid
+        ahead = np.cos(x[2]) * u[0] + np.sin(x[2]) * u[1] > 0.0
+        # For a command behind the robot the heading map turns it on the spot (its wheels
+        # clipped by the robot) faster than the NID, which spends wheel speed backing up.
+        use_nid = ~(near | feasible) & ahead
+        heading[:, use_nid] = nid[:, use_nid]
+        self.last_heading = ~use_nid
+        return heading
 
 
 def create_pmpc_si_to_uni_dynamics(
@@ -244,9 +248,10 @@ def create_pmpc_si_to_uni_dynamics(
 ) -> PmpcHeadingMap:
     """A PMPC drop-in for :func:`create_si_to_uni_dynamics` (``backwards=True``: for
     :func:`create_si_to_uni_dynamics_with_backwards_motion`): near other robots (body distance
-    below the guard distance, 0.4 m by default) and wherever its command is within the wheel
-    limit, exactly the heading map the script asked for; elsewhere the NID ``[e.u; n.u / l]``
-    of ``u = linear_velocity_gain dxi`` with ``l`` chosen by PMPC above the wheel-limit floor.
+    below the guard distance, 0.4 m by default), wherever its command is within the wheel
+    limit and for commands behind the robot, exactly the heading map the script asked for;
+    elsewhere (commands ahead that it would saturate) the NID ``[e.u; n.u / l]`` of
+    ``u = linear_velocity_gain dxi`` with ``l`` chosen by PMPC above the wheel-limit floor.
     ``settings``: fields of ``SafePmpcSettings``."""
     gain = _number("linear_velocity_gain", linear_velocity_gain)
     factory = (
