@@ -156,9 +156,21 @@ def markdown(runs: list[Run]) -> str:
             f"| {script} | {f.iterations} | {f.robots_too_close} / {p.robots_too_close} | "
             f"{f.robots_outside_boundaries} / {p.robots_outside_boundaries} | "
             f"{f.exceeded_actuator_limits} / {p.exceeded_actuator_limits} | "
-            f"{f.task_error:.3g} / {p.task_error:.3g} |" + (f" {same} |" if ours else "")
+            f"{errors(f.task_error, p.task_error)} |" + (f" {same} |" if ours else "")
         )
     return "\n".join(lines)
+
+
+def errors(fixed: float, pmpc: float) -> str:
+    """``fixed / pmpc`` to 3 significant digits, more (up to 10) where 3 would hide a difference
+    larger than rounding (1e-12 m, or 1e-9 relative)."""
+    if abs(fixed - pmpc) <= max(1e-12, 1e-9 * max(abs(fixed), abs(pmpc))):
+        return f"{fixed:.3g} / {pmpc:.3g}"
+    for digits in range(3, 11):
+        a, b = f"{fixed:.{digits}g}", f"{pmpc:.{digits}g}"
+        if a != b:
+            return f"{a} / {b}"
+    return f"{fixed:.3g} / {pmpc:.3g}"
 
 
 def counts(x: Run) -> tuple[int, int, int]:

@@ -6,9 +6,9 @@ the library is found beside the checkout). Each script runs, shortened, through
 namespace) with rps 2.1's ``Robotarium``, once with the script's own mapping and once with its
 PMPC drop-in, and once more with nidmpc's ``Robotarium`` and the fixed mapping. Asserted: PMPC
 has no more steps with robots too close (none where the fixed mapping has none), no more steps
-outside the arena or over the actuator limits, and no larger task error than the fixed mapping,
-as rps 2.1 counts them; and nidmpc's ``Robotarium`` counts exactly what rps 2.1 counts for the
-same script.
+outside the arena or over the actuator limits, and no larger task error than the fixed mapping
+(up to 1 µm on these shortened runs), as rps 2.1 counts them; and nidmpc's ``Robotarium``
+counts exactly what rps 2.1 counts for the same script.
 """
 
 from __future__ import annotations
@@ -28,7 +28,12 @@ RPS = os.environ.get("NIDMPC_RPS_PATH", "")
 HAVE_RPS = bool(RPS) and (Path(RPS) / "rps" / "utilities" / "sensors.py").is_file()
 SCRIPTS = sorted(p.stem for p in COMPARE.parent.glob("*.py") if p.stem != "compare")
 ITERATIONS = 200
-TASK_SLACK = 0.002
+TASK_SLACK = 1e-6
+"""Absolute tolerance (m) on the task error of the shortened runs, a thousandth of a millimetre:
+the scripts' full runs meet "no larger" to rounding (1e-17 m; docs/robotarium.md), but midway
+a path PMPC changed can trail by a little: ten robots jammed under the barrier (si_barriers) are
+up to 1.1e-7 m further from their goals between steps 100 and 250 than with the fixed mapping,
+and 1.2 mm closer at the end."""
 pytestmark = pytest.mark.skipif(not HAVE_RPS, reason="NIDMPC_RPS_PATH does not name rps 2.1")
 
 
@@ -88,8 +93,7 @@ def test_pmpc_is_no_worse_than_the_fixed_mapping_counted_by_rps(
         assert pmpc["robots_too_close"] == 0
     assert pmpc["robots_outside_boundaries"] <= fixed["robots_outside_boundaries"]
     assert pmpc["exceeded_actuator_limits"] <= fixed["exceeded_actuator_limits"]
-    # Task error: no larger, up to TASK_SLACK (m), which the leader-follower scripts need (PMPC
-    # changes the followers' paths; docs/robotarium.md gives the figures).
+    # Task error: no larger, up to TASK_SLACK (docs/robotarium.md gives the full runs' figures).
     assert pmpc["task_error"] <= fixed["task_error"] + TASK_SLACK
     ours = runs[("nidmpc", "fixed")]
     for key in ("robots_too_close", "robots_outside_boundaries", "exceeded_actuator_limits"):
