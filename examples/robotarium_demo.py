@@ -78,6 +78,8 @@ def run(mapping: str, steps: int, plant: str, time_scale: float) -> dict[str, An
         "collision_steps": int(r.collisions.max()),
         "boundary_steps": int(r.boundary_violations.max()),
         "mean_l": float(np.mean(ls)),
+        "max_l": float(np.max(ls)),
+        "final_l": float(np.max(ls[-1])),  # the largest at the last step
         "l": np.array(ls).tolist(),
     }
 

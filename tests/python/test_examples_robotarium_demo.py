@@ -33,7 +33,10 @@ def test_demo_table_claims_hold_on_the_emulator(gritsbot_sim: str, tmp_path: Pat
     assert pmpc["actuator_limit_steps"] < fixed["actuator_limit_steps"]
     assert fixed["collision_steps"] == pmpc["collision_steps"] == 0
     assert pmpc["boundary_steps"] == 0
-    assert 0.01 <= pmpc["mean_l"] < 0.05
+    # docs/robotarium.md: l above 0.05 m for the sharp turns, back down as the robots stop.
+    assert fixed["max_l"] == fixed["final_l"] == 0.05
+    assert 0.05 < pmpc["max_l"] <= 0.1 and 0.01 <= pmpc["final_l"] < 0.05
+    assert 0.01 <= pmpc["mean_l"] <= 0.1
     assert (tmp_path / "l.png").stat().st_size > 10_000
     assert "| pmpc | 600 |" in (tmp_path / "table.md").read_text()
 
