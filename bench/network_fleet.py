@@ -14,6 +14,11 @@ period (time scale 1) for ``--duration`` seconds; then prints, per fleet size:
 - the plant's ``send`` (the network path's share of a tick: N publishes) p50 / p99 / max, the
   loop's overruns, and the ticks whose link state was not ``ok``.
 
+``--others-nice N`` lowers the priority of everything but the loop (mosquitto, the emulator,
+the agents and the bridge, every thread of each) to nice ``N`` once the fleet is up: on the real
+Robotarium they run on other computers (the broker's, the robots' own, the tracker's), so this
+stands in for a host that runs the loop alone, while sharing its cores still delays them.
+
 Run::
 
     PYTHONPATH=python .venv/bin/python bench/network_fleet.py --robots 20,50 --duration 60
@@ -24,6 +29,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -51,8 +57,24 @@ def _stats(values: Any, scale: float = 1e3) -> dict[str, float]:
     }
 
 
-def run_fleet(count: int, duration: float, folder: Path) -> dict[str, Any]:
-    """One real-time run of ``count`` robots over MQTT; the figures of the table."""
+def renice(pid: int | None, nice: int) -> int:
+    """Set every thread of process ``pid`` to ``nice`` (Linux keeps a nice value per thread);
+    the number of threads set."""
+    if pid is None:
+        return 0
+    done = 0
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            os.setpriority(os.PRIO_PROCESS, int(task.name), nice)
+            done += 1
+        except ProcessLookupError:  # the thread ended meanwhile
+            pass
+    return done
+
+
+def run_fleet(count: int, duration: float, folder: Path, others_nice: int = 0) -> dict[str, Any]:
+    """One real-time run of ``count`` robots over MQTT; the figures of the table.
+    ``others_nice``: nice value for every process but the loop (0: leave them)."""
     folder.mkdir(parents=True, exist_ok=True)
     robot = nidmpc.RobotProfile.gritsbot()
     refs = [nidmpc.EllipseReference(phase=2 * math.pi * i / count) for i in range(count)]
@@ -82,6 +104,11 @@ def run_fleet(count: int, duration: float, folder: Path) -> dict[str, Any]:
             bridge = start_bridge(f"{host}:{port}", broker.address, ids)
             with MqttPlant(BrokerOptions.parse(broker.address), ids, robot, stamp=True) as plant:
                 plant.wait_ready(30.0)
+                if others_nice:
+                    pids = [broker.pid, emu.pid, bridge.process.pid if bridge else None]
+                    pids += [child.process.pid for child in agents]
+                    for pid in pids:
+                        renice(pid, others_nice)
                 loop = ControlLoop(
                     ReferenceTracker(robot, refs, mode="static"),
                     robot,
@@ -117,6 +144,26 @@ def run_fleet(count: int, duration: float, folder: Path) -> dict[str, Any]:
         agent_cpu += stats["cpu_s"]
     log = read_log(folder / "run")
     summary = result.summary
+    # Where each overrun came from: the tick, how late it started, its solve and the plant's
+    # send on it (the sends are one per tick that sent, in order).
+    columns = log.columns
+    ticks = np.asarray(columns["tick"])
+    overrun_ticks = sorted({int(t) for t in ticks[np.asarray(columns["overrun"]) == 1]})
+    sent_ticks = sorted({int(t) for t in ticks[np.asarray(columns["sent"]) == 1]})
+    send_at = dict(zip(sent_ticks, zip(send_times, send_cpu, strict=False), strict=False))
+    overrun_detail = []
+    for tick in overrun_ticks:
+        row = int(np.flatnonzero(ticks == tick)[0])
+        wall, cpu = send_at.get(tick, (math.nan, math.nan))
+        overrun_detail.append(
+            {
+                "tick": tick,
+                "lateness_ms": 1e3 * float(columns["lateness"][row]),
+                "solve_ms": 1e3 * float(columns["solve_time"][row]),
+                "send_ms": 1e3 * wall,
+                "send_cpu_ms": 1e3 * cpu,
+            }
+        )
     return {
         "robots": count,
         "ticks": summary["ticks"],
@@ -133,6 +180,8 @@ def run_fleet(count: int, duration: float, folder: Path) -> dict[str, Any]:
         # CPU of the agents' run (start-up excluded) per command written, over all agents.
         "agent_cpu_ms_per_write": 1e3 * agent_cpu / max(written, 1),
         "overruns": summary["overruns"],
+        "overrun_detail": overrun_detail,
+        "slowest_send_tick": sent_ticks[int(np.argmax(send_cpu))] if send_cpu else None,
         "link_not_ok": sum(state != "ok" for state in log.link),
         "pose_frames": pose_counters,
         "pose_age_ms": _stats(log.columns["pose_age"]),
@@ -146,11 +195,19 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=60.0, help="seconds per fleet size")
     parser.add_argument("--robots", type=lambda s: [int(n) for n in s.split(",")], default=[20])
     parser.add_argument("--json", type=Path, help="also write the figures here")
+    parser.add_argument(
+        "--others-nice",
+        type=int,
+        default=0,
+        help="nice value for every process but the loop once the fleet is up (0: leave them)",
+    )
     args = parser.parse_args()
+    if not 0 <= args.others_nice <= 19:
+        parser.error(f"--others-nice {args.others_nice}: expected 0 to 19")
     rows = []
     with tempfile.TemporaryDirectory() as scratch:
         for count in args.robots:
-            row = run_fleet(count, args.duration, Path(scratch) / str(count))
+            row = run_fleet(count, args.duration, Path(scratch) / str(count), args.others_nice)
             rows.append(row)
             print(f"done: {count} robots, {row['ticks']} ticks ({row['end']})", flush=True)
     if args.json:
@@ -163,6 +220,7 @@ def main() -> None:
     print(
         f"fleet over MQTT (mosquitto, agents, bridge on loopback), real time, 0.033 s period, "
         f"{args.duration:g} s per fleet; times in ms, p50 / p99 / max"
+        + (f"; all but the loop at nice {args.others_nice}" if args.others_nice else "")
     )
     print()
     print(
@@ -183,6 +241,15 @@ def main() -> None:
         cpu_rows.append(
             f"| {r['robots']} | {triple(r['send_cpu_ms'])} | {r['agent_cpu_ms_per_write']:.2f} |"
         )
+    for r in rows:
+        for o in r["overrun_detail"]:
+            print(
+                f"{r['robots']} robots, overrun on tick {o['tick']}: started "
+                f"{o['lateness_ms']:.2f} ms late, solve {o['solve_ms']:.2f} ms, plant send "
+                f"{o['send_ms']:.2f} ms ({o['send_cpu_ms']:.2f} ms CPU)"
+            )
+        slowest = r["slowest_send_tick"]
+        print(f"{r['robots']} robots: the plant's slowest send (CPU) on tick {slowest}")
     print()
     print("CPU time (independent of the machine's load), ms:")
     print()

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import gc
 import time
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -229,3 +231,55 @@ def test_a_tick_made_late_by_its_bookkeeping_is_an_overrun(tmp_path: Path) -> No
     # every skipped deadline follows a row flagged overrun, every overrun row is followed by a gap
     assert np.array_equal(gaps > 0, overrun[:-1])
     assert result.summary["overruns"] == int(np.count_nonzero(overrun)) >= 1
+
+
+class Littering(Controller):
+    """Leaves reference cycles behind on every tick and notes whether Python's garbage collector
+    ran while it computed (``inside``)."""
+
+    def __init__(self) -> None:
+        super().__init__("littering", 1)
+        self.computing = False
+        self.inside = 0
+        self.alive: weakref.WeakSet[Littering.Node] = weakref.WeakSet()
+
+    class Node:
+        def __init__(self) -> None:
+            self.other: object = None
+
+    def on_gc(self, phase: str, info: dict[str, int]) -> None:
+        if phase == "start" and self.computing:
+            self.inside += 1
+
+    def compute(self, poses: np.ndarray, t: float, active: np.ndarray) -> ControlOutput:
+        self.computing = True
+        try:
+            for _ in range(2000):  # enough to cross the young generation's threshold (700)
+                a, b = Littering.Node(), Littering.Node()
+                a.other, b.other = b, a
+                self.alive.add(a)
+            return ControlOutput.blank(1)
+        finally:
+            self.computing = False
+
+
+@pytest.mark.timeout(20)
+def test_garbage_is_collected_between_ticks_not_inside_them(tmp_path: Path) -> None:
+    controller = Littering()
+    gc.callbacks.append(controller.on_gc)
+    try:
+        result = ControlLoop(
+            controller,
+            ROBOT,
+            FakePoses(np.array([[0.0, 0.0, 0.0]])),
+            FakeSink(1),
+            LoopSettings(time_scale=2.0, duration=2.0),
+            tmp_path,
+        ).run()
+    finally:
+        gc.callbacks.remove(controller.on_gc)
+    assert gc.isenabled()  # restored when the run ends
+    assert controller.inside == 0
+    collections = result.summary["gc_collections"]
+    assert sum(collections) >= result.summary["ticks"] - 2 and collections[1] > 0
+    assert len(controller.alive) <= 2000  # freed every tick: at most the last tick's left

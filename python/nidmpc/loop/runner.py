@@ -37,6 +37,7 @@ from nidmpc._deprecated import moved
 from nidmpc._types import BoolArray, FloatArray
 from nidmpc.control.base import Controller
 from nidmpc.loop.clock import Deadlines
+from nidmpc.loop.collector import PacedCollector
 from nidmpc.loop.log import (
     LOG_NAME,
     META_NAME,
@@ -100,6 +101,7 @@ class ControlLoop:
         self._reason = "stopped"
         self._sigint_count = 0
         self._links: LinkMonitor | None = None
+        self._collector = PacedCollector(settings.real_period)
 
     def _default_warn(self, text: str) -> None:
         stream = self.settings.progress if self.settings.progress is not None else sys.stderr
@@ -181,6 +183,9 @@ class ControlLoop:
                         self.controller.failure(i) for i in range(self.controller.count)
                     ],
                     "idle_longest": self._idle_longest(),
+                    "gc_collections": list(self._collector.collections),
+                    "gc_forced": self._collector.forced,
+                    "gc_longest_ms": 1e3 * self._collector.longest,
                 },
             )
             write_json(self.folder / SUMMARY_NAME, summary)
@@ -200,16 +205,18 @@ class ControlLoop:
         first = self._first_sample()
         last_good = first.poses.copy()
         controller.start(first.poses, 0.0)
-        clock = Deadlines(settings.real_period)
-        start = clock.start()
-        budget = settings.send_budget * settings.real_period
-        links = self._links = LinkMonitor(self.sink, settings.max_pose_age, self._warn)
-        total = settings.ticks
-        self._last_k = 0
-        try:
-            self._ticks(log, progress, clock, start, budget, links, last_good, total)
-        finally:
-            links.finish(min(self._last_k, total - 1) * settings.period)
+        # The collector's first, full collection runs before the clock starts (collector.py).
+        with self._collector:
+            clock = Deadlines(settings.real_period)
+            start = clock.start()
+            budget = settings.send_budget * settings.real_period
+            links = self._links = LinkMonitor(self.sink, settings.max_pose_age, self._warn)
+            total = settings.ticks
+            self._last_k = 0
+            try:
+                self._ticks(log, progress, clock, start, budget, links, last_good, total)
+            finally:
+                links.finish(min(self._last_k, total - 1) * settings.period)
 
     def _ticks(
         self,
@@ -274,6 +281,8 @@ class ControlLoop:
                 latency,
                 overrun,
             )
+            # Python's garbage collection in the slack before the next deadline (collector.py).
+            self._collector.idle(clock.deadline(following) - time.monotonic())
             k = following
 
 

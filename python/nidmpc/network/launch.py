@@ -124,6 +124,11 @@ class Mosquitto:
         return self
 
     @property
+    def pid(self) -> int | None:
+        """The broker's process id, once started."""
+        return None if self._process is None else self._process.pid
+
+    @property
     def running(self) -> bool:
         """Whether the broker process runs."""
         return self._process is not None and self._process.poll() is None
