@@ -242,11 +242,20 @@ def main() -> None:
             f"| {r['robots']} | {triple(r['send_cpu_ms'])} | {r['agent_cpu_ms_per_write']:.2f} |"
         )
     for r in rows:
-        for o in r["overrun_detail"]:
+        detail = r["overrun_detail"]
+        for o in detail[:10]:
             print(
                 f"{r['robots']} robots, overrun on tick {o['tick']}: started "
                 f"{o['lateness_ms']:.2f} ms late, solve {o['solve_ms']:.2f} ms, plant send "
                 f"{o['send_ms']:.2f} ms ({o['send_cpu_ms']:.2f} ms CPU)"
+            )
+        if detail:
+            cpu = [o["send_cpu_ms"] for o in detail if math.isfinite(o["send_cpu_ms"])]
+            print(
+                f"{r['robots']} robots, {len(detail)} overruns (first 10 above): the plant's "
+                f"send took at most {max(cpu, default=math.nan):.2f} ms of CPU on them, the "
+                f"solve at most {max(o['solve_ms'] for o in detail):.2f} ms, the latest start "
+                f"{max(o['lateness_ms'] for o in detail):.2f} ms"
             )
         slowest = r["slowest_send_tick"]
         print(f"{r['robots']} robots: the plant's slowest send (CPU) on tick {slowest}")
