@@ -76,6 +76,23 @@ class SolverImpl final : public AnySolver {
   void reset() override { solver_.reset(); }
   const char* message() const override { return solver_.message(); }
 
+  const EllipseReference* ellipse_reference() const override {
+    if constexpr (std::is_same_v<Problem, TrackingProblem<EllipseReference>>) {
+      return &problem_.reference();
+    } else {
+      return nullptr;
+    }
+  }
+
+  bool set_ellipse_reference(const EllipseReference& reference) override {
+    if constexpr (std::is_same_v<Problem, TrackingProblem<EllipseReference>>) {
+      problem_.set_reference(reference);  // solver_'s sweep refers to problem_
+      return true;
+    } else {
+      return false;
+    }
+  }
+
   void solve_tick(const double* x, double t0, const double* p0, double dt0,
                   TickOutput& out) override {
     x_tick_ = Eigen::Map<const Eigen::VectorXd>(x, x_tick_.size());

@@ -52,6 +52,12 @@ class AnySolver {
   /// Why the last call failed (the solver's message; empty when it did not).
   virtual const char* message() const = 0;
 
+  /// A TrackingProblem with a built-in EllipseReference: its reference, else null.
+  virtual const EllipseReference* ellipse_reference() const = 0;
+  /// A TrackingProblem with a built-in EllipseReference: replaces its reference (the next call
+  /// follows it) and returns true; any other problem: false, nothing changed.
+  virtual bool set_ellipse_reference(const EllipseReference& reference) = 0;
+
   // Fleet hot path, for problems of any size (n, m): no dynamic allocation (the state and
   // parameters are copied into work vectors made in the constructor), and no exception for what
   // the solver reports as a status. A failed status (no_solution, invalid_input,

@@ -205,6 +205,9 @@ class FleetSolver {
                   static_cast<int>(SolverStatus::kMaxIterations)};
     }
     errors_.resize(solvers_.size());
+    seen_.assign(solvers_.size(), 0);
+    stale_.assign(solvers_.size(), 0);
+    lines_.resize(solvers_.size());
     pool_ = std::make_unique<detail::ThreadPool>(pool);
   }
 
@@ -213,22 +216,90 @@ class FleetSolver {
   int state_dim() const { return n_; }
   int param_dim() const { return m_; }
   const std::string& backend() const { return backend_; }
-  const py::object& problem(py::ssize_t i) const {
+  /// Robot i's problem, with the reference it follows now (a TrackingProblem whose reference
+  /// set_line_references replaced is rebuilt here, once per change).
+  py::object problem(py::ssize_t i) {
     const auto n = static_cast<py::ssize_t>(problems_.size());
     if (i < 0 || i >= n) {
       throw py::index_error("index = " + std::to_string(i) + ": expected 0 <= index < " +
                             std::to_string(n) + " (the number of robots)");
     }
-    return problems_[static_cast<std::size_t>(i)];
+    const auto k = static_cast<std::size_t>(i);
+    EllipseReference current;
+    bool changed = false;
+    {
+      py::gil_scoped_release release;
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (stale_[k]) {
+        current = *solvers_[k]->ellipse_reference();
+        stale_[k] = 0;
+        changed = true;
+      }
+    }
+    if (changed) {
+      const auto& spec = problems_[k].cast<const TrackingSpec&>();
+      problems_[k] = py::cast(TrackingSpec(spec.robot(), spec.settings(), py::cast(current)));
+    }
+    return problems_[k];
+  }
+
+  /// set_line_references(anchors, velocities, omega, robots): robot i's reference becomes
+  /// EllipseReference::line(anchors[i], velocities[i], omega), for the robots given (all when
+  /// None). Everything is checked before any reference changes; nothing is allocated.
+  void set_line_references(const py::handle& anchors, const py::handle& velocities, double omega,
+                           const py::object& robots) {
+    if (!(std::isfinite(omega) && omega > 0.0)) {
+      detail::throw_invalid("omega", std::string(py::str(py::float_(omega))),
+                            "a finite number > 0 (rad/s)");
+    }
+    const Rows a = pairs(anchors, "anchors"), v = pairs(velocities, "velocities");
+    const Selection chosen = selection(robots);
+    for (std::size_t j = 0; j < chosen.count; ++j) {
+      const std::size_t i = chosen.robot(j);
+      if (solvers_[i]->ellipse_reference() == nullptr) {
+        throw std::invalid_argument(
+            "set_line_references: robot " + std::to_string(i) + "'s problem is a " +
+            describe(problems_[i]) +
+            (py::isinstance<TrackingSpec>(problems_[i]) ? " with a callable reference" : "") +
+            ": expected TrackingProblems with a built-in EllipseReference");
+      }
+    }
+    std::string overflow;
+    {
+      py::gil_scoped_release release;
+      std::lock_guard<std::mutex> lock(mutex_);
+      for (std::size_t j = 0; j < chosen.count && overflow.empty(); ++j) {
+        const std::size_t i = chosen.robot(j);
+        const auto r = static_cast<py::ssize_t>(i);
+        const EllipseReference e =
+            EllipseReference::line(a.row(r)[0], a.row(r)[1], v.row(r)[0], v.row(r)[1], omega);
+        if (!(std::isfinite(e.a) && std::isfinite(e.center_x) && std::isfinite(e.center_y))) {
+          overflow = v.describe(r);
+        }
+        lines_[i] = e;
+      }
+      if (overflow.empty()) {
+        for (std::size_t j = 0; j < chosen.count; ++j) {
+          const std::size_t i = chosen.robot(j);
+          solvers_[i]->set_ellipse_reference(lines_[i]);
+          stale_[i] = 1;
+        }
+      }
+    }
+    if (!overflow.empty()) {
+      throw std::invalid_argument(overflow +
+                                  ": the circle's radius |velocity| / omega is not finite: "
+                                  "expected a smaller velocity or a larger omega");
+    }
   }
 
   /// The name the states go by in messages when given positionally: poses for a fleet of
   /// poses (x, y, θ), states otherwise.
   const char* positional_states() const { return n_ == 3 ? "poses" : "states"; }
 
-  /// solve(poses, t0, l0, dt0, *, p0): l0 is p0 of a problem of one parameter.
+  /// solve(poses, t0, l0, dt0, *, p0, robots): l0 is p0 of a problem of one parameter.
   FleetOutput solve_poses(const py::handle& poses, double t0, const py::object& l0,
-                          const py::handle& dt0, const py::object& p0) {
+                          const py::handle& dt0, const py::object& p0, const py::object& robots) {
     if (!l0.is_none() && !p0.is_none())
       throw std::invalid_argument("l0 and p0: give one of them (l0 is p0 when m = 1)");
     if (!l0.is_none() && m_ != 1) {
@@ -238,13 +309,13 @@ class FleetSolver {
     }
     // Named as given; neither given: l0 (its default) when m = 1, else p0 (required).
     const bool by_l0 = !l0.is_none() || (p0.is_none() && m_ == 1);
-    return solve(poses, positional_states(), t0, by_l0 ? l0 : p0, by_l0 ? "l0" : "p0", dt0);
+    return solve(poses, positional_states(), t0, by_l0 ? l0 : p0, by_l0 ? "l0" : "p0", dt0, robots);
   }
 
-  /// solve(*, states, t0, p0, dt0).
+  /// solve(*, states, t0, p0, dt0, robots).
   FleetOutput solve_states(const py::handle& states, double t0, const py::object& p0,
-                           const py::handle& dt0) {
-    return solve(states, "states", t0, p0, "p0", dt0);
+                           const py::handle& dt0, const py::object& robots) {
+    return solve(states, "states", t0, p0, "p0", dt0, robots);
   }
 
   FleetOutput step(const py::handle& states, const char* states_name, double t0, int max_iterations,
@@ -256,7 +327,8 @@ class FleetSolver {
     py::array_t<bool> mask;
     if (!active.is_none()) mask = bool_mask(active, "active");
     const bool* on = active.is_none() ? nullptr : mask.data();
-    FleetOutput out = new_output();
+    const Selection all = selection(py::none());
+    FleetOutput out = new_output(all.count);
     py::gil_scoped_release release;
     std::lock_guard<std::mutex> lock(mutex_);
     if (!solved_) {
@@ -264,11 +336,11 @@ class FleetSolver {
           "FleetSolver.step: no previous solve() to warm-start from; call solve() first");
     }
     const double* data = x.data();
-    run(out, on, [&](std::size_t i) {
+    run(out, on, all, [&](std::size_t i) {
       solvers_[i]->step_tick(data + i * static_cast<std::size_t>(n_), t0, max_iterations, last_[i]);
     });
     py::gil_scoped_acquire gil;
-    report(out, on);
+    report(out, on, all);
     return out;
   }
 
@@ -289,31 +361,106 @@ class FleetSolver {
   }
 
   FleetOutput solve(const py::handle& states, const char* states_name, double t0,
-                    const py::object& p0, const char* p0_name, const py::handle& dt0) {
+                    const py::object& p0, const char* p0_name, const py::handle& dt0,
+                    const py::object& robots) {
     const RealArray x = rows(states, states_name);
     detail::require_finite("t0", t0);
     const RowMatrix p = start(p0, p0_name);
     const Eigen::VectorXd dt = broadcast(dt0, "dt0");
-    FleetOutput out = new_output();
+    const Selection chosen = selection(robots);
+    FleetOutput out = new_output(chosen.count);
     py::gil_scoped_release release;
     std::lock_guard<std::mutex> lock(mutex_);  // Python threads sharing the fleet take turns
     const double* data = x.data();
-    run(out, nullptr, [&](std::size_t i) {
+    run(out, nullptr, chosen, [&](std::size_t i) {
       const auto r = static_cast<Eigen::Index>(i);
       solvers_[i]->solve_tick(data + i * static_cast<std::size_t>(n_), t0, p.row(r).data(), dt(r),
                               last_[i]);
     });
     solved_ = true;
     py::gil_scoped_acquire gil;
-    report(out, nullptr);
+    report(out, nullptr, chosen);
     return out;
   }
 
-  // Runs tick(i) for every robot i where on[i] (all when on is null) on the pool, and writes
-  // every robot's last values into out's arrays (no Python object is touched: the GIL is
-  // released). An exception of robot i is caught on its thread and kept in errors_[i].
+  /// The robots a call is for: every robot in order, or the distinct indices given.
+  struct Selection {
+    py::array_t<py::ssize_t> array;      ///< holds the indices, when given
+    const py::ssize_t* index = nullptr;  ///< null: every robot, in order
+    std::size_t count = 0;
+    std::size_t robot(std::size_t j) const {
+      return index == nullptr ? j : static_cast<std::size_t>(index[j]);
+    }
+  };
+
+  // robots: None (all) or a 1-D integer array of distinct indices in [0, N) (a bool mask is
+  // refused: it is not a list of robots).
+  Selection selection(const py::object& robots) {
+    Selection chosen;
+    if (robots.is_none()) {
+      chosen.count = size();
+      return chosen;
+    }
+    const std::string expected =
+        ": expected a 1-D array of distinct robot indices in [0, " + std::to_string(size()) + ")";
+    py::array raw;
+    try {
+      raw = py::array::ensure(robots);
+    } catch (const py::error_already_set&) {
+      raw = {};
+    }
+    if (!raw) {
+      PyErr_Clear();
+      throw std::invalid_argument("robots" + expected);
+    }
+    const char kind = raw.dtype().kind();
+    if (kind != 'i' && kind != 'u' && !(kind == 'f' && raw.size() == 0)) {
+      throw std::invalid_argument("robots has dtype " + std::string(py::str(raw.dtype())) +
+                                  expected +
+                                  (kind == 'b' ? " (for a mask use np.flatnonzero(mask))" : ""));
+    }
+    if (raw.ndim() != 1) {
+      throw std::invalid_argument("shape of robots = " + shape_of(raw) + expected);
+    }
+    chosen.array = py::array_t<py::ssize_t, py::array::c_style | py::array::forcecast>::ensure(raw);
+    chosen.index = chosen.array.data();
+    chosen.count = static_cast<std::size_t>(chosen.array.size());
+    std::string problem;
+    std::size_t j = 0;
+    for (; j < chosen.count && problem.empty(); ++j) {
+      const py::ssize_t i = chosen.index[j];
+      if (i < 0 || static_cast<std::size_t>(i) >= size()) {
+        problem = "robots[" + std::to_string(j) + "] = " + std::to_string(i);
+      } else if (seen_[static_cast<std::size_t>(i)]) {
+        problem = "robots[" + std::to_string(j) + "] = " + std::to_string(i) + " is repeated";
+      } else {
+        seen_[static_cast<std::size_t>(i)] = 1;
+      }
+    }
+    for (std::size_t k = 0; k < j; ++k) {
+      const py::ssize_t i = chosen.index[k];
+      if (i >= 0 && static_cast<std::size_t>(i) < size()) seen_[static_cast<std::size_t>(i)] = 0;
+    }
+    if (!problem.empty()) throw std::invalid_argument(problem + expected);
+    return chosen;
+  }
+
+  // (N, 2) finite values, one row per robot (anchors, velocities).
+  Rows pairs(const py::handle& value, const char* name) const {
+    Rows r = as_rows(value, 2, name);
+    if (static_cast<std::size_t>(r.count) != size()) {
+      throw std::invalid_argument(std::string(name) + ": expected shape (N, 2) with N = " +
+                                  std::to_string(size()) + ", got " + shape_of(r.array));
+    }
+    return r;
+  }
+
+  // Runs tick(i) for every chosen robot i where on[i] (all when on is null) on the pool (the
+  // chosen robots split in contiguous blocks), and writes each chosen robot's last values into
+  // its row of out (no Python object is touched: the GIL is released). An exception of robot i
+  // is caught on its thread and kept in errors_[i].
   template <class Tick>
-  void run(FleetOutput& out, const bool* on, const Tick& tick) {
+  void run(FleetOutput& out, const bool* on, const Selection& chosen, const Tick& tick) {
     double *p = out.p.mutable_data(), *grad_p = out.grad_p.mutable_data(),
            *l = out.l.mutable_data(), *dt = out.dt.mutable_data(), *cost = out.cost.mutable_data(),
            *grad_l = out.grad_l.mutable_data(), *grad_dt = out.grad_dt.mutable_data(),
@@ -321,11 +468,12 @@ class FleetSolver {
     int *iterations = out.iterations.mutable_data(), *sweeps = out.sweeps.mutable_data(),
         *status = out.status.mutable_data();
     bool* updated = out.updated.mutable_data();
-    const std::size_t n = size(), m = static_cast<std::size_t>(m_),
+    const std::size_t n = chosen.count, m = static_cast<std::size_t>(m_),
                       parts = static_cast<std::size_t>(threads());
     auto task = [&](int part) {
       const std::size_t k = static_cast<std::size_t>(part);
-      for (std::size_t i = k * n / parts, end = (k + 1) * n / parts; i < end; ++i) {
+      for (std::size_t row = k * n / parts, end = (k + 1) * n / parts; row < end; ++row) {
+        const std::size_t i = chosen.robot(row);
         AnySolver::TickOutput& t = last_[i];
         const bool advance = on == nullptr || on[i];
         if (advance) {
@@ -342,19 +490,19 @@ class FleetSolver {
             t.status = static_cast<int>(SolverStatus::kIntegrationFailed);
           }
         }
-        std::copy(t.p, t.p + m, p + i * m);
-        std::copy(t.grad_p, t.grad_p + m, grad_p + i * m);
-        l[i] = t.p[0];
-        dt[i] = t.dt;
-        cost[i] = t.cost;
-        grad_l[i] = t.grad_p[0];
-        grad_dt[i] = t.grad_dt;
-        v[i] = t.v;
-        w[i] = t.w;
-        iterations[i] = t.iterations;
-        sweeps[i] = t.sweeps;
-        status[i] = t.status;
-        updated[i] = advance;
+        std::copy(t.p, t.p + m, p + row * m);
+        std::copy(t.grad_p, t.grad_p + m, grad_p + row * m);
+        l[row] = t.p[0];
+        dt[row] = t.dt;
+        cost[row] = t.cost;
+        grad_l[row] = t.grad_p[0];
+        grad_dt[row] = t.grad_dt;
+        v[row] = t.v;
+        w[row] = t.w;
+        iterations[row] = t.iterations;
+        sweeps[row] = t.sweeps;
+        status[row] = t.status;
+        updated[row] = advance;
       }
     };
     pool_->run(task);
@@ -363,9 +511,10 @@ class FleetSolver {
   // With the GIL: out.failures from the robots this call advanced (the solver's message, or
   // the text of the exception its problem's code threw). A KeyboardInterrupt or SystemExit
   // raised in a robot's Python code is re-raised once every robot has been reported.
-  void report(FleetOutput& out, const bool* on) {
+  void report(FleetOutput& out, const bool* on, const Selection& chosen) {
     std::exception_ptr interrupt;
-    for (std::size_t i = 0; i < size(); ++i) {
+    for (std::size_t row = 0; row < chosen.count; ++row) {
+      const std::size_t i = chosen.robot(row);
       if ((on != nullptr && !on[i]) || !failed(last_[i].status)) continue;
       const int key = static_cast<int>(i);
       if (!errors_[i]) {
@@ -479,8 +628,8 @@ class FleetSolver {
     return v;
   }
 
-  FleetOutput new_output() const {
-    const auto n = static_cast<py::ssize_t>(size()), m = static_cast<py::ssize_t>(m_);
+  FleetOutput new_output(std::size_t rows) const {
+    const auto n = static_cast<py::ssize_t>(rows), m = static_cast<py::ssize_t>(m_);
     return {py::array_t<double>({n, m}), py::array_t<double>({n, m}),
             py::array_t<double>(n),      py::array_t<double>(n),
             py::array_t<double>(n),      py::array_t<double>(n),
@@ -497,6 +646,9 @@ class FleetSolver {
   std::vector<AnySolver::TickOutput> last_;   // robot i's last values (into p_, grad_p_)
   std::vector<std::exception_ptr> errors_;    // robot i's exception in this call, if any
   std::unique_ptr<detail::ThreadPool> pool_;  // created once, in the constructor
+  std::vector<char> seen_;                    // scratch of selection(): all 0 between calls
+  std::vector<char> stale_;                   // robot i's reference was replaced since problem(i)
+  std::vector<EllipseReference> lines_;       // scratch of set_line_references (under mutex_)
   std::string backend_;
   bool solved_ = false;
   std::mutex mutex_;
@@ -762,17 +914,31 @@ void bind_solvers(py::module_& m) {
       .def("problem", &FleetSolver::problem, py::arg("index"), "The problem of robot index.")
       .def("solve", &FleetSolver::solve_poses, py::arg("poses"), py::arg("t0"),
            py::arg("l0") = py::none(), py::arg("dt0") = 1.0, py::kw_only(),
-           py::arg("p0") = py::none(),
+           py::arg("p0") = py::none(), py::arg("robots") = py::none(),
            "Solve every robot from its start (p0, dt0) at its state and time t0. poses: the "
            "states, (N, n) (for TrackingProblems the poses (x, y, θ), (N, 3)); or give them as "
            "states=. The start: dt0 a scalar or (N,); p0 (N, m), or (m,) for every robot; l0 "
            "is p0 when m = 1 (a scalar or (N,); None: 0.078 m), as for TrackingProblems. A "
            "robot whose state is not finite, or whose solve fails, reports it in its status "
            "and in `failures`, with (v, w) = 0 and its previous p and dt; the others are not "
-           "affected.")
+           "affected. robots: None (all) or distinct robot indices (a 1-D integer array, e.g. "
+           "np.flatnonzero(mask)): only those are solved (the others keep their solution), and the "
+           "result has one row per index, in their order, each that robot's solve of its own; "
+           "`failures` keys robot indices.")
       .def("solve", &FleetSolver::solve_states, py::kw_only(), py::arg("states"), py::arg("t0"),
-           py::arg("p0") = py::none(), py::arg("dt0") = 1.0,
+           py::arg("p0") = py::none(), py::arg("dt0") = 1.0, py::arg("robots") = py::none(),
            "solve() with the states (N, n) given by keyword.")
+      .def("set_line_references", &FleetSolver::set_line_references, py::arg("anchors"),
+           py::arg("velocities"), py::arg("omega") = 1e-6, py::kw_only(),
+           py::arg("robots") = py::none(),
+           "Give each robot (or each of `robots`, distinct indices as in solve()) the built-in "
+           "reference that stands in for a straight line: the circle of radius |velocity| / "
+           "omega run at omega (rad/s) through anchors[i] (m) at t = 0 with velocity exactly "
+           "velocities[i] (m/s), as EllipseReference fields computed in C++ (the same values "
+           "as nidmpc.robotarium.transformations.line_reference). anchors, velocities: (N, 2), "
+           "finite; every robot given must have a TrackingProblem with an EllipseReference. "
+           "Checked before any reference changes; the next solve()/step() follows them, and "
+           "problem(i) returns the problem with its new reference. No allocation per robot.")
       .def(
           "step",
           [](FleetSolver& f, const py::handle& poses, double t0, int max_iterations,

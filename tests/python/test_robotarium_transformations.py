@@ -195,25 +195,31 @@ def test_pmpc_takes_a_larger_l_for_a_sharper_turn() -> None:
     assert l[0] == pytest.approx(0.01) and l[-1] == pytest.approx(0.1)
 
 
-def test_pmpc_serves_all_robots_with_one_fleet_solve(monkeypatch: pytest.MonkeyPatch) -> None:
-    calls: list[int] = []
+def test_pmpc_serves_all_robots_with_one_fleet_made_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    made: list[int] = []
+    solved: list[int] = []
     real = tr.core.FleetSolver
 
     class Counting:
-        def __init__(self, problems: list[object], *args: Any, **kwargs: Any) -> None:
+        def __init__(self, problems: object, *args: Any, **kwargs: Any) -> None:
             self.inner = real(problems, *args, **kwargs)
-            self.size = len(problems)
+            made.append(len(self.inner))
+
+        def set_line_references(self, *args: Any, **kwargs: Any) -> None:
+            self.inner.set_line_references(*args, **kwargs)
 
         def solve(self, *args: Any, **kwargs: Any) -> Any:
-            calls.append(self.size)
-            return self.inner.solve(*args, **kwargs)
+            result = self.inner.solve(*args, **kwargs)
+            solved.append(len(result.l))
+            return result
 
     monkeypatch.setattr(tr.core, "FleetSolver", Counting)
     poses, dxi = random_case(7, seed=9)
     si_to_uni_dyn, _ = create_pmpc_si_to_uni_mapping()
     for _ in range(3):
         si_to_uni_dyn(dxi, poses)
-    assert calls == [7, 7, 7]
+    assert made == [7]
+    assert solved == [7, 7, 7]
 
 
 def test_pmpc_keeps_l_for_a_robot_told_to_stand_still() -> None:

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cmath>
 #include <functional>
 #include <utility>
 
@@ -30,6 +31,26 @@ struct EllipseReference {
     r << center_x + a * c, center_y + b * s;
     rdot << -a * omega * s, b * omega * c;
     rddot << -a * omega * omega * c, -b * omega * omega * s;
+  }
+
+  /// The circle that stands in for a straight line: r(0) = anchor (m) and ṙ(0) = velocity (m/s)
+  /// exactly, radius |velocity| / omega run at omega (rad/s), so that over a horizon T its
+  /// velocity turns by omega T. A zero velocity gives the point anchor. The values are those of
+  /// the formulas below evaluated one rounded operation at a time (hypot, atan2, cos, sin of the
+  /// C library), as the same formulas in Python give them. A velocity so large that the radius
+  /// overflows gives non-finite fields: callers check.
+  static EllipseReference line(double anchor_x, double anchor_y, double velocity_x,
+                               double velocity_y, double omega) {
+    const double speed = std::hypot(velocity_x, velocity_y);
+    if (speed == 0.0) return {0.0, 0.0, omega, 0.0, anchor_x, anchor_y};
+    // ṙ(0) = radius omega [-sin(phase), cos(phase)] = velocity.
+    const double phase = std::atan2(-velocity_x, velocity_y);
+    const double radius = speed / omega;
+    // Each product rounded on its own (volatile: never fused into the subtraction that follows,
+    // on targets with FMA), so that the centre is the same double everywhere.
+    const volatile double along = radius * std::cos(phase);
+    const volatile double across = radius * std::sin(phase);
+    return {radius, radius, omega, phase, anchor_x - along, anchor_y - across};
   }
 };
 

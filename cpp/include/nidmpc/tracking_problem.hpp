@@ -55,6 +55,9 @@ class TrackingProblem {
   const RobotProfile& robot() const { return robot_; }
   const TrackingSettings& settings() const { return settings_; }
   const Reference& reference() const { return reference_; }
+  /// Replaces the reference (robot and weights stay): a sweep over this problem follows the new
+  /// one from its next evaluation. Not while a sweep over it runs.
+  void set_reference(const Reference& reference) { reference_ = reference; }
 
   /// Shortest l the solver may step to (m): the domain is l > 0, and below 1 mm the NID point
   /// sits on the wheel axis for any physical robot.

@@ -263,7 +263,8 @@ class PmpcSettings:
     so the NID point does not jump when ``l`` changes, and change ``l`` only as fast as the
     wheel-speed headroom allows (``docs/robotarium.md``); ``angular_velocity_limit`` (rad/s):
     clip on ``w`` as in rps classic (``inf``: none); ``method``, ``backend``, ``rk4_steps``: the
-    solver and its sweeps.
+    solver and its sweeps; ``threads``: the solver's threads (0: one per core; the results do not
+    depend on it).
     """
 
     beta: float = 0.9
@@ -282,6 +283,7 @@ class PmpcSettings:
     method: core.SolverMethod = core.SolverMethod.projected_bfgs
     backend: str = "rk4"
     rk4_steps: int = 50
+    threads: int = 0
 
     def __post_init__(self) -> None:
         if not (0.0 < self.beta < 1.0):
@@ -312,6 +314,8 @@ class PmpcSettings:
             raise ValueError(f"backend = {self.backend!r}: expected 'rk4' or 'cvodes'")
         if self.rk4_steps < 1:
             raise ValueError(f"rk4_steps = {self.rk4_steps!r}: expected >= 1")
+        if isinstance(self.threads, bool) or not isinstance(self.threads, int) or self.threads < 0:
+            raise ValueError(f"threads = {self.threads!r}: expected an int >= 0 (0: one per core)")
 
     def solver_settings(self, max_iterations: int) -> core.SolverSettings:
         """The :class:`nidmpc.SolverSettings` for one call with at most ``max_iterations``."""
@@ -348,6 +352,9 @@ class PmpcMapping:
             else settings.iterations_per_tick
         )
         self._cold = settings.solver_settings(settings.max_iterations)
+        # One FleetSolver per kind of solve (one when both take the same settings), made once N
+        # is known: each call only replaces the robots' references and solves the moving ones.
+        self._fleets: dict[bool, core.FleetSolver] = {}
         self._l = np.zeros(0)
         self._dt = np.zeros(0)
         self._solved = np.zeros(0, dtype=bool)
@@ -398,6 +405,7 @@ class PmpcMapping:
             self._solved = np.zeros(count, dtype=bool)
             self._target = self._l.copy()
             self.last_active = np.zeros(count, dtype=bool)
+            self._fleets = self._make_fleets(count)
         elif self._l.size != count:
             raise ValueError(
                 f"got {count} robots: this mapping was set up for {self._l.size} "
@@ -410,35 +418,44 @@ class PmpcMapping:
         self._ensure(x.shape[1])
         return _nid_points(x, self._l)
 
-    def _problems(self, x: FloatArray, u: FloatArray, rows: IndexArray) -> list[object]:
-        points = _nid_points(x, self._l)
-        return [
-            core.TrackingProblem(
-                self.robot,
-                beta=self.settings.beta,
-                horizon_weight=self.settings.horizon_weight,
-                # The moving reference starts on the NID point, so r - x_si = 0 along the whole
-                # prediction and the feedback gain only has to be positive; a tiny one keeps
-                # u_si = dxi exactly even for a candidate l different from the current one.
-                gain=1e-9,
-                reference=line_reference(points[:, i], u[:, i]),
+    def _make_fleets(self, count: int) -> dict[bool, core.FleetSolver]:
+        """The solvers of ``count`` robots: ``{cold: fleet}`` (one object for both kinds when
+        they share their settings). Each robot's reference is replaced before every solve."""
+        problem = core.TrackingProblem(
+            self.robot,
+            beta=self.settings.beta,
+            horizon_weight=self.settings.horizon_weight,
+            # The moving reference starts on the NID point, so r - x_si = 0 along the whole
+            # prediction and the feedback gain only has to be positive; a tiny one keeps
+            # u_si = dxi exactly even for a candidate l different from the current one.
+            gain=1e-9,
+            reference=line_reference([0.0, 0.0], [0.0, 0.0]),
+        )
+
+        def fleet(settings: core.SolverSettings) -> core.FleetSolver:
+            return core.FleetSolver(
+                problem,
+                settings,
+                count=count,
+                threads=self.settings.threads,
+                backend=self.settings.backend,
+                rk4_steps=self.settings.rk4_steps,
             )
-            for i in rows
-        ]
+
+        cold = fleet(self._cold)
+        same = self.settings.iterations_per_tick in (None, self.settings.max_iterations)
+        return {True: cold, False: cold if same else fleet(self._online)}
 
     def _solve(self, x: FloatArray, u: FloatArray, rows: IndexArray, cold: bool) -> None:
+        """Solve robots ``rows`` from their ``l`` and ``dt``, each against the line from its
+        NID point with velocity ``dxi`` (:func:`line_reference`, built in C++), on the
+        mapping's fleet: the result of each robot is that of a solver of its own."""
         if rows.size == 0:
             return
         index = rows
-        fleet = core.FleetSolver(
-            self._problems(x, u, rows),
-            self._cold if cold else self._online,
-            backend=self.settings.backend,
-            rk4_steps=self.settings.rk4_steps,
-        )
-        result = fleet.solve(
-            np.ascontiguousarray(x[:, index].T), 0.0, self._l[index], self._dt[index]
-        )
+        fleet = self._fleets[cold]
+        fleet.set_line_references(_nid_points(x, self._l).T, u.T, LINE_OMEGA, robots=index)
+        result = fleet.solve(x.T, 0.0, self._l, self._dt, robots=index)
         # A robot whose solve failed (its status says why) keeps its l and dt.
         ok = np.asarray(result.status) < int(core.SolverStatus.no_solution)
         self._target[index[ok]] = np.asarray(result.l, dtype=np.float64)[ok]
