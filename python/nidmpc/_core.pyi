@@ -608,13 +608,17 @@ class FleetSolver:
         """
         The problem of robot index.
         """
-    @typing.overload
-    def solve(self, poses: typing.Any, t0: typing.SupportsFloat | typing.SupportsIndex, l0: typing.Any = None, dt0: typing.Any = 1.0, *, p0: typing.Any = None) -> FleetResult:
+    def set_line_references(self, anchors: typing.Any, velocities: typing.Any, omega: typing.SupportsFloat | typing.SupportsIndex = 1e-06, *, robots: typing.Any = None) -> None:
         """
-        Solve every robot from its start (p0, dt0) at its state and time t0. poses: the states, (N, n) (for TrackingProblems the poses (x, y, θ), (N, 3)); or give them as states=. The start: dt0 a scalar or (N,); p0 (N, m), or (m,) for every robot; l0 is p0 when m = 1 (a scalar or (N,); None: 0.078 m), as for TrackingProblems. A robot whose state is not finite, or whose solve fails, reports it in its status and in `failures`, with (v, w) = 0 and its previous p and dt; the others are not affected.
+        Give each robot (or each of `robots`, distinct indices as in solve()) the built-in reference that stands in for a straight line: the circle of radius |velocity| / omega run at omega (rad/s) through anchors[i] (m) at t = 0 with velocity exactly velocities[i] (m/s), as EllipseReference fields computed in C++ (the same values as nidmpc.robotarium.transformations.line_reference). anchors, velocities: (N, 2), finite; every robot given must have a TrackingProblem with an EllipseReference. Checked before any reference changes; the next solve()/step() follows them, and problem(i) returns the problem with its new reference. No allocation per robot.
         """
     @typing.overload
-    def solve(self, *, states: typing.Any, t0: typing.SupportsFloat | typing.SupportsIndex, p0: typing.Any = None, dt0: typing.Any = 1.0) -> FleetResult:
+    def solve(self, poses: typing.Any, t0: typing.SupportsFloat | typing.SupportsIndex, l0: typing.Any = None, dt0: typing.Any = 1.0, *, p0: typing.Any = None, robots: typing.Any = None) -> FleetResult:
+        """
+        Solve every robot from its start (p0, dt0) at its state and time t0. poses: the states, (N, n) (for TrackingProblems the poses (x, y, θ), (N, 3)); or give them as states=. The start: dt0 a scalar or (N,); p0 (N, m), or (m,) for every robot; l0 is p0 when m = 1 (a scalar or (N,); None: 0.078 m), as for TrackingProblems. A robot whose state is not finite, or whose solve fails, reports it in its status and in `failures`, with (v, w) = 0 and its previous p and dt; the others are not affected. robots: None (all) or distinct robot indices (a 1-D integer array, e.g. np.flatnonzero(mask)): only those are solved (the others keep their solution), and the result has one row per index, in their order, each that robot's solve of its own; `failures` keys robot indices.
+        """
+    @typing.overload
+    def solve(self, *, states: typing.Any, t0: typing.SupportsFloat | typing.SupportsIndex, p0: typing.Any = None, dt0: typing.Any = 1.0, robots: typing.Any = None) -> FleetResult:
         """
         solve() with the states (N, n) given by keyword.
         """

@@ -268,6 +268,115 @@ def test_fleet_skips_inactive_robots(problem: nidmpc.TrackingProblem) -> None:
         fleet.step(poses, 0.0, active=np.array([True]))
 
 
+def line_fleet(n: int, threads: int = 1) -> nidmpc.FleetSolver:
+    problem = nidmpc.TrackingProblem(
+        nidmpc.RobotProfile.gritsbot_x(), beta=0.9, gain=1e-9, reference=nidmpc.EllipseReference()
+    )
+    settings = paper_settings(p_lower=[0.01], p_upper=[0.1], dt_lower=0.05, dt_upper=5.0)
+    return nidmpc.FleetSolver(problem, settings, count=n, threads=threads)
+
+
+def test_fleet_line_references_are_the_python_line_references() -> None:
+    from nidmpc.robotarium.transformations import line_reference
+
+    rng = np.random.default_rng(21)
+    n = 40
+    anchors = rng.uniform(-1.5, 1.5, (n, 2))
+    velocities = rng.uniform(-0.3, 0.3, (n, 2))
+    velocities[3] = 0.0  # a point
+    velocities[4] = [0.0, -0.2]  # atan2 on an axis
+    velocities[5] = [-0.1, 0.0]
+    fleet = line_fleet(n)
+    fleet.set_line_references(anchors, velocities, 2e-6)
+    fields = ("a", "b", "omega", "phase", "center_x", "center_y")
+    for i in range(n):
+        expected = line_reference(anchors[i], velocities[i], 2e-6)
+        got = fleet.problem(i).reference
+        assert [getattr(got, f) for f in fields] == [getattr(expected, f) for f in fields], i
+    # Only the robots given change; the solve follows the new references.
+    before = fleet.problem(1).reference.center_x
+    fleet.set_line_references(anchors + 1.0, velocities, robots=np.array([0, 2]))
+    assert fleet.problem(1).reference.center_x == before
+    assert (
+        fleet.problem(0).reference.center_x
+        == line_reference(anchors[0] + 1.0, velocities[0]).center_x
+    )
+
+
+def test_fleet_solves_the_robots_given_each_as_its_own_solver() -> None:
+    from nidmpc.robotarium.transformations import line_reference
+
+    rng = np.random.default_rng(22)
+    n = 30
+    poses = np.column_stack(
+        [rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.uniform(-np.pi, np.pi, n)]
+    )
+    anchors = poses[:, :2] + 0.05 * np.column_stack((np.cos(poses[:, 2]), np.sin(poses[:, 2])))
+    velocities = 0.15 * np.column_stack((np.cos(poses[:, 2] + 1.0), np.sin(poses[:, 2] + 1.0)))
+    l0, dt0 = rng.uniform(0.01, 0.1, n), rng.uniform(0.1, 4.0, n)
+    fleets = [line_fleet(n, threads) for threads in (1, 2)]
+    robots = np.array([7, 2, 29, 0, 13])
+    for fleet in fleets:
+        fleet.set_line_references(anchors, velocities, robots=robots)
+    results = [f.solve(poses, 0.0, l0, dt0, robots=robots) for f in fleets]
+    assert_same_fleet_result(results[0], results[1])
+    assert len(results[0].l) == robots.size and results[0].updated.all()
+    settings = paper_settings(p_lower=[0.01], p_upper=[0.1], dt_lower=0.05, dt_upper=5.0)
+    for row, i in enumerate(robots):
+        problem = nidmpc.TrackingProblem(
+            nidmpc.RobotProfile.gritsbot_x(),
+            beta=0.9,
+            gain=1e-9,
+            reference=line_reference(anchors[i], velocities[i]),
+        )
+        own = nidmpc.Solver(problem, settings, backend="rk4").solve(poses[i], 0.0, l0[i], dt0[i])
+        assert results[0].l[row] == own.p[0] and results[0].dt[row] == own.dt
+        assert results[0].cost[row] == own.cost and results[0].sweeps[row] == own.sweeps
+    assert len(fleets[0].solve(poses, 0.0, robots=np.array([], dtype=np.intp)).l) == 0
+
+
+def test_fleet_line_references_and_robots_are_checked() -> None:
+    n = 4
+    fleet = line_fleet(n)
+    good = np.zeros((n, 2))
+    poses = np.zeros((n, 3))
+    before = fleet.problem(0).reference.center_x
+    with pytest.raises(ValueError, match=r"anchors: expected shape \(N, 2\) with N = 4"):
+        fleet.set_line_references(np.zeros((3, 2)), good)
+    with pytest.raises(ValueError, match=r"shape of velocities = \(4, 3\)"):
+        fleet.set_line_references(good, np.zeros((n, 3)))
+    bad = good.copy()
+    bad[2, 1] = np.nan
+    with pytest.raises(ValueError, match=r"anchors has a non-finite entry nan"):
+        fleet.set_line_references(bad, good)
+    with pytest.raises(ValueError, match=r"omega = 0.0: expected a finite number > 0"):
+        fleet.set_line_references(good, good, 0.0)
+    huge = good.copy()
+    huge[1] = [1e303, 0.0]
+    with pytest.raises(ValueError, match=r"velocities\[1\].*radius \|velocity\| / omega"):
+        fleet.set_line_references(np.ones((n, 2)), huge)
+    assert fleet.problem(0).reference.center_x == before  # nothing changed
+    for robots, message in (
+        (np.array([True, False, True, True]), r"dtype bool.*np.flatnonzero"),
+        (np.array([0, 4]), r"robots\[1\] = 4: expected a 1-D array of distinct robot indices"),
+        (np.array([-1]), r"robots\[0\] = -1"),
+        (np.array([1, 3, 1]), r"robots\[2\] = 1 is repeated"),
+        (np.array([[0, 1]]), r"shape of robots = \(1, 2\)"),
+        (np.array([0.5]), r"robots has dtype float64"),
+        ("01", r"robots has dtype <U2"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            fleet.set_line_references(good, good, robots=robots)
+        with pytest.raises(ValueError, match=message):
+            fleet.solve(poses, 0.0, robots=robots)
+    fleet.solve(poses, 0.0, robots=np.array([1, 3]))  # the scratch state was reset
+    callable_problem = nidmpc.TrackingProblem(reference=lambda t: (np.zeros(2), np.zeros(2)))
+    mixed = nidmpc.FleetSolver([fleet.problem(0), callable_problem], paper_settings())
+    mixed.set_line_references(np.zeros((2, 2)), np.zeros((2, 2)), robots=np.array([0]))
+    with pytest.raises(ValueError, match=r"robot 1's problem is a TrackingProblem with a callable"):
+        mixed.set_line_references(np.zeros((2, 2)), np.zeros((2, 2)))
+
+
 def random_poses(n: int, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     return np.column_stack(

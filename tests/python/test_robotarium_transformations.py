@@ -293,3 +293,110 @@ def test_pmpc_settings_are_checked() -> None:
         create_pmpc_si_to_uni_mapping(initial_l=0.5)
     with pytest.raises(TypeError, match="unknown PMPC settings"):
         create_pmpc_si_to_uni_mapping(projection_distance=0.05)
+
+
+class PerCallRebuild:
+    """Mixin: the mapping's solve written out plainly, new problems (one ``line_reference`` per
+    robot) and a new ``FleetSolver`` on one thread every call."""
+
+    def _solve(self: Any, x: np.ndarray, u: np.ndarray, rows: np.ndarray, cold: bool) -> None:
+        if rows.size == 0:
+            return
+        points = poses_points(x, self._l)
+        problems = [
+            nidmpc.TrackingProblem(
+                self.robot,
+                beta=self.settings.beta,
+                horizon_weight=self.settings.horizon_weight,
+                gain=1e-9,
+                reference=tr.line_reference(points[:, i], u[:, i]),
+            )
+            for i in rows
+        ]
+        fleet = nidmpc.FleetSolver(
+            problems,
+            self._cold if cold else self._online,
+            backend=self.settings.backend,
+            rk4_steps=self.settings.rk4_steps,
+        )
+        result = fleet.solve(np.ascontiguousarray(x[:, rows].T), 0.0, self._l[rows], self._dt[rows])
+        ok = np.asarray(result.status) < int(nidmpc.SolverStatus.no_solution)
+        self._target[rows[ok]] = np.asarray(result.l, dtype=np.float64)[ok]
+        self._dt[rows[ok]] = np.asarray(result.dt, dtype=np.float64)[ok]
+        self._solved[rows[ok]] = True
+        self.failed_solves += int(np.count_nonzero(~ok))
+        self.last_result = result
+
+
+def poses_points(x: np.ndarray, l: np.ndarray) -> np.ndarray:
+    """NID points (2, N), as the mapping computes them."""
+    return tr._nid_points(x, l)
+
+
+@pytest.mark.parametrize(
+    ("factory", "options"),
+    [
+        ("classic", {}),
+        ("classic", {"threads": 1, "iterations_per_tick": 2, "min_speed": 0.02}),
+        ("classic", {"threads": 2, "max_l_rate": None, "compensate": False}),
+        ("rps2.1", {}),
+    ],
+)
+def test_pmpc_mapping_equals_a_per_call_rebuild_bit_for_bit(
+    factory: str, options: dict[str, Any]
+) -> None:
+    """A long random run: the mapping's one fleet gives exactly the commands, l, dt and last
+    results of new problems and a new solver every call, with robots stopping and starting (so
+    that cold and warm robots are solved in one call) and commands over the wheel limit."""
+    from nidmpc.robotarium.utilities import transformations as rps21
+
+    n, calls = 12, 120
+    make = (
+        rps21.create_pmpc_si_to_uni_mapping
+        if factory == "rps2.1"
+        else create_pmpc_si_to_uni_mapping
+    )
+    new, _ = make(**options)
+    old, _ = make(**options)
+    base = type(old.mapping)
+    old.mapping.__class__ = type("Rebuilt", (PerCallRebuild, base), {})
+    rng = np.random.default_rng(31)
+    poses = np.vstack(
+        (rng.uniform(-1.5, 1.5, n), rng.uniform(-1.0, 1.0, n), rng.uniform(-np.pi, np.pi, n))
+    )
+    heading = rng.uniform(-np.pi, np.pi, n)
+    both = 0
+    for k in range(calls):
+        heading = heading + rng.normal(0.0, 0.4, n)
+        speed = rng.choice([0.0, 0.01, 0.15, 0.15, 0.15, 0.4], n)
+        if k < 5:
+            speed[: n // 2] = 0.0  # half the robots start later: cold among warm ones
+        dxi = speed * np.vstack((np.cos(heading), np.sin(heading)))
+        moving = np.hypot(dxi[0], dxi[1]) > new.mapping.settings.min_speed
+        solved = new.mapping._solved if k else np.zeros(n, dtype=bool)
+        both += int(np.any(moving & solved) and np.any(moving & ~solved))
+        dxu = new(dxi, poses)
+        expected = old(dxi, poses)
+        np.testing.assert_array_equal(dxu, expected)
+        a, b = new.mapping, old.mapping
+        for name in ("l", "dt", "optimal_l", "last_active"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+        assert (a.failures, a.failed_solves) == (b.failures, b.failed_solves)
+        if b.last_result is None:
+            assert a.last_result is None
+        else:
+            for name in ("l", "dt", "status", "iterations", "sweeps", "cost"):
+                np.testing.assert_array_equal(
+                    getattr(a.last_result, name), getattr(b.last_result, name), err_msg=name
+                )
+        poses = poses + 0.033 * np.vstack(
+            (dxu[0] * np.cos(poses[2]), dxu[0] * np.sin(poses[2]), dxu[1])
+        )
+    assert new.mapping.calls == calls
+    assert both > 0  # some calls solved cold robots beside warm ones
+
+
+def test_pmpc_threads_setting_is_checked() -> None:
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="threads"):
+            tr.PmpcSettings(threads=bad)  # type: ignore[arg-type]
