@@ -5,15 +5,17 @@ For 20, 50 and 100 robots (``--robots`` to change) and both mappings, rps 2.1's 
 the classic one (``nidmpc.robotarium.create_pmpc_si_to_uni_mapping()``): robots on random poses
 get commands of 0.15 m/s whose direction turns every tick (now and then one over the wheel
 limit), and their poses advance by a unicycle step of the mapped command (0.033 s). After a
-warm-up, ``--calls`` calls are timed; it prints the wall time per call p50/p99/max, its split
-into the solver (``mapping.last_solve_time``) and the rest (Python), the mean iterations and
-sweeps per solved robot, and, for 100 robots, the target (p99 <= 1 ms): met, or missed by how
-much. ``--ab`` also runs, interleaved call by call on the same commands, a copy that builds its
-problems and its ``FleetSolver`` anew every call (the mapping's original path) and checks that
-both give the same commands and ``l`` bit for bit. ``--threads`` sets the mapping's threads (the
-default: its settings'). Run::
+warm-up, ``--calls`` calls are timed; it prints the wall time per call p50/p99/max, the median
+process CPU time per call (every thread's: robust to time-slicing on a shared machine, the
+one-core cost with ``--threads 1``), the median split of the wall time into the solver
+(``mapping.last_solve_time``: references, solve, results) and the rest (Python: checks, the
+``l`` update, the map), the mean iterations and sweeps per solved robot, and, for 100 robots,
+the target (p99 <= 1 ms): met, or missed by how much. ``--ab`` also runs, interleaved call by
+call on the same commands, a copy that builds its problems and its ``FleetSolver`` anew every
+call (the mapping's original path, on one thread) and checks that both give the same commands
+and ``l`` bit for bit. ``--threads`` sets the mapping's threads (default: its settings'). Run::
 
-    PYTHONPATH=python .venv/bin/python bench/rps_mapping.py [--calls 400] [--ab]
+    PYTHONPATH=python .venv/bin/python bench/rps_mapping.py [--calls 400] [--ab] [--threads 1]
 """
 
 from __future__ import annotations
@@ -104,12 +106,14 @@ class Run:
     """Figures of one mapping over the timed calls."""
 
     wall: list[float] = field(default_factory=list)
+    cpu: list[float] = field(default_factory=list)
     solver: list[float] = field(default_factory=list)
     iterations: list[float] = field(default_factory=list)
     sweeps: list[float] = field(default_factory=list)
 
-    def record(self, dyn: Any, seconds: float) -> None:
+    def record(self, dyn: Any, seconds: float, cpu: float) -> None:
         self.wall.append(seconds)
+        self.cpu.append(cpu)
         self.solver.append(dyn.mapping.last_solve_time)
         result = dyn.mapping.last_result
         if result is not None and len(result.l):
@@ -132,17 +136,17 @@ def measure(
     new, old = Run(), Run() if ab else None
     same = True
     for k, dxi in enumerate(sequence):
-        start = time.perf_counter()
+        cpu, start = time.process_time(), time.perf_counter()
         dxu = dyn(dxi, poses)
-        seconds = time.perf_counter() - start
+        seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
         if k >= warmup:
-            new.record(dyn, seconds)
+            new.record(dyn, seconds, cpu)
         if other is not None and old is not None:
-            start = time.perf_counter()
+            cpu, start = time.process_time(), time.perf_counter()
             reference = other(dxi, poses)
-            seconds = time.perf_counter() - start
+            seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
             if k >= warmup:
-                old.record(other, seconds)
+                old.record(other, seconds, cpu)
             same = same and np.array_equal(dxu, reference) and np.array_equal(dyn.l, other.l)
         poses = advance(poses, dxu)
     return new, old, same
@@ -161,7 +165,8 @@ def line(kind: str, count: int, label: str, run: Run) -> str:
         verdict = "met" if p99 <= limit else f"missed by {p99 - limit:.2f} ms ({p99 / limit:.1f}x)"
     return (
         f"{kind:<8} {label:<8} {count:>5} {ms(run.wall, 0.5):>7.3f} {ms(run.wall, 0.99):>7.3f} "
-        f"{ms(run.wall, 1.0):>7.3f} {ms(run.solver, 0.5):>7.3f} {ms(python, 0.5):>7.3f} "
+        f"{ms(run.wall, 1.0):>7.3f} {ms(run.cpu, 0.5):>7.3f} {ms(run.solver, 0.5):>7.3f} "
+        f"{ms(python, 0.5):>7.3f} "
         f"{np.mean(run.iterations):>6.2f} {np.mean(run.sweeps):>6.2f}  {verdict}"
     )
 
@@ -181,7 +186,8 @@ def main() -> None:
         f"target at {TARGET_ROBOTS} robots: p99 <= {TARGET_P99 * 1e3:g} ms"
     )
     print(
-        f"{'mapping':<8} {'path':<8} {'N':>5} {'p50':>7} {'p99':>7} {'max':>7} {'solver':>7} "
+        f"{'mapping':<8} {'path':<8} {'N':>5} {'p50':>7} {'p99':>7} {'max':>7} {'cpu':>7} "
+        f"{'solver':>7} "
         f"{'python':>7} {'iter':>6} {'sweeps':>6}  target"
     )
     for kind in args.kinds.split(","):

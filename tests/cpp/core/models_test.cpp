@@ -125,4 +125,31 @@ TEST(Reference, EllipseDerivativesMatchDifferences) {
   EXPECT_TRUE(r0.isApprox(Eigen::Vector2d(0.4, 0.0)));
 }
 
+TEST(Reference, LineStartsOnItsAnchorWithItsVelocity) {
+  const double omega = 1e-6;
+  const Eigen::Vector2d anchor(0.3, -0.7);
+  for (const Eigen::Vector2d& velocity :
+       {Eigen::Vector2d(0.12, 0.05), Eigen::Vector2d(-0.2, 0.0), Eigen::Vector2d(0.0, -0.15),
+        Eigen::Vector2d(-0.01, -0.3)}) {
+    const auto e =
+        nidmpc::EllipseReference::line(anchor(0), anchor(1), velocity(0), velocity(1), omega);
+    const double speed = velocity.norm();
+    EXPECT_DOUBLE_EQ(e.a, speed / omega);
+    EXPECT_EQ(e.a, e.b);
+    Eigen::Vector2d r, rdot, rddot;
+    for (const double t : {0.0, 1.0, 5.0}) {
+      e.evaluate(t, r, rdot, rddot);
+      // A circle of radius speed / omega leaves the line by speed omega t^2 / 2; the centre is
+      // a radius away, so the anchor is met to the rounding of the radius (1e-16 * 2e5 m).
+      EXPECT_LE((r - anchor - velocity * t).norm(), speed * omega * t * t + 1e-10) << t;
+      EXPECT_LE((rdot - velocity).norm(), speed * omega * t + 1e-15) << t;
+    }
+  }
+  const auto point = nidmpc::EllipseReference::line(anchor(0), anchor(1), 0.0, 0.0, omega);
+  Eigen::Vector2d r, rdot, rddot;
+  point.evaluate(3.0, r, rdot, rddot);
+  EXPECT_EQ(r, anchor);
+  EXPECT_EQ(rdot, Eigen::Vector2d::Zero());
+}
+
 }  // namespace

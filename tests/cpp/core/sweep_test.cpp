@@ -173,6 +173,23 @@ TEST(Rk4Sweep, TangentAndAdjointGiveTheSameGradient) {
                      param(0.7), 2.0);
 }
 
+TEST(Rk4Sweep, FollowsAReplacedReference) {
+  const auto robot = nidmpc::RobotProfile::gritsbot_x();
+  const auto line = nidmpc::EllipseReference::line(0.1, 0.2, 0.15, -0.05, 1e-6);
+  Paper problem(robot, {0.9, 1.0, 1e-9});
+  Rk4Sweep<Paper> sweep(problem, 50);
+  const Paper fresh(robot, {0.9, 1.0, 1e-9}, line);
+  Rk4Sweep<Paper> expected(fresh, 50);
+  const double before = sweep.evaluate(kPoseA, 0.0, param(0.05), 1.5).cost;
+  problem.set_reference(line);
+  const auto& r = sweep.evaluate(kPoseA, 0.0, param(0.05), 1.5);
+  const auto& e = expected.evaluate(kPoseA, 0.0, param(0.05), 1.5);
+  EXPECT_NE(r.cost, before);
+  EXPECT_EQ(r.cost, e.cost);  // bit for bit: the same problem
+  EXPECT_EQ(r.grad_p(0), e.grad_p(0));
+  EXPECT_EQ(r.grad_dt, e.grad_dt);
+}
+
 TEST(Rk4Sweep, AutoPicksTheTangentForOneParameterWithAStageTangent) {
   EXPECT_EQ(Rk4Sweep<Paper>::kAutoGradient, Rk4Gradient::kTangent);
   EXPECT_EQ(Rk4Sweep<Oscillator>::kAutoGradient, Rk4Gradient::kAdjoint);  // m = 2, no tangent
