@@ -401,8 +401,11 @@ class FleetSolver {
       chosen.count = size();
       return chosen;
     }
-    const std::string expected =
-        ": expected a 1-D array of distinct robot indices in [0, " + std::to_string(size()) + ")";
+    // Built only for a message: a valid selection allocates nothing beyond its array.
+    const auto expected = [this] {
+      return ": expected a 1-D array of distinct robot indices in [0, " + std::to_string(size()) +
+             ")";
+    };
     py::array raw;
     try {
       raw = py::array::ensure(robots);
@@ -411,16 +414,16 @@ class FleetSolver {
     }
     if (!raw) {
       PyErr_Clear();
-      throw std::invalid_argument("robots" + expected);
+      throw std::invalid_argument("robots" + expected());
     }
     const char kind = raw.dtype().kind();
     if (kind != 'i' && kind != 'u' && !(kind == 'f' && raw.size() == 0)) {
       throw std::invalid_argument("robots has dtype " + std::string(py::str(raw.dtype())) +
-                                  expected +
+                                  expected() +
                                   (kind == 'b' ? " (for a mask use np.flatnonzero(mask))" : ""));
     }
     if (raw.ndim() != 1) {
-      throw std::invalid_argument("shape of robots = " + shape_of(raw) + expected);
+      throw std::invalid_argument("shape of robots = " + shape_of(raw) + expected());
     }
     chosen.array = py::array_t<py::ssize_t, py::array::c_style | py::array::forcecast>::ensure(raw);
     chosen.index = chosen.array.data();
@@ -441,7 +444,7 @@ class FleetSolver {
       const py::ssize_t i = chosen.index[k];
       if (i >= 0 && static_cast<std::size_t>(i) < size()) seen_[static_cast<std::size_t>(i)] = 0;
     }
-    if (!problem.empty()) throw std::invalid_argument(problem + expected);
+    if (!problem.empty()) throw std::invalid_argument(problem + expected());
     return chosen;
   }
 
