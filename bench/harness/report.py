@@ -439,6 +439,7 @@ def notes(
                 figures[f"t{n}_{t}"] = fmt_t(r.get("median_critical_ns", r["median_wall_ns"]))
                 figures[f"w{n}_{t}"] = fmt_t(r["median_wall_ns"])
             out += [block("fleet_threads", **figures), ""]
+        out += [block("rps_mapping"), ""]
     n100 = cpu("BM_StateDimRk4/n:100")
     if n100:
         out += [block("state_dimension", time=fmt_t(n100)), ""]
