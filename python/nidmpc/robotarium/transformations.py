@@ -263,8 +263,9 @@ class PmpcSettings:
     so the NID point does not jump when ``l`` changes, and change ``l`` only as fast as the
     wheel-speed headroom allows (``docs/robotarium.md``); ``angular_velocity_limit`` (rad/s):
     clip on ``w`` as in rps classic (``inf``: none); ``method``, ``backend``, ``rk4_steps``: the
-    solver and its sweeps; ``threads``: the solver's threads (0: one per core; the results do not
-    depend on it).
+    solver and its sweeps; ``threads``: the solver's threads (0: one per core; 1 where no core
+    is to spare, as a second thread that waits for a core lengthens the call; the results do
+    not depend on it).
     """
 
     beta: float = 0.9
