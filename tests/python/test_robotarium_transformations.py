@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import nidmpc
+from nidmpc.control.base import nid_points, nid_to_unicycle
 from nidmpc.robotarium import (
     create_pmpc_si_to_uni_mapping,
     create_si_to_uni_dynamics,
@@ -329,8 +330,9 @@ class PerCallRebuild:
 
 
 def poses_points(x: np.ndarray, l: np.ndarray) -> np.ndarray:
-    """NID points (2, N), as the mapping computes them."""
-    return tr._nid_points(x, l)
+    """NID points (2, N), as the mapping computed them."""
+    points: np.ndarray = nid_points(x.T, l).T
+    return points
 
 
 @pytest.mark.parametrize(
@@ -400,3 +402,16 @@ def test_pmpc_threads_setting_is_checked() -> None:
     for bad in (-1, 1.5, True):
         with pytest.raises(ValueError, match="threads"):
             tr.PmpcSettings(threads=bad)  # type: ignore[arg-type]
+
+
+def test_the_mappings_nid_helpers_are_the_controllers_maps_bit_for_bit() -> None:
+    """The PMPC mapping calls the compiled maps directly; the values are those of
+    nidmpc.control.base's nid_points and nid_to_unicycle exactly."""
+    poses, dxi = random_case(50, seed=41)
+    per_robot = np.random.default_rng(42).uniform(0.01, 0.1, 50)
+    for l in (0.05, per_robot):
+        np.testing.assert_array_equal(tr._nid_points(poses, l), nid_points(poses.T, l).T)
+        v, w = nid_to_unicycle(poses.T, dxi.T, l)
+        dxu = tr.nid_si_to_uni(dxi, poses, l)
+        np.testing.assert_array_equal(dxu, np.vstack((v, w)))
+        assert dxu.flags.c_contiguous and dxu.flags.writeable

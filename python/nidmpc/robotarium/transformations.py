@@ -27,7 +27,6 @@ from numpy.typing import ArrayLike, NDArray
 
 import nidmpc._core as core
 from nidmpc._types import BoolArray
-from nidmpc.control.base import nid_points, nid_to_unicycle
 from nidmpc.robotarium._arrays import FloatArray, as_columns, as_positive, require_same_count
 
 __all__ = [
@@ -81,15 +80,17 @@ def nid_si_to_uni(dxi: FloatArray, poses: FloatArray, l: FloatArray | float) -> 
     """``[v; w] = R_l(theta)^-1 dxi`` column by column (paper Eq. (9)); ``l`` scalar or ``(N,)``.
 
     ``dxi`` ``(2, N)`` (m/s), ``poses`` ``(3, N)``; the column-major face of
-    :func:`nidmpc.control.base.nid_to_unicycle`, without validation (internal building block).
+    :func:`nidmpc.control.base.nid_to_unicycle` (the same compiled map, called directly: this
+    is on the PMPC mapping's path), without validation (internal building block).
     """
-    v, w = nid_to_unicycle(poses.T, dxi.T, l)
-    return np.vstack((v, w))
+    out: FloatArray = np.ascontiguousarray(core.si_to_unicycle(poses.T, dxi.T, l).T)
+    return out
 
 
 def _nid_points(poses: FloatArray, l: FloatArray | float) -> FloatArray:
-    """NID points ``(2, N)`` of poses ``(3, N)`` (:func:`nidmpc.control.base.nid_points`)."""
-    points: FloatArray = nid_points(poses.T, l).T
+    """NID points ``(2, N)`` of finite poses ``(3, N)`` and finite ``l`` (the compiled map of
+    :func:`nidmpc.control.base.nid_points`, called directly)."""
+    points: FloatArray = core.nid_point(poses.T, l).T
     return points
 
 
