@@ -14,10 +14,11 @@ period (time scale 1) for ``--duration`` seconds; then prints, per fleet size:
 - the plant's ``send`` (the network path's share of a tick: N publishes) p50 / p99 / max, the
   loop's overruns, and the ticks whose link state was not ``ok``.
 
-``--others-nice N`` lowers the priority of everything but the loop (mosquitto, the emulator,
-the agents and the bridge, every thread of each) to nice ``N`` once the fleet is up: on the real
-Robotarium they run on other computers (the broker's, the robots' own, the tracker's), so this
-stands in for a host that runs the loop alone, while sharing its cores still delays them.
+``--isolate-loop`` gives the loop a core of its own: the benchmark pins itself (the loop and its
+threads) to the first CPU before it starts anything, and every other process (mosquitto, the
+emulator, the agents, the bridge; every thread of each) to the other CPUs once the fleet is up.
+On the real Robotarium those run on other computers (the broker's, the robots' own, the
+tracker's); this stands in for a host that runs the loop alone.
 
 Run::
 
@@ -57,24 +58,26 @@ def _stats(values: Any, scale: float = 1e3) -> dict[str, float]:
     }
 
 
-def renice(pid: int | None, nice: int) -> int:
-    """Set every thread of process ``pid`` to ``nice`` (Linux keeps a nice value per thread);
-    the number of threads set."""
+def pin(pid: int | None, cpus: set[int]) -> int:
+    """Pin every thread of process ``pid`` to ``cpus`` (Linux keeps an affinity per thread);
+    the number of threads pinned."""
     if pid is None:
         return 0
     done = 0
     for task in Path(f"/proc/{pid}/task").iterdir():
         try:
-            os.setpriority(os.PRIO_PROCESS, int(task.name), nice)
+            os.sched_setaffinity(int(task.name), cpus)
             done += 1
         except ProcessLookupError:  # the thread ended meanwhile
             pass
     return done
 
 
-def run_fleet(count: int, duration: float, folder: Path, others_nice: int = 0) -> dict[str, Any]:
-    """One real-time run of ``count`` robots over MQTT; the figures of the table.
-    ``others_nice``: nice value for every process but the loop (0: leave them)."""
+def run_fleet(
+    count: int, duration: float, folder: Path, others: set[int] | None = None
+) -> dict[str, Any]:
+    """One real-time run of ``count`` robots over MQTT; the figures of the table. ``others``:
+    the CPUs every process but this one is pinned to (``None``: leave them)."""
     folder.mkdir(parents=True, exist_ok=True)
     robot = nidmpc.RobotProfile.gritsbot()
     refs = [nidmpc.EllipseReference(phase=2 * math.pi * i / count) for i in range(count)]
@@ -104,11 +107,11 @@ def run_fleet(count: int, duration: float, folder: Path, others_nice: int = 0) -
             bridge = start_bridge(f"{host}:{port}", broker.address, ids)
             with MqttPlant(BrokerOptions.parse(broker.address), ids, robot, stamp=True) as plant:
                 plant.wait_ready(30.0)
-                if others_nice:
+                if others is not None:
                     pids = [broker.pid, emu.pid, bridge.process.pid if bridge else None]
                     pids += [child.process.pid for child in agents]
                     for pid in pids:
-                        renice(pid, others_nice)
+                        pin(pid, others)
                 loop = ControlLoop(
                     ReferenceTracker(robot, refs, mode="static"),
                     robot,
@@ -196,18 +199,22 @@ def main() -> None:
     parser.add_argument("--robots", type=lambda s: [int(n) for n in s.split(",")], default=[20])
     parser.add_argument("--json", type=Path, help="also write the figures here")
     parser.add_argument(
-        "--others-nice",
-        type=int,
-        default=0,
-        help="nice value for every process but the loop once the fleet is up (0: leave them)",
+        "--isolate-loop",
+        action="store_true",
+        help="the loop on the first CPU alone, every other process on the others",
     )
     args = parser.parse_args()
-    if not 0 <= args.others_nice <= 19:
-        parser.error(f"--others-nice {args.others_nice}: expected 0 to 19")
+    others: set[int] | None = None
+    if args.isolate_loop:
+        cpus = sorted(os.sched_getaffinity(0))
+        if len(cpus) < 2:
+            parser.error(f"--isolate-loop needs two CPUs or more: this process may use {cpus}")
+        os.sched_setaffinity(0, {cpus[0]})  # before any thread: they all inherit it
+        others = set(cpus[1:])
     rows = []
     with tempfile.TemporaryDirectory() as scratch:
         for count in args.robots:
-            row = run_fleet(count, args.duration, Path(scratch) / str(count), args.others_nice)
+            row = run_fleet(count, args.duration, Path(scratch) / str(count), others)
             rows.append(row)
             print(f"done: {count} robots, {row['ticks']} ticks ({row['end']})", flush=True)
     if args.json:
@@ -220,7 +227,7 @@ def main() -> None:
     print(
         f"fleet over MQTT (mosquitto, agents, bridge on loopback), real time, 0.033 s period, "
         f"{args.duration:g} s per fleet; times in ms, p50 / p99 / max"
-        + (f"; all but the loop at nice {args.others_nice}" if args.others_nice else "")
+        + ("; the loop alone on one CPU, the rest on the others" if others else "")
     )
     print()
     print(
