@@ -24,7 +24,7 @@ def cycle(alive: weakref.WeakSet[Node]) -> None:
 
 
 def test_collection_is_off_inside_and_restored_after() -> None:
-    assert gc.isenabled()
+    assert gc.isenabled() and gc.get_freeze_count() == 0
     with PacedCollector(0.033):
         assert not gc.isenabled()
         assert gc.get_freeze_count() > 0  # the set-up's objects are never scanned again
@@ -38,13 +38,24 @@ def test_collection_is_off_inside_and_restored_after() -> None:
         gc.enable()
 
 
+def test_a_callers_freeze_is_left_as_it_was() -> None:
+    gc.freeze()
+    frozen = gc.get_freeze_count()
+    try:
+        with PacedCollector(0.033):
+            assert gc.get_freeze_count() == frozen
+        assert gc.get_freeze_count() == frozen
+    finally:
+        gc.unfreeze()
+
+
 def test_cyclic_garbage_is_freed_between_ticks_and_memory_stays_bounded() -> None:
     alive: weakref.WeakSet[Node] = weakref.WeakSet()
     with PacedCollector(0.033) as collector:
         for _ in range(500):
-            for _ in range(50):
+            for _ in range(500):  # 1000 objects: past the young generation's threshold (700)
                 cycle(alive)
-            assert len(alive) == 50  # nothing freed inside a tick
+            assert len(alive) == 500  # nothing freed inside a tick
             collector.idle(0.03)
             assert len(alive) == 0
     assert collector.collections == [450, 49, 1] and collector.forced == 0
@@ -59,6 +70,23 @@ def test_no_slack_no_collection_until_max_skips() -> None:
             generations.append(collector.idle(0.001))  # 3 % of the period left
     assert generations == [None] * 4 + [0] + [None] * 4 + [0]
     assert collector.forced == 2 and len(alive) == 0
+
+
+def test_without_slack_old_garbage_is_freed_too() -> None:
+    # Cycles kept alive across several collections (so promoted to the older generations), then
+    # dropped, on a loop that never has slack: the forced collections follow the schedule.
+    alive: weakref.WeakSet[Node] = weakref.WeakSet()
+    kept: list[Node] = []
+    with PacedCollector(0.033, max_skips=1, middle_every=3, old_every=9) as collector:
+        for tick in range(60):
+            kept.append(Node())
+            kept[-1].other = kept[-1]
+            alive.add(kept[-1])
+            if tick % 6 == 5:
+                kept.clear()  # garbage now, promoted past the young generation
+            collector.idle(0.0)
+            assert len(alive) <= 16
+    assert collector.forced == 60 and collector.collections[2] == 6
 
 
 @pytest.mark.parametrize(

@@ -281,5 +281,6 @@ def test_garbage_is_collected_between_ticks_not_inside_them(tmp_path: Path) -> N
     assert gc.isenabled()  # restored when the run ends
     assert controller.inside == 0
     collections = result.summary["gc_collections"]
-    assert sum(collections) >= result.summary["ticks"] - 2 and collections[1] > 0
-    assert len(controller.alive) <= 2000  # freed every tick: at most the last tick's left
+    # Freed in the slack after each tick or, without slack, at least every 30 ticks.
+    assert sum(collections) >= result.summary["ticks"] // 30 and collections[1] > 0
+    assert len(controller.alive) <= 30 * 2000

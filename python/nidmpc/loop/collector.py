@@ -13,9 +13,12 @@ collection into the slack after a tick's log write:
 - after each tick (:meth:`idle`) it collects the young generation if at least ``min_slack`` of
   the period is left before the next deadline, the middle generation every ``middle_every``-th
   time and all of them every ``old_every``-th time (objects allocated since the freeze only);
-- when ``max_skips`` ticks in a row had no slack it collects the young generation anyway, so
-  that an overloaded loop still frees its cyclic garbage and memory stays bounded;
-- on exit it unfreezes and restores automatic collection as it was.
+- when ``max_skips`` ticks in a row had no slack it collects anyway, on the same schedule (a
+  forced collection counts towards the middle and full ones), so that an overloaded loop still
+  frees its cyclic garbage, old or young, and memory stays bounded;
+- on exit it restores automatic collection as it was and unfreezes what it froze. If objects
+  were frozen already when it started (a pre-fork server's ``gc.freeze()``), it neither freezes
+  nor unfreezes: the caller's freeze is left as it was.
 """
 
 from __future__ import annotations
@@ -63,11 +66,14 @@ class PacedCollector:
         self._calls = 0
         self._skips = 0
         self._was_enabled = True
+        self._froze = False
 
     def __enter__(self) -> PacedCollector:
         self._was_enabled = gc.isenabled()
+        self._froze = gc.get_freeze_count() == 0
         gc.collect()
-        gc.freeze()
+        if self._froze:
+            gc.freeze()
         gc.disable()
         return self
 
@@ -77,29 +83,28 @@ class PacedCollector:
         error: BaseException | None,
         trace: types.TracebackType | None,
     ) -> None:
-        gc.unfreeze()
+        if self._froze:
+            gc.unfreeze()
         if self._was_enabled:
             gc.enable()
 
     def idle(self, slack: float) -> int | None:
         """After a tick, with ``slack`` seconds left before the next deadline: collect if there
-        is room (or ``max_skips`` ticks had none). Returns the generation collected, or
-        ``None``."""
+        is room (or ``max_skips`` ticks had none), the generation by the schedule. Returns the
+        generation collected, or ``None``."""
         if slack < self.min_slack * self.period:
             self._skips += 1
             if self._skips < self.max_skips:
                 return None
             self.forced += 1
-            generation = 0
-        else:
-            self._calls += 1
-            if self._calls % self.old_every == 0:
-                generation = 2
-            elif self._calls % self.middle_every == 0:
-                generation = 1
-            else:
-                generation = 0
         self._skips = 0
+        self._calls += 1
+        if self._calls % self.old_every == 0:
+            generation = 2
+        elif self._calls % self.middle_every == 0:
+            generation = 1
+        else:
+            generation = 0
         began = time.perf_counter()
         gc.collect(generation)
         self.longest = max(self.longest, time.perf_counter() - began)
