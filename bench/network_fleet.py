@@ -64,7 +64,11 @@ def pin(pid: int | None, cpus: set[int]) -> int:
     if pid is None:
         return 0
     done = 0
-    for task in Path(f"/proc/{pid}/task").iterdir():
+    try:
+        tasks = list(Path(f"/proc/{pid}/task").iterdir())
+    except FileNotFoundError:  # the process ended: its losses show in the counts
+        return 0
+    for task in tasks:
         try:
             os.sched_setaffinity(int(task.name), cpus)
             done += 1
@@ -148,12 +152,14 @@ def run_fleet(
     log = read_log(folder / "run")
     summary = result.summary
     # Where each overrun came from: the tick, how late it started, its solve and the plant's
-    # send on it (the sends are one per tick that sent, in order).
+    # send on it (the loop calls send once on every tick it runs, in order).
     columns = log.columns
     ticks = np.asarray(columns["tick"])
     overrun_ticks = sorted({int(t) for t in ticks[np.asarray(columns["overrun"]) == 1]})
-    sent_ticks = sorted({int(t) for t in ticks[np.asarray(columns["sent"]) == 1]})
-    send_at = dict(zip(sent_ticks, zip(send_times, send_cpu, strict=False), strict=False))
+    run_ticks = sorted({int(t) for t in ticks})
+    if len(send_times) != len(run_ticks):
+        raise RuntimeError(f"{len(send_times)} sends for {len(run_ticks)} ticks: expected one each")
+    send_at = dict(zip(run_ticks, zip(send_times, send_cpu, strict=True), strict=True))
     overrun_detail = []
     for tick in overrun_ticks:
         row = int(np.flatnonzero(ticks == tick)[0])
@@ -184,7 +190,7 @@ def run_fleet(
         "agent_cpu_ms_per_write": 1e3 * agent_cpu / max(written, 1),
         "overruns": summary["overruns"],
         "overrun_detail": overrun_detail,
-        "slowest_send_tick": sent_ticks[int(np.argmax(send_cpu))] if send_cpu else None,
+        "slowest_send_tick": run_ticks[int(np.argmax(send_cpu))] if send_cpu else None,
         "link_not_ok": sum(state != "ok" for state in log.link),
         "pose_frames": pose_counters,
         "pose_age_ms": _stats(log.columns["pose_age"]),

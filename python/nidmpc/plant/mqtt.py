@@ -135,7 +135,7 @@ class MqttCommands:
     for measuring latency (the real robots ignore the key). ``poller`` (a running
     :class:`StatusPoller`) gives the agents' freshness; without it the link state only follows
     the broker connection. :attr:`send_times` and :attr:`send_cpu` hold each :meth:`send`'s
-    wall and CPU time (s; the first million).
+    wall and CPU time (s; the first million; one entry per call, link up or not).
     """
 
     def __init__(
@@ -192,6 +192,7 @@ class MqttCommands:
         if not connected:
             # Reported for every robot, masked or not: the link, not the pose, is the problem.
             self._errors = [self.connection.last_reason] * count
+            self._timed(began, began_cpu)
             return ["LinkClosed"] * count
         for index in range(count):
             if not mask[index]:
@@ -214,10 +215,14 @@ class MqttCommands:
                 self.failed += 1
                 states[index] = "LinkClosed"
                 self._errors[index] = self.connection.last_reason
+        self._timed(began, began_cpu)
+        return states
+
+    def _timed(self, began: float, began_cpu: float) -> None:
+        # One entry per call (the first million), so entry k is the k-th tick's send.
         if len(self.send_times) < 1_000_000:
             self.send_times.append(time.perf_counter() - began)
             self.send_cpu.append(time.thread_time() - began_cpu)
-        return states
 
     def stop_all(self, timeout: float = 0.5) -> list[str]:
         """Publish a zero command to every robot (twice); ``""`` where it went out."""
