@@ -13,6 +13,7 @@ from nidmpc.robotarium.utilities.transformations import (
     create_pmpc_si_to_uni_dynamics,
     create_pmpc_si_to_uni_mapping,
     create_si_to_uni_dynamics,
+    create_si_to_uni_dynamics_with_backwards_motion,
     create_si_to_uni_mapping,
     gternal,
 )
@@ -155,3 +156,17 @@ def test_heading_map_drop_in_uses_pmpc_only_for_saturating_commands_ahead_away_f
     assert 0.0825 - 1e-9 <= l4 <= 0.1
     np.testing.assert_allclose(out[:, 4], [0.12, 0.12 / l4], rtol=1e-12)
     assert abs(out[0, 4]) + 0.055 * abs(out[1, 4]) <= 0.2 + 1e-9
+
+
+def test_backwards_heading_map_drop_in_keeps_reversing_for_commands_behind() -> None:
+    heading = create_si_to_uni_dynamics_with_backwards_motion()
+    drop_in = create_pmpc_si_to_uni_dynamics(backwards=True)
+    poses = np.array([[-1.0, 1.0], [0.0, 0.0], [0.0, 0.0]])
+    # Robot 0: behind and to the side, fast: the heading map reverses, over the wheel limit.
+    # Robot 1: ahead and to the side, over the wheel limit: the NID.
+    dxi = np.array([[-0.12, 0.12], [0.12, 0.12]])
+    expected = heading(dxi, poses)
+    assert expected[0, 0] < 0 and abs(expected[0, 0]) + 0.055 * abs(expected[1, 0]) > 0.2
+    out = drop_in(dxi, poses)
+    np.testing.assert_array_equal(out[:, 0], expected[:, 0])
+    assert drop_in.last_heading.tolist() == [True, False]

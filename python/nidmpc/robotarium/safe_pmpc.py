@@ -9,11 +9,13 @@ the fixed mapping (``l = fixed_l``, no compensation motion), and between ``guard
 ``guard_distance + guard_ramp`` its ``l`` may leave ``fixed_l`` only in proportion to the
 distance. ``docs/robotarium.md`` derives why the barrier's guarantee then carries over.
 
-Below ``fixed_l`` it lets ``l`` go only as the command fades (``stop_speed``): a smaller ``l``
-never helps the wheels (``w = n.u / l`` grows); it lets the body stop closer to the point that
-stops on the goal. While a robot moves, an ``l`` below the fixed mapping's would put its body
-further forward than the fixed mapping puts it, which changes what scripts measure between
-bodies (a leader ahead of followers that keep the fixed ``l``).
+Below ``fixed_l`` it lets ``l`` head only as the command fades (``stop_speed``): a smaller
+``l`` never helps the wheels (``w = n.u / l`` grows); it lets the body stop closer to the point
+that stops on the goal. While a robot moves, an ``l`` below the fixed mapping's would put its
+body further forward than the fixed mapping puts it, which changes what scripts measure between
+bodies (a leader ahead of followers that keep the fixed ``l``). The edge bounds where ``l``
+heads, not ``l`` itself: a robot that starts again after a stop climbs back to ``fixed_l`` at
+the rate limit.
 
 It also keeps ``l`` above a feasibility floor: the smallest ``l`` for which the command maps to
 wheel speeds within the robot's limit, ``l >= (l_w/2) |n(theta).u| / (r_w w_max - |e(theta).u|)``

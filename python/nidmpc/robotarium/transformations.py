@@ -264,9 +264,10 @@ class PmpcSettings:
     so the NID point does not jump when ``l`` changes, and change ``l`` only as fast as the
     wheel-speed headroom allows (``docs/robotarium.md``); ``angular_velocity_limit`` (rad/s):
     clip on ``w`` as in rps classic (``inf``: none); ``method``, ``backend``, ``rk4_steps``: the
-    solver and its sweeps; ``threads``: the solver's threads (0: one per core; 1 where no core
-    is to spare, as a second thread that waits for a core lengthens the call; the results do
-    not depend on it).
+    solver and its sweeps; ``threads``: the solver's threads (default 1; 0: one per core, for a
+    machine with cores to spare, since a second thread that waits for a core lengthens the
+    call; the results do not depend on it; a mapping keeps its threads, so make it after any
+    ``os.fork``).
     """
 
     beta: float = 0.9
@@ -285,7 +286,7 @@ class PmpcSettings:
     method: core.SolverMethod = core.SolverMethod.projected_bfgs
     backend: str = "rk4"
     rk4_steps: int = 50
-    threads: int = 0
+    threads: int = 1
 
     def __post_init__(self) -> None:
         if not (0.0 < self.beta < 1.0):

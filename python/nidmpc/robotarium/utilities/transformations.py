@@ -231,7 +231,8 @@ class PmpcHeadingMap:
         near = nearest_distance(x) < self.mapping.settings.inner_distance
         ahead = np.cos(x[2]) * u[0] + np.sin(x[2]) * u[1] > 0.0
         # For a command behind the robot the heading map turns it on the spot (its wheels
-        # clipped by the robot) faster than the NID, which spends wheel speed backing up.
+        # clipped by the robot) faster than the NID, which spends wheel speed backing up; with
+        # backwards motion it drives the robot backwards, where the NID would turn it round.
         use_nid = ~(near | feasible) & ahead
         heading[:, use_nid] = nid[:, use_nid]
         self.last_heading = ~use_nid
