@@ -383,14 +383,13 @@ class FleetSolver {
     return out;
   }
 
-  /// The robots a call is for: every robot in order, or the distinct indices given.
+  /// The robots a call is for: every robot in order, or the distinct indices given, copied
+  /// once checked (the caller's array may change while the GIL is released; the copy cannot).
   struct Selection {
-    py::array_t<py::ssize_t> array;      ///< holds the indices, when given
-    const py::ssize_t* index = nullptr;  ///< null: every robot, in order
+    std::vector<std::size_t> index;  ///< empty with all: every robot, in order
+    bool all = true;
     std::size_t count = 0;
-    std::size_t robot(std::size_t j) const {
-      return index == nullptr ? j : static_cast<std::size_t>(index[j]);
-    }
+    std::size_t robot(std::size_t j) const { return all ? j : index[j]; }
   };
 
   // robots: None (all) or a 1-D integer array of distinct indices in [0, N) (a bool mask is
@@ -425,26 +424,28 @@ class FleetSolver {
     if (raw.ndim() != 1) {
       throw std::invalid_argument("shape of robots = " + shape_of(raw) + expected());
     }
-    chosen.array = py::array_t<py::ssize_t, py::array::c_style | py::array::forcecast>::ensure(raw);
-    chosen.index = chosen.array.data();
-    chosen.count = static_cast<std::size_t>(chosen.array.size());
+    const auto given =
+        py::array_t<py::ssize_t, py::array::c_style | py::array::forcecast>::ensure(raw);
+    const py::ssize_t* index = given.data();
+    const auto count = static_cast<std::size_t>(given.size());
     std::string problem;
-    std::size_t j = 0;
-    for (; j < chosen.count && problem.empty(); ++j) {
-      const py::ssize_t i = chosen.index[j];
+    chosen.all = false;
+    chosen.index.resize(std::min(count, size()));  // distinct and below N: at most N of them
+    std::size_t stored = 0;
+    for (std::size_t j = 0; j < count && problem.empty(); ++j) {
+      const py::ssize_t i = index[j];
       if (i < 0 || static_cast<std::size_t>(i) >= size()) {
         problem = "robots[" + std::to_string(j) + "] = " + std::to_string(i);
       } else if (seen_[static_cast<std::size_t>(i)]) {
         problem = "robots[" + std::to_string(j) + "] = " + std::to_string(i) + " is repeated";
       } else {
         seen_[static_cast<std::size_t>(i)] = 1;
+        chosen.index[stored++] = static_cast<std::size_t>(i);
       }
     }
-    for (std::size_t k = 0; k < j; ++k) {
-      const py::ssize_t i = chosen.index[k];
-      if (i >= 0 && static_cast<std::size_t>(i) < size()) seen_[static_cast<std::size_t>(i)] = 0;
-    }
+    for (std::size_t k = 0; k < stored; ++k) seen_[chosen.index[k]] = 0;
     if (!problem.empty()) throw std::invalid_argument(problem + expected());
+    chosen.count = stored;
     return chosen;
   }
 
