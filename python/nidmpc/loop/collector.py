@@ -7,9 +7,11 @@ paho loaded takes about 25 ms of CPU on a 2-core machine, the middle generation 
 most of a 33 ms period, at an instant no one chose. :class:`PacedCollector` moves every
 collection into the slack after a tick's log write:
 
-- on entry it collects everything, freezes the survivors (``gc.freeze``: the objects of the
-  set-up, which the run does not free, are never scanned again) and turns automatic collection
-  off;
+- on entry it freezes every object there is (``gc.freeze``: the set-up's objects, which the run
+  does not free, are never scanned again; whatever garbage is among them waits for the end of
+  the run) and turns automatic collection off. It does not collect first: a full collection of
+  a large process takes tens of milliseconds, which would delay the loop's start behind a
+  plant that is already running;
 - after each tick (:meth:`idle`) it collects the young generation if at least ``min_slack`` of
   the period is left before the next deadline, the middle generation every ``middle_every``-th
   time and all of them every ``old_every``-th time (objects allocated since the freeze only);
@@ -71,7 +73,6 @@ class PacedCollector:
     def __enter__(self) -> PacedCollector:
         self._was_enabled = gc.isenabled()
         self._froze = gc.get_freeze_count() == 0
-        gc.collect()
         if self._froze:
             gc.freeze()
         gc.disable()

@@ -202,11 +202,10 @@ class ControlLoop:
     def _loop(self, log: TickLog, progress: Progress | None) -> None:
         settings = self.settings
         controller = self.controller
-        first = self._first_sample()
-        last_good = first.poses.copy()
-        controller.start(first.poses, 0.0)
-        # The collector's first, full collection runs before the clock starts (collector.py).
-        with self._collector:
+        with self._collector:  # automatic garbage collection off until the run ends
+            first = self._first_sample()
+            last_good = first.poses.copy()
+            controller.start(first.poses, 0.0)
             clock = Deadlines(settings.real_period)
             start = clock.start()
             budget = settings.send_budget * settings.real_period
