@@ -29,9 +29,10 @@ demo: $(STAMPS)/install
 	$(VENV)/bin/nidmpc paper --output $(OUT)/paper --overwrite
 
 # The two cross-build tests (ARM toolchains and qemu, about 4 minutes of both cores) run in the
-# background at the lowest priority while the fuzz run (one core, not timed) and the offline
-# Python tests go on; the real-time Python tests, which need the machine to themselves, run after
-# all of them. A failure of any part fails the target.
+# background at the lowest priority while the offline Python tests go on. The real-time Python
+# tests run after them, with only the fuzz run (one core for 60 s, at the lowest priority, which
+# the scheduler runs only where nothing else wants the core) beside them. A failure of any part
+# fails the target.
 CROSS_TESTS := ^packaging\.Cross\.
 IDLE := $(shell chrt --idle 0 true 2>/dev/null && echo chrt --idle 0)
 # The package and the C++ test tree build side by side first (each fills the other's idle time:
@@ -40,11 +41,14 @@ test:
 	@$(MAKE) --no-print-directory -j2 $(STAMPS)/install $(STAMPS)/ctest-build
 	@$(MAKE) --no-print-directory lint test-cpp-native
 	@$(MAKE) --no-print-directory test-cross > $(CTEST_BUILD)/cross.log 2>&1 & cross=$$!; \
-	status=0; $(MAKE) --no-print-directory test-fuzz || status=$$?; \
-	$(MAKE) --no-print-directory test-python-offline || status=$$((status ? status : 2)); \
+	status=0; $(MAKE) --no-print-directory test-python-offline || status=$$?; \
 	wait $$cross || status=$$((status ? status : 2)); \
 	echo "---- cross builds ($(CTEST_BUILD)/cross.log) ----"; cat $(CTEST_BUILD)/cross.log; \
+	mkdir -p $(FUZZ_BUILD); \
+	$(IDLE) nice -n 19 $(MAKE) --no-print-directory test-fuzz > $(FUZZ_BUILD)/fuzz.log 2>&1 & fuzz=$$!; \
 	$(MAKE) --no-print-directory test-python-realtime || status=$$((status ? status : 2)); \
+	wait $$fuzz || status=$$((status ? status : 2)); \
+	echo "---- fuzz run ($(FUZZ_BUILD)/fuzz.log) ----"; cat $(FUZZ_BUILD)/fuzz.log; \
 	exit $$status
 
 setup: $(STAMPS)/install $(STAMPS)/ctest-build
