@@ -28,11 +28,11 @@ demo: $(STAMPS)/install
 	  --output $(OUT)/run --overwrite
 	$(VENV)/bin/nidmpc paper --output $(OUT)/paper --overwrite
 
-# The two cross-build tests (ARM toolchains and qemu, about 4 minutes of both cores) run in the
-# background at the lowest priority while the offline Python tests go on. The real-time Python
-# tests run after them, with only the fuzz run (one core for 60 s, at the lowest priority, which
-# the scheduler runs only where nothing else wants the core) beside them. A failure of any part
-# fails the target.
+# The two cross-build tests (ARM toolchains and qemu, about 3 minutes of both cores) run first,
+# alone. The real-time Python tests, which mostly wait, run next, and beside them, at the lowest
+# priority (which the scheduler runs only where nothing else wants a core), the offline Python
+# tests (in-process, CPU only) and the 60 s fuzz run; their logs are printed after. A failure of
+# any part fails the target.
 CROSS_TESTS := ^packaging\.Cross\.
 IDLE := $(shell chrt --idle 0 true 2>/dev/null && echo chrt --idle 0)
 # The package and the C++ test tree build side by side first (each fills the other's idle time:
@@ -40,13 +40,14 @@ IDLE := $(shell chrt --idle 0 true 2>/dev/null && echo chrt --idle 0)
 test:
 	@$(MAKE) --no-print-directory -j2 $(STAMPS)/install $(STAMPS)/ctest-build
 	@$(MAKE) --no-print-directory lint test-cpp-native
-	@$(MAKE) --no-print-directory test-cross > $(CTEST_BUILD)/cross.log 2>&1 & cross=$$!; \
-	status=0; $(MAKE) --no-print-directory test-python-offline || status=$$?; \
-	wait $$cross || status=$$((status ? status : 2)); \
-	echo "---- cross builds ($(CTEST_BUILD)/cross.log) ----"; cat $(CTEST_BUILD)/cross.log; \
+	@status=0; $(MAKE) --no-print-directory test-cross || status=$$?; \
 	mkdir -p $(FUZZ_BUILD); \
+	$(IDLE) nice -n 19 $(MAKE) --no-print-directory test-python-offline \
+	  > $(CTEST_BUILD)/offline.log 2>&1 & offline=$$!; \
 	$(IDLE) nice -n 19 $(MAKE) --no-print-directory test-fuzz > $(FUZZ_BUILD)/fuzz.log 2>&1 & fuzz=$$!; \
 	$(MAKE) --no-print-directory test-python-realtime || status=$$((status ? status : 2)); \
+	wait $$offline || status=$$((status ? status : 2)); \
+	echo "---- offline Python tests ($(CTEST_BUILD)/offline.log) ----"; cat $(CTEST_BUILD)/offline.log; \
 	wait $$fuzz || status=$$((status ? status : 2)); \
 	echo "---- fuzz run ($(FUZZ_BUILD)/fuzz.log) ----"; cat $(FUZZ_BUILD)/fuzz.log; \
 	exit $$status
