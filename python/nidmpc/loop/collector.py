@@ -10,7 +10,7 @@ collection into the slack after a tick's log write:
 - on entry it freezes every object there is (``gc.freeze``: the set-up's objects, which the run
   does not free, are never scanned again; whatever garbage is among them waits for the end of
   the run) and turns automatic collection off. It does not collect first: a full collection of
-  a large process takes tens of milliseconds, which would delay the loop's start behind a
+  a loop process takes about 25 ms (above), which would delay the loop's start behind a
   plant that is already running;
 - after each tick (:meth:`idle`) it collects the young generation if at least ``min_slack`` of
   the period is left before the next deadline, the middle generation every ``middle_every``-th
