@@ -178,6 +178,16 @@ struct HasParameterLowerBound<
 /// Owns its sweep; holds no allocation-requiring state on the hot path when dimensions are fixed.
 template <class Sweep>
 class Solver {
+ private:
+  // The solution of one solve() or step(), kept for extrapolate_warm_start; valid when that call
+  // converged.
+  struct Kept {
+    typename ProblemTypesOf<typename Sweep::ProblemType>::Decision z;
+    double t = 0.0;
+    bool valid = false;
+  };
+  static constexpr int kKept = 3;
+
  public:
   using Problem = typename Sweep::ProblemType;
   using Types = ProblemTypesOf<Problem>;
@@ -248,6 +258,7 @@ class Solver {
   Solver& operator=(const Solver&) = delete;
 
   Sweep& sweep() { return sweep_; }
+  const Sweep& sweep() const { return sweep_; }
   const SolverSettings& settings() const { return settings_; }
   bool has_solution() const { return has_solution_; }
   const Result& result() const { return result_; }
@@ -256,6 +267,11 @@ class Solver {
   /// With kIntegrationFailed: the sweep's flag (a CVODES return flag, or
   /// IntegrationError::kNonFiniteFlag).
   int integration_flag() const { return sweep_flag_; }
+  /// Whether the last call stopped at a sweep that answered SweepStatus::kDeferred (only a
+  /// replaying sweep does, under FleetSolver's lanes): that call's result and state are not
+  /// meaningful; restore() the checkpoint saved before it and call again once the sweep can
+  /// answer. Always false for a sweep that never defers.
+  bool deferred() const { return deferred_; }
 
   /// Solves from the initial guess (p0, Δt0), projected onto the bounds, for pose/state x0 at
   /// time t0, taking at most settings.max_iterations steps. solve(), solve_from() and step()
@@ -273,7 +289,7 @@ class Solver {
     reset_curvature();
     forget_kept();  // also when this solve fails
     run(x0, t0, settings_.max_iterations);
-    remember(t0);
+    if (!deferred_) remember(t0);
     return result_;
   }
 
@@ -303,7 +319,7 @@ class Solver {
     curvature_scaled_ = coarse.curvature_scaled_;
     forget_kept();
     run(x0, t0, settings_.max_iterations);
-    remember(t0);
+    if (!deferred_) remember(t0);
     return result_;
   }
 
@@ -326,13 +342,15 @@ class Solver {
     if (kept_[0].valid) z_ = kept_[0].z;  // the last solution, refined
     if (!extrapolate(t0)) {
       run(x0, t0, max_iterations);
-    } else if (run(x0, t0, max_iterations).status == SolverStatus::kIntegrationFailed) {
+    } else if (run(x0, t0, max_iterations).status == SolverStatus::kIntegrationFailed &&
+               !deferred_) {
       // The extrapolated start could not be integrated: start from the last solution.
       const int spent = result_.sweeps;
       z_ = kept_[0].z;
       run(x0, t0, max_iterations);
       result_.sweeps += spent;
     }
+    if (deferred_) return result_;
     remember(t0);
     return result_;
   }
@@ -343,6 +361,48 @@ class Solver {
     forget_kept();
   }
 
+  /// What a call reads of the calls before it: enough to run a call again from the same start
+  /// (FleetSolver replays deferred calls). Fixed-size when the problem's dimensions are fixed.
+  struct Checkpoint {
+    bool has_solution = false;
+    bool curvature_scaled = false;
+    double last_norm = 0.0;
+    Decision z, g;
+    InverseHessian h;
+    Kept kept[kKept];
+    Result result;
+    int sweep_flag = 0;
+  };
+
+  /// Copies that state into `c` (no allocation when dimensions are fixed, or after the first
+  /// save into `c`).
+  void save(Checkpoint& c) const {
+    c.has_solution = has_solution_;
+    c.curvature_scaled = curvature_scaled_;
+    c.last_norm = last_norm_;
+    c.z = z_;
+    c.g = g_;
+    c.h = h_;
+    for (int i = 0; i < kKept; ++i) c.kept[i] = kept_[i];
+    c.result = result_;
+    c.sweep_flag = sweep_flag_;
+  }
+
+  /// Puts the solver back to the state saved in `c`, as if the calls after that save had not
+  /// happened.
+  void restore(const Checkpoint& c) {
+    has_solution_ = c.has_solution;
+    curvature_scaled_ = c.curvature_scaled;
+    last_norm_ = c.last_norm;
+    z_ = c.z;
+    g_ = c.g;
+    h_ = c.h;
+    for (int i = 0; i < kKept; ++i) kept_[i] = c.kept[i];
+    result_ = c.result;
+    sweep_flag_ = c.sweep_flag;
+    deferred_ = false;
+  }
+
  private:
   // One sweep at z: J into cost and the gradient into g; false when the sweep failed (its
   // status in sweep_status_, its text in message_).
@@ -351,6 +411,10 @@ class Solver {
     const auto& r = sweep_.try_evaluate(x0, t0, p_work_, z(m_));
     ++result_.sweeps;
     if (r.status != SweepStatus::kOk) {
+      if (r.status == SweepStatus::kDeferred) {
+        deferred_ = true;  // every caller stops the call at once
+        return false;
+      }
       sweep_status_ = r.status;
       sweep_flag_ = r.flag;
       message_.set(sweep_.message());
@@ -365,6 +429,7 @@ class Solver {
   // The checks every call starts with; false (and the text in message_) when x0 or t0 is
   // invalid or the solver was constructed from invalid settings.
   bool begin(const State& x0, double t0) {
+    deferred_ = false;
     if (construction_error_.text[0] != '\0') {
       message_.set(construction_error_.c_str());
       return false;
@@ -409,14 +474,6 @@ class Solver {
       if (std::isfinite(up) && up - z(i) <= kSnap * std::max(1.0, std::abs(up))) z(i) = up;
     }
   }
-
-  // The solution of one solve() or step(), kept for extrapolate_warm_start; valid when that call
-  // converged.
-  struct Kept {
-    Decision z;
-    double t = 0.0;
-    bool valid = false;
-  };
 
   void forget_kept() {
     for (auto& k : kept_) k.valid = false;
@@ -526,7 +583,7 @@ class Solver {
   const Result& run_gradient_descent(const State& x0, double t0, int max_iterations) {
     while (true) {
       double cost = 0.0;
-      if (!evaluate(x0, t0, z_, g_, cost)) return failed();
+      if (!evaluate(x0, t0, z_, g_, cost)) return deferred_ ? result_ : failed();
       last_norm_ = projected_norm(z_, g_);
       if (last_norm_ <= settings_.tolerance) {
         finish(cost, SolverStatus::kConverged);
@@ -553,7 +610,7 @@ class Solver {
   // a per-variable secant scaling of the first H.
   const Result& run_bfgs(const State& x0, double t0, int max_iterations) {
     double cost = 0.0;
-    if (!evaluate(x0, t0, z_, g_, cost)) return failed();
+    if (!evaluate(x0, t0, z_, g_, cost)) return deferred_ ? result_ : failed();
     while (true) {
       last_norm_ = projected_norm(z_, g_);
       if (last_norm_ <= settings_.tolerance) {
@@ -570,10 +627,11 @@ class Solver {
       }
       double trial_cost = 0.0;
       bool accepted = line_search(x0, t0, cost, trial_cost);
-      if (!accepted && curvature_scaled_) {
+      if (!accepted && !deferred_ && curvature_scaled_) {
         reset_curvature();  // retry once along the scaled steepest descent
         accepted = line_search(x0, t0, cost, trial_cost);
       }
+      if (deferred_) return result_;
       if (!accepted) {
         finish(cost, out_of_sweeps() ? SolverStatus::kSweepLimit : SolverStatus::kLineSearchFailed);
         return result_;
@@ -603,7 +661,10 @@ class Solver {
       project(z_trial_);
       const double decrease = g_.dot(z_trial_ - z_);
       if (!(decrease < 0.0)) return false;  // the projected step no longer descends
-      if (!evaluate_trial(x0, t0, z_trial_, g_trial_, trial_cost)) continue;
+      if (!evaluate_trial(x0, t0, z_trial_, g_trial_, trial_cost)) {
+        if (deferred_) return false;
+        continue;
+      }
       if (trial_cost > cost + settings_.armijo * decrease) continue;
       if (k == 0) expand(x0, t0, alpha, trial_cost);
       return true;
@@ -674,11 +735,11 @@ class Solver {
   int m_ = 0;
   bool has_solution_ = false;
   bool curvature_scaled_ = false;
+  bool deferred_ = false;  // the last call stopped at a kDeferred sweep
   double last_norm_ = 0.0;
   Decision lower_, upper_, z_, g_, z_trial_, g_trial_, d_, s_, y_, hy_, step_scale_;
   InverseHessian h_;
   Param p_work_;
-  static constexpr int kKept = 3;
   Kept kept_[kKept];  // newest first
   Result result_;
   SweepStatus sweep_status_ = SweepStatus::kOk;

@@ -18,6 +18,10 @@ enum class SweepStatus {
   kOk,                 ///< cost and gradient are valid
   kInvalidInput,       ///< an argument was invalid (message() says which); nothing was integrated
   kIntegrationFailed,  ///< CVODES failed, or the cost or gradient was not finite (flag says which)
+  /// The result is not available yet: a replaying sweep (FleetSolver's lanes) has recorded the
+  /// request to evaluate it later. Solver stops the call at once (Solver::deferred()); the
+  /// fleet evaluates the request and calls again. Never reaches a user of FleetSolver.
+  kDeferred,
 };
 
 inline const char* to_string(SweepStatus s) {
@@ -28,6 +32,8 @@ inline const char* to_string(SweepStatus s) {
       return "invalid_input";
     case SweepStatus::kIntegrationFailed:
       return "integration_failed";
+    case SweepStatus::kDeferred:
+      return "deferred";
   }
   return "unknown";
 }
