@@ -254,4 +254,40 @@ class TrackingFloorSweep {
   Result result_;
 };
 
+/// Stand-in for the lanes kernel (to be replaced by the SIMD one with this interface): W robots'
+/// TrackingFloorSweep evaluations per call. Here each lane is a TrackingFloorSweep built on the
+/// spot (no allocation), so results are those of the scalar sweep by construction.
+template <int W>
+class TrackingFloorLanes {
+ public:
+  static constexpr int kLanes = W;
+  using ProblemType = TrackingProblem<EllipseReference>;
+  using State = ProblemType::State;
+  using Result = SweepResult<1>;
+
+  explicit TrackingFloorLanes(int steps) : steps_(steps) {
+    if (steps < 1 || steps > TrackingFloorSweep::kMaxSteps) {
+      detail::throw_invalid(
+          "steps", std::to_string(steps),
+          "an integer in [1, " + std::to_string(TrackingFloorSweep::kMaxSteps) + "]");
+    }
+  }
+  int steps() const { return steps_; }
+
+  /// Lanes i < count (1 <= count <= W): J and gradient of *problems[i] at (*x0[i], t0[i], l[i],
+  /// dt[i]) with the arithmetic of TrackingFloorSweep(*problems[i], steps).try_evaluate. out[i]
+  /// has its status (kOk, kInvalidInput or kIntegrationFailed) but no message: for a lane that
+  /// is not kOk, the robot's own sweep gives it. Nothing allocates.
+  void try_evaluate(int count, const ProblemType* const* problems, const State* const* x0,
+                    const double* t0, const double* l, const double* dt, Result* out) {
+    for (int i = 0; i < count; ++i) {
+      TrackingFloorSweep sweep(*problems[i], steps_);
+      out[i] = sweep.try_evaluate(*x0[i], t0[i], TrackingFloorSweep::Param::Constant(l[i]), dt[i]);
+    }
+  }
+
+ private:
+  int steps_;
+};
+
 }  // namespace nidmpc
