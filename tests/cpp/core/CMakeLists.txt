@@ -1,7 +1,7 @@
 # Test binaries that use CVODES wrap those parts in #if NIDMPC_WITH_CVODES, so that the RK4 parts
 # also run where SUNDIALS is absent (the cross builds).
 set(_core_tests models_test.cpp sweep_test.cpp solver_test.cpp errors_test.cpp sin_cos_test.cpp
-                tracking_floor_test.cpp fleet_solver_test.cpp)
+                tracking_floor_test.cpp fleet_solver_test.cpp fleet_lanes_test.cpp)
 if(TARGET nidmpc::cvodes)
   list(APPEND _core_tests cvodes_kernels_test.cpp)
 endif()

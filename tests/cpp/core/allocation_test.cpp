@@ -264,6 +264,38 @@ TEST(FleetSolver, TickMakesNoHeapAllocationOnAnyThread) {
   EXPECT_EQ(g_allocations.load() - before, 0);
   for (int i = 0; i < kRobots; ++i) EXPECT_GT(fleet.result(i).sweeps, 0);
 }
+
+// The lanes path (TrackingFloorSweep): checkpoints, replay caches and lanes are made in the
+// constructor; converged ticks, cold solves and failing robots allocate nothing.
+TEST(FleetSolver, LanesTickMakesNoHeapAllocationOnAnyThread) {
+  const Paper problem(nidmpc::RobotProfile::gritsbot(), {});
+  constexpr int kRobots = 11;
+  nidmpc::SolverSettings s = nidmpc::testing::paper_bounds(nidmpc::SolverMethod::kProjectedBfgs);
+  s.extrapolate_warm_start = true;
+  nidmpc::FleetSolver<nidmpc::TrackingFloorSweep> fleet(kRobots, 2, s, problem, 50);
+  static_assert(decltype(fleet)::kUsesLanes, "the lanes path");
+  std::vector<Eigen::Vector3d> x(kRobots);
+  for (int i = 0; i < kRobots; ++i) x[i] = Eigen::Vector3d(0.4, 0.05 * i, M_PI / 2 + 0.1 * i);
+  fleet.solve(x.data(), 0.0, param(0.078), 1.0);
+  fleet.step(x.data(), 0.033, 50);
+  const long before = g_allocations.load();
+  Eigen::internal::set_is_malloc_allowed(false);
+  for (int tick = 2; tick <= 30; ++tick) {
+    for (int i = 0; i < kRobots; ++i) x[i](1) += 0.001;
+    std::vector<Eigen::Vector3d>& given = x;
+    const double saved = given[3](0);
+    if (tick % 7 == 0) given[3](0) = NAN;  // an invalid pose: that robot's status
+    fleet.step(given.data(), 0.033 * tick, 50);
+    given[3](0) = saved;
+  }
+  fleet.solve(x.data(), 1.0, param(0.078), 1.0);
+  Eigen::internal::set_is_malloc_allowed(true);
+  EXPECT_EQ(g_allocations.load() - before, 0);
+  for (int i = 0; i < kRobots; ++i) {
+    EXPECT_EQ(fleet.result(i).status, nidmpc::SolverStatus::kConverged);
+    EXPECT_GT(fleet.result(i).sweeps, 0);
+  }
+}
 #endif
 
 TEST(AllocationCounter, EigenGuardIsActiveInThisBinary) {
