@@ -27,3 +27,7 @@ if(NIDMPC_BENCH_CASADI_C AND EXISTS "${NIDMPC_BENCH_CASADI_C}")
   target_link_libraries(bench_nidmpc PRIVATE bench_casadi_rk4 m)
   target_compile_definitions(bench_nidmpc PRIVATE NIDMPC_BENCH_CASADI_RK4)
 endif()
+# One converged tick of a fleet: lanes against the per-robot path and Rk4Sweep (prints figures).
+add_executable(bench_fleet_lanes fleet_lanes.cpp bench_util.hpp)
+target_compile_options(bench_fleet_lanes PRIVATE -O3 -Wall -Wextra)
+target_link_libraries(bench_fleet_lanes PRIVATE nidmpc::nidmpc)
