@@ -9,7 +9,7 @@
 // tick's wall time (median, p99) and the critical path (the larger of the calling thread's CPU
 // time and the other threads', per tick, then the median: the wall time on a machine with a core
 // free per thread), sweeps per robot and per-robot µs, against the targets (1000 robots <= 4 ms,
-// 10 000 robots <= 33 ms), and the cold solve() of each fleet.
+// 10 000 robots <= 33 ms), and the cold solve() of each fleet (critical path, median of rounds).
 //
 //   bench_fleet_lanes [--robots N]... [--ticks K] [--threads T]...
 
@@ -77,7 +77,7 @@ std::vector<State> poses(int n) {
 
 struct Figures {
   double wall_median_ms, wall_p99_ms, critical_median_ms, sweeps_per_robot, converged;
-  double solve_wall_ms, solve_sweeps_per_robot;
+  double solve_critical_ms, solve_sweeps_per_robot;
 };
 
 double percentile(std::vector<double> v, double q) {
@@ -87,15 +87,11 @@ double percentile(std::vector<double> v, double q) {
 }
 
 template <class Fleet>
-Figures run(const Problem& problem, int n, int threads, int ticks) {
+Figures run(const Problem& problem, int n, int threads, int ticks, int solve_rounds) {
   Fleet fleet(n, threads, settings(), problem, 50);
   std::vector<State> x = poses(n);
   Figures f{};
-  const double w0 = wall_seconds();
   fleet.solve(x.data(), 0.0, Param::Constant(0.1), 1.0);
-  f.solve_wall_ms = 1e3 * (wall_seconds() - w0);
-  for (int i = 0; i < n; ++i) f.solve_sweeps_per_robot += fleet.result(i).sweeps;
-  f.solve_sweeps_per_robot /= n;
   std::vector<double> walls, critical;
   double sweeps = 0.0, converged = 0.0;
   for (int k = 1; k <= ticks; ++k) {
@@ -118,6 +114,17 @@ Figures run(const Problem& problem, int n, int threads, int ticks) {
   f.critical_median_ms = median(critical);
   f.sweeps_per_robot = sweeps / (static_cast<double>(n) * ticks);
   f.converged = converged / (static_cast<double>(n) * ticks);
+  // Cold solves from the last poses: the median of the critical path over solve_rounds.
+  std::vector<double> solves;
+  for (int r = 0; r < solve_rounds; ++r) {
+    const double c0 = thread_seconds(), p0 = process_seconds();
+    fleet.solve(x.data(), ticks * kTick, Param::Constant(0.1), 1.0);
+    const double caller = thread_seconds() - c0, process = process_seconds() - p0;
+    solves.push_back(1e3 * std::max(caller, process - caller));
+  }
+  f.solve_critical_ms = median(solves);
+  for (int i = 0; i < n; ++i) f.solve_sweeps_per_robot += fleet.result(i).sweeps;
+  f.solve_sweeps_per_robot /= n;
   return f;
 }
 
@@ -126,10 +133,10 @@ void print(const char* name, int n, int threads, const Figures& f, double target
   std::printf(
       "%-24s N=%-6d threads=%d  tick: critical %7.2f ms, wall median %7.2f p99 %7.2f ms; "
       "%.2f sweeps/robot, %.3f us/robot (critical x threads / N), %.1f %% converged; "
-      "target <= %g ms: %s %.2fx; cold solve %.1f ms wall, %.1f sweeps/robot\n",
+      "target <= %g ms: %s %.2fx; cold solve: critical %.1f ms, %.1f sweeps/robot\n",
       name, n, threads, f.critical_median_ms, f.wall_median_ms, f.wall_p99_ms, f.sweeps_per_robot,
       1e3 * f.critical_median_ms * threads / n, 100.0 * f.converged, target_ms,
-      ratio <= 1.0 ? "met," : "missed,", ratio, f.solve_wall_ms, f.solve_sweeps_per_robot);
+      ratio <= 1.0 ? "met," : "missed,", ratio, f.solve_critical_ms, f.solve_sweeps_per_robot);
   std::fflush(stdout);
 }
 
@@ -149,15 +156,18 @@ int main(int argc, char** argv) {
   for (int n : robots) {
     const double target_ms = n <= 1000 ? 4.0 * n / 1000.0 : 33.0 * n / 10000.0;
     const int k = ticks > 0 ? ticks : std::max(10, 100000 / n);
+    const int rounds = std::max(3, 20000 / n);
     for (int threads : thread_counts) {
       print("lanes TrackingFloor", n, threads,
-            run<nidmpc::FleetSolver<nidmpc::TrackingFloorSweep>>(problem, n, threads, k),
+            run<nidmpc::FleetSolver<nidmpc::TrackingFloorSweep>>(problem, n, threads, k, rounds),
             target_ms);
       print("scalar TrackingFloor", n, threads,
-            run<nidmpc::FleetSolver<nidmpc::TrackingFloorSweep, false>>(problem, n, threads, k),
+            run<nidmpc::FleetSolver<nidmpc::TrackingFloorSweep, false>>(problem, n, threads, k,
+                                                                        rounds),
             target_ms);
       print("Rk4Sweep RK4-50", n, threads,
-            run<nidmpc::FleetSolver<nidmpc::Rk4Sweep<Problem>>>(problem, n, threads, k), target_ms);
+            run<nidmpc::FleetSolver<nidmpc::Rk4Sweep<Problem>>>(problem, n, threads, k, rounds),
+            target_ms);
     }
   }
   return 0;

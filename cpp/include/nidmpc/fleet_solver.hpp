@@ -122,12 +122,12 @@ class FleetSolver {
 
   /// Cold solve of every robot from (p0, Δt0): x0 points at robots() states, all at time t0.
   void solve(const State* x0, double t0, const Param& p0, double dt0) {
-    tick([&](int i) { solvers_[i]->solve(x0[i], t0, p0, dt0); });
+    tick<kReplaySolve>([&](int i) { solvers_[i]->solve(x0[i], t0, p0, dt0); });
   }
 
   /// One online tick of every robot (Solver::step), warm-started from its previous solution.
   void step(const State* x0, double t0, int max_iterations = 1) {
-    tick([&](int i) { solvers_[i]->step(x0[i], t0, max_iterations); });
+    tick<true>([&](int i) { solvers_[i]->step(x0[i], t0, max_iterations); });
   }
 
  private:
@@ -144,10 +144,16 @@ class FleetSolver {
     }
   }
 
-  template <class Call>
+  // Whether cold solves go through the lanes too: a solve replays its ~14 sweeps' solver logic
+  // about 14²/2 times. Measured (bench_fleet_lanes, 1000 robots, 1 thread) with the stand-in
+  // kernel, whose lanes are scalar sweeps: 59.6 ms replayed against 55.4 ms scalar, so replay
+  // pays once the kernel saves more than about 8 % of a sweep.
+  static constexpr bool kReplaySolve = true;
+
+  template <bool kThroughLanes, class Call>
   void tick(const Call& call) {
     auto task = [&](int part) {
-      if constexpr (kLanes) {
+      if constexpr (kLanes && kThroughLanes) {
         lanes_block(part, call);
       } else {
         for_block(part, call);

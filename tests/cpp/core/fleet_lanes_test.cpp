@@ -204,11 +204,14 @@ TEST(FleetSolverLanes, LongCallsBeyondTheCacheMatchSeparateSolvers) {
   Robots robots(5, 99u);
   LanesFleet fleet(robots.pointers.data(), 5, 1, s, kSteps);
   fleet.solve(robots.x.data(), 0.0, param(0.1), 1.0);
+  fleet.step(robots.x.data(), kTick, 200);  // steps always go through the lanes
   for (int i = 0; i < 5; ++i) {
     Single single(s, *robots.pointers[i], kSteps);
     const auto& r = single.solve(robots.x[i], 0.0, param(0.1), 1.0);
     EXPECT_GT(r.sweeps, 40);
-    expect_same(fleet.result(i), r, i, 0);
+    single.step(robots.x[i], kTick, 200);
+    EXPECT_GT(single.result().sweeps, 40);
+    expect_same(fleet.result(i), single.result(), i, 1);
   }
 }
 
