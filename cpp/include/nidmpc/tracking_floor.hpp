@@ -15,6 +15,303 @@
 
 namespace nidmpc {
 
+namespace detail {
+
+// The lanes of TrackingFloorSweep's arithmetic: double (one robot), or W doubles side by side (W
+// robots, each lane an independent problem, computed by the same operations in the same order, so
+// that a lane's result is the one robot's to the bit wherever the compiler contracts neither into
+// fused multiply-adds).
+#if defined(__GNUC__) || defined(__clang__)
+// W doubles in one GCC/Clang vector: SSE2, AVX or NEON registers as the target has them, plain
+// loops where it has none. Arithmetic on it is IEEE arithmetic on each lane.
+template <int W>
+struct LaneVector {
+  typedef double type __attribute__((vector_size(8 * W)));
+};
+#define NIDMPC_LANE_VECTORS_ 1
+#else
+template <int W>
+struct LaneVector {
+  using type = Eigen::Array<double, W, 1>;
+};
+#endif
+
+template <class V>
+struct FloorLanes {
+  static constexpr int kCount = static_cast<int>(sizeof(V) / sizeof(double));
+  NIDMPC_ALWAYS_INLINE static double& at(V& v, int i) { return v[i]; }
+  NIDMPC_ALWAYS_INLINE static double at(const V& v, int i) { return v[i]; }
+  // (Out parameters, not return values: a function returning a vector wider than the target's
+  // registers draws GCC's ABI warning.)
+  NIDMPC_ALWAYS_INLINE static void set(V& v, double x) {
+    for (int i = 0; i < kCount; ++i) at(v, i) = x;
+  }
+  NIDMPC_ALWAYS_INLINE static bool all_within(const V& v, double limit) {
+    bool within = true;
+    for (int i = 0; i < kCount; ++i) within &= std::fabs(at(v, i)) <= limit;
+    return within;
+  }
+};
+
+template <>
+struct FloorLanes<double> {
+  static constexpr int kCount = 1;
+  NIDMPC_ALWAYS_INLINE static double& at(double& v, int) { return v; }
+  NIDMPC_ALWAYS_INLINE static double at(const double& v, int) { return v; }
+  NIDMPC_ALWAYS_INLINE static void set(double& v, double x) { v = x; }
+  NIDMPC_ALWAYS_INLINE static bool all_within(double v, double limit) {
+    return std::fabs(v) <= limit;
+  }
+};
+
+// The inputs of one sweep per lane: the pose, t0, l, Δt, and the problem's constants.
+template <class V>
+struct FloorInput {
+  V x, y, theta, t0, l, dt;
+  V center_x, center_y, a, b, omega, phase;    // the EllipseReference
+  V gain, beta, horizon_weight, wheel_weight;  // k, β, c, (1 - β) (l_w / r_w)²
+};
+
+template <class V>
+struct FloorOutput {
+  V cost, grad_l, grad_dt;
+};
+
+// sin and cos of θ + δ from those of θ by the angle-addition formulas, with δ's by the polynomial
+// kernel alone when |δ| <= π/4 (every stage and step of a resolved horizon): the argument
+// reduction and its quadrant selection stay off the chain of dependent operations through θ.
+// Larger δ take the full sin_cos of θ + δ (lanes: every lane on its own, when any lane needs it).
+// The rounding of the carried pair grows by about an ulp per step, far below the scheme's error.
+template <class V>
+NIDMPC_ALWAYS_INLINE void floor_rotate(const V& theta, const V& sin_theta, const V& cos_theta,
+                                       const V& delta, V& s, V& c) {
+  using L = FloorLanes<V>;
+  constexpr double kQuarterPi = 0.78539816339744830962;
+  if (L::all_within(delta, kQuarterPi)) {
+    V sd, cd;
+    sin_cos_kernel(delta, sd, cd);
+    const V s_new = sin_theta * cd + cos_theta * sd;
+    c = cos_theta * cd - sin_theta * sd;
+    s = s_new;
+  } else if constexpr (L::kCount == 1) {
+    sin_cos(theta + delta, s, c);
+  } else {
+    for (int i = 0; i < L::kCount; ++i) {
+      floor_rotate(L::at(theta, i), L::at(sin_theta, i), L::at(cos_theta, i), L::at(delta, i),
+                   L::at(s, i), L::at(c, i));
+    }
+  }
+}
+
+// sin_cos and exp lane by lane (once per sweep, off the stage loop).
+template <class V>
+NIDMPC_ALWAYS_INLINE void floor_sin_cos(const V& x, V& s, V& c) {
+  using L = FloorLanes<V>;
+  for (int i = 0; i < L::kCount; ++i) sin_cos(L::at(x, i), L::at(s, i), L::at(c, i));
+}
+
+template <class V>
+NIDMPC_ALWAYS_INLINE void floor_exp(const V& x, V& out) {
+  using L = FloorLanes<V>;
+  for (int i = 0; i < L::kCount; ++i) L::at(out, i) = std::exp(L::at(x, i));
+}
+
+// The sweep of TrackingFloorSweep (its comment gives the method), in lanes V: `steps` RK4 steps.
+template <class V, bool kGradient>
+NIDMPC_ALWAYS_INLINE void tracking_floor_sweep(const FloorInput<V>& in, int steps,
+                                               FloorOutput<V>& out) {
+  using L = FloorLanes<V>;
+  const V& k = in.gain;
+  const V& l = in.l;
+  const V& dt = in.dt;
+  const int n = steps;
+  const V h = dt / static_cast<double>(n);
+  const double dh = 1.0 / n;
+  const V inv_l = 1.0 / l;
+
+  V s0, c0;
+  floor_sin_cos(in.theta, s0, c0);
+  // The ellipse's angle φ as [cos φ, sin φ], and e^{-k τ}: advanced by recurrences over half
+  // steps (off the chain of dependent operations through θ), by a rotation and by a product.
+  // Their rounding grows by about an ulp per half step, far below the scheme's error.
+  V phi_c, phi_s;
+  floor_sin_cos(V(in.omega * in.t0 + in.phase), phi_s, phi_c);
+  V decay;
+  L::set(decay, 1.0);
+  // d0 = x_si(t0) - r(t0) and its derivative in l, [cos θ0, sin θ0]; pre-multiplied by -k / l
+  // (what u_si / l takes of them) and by k² / l (what its time derivative takes). The
+  // reference's ṙ / l = [-a ω sin φ, b ω cos φ] / l and r̈ / l = -ω² [a cos φ, b sin φ] / l.
+  const V d0x = in.x + l * c0 - (in.center_x + in.a * phi_c);
+  const V d0y = in.y + l * s0 - (in.center_y + in.b * phi_s);
+  const V kl = k * inv_l, nkl = -kl, kkl = k * kl;
+  const V gx = nkl * d0x, gy = nkl * d0y;
+  const V glx = nkl * c0, gly = nkl * s0;
+  const V gtx = kkl * d0x, gty = kkl * d0y;
+  const V omega_l = in.omega * inv_l, omega2_l = (-in.omega * in.omega) * inv_l;
+  const V rdx = -in.a * omega_l, rdy = in.b * omega_l;
+  const V rddx = in.a * omega2_l, rddy = in.b * omega2_l;
+  V rot_s, rot_c;
+  floor_sin_cos(V(0.5 * in.omega * h), rot_s, rot_c);
+  V half_decay;
+  floor_exp(V(-0.5 * k * h), half_decay);
+
+  // u_si / l at one time, and its tangents along l and Δt (also divided by l) per component.
+  struct Input {
+    V u1, u2, du1_l, du1_t, du2_l, du2_t;
+  };
+  // Inputs at half step j (time t0 + j h / 2, which moves by j / (2 n) per unit of Δt).
+  auto input = [&](int j, Input& at) {
+    at.u1 = decay * gx + rdx * phi_s;
+    at.u2 = decay * gy + rdy * phi_c;
+    if (kGradient) {
+      // ∂(u_si / l)/∂l = (∂u_si/∂l) / l - (u_si / l) / l, with ∂u_si/∂l = -k e^{-kτ} ∂d0/∂l;
+      // d/dτ (u_si / l) = (k² e^{-kτ} d0 + r̈) / l, times ∂τ/∂Δt = j / (2 n).
+      const double f = (0.5 * j) * dh;
+      at.du1_l = decay * glx - inv_l * at.u1;
+      at.du2_l = decay * gly - inv_l * at.u2;
+      at.du1_t = f * (decay * gtx + rddx * phi_c);
+      at.du2_t = f * (decay * gty + rddy * phi_s);
+    }
+  };
+  auto advance = [&]() {
+    const V c = rot_c * phi_c + rot_s * (-phi_s);
+    phi_s = rot_c * phi_s + rot_s * phi_c;
+    phi_c = c;
+    decay *= half_decay;
+  };
+
+  Input at[3];  // start, middle, end of the step; the end is the next step's start
+  input(0, at[0]);
+  // θ and its tangents ∂θ/∂l, ∂θ/∂Δt; Σ b w² and Σ b w w_z (J's quadrature).
+  // sin θ_k, cos θ_k are carried from step to step (see floor_rotate).
+  V theta = in.theta, q, sin_k = s0, cos_k = c0;
+  L::set(q, 0.0);
+  V theta_l = q, theta_t = q, q_l = q, q_t = q;
+  constexpr double kC[4] = {0.0, 0.5, 0.5, 1.0};
+  constexpr double kB[4] = {1.0, 2.0, 2.0, 1.0};
+  constexpr int kAt[4] = {0, 1, 1, 2};
+  const V h6 = h / 6.0;
+  const double dh6 = dh / 6.0;
+  for (int step = 0; step < n; ++step) {
+    advance();
+    input(2 * step + 1, at[1]);
+    advance();
+    input(2 * step + 2, at[2]);
+    V sum, s = sin_k, c = cos_k;
+    L::set(sum, 0.0);
+    V stage_l = theta_l, stage_t = theta_t, sum_l = sum, sum_t = sum;
+    NIDMPC_UNROLL_STAGES
+    for (int i = 0; i < 4; ++i) {
+      const Input& u = at[kAt[i]];
+      // w = [-sin θ, cos θ] · u_si / l; ∂w/∂θ = -[cos θ, sin θ] · u_si / l.
+      const V w = c * u.u2 - s * u.u1;
+      q += kB[i] * (w * w);
+      sum += kB[i] * w;
+      if (kGradient) {
+        const V rho = c * u.u1 + s * u.u2;
+        const V w_l = (c * u.du2_l - s * u.du1_l) - rho * stage_l;
+        const V w_t = (c * u.du2_t - s * u.du1_t) - rho * stage_t;
+        const V bw = kB[i] * w;
+        q_l += bw * w_l;
+        q_t += bw * w_t;
+        sum_l += kB[i] * w_l;
+        sum_t += kB[i] * w_t;
+        // X'_i = θ'_k + c_i (h w'_{i-1} + h' w_{i-1}), with h' = 1/N along Δt only.
+        if (i < 3) {
+          const V ch = kC[i + 1] * h;
+          stage_l = theta_l + ch * w_l;
+          stage_t = theta_t + ch * w_t + (kC[i + 1] * dh) * w;
+        }
+      }
+      if (i < 3) floor_rotate(theta, sin_k, cos_k, V((kC[i + 1] * h) * w), s, c);
+    }
+    const V increment = h6 * sum;
+    const V sin_prev = sin_k, cos_prev = cos_k;
+    floor_rotate(theta, sin_prev, cos_prev, increment, sin_k, cos_k);
+    theta += increment;
+    if (kGradient) {
+      theta_l += h6 * sum_l;
+      theta_t += h6 * sum_t + dh6 * sum;
+    }
+    at[0] = at[2];
+  }
+  const V& c_h = in.horizon_weight;
+  const V& weight = in.wheel_weight;
+  const V& beta = in.beta;
+  out.cost = weight * h6 * q + beta * l * l * dt + c_h / dt;
+  if (kGradient) {
+    out.grad_l = 2.0 * weight * h6 * q_l + 2.0 * beta * l * dt;
+    out.grad_dt = weight * (dh6 * q + 2.0 * h6 * q_t) + beta * l * l - c_h / (dt * dt);
+  }
+}
+
+// The lanes' sweep with the gradient. On x86-64 with GCC or Clang, where the build's target has no
+// AVX2 (the default x86-64 target has SSE2 only), a copy compiled for AVX2 runs on processors that
+// have it: W = 4 lanes fill one 256-bit register where SSE2 needs two. It is compiled without FMA,
+// so its arithmetic is the same IEEE arithmetic, lane for lane.
+#if defined(NIDMPC_LANE_VECTORS_) && defined(__x86_64__) && !defined(__AVX2__) && \
+    !defined(NIDMPC_NO_AVX2_DISPATCH)
+template <class V>
+__attribute__((target("avx2"), noinline)) void floor_lanes_sweep_avx2(const FloorInput<V>& in,
+                                                                      int steps,
+                                                                      FloorOutput<V>& out) {
+  tracking_floor_sweep<V, true>(in, steps, out);
+}
+
+inline bool floor_lanes_have_avx2() {
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  return avx2;
+}
+
+template <class V>
+void floor_lanes_sweep(const FloorInput<V>& in, int steps, FloorOutput<V>& out) {
+  if (floor_lanes_have_avx2()) {
+    floor_lanes_sweep_avx2(in, steps, out);
+  } else {
+    tracking_floor_sweep<V, true>(in, steps, out);
+  }
+}
+#else
+template <class V>
+void floor_lanes_sweep(const FloorInput<V>& in, int steps, FloorOutput<V>& out) {
+  tracking_floor_sweep<V, true>(in, steps, out);
+}
+#endif
+
+// One lane's inputs from a problem (wheel_weight: its (1 - β) (l_w / r_w)²).
+template <class V>
+NIDMPC_ALWAYS_INLINE void floor_input(const TrackingProblem<EllipseReference>& problem,
+                                      double wheel_weight, const Eigen::Vector3d& x0, double t0,
+                                      double l, double dt, FloorInput<V>& in, int lane = 0) {
+  using L = FloorLanes<V>;
+  const EllipseReference& ref = problem.reference();
+  const TrackingSettings& set = problem.settings();
+  L::at(in.x, lane) = x0(0);
+  L::at(in.y, lane) = x0(1);
+  L::at(in.theta, lane) = x0(2);
+  L::at(in.t0, lane) = t0;
+  L::at(in.l, lane) = l;
+  L::at(in.dt, lane) = dt;
+  L::at(in.center_x, lane) = ref.center_x;
+  L::at(in.center_y, lane) = ref.center_y;
+  L::at(in.a, lane) = ref.a;
+  L::at(in.b, lane) = ref.b;
+  L::at(in.omega, lane) = ref.omega;
+  L::at(in.phase, lane) = ref.phase;
+  L::at(in.gain, lane) = set.gain;
+  L::at(in.beta, lane) = set.beta;
+  L::at(in.horizon_weight, lane) = set.horizon_weight;
+  L::at(in.wheel_weight, lane) = wheel_weight;
+}
+
+// (1 - β) (l_w / r_w)²: the weight of w² in the running cost.
+inline double floor_wheel_weight(const TrackingProblem<EllipseReference>& problem) {
+  const double ratio = problem.robot().base_length / problem.robot().wheel_radius;
+  return (1.0 - problem.settings().beta) * ratio * ratio;
+}
+
+}  // namespace detail
+
 /// J(l, Δt) and its gradient for the paper's problem (TrackingProblem with the ellipse), from its
 /// structure: under u_si = k (r - x_si) + ṙ the NID point x_si = [x, y] + l [cos θ, sin θ]
 /// obeys d/dt (x_si - r) = -k (x_si - r), so
@@ -52,8 +349,7 @@ class TrackingFloorSweep {
       detail::throw_invalid("steps", std::to_string(steps),
                             "an integer in [1, " + std::to_string(kMaxSteps) + "]");
     }
-    const double ratio = problem.robot().base_length / problem.robot().wheel_radius;
-    wheel_weight_ = (1.0 - problem.settings().beta) * ratio * ratio;
+    wheel_weight_ = detail::floor_wheel_weight(problem);
     result_.grad_p.setZero();
   }
 
@@ -115,135 +411,17 @@ class TrackingFloorSweep {
   const char* message() const { return message_.c_str(); }
 
  private:
-  // Both tangent directions, l and Δt, side by side in one SIMD register.
-  using Pair = Eigen::Array2d;
-
-  // u_si / l at one time, and its tangents along l and Δt (also divided by l) per component.
-  struct Input {
-    double u1, u2;
-    Pair du1, du2;
-  };
-
-  // The time-only terms advance by recurrences over half steps (off the chain of dependent
-  // operations through θ): the ellipse's angle by a rotation, e^{-k τ} by a product. Their
-  // rounding grows by about an ulp per half step, far below the scheme's error.
-  struct Clock {
-    Pair phi;  // [cos φ, sin φ] of the ellipse's angle φ = ω t + phase
-    double decay;
-  };
-
-  // sin and cos of θ + δ from those of θ by the angle-addition formulas, with δ's by the polynomial
-  // kernel alone when |δ| <= π/4 (every stage and step of a resolved horizon): the argument
-  // reduction and its quadrant selection stay off the chain of dependent operations through θ.
-  // Larger δ take the full sin_cos of θ + δ. The rounding of the carried pair grows by about an
-  // ulp per step, far below the scheme's error.
-  NIDMPC_ALWAYS_INLINE static void rotate(double theta, double sin_theta, double cos_theta,
-                                          double delta, double& s, double& c) {
-    constexpr double kQuarterPi = 0.78539816339744830962;
-    if (std::fabs(delta) <= kQuarterPi) {
-      double sd, cd;
-      detail::sin_cos_kernel(delta, sd, cd);
-      const double s_new = sin_theta * cd + cos_theta * sd;
-      c = cos_theta * cd - sin_theta * sd;
-      s = s_new;
-    } else {
-      detail::sin_cos(theta + delta, s, c);
-    }
-  }
-
   template <bool kGradient>
   NIDMPC_ALWAYS_INLINE void sweep(const State& x0, double t0, double l, double dt,
                                   Result& out) const {
-    const EllipseReference& ref = problem_.reference();
-    const TrackingSettings& set = problem_.settings();
-    const double k = set.gain, beta = set.beta, weight = wheel_weight_;
-    const int n = steps_;
-    const double h = dt / n, dh = 1.0 / n, inv_l = 1.0 / l;
-
-    double s0, c0;
-    detail::sin_cos(x0(2), s0, c0);
-    Clock clock;
-    double cos_phi0, sin_phi0;
-    detail::sin_cos(ref.omega * t0 + ref.phase, sin_phi0, cos_phi0);
-    clock.phi = Pair(cos_phi0, sin_phi0);
-    clock.decay = 1.0;
-    // d0 = x_si(t0) - r(t0) and its derivative in l, [cos θ0, sin θ0]; pre-multiplied by -k / l
-    // (what u_si / l takes of them) and by k² / l (what its time derivative takes). The
-    // reference's ṙ / l = [-a ω sin φ, b ω cos φ] / l and r̈ / l = -ω² [a cos φ, b sin φ] / l.
-    const Pair d0(x0(0) + l * c0 - (ref.center_x + ref.a * cos_phi0),
-                  x0(1) + l * s0 - (ref.center_y + ref.b * sin_phi0));
-    const double kl = k * inv_l;
-    const Pair g = -kl * d0, g_l = -kl * Pair(c0, s0), g_t = (k * kl) * d0;
-    const Pair rdot = Pair(-ref.a, ref.b) * (ref.omega * inv_l);
-    const Pair rddot = Pair(ref.a, ref.b) * (-ref.omega * ref.omega * inv_l);
-    double rot_s, rot_c;
-    detail::sin_cos(0.5 * ref.omega * h, rot_s, rot_c);
-    const double half_decay = std::exp(-0.5 * k * h);
-
-    // Inputs at half step j (time t0 + j h / 2, which moves by j / (2 n) per unit of Δt).
-    auto input = [&](const Clock& ck, int j, Input& in) {
-      const Pair u = ck.decay * g + rdot * ck.phi.reverse();
-      in.u1 = u(0);
-      in.u2 = u(1);
-      if (kGradient) {
-        // ∂(u_si / l)/∂l = (∂u_si/∂l) / l - (u_si / l) / l, with ∂u_si/∂l = -k e^{-kτ} ∂d0/∂l;
-        // d/dτ (u_si / l) = (k² e^{-kτ} d0 + r̈) / l, times ∂τ/∂Δt = j / (2 n).
-        const Pair u_l = ck.decay * g_l - inv_l * u;
-        const Pair u_t = (0.5 * j * dh) * (ck.decay * g_t + rddot * ck.phi);
-        in.du1 = Pair(u_l(0), u_t(0));
-        in.du2 = Pair(u_l(1), u_t(1));
-      }
-    };
-    auto advance = [&](Clock& ck) {
-      ck.phi = rot_c * ck.phi + rot_s * Pair(-ck.phi(1), ck.phi(0));
-      ck.decay *= half_decay;
-    };
-
-    Input at[3];  // start, middle, end of the step; the end is the next step's start
-    input(clock, 0, at[0]);
-    // θ and its tangents θ_z = [∂θ/∂l, ∂θ/∂Δt]; Σ b w² and Σ b w w_z (J's quadrature).
-    // sin θ_k, cos θ_k are carried from step to step (see rotate).
-    double theta = x0(2), q = 0.0, sin_k = s0, cos_k = c0;
-    Pair theta_z = Pair::Zero(), q_z = Pair::Zero();
-    constexpr double kC[4] = {0.0, 0.5, 0.5, 1.0};
-    constexpr double kB[4] = {1.0, 2.0, 2.0, 1.0};
-    constexpr int kAt[4] = {0, 1, 1, 2};
-    for (int step = 0; step < n; ++step) {
-      advance(clock);
-      input(clock, 2 * step + 1, at[1]);
-      advance(clock);
-      input(clock, 2 * step + 2, at[2]);
-      double sum = 0.0, s = sin_k, c = cos_k;
-      Pair stage_z = theta_z, sum_z = Pair::Zero();
-      NIDMPC_UNROLL_STAGES
-      for (int i = 0; i < 4; ++i) {
-        const Input& in = at[kAt[i]];
-        // w = [-sin θ, cos θ] · u_si / l; ∂w/∂θ = -[cos θ, sin θ] · u_si / l.
-        const double w = c * in.u2 - s * in.u1;
-        q += kB[i] * (w * w);
-        sum += kB[i] * w;
-        if (kGradient) {
-          const double rho = c * in.u1 + s * in.u2;
-          const Pair w_z = (c * in.du2 - s * in.du1) - rho * stage_z;
-          q_z += (kB[i] * w) * w_z;
-          sum_z += kB[i] * w_z;
-          // X'_i = θ'_k + c_i (h w'_{i-1} + h' w_{i-1}), with h' = 1/N along Δt only.
-          if (i < 3) stage_z = theta_z + (kC[i + 1] * h) * w_z + Pair(0.0, kC[i + 1] * dh * w);
-        }
-        if (i < 3) rotate(theta, sin_k, cos_k, (kC[i + 1] * h) * w, s, c);
-      }
-      const double increment = (h / 6.0) * sum;
-      rotate(theta, sin_k, cos_k, increment, sin_k, cos_k);
-      theta += increment;
-      if (kGradient) theta_z += (h / 6.0) * sum_z + Pair(0.0, (dh / 6.0) * sum);
-      at[0] = at[2];
-    }
-    const double c_h = set.horizon_weight;
-    out.cost = weight * (h / 6.0) * q + beta * l * l * dt + c_h / dt;
+    detail::FloorInput<double> in;
+    detail::floor_input(problem_, wheel_weight_, x0, t0, l, dt, in);
+    detail::FloorOutput<double> o;
+    detail::tracking_floor_sweep<double, kGradient>(in, steps_, o);
+    out.cost = o.cost;
     if (kGradient) {
-      out.grad_p(0) = 2.0 * weight * (h / 6.0) * q_z(0) + 2.0 * beta * l * dt;
-      out.grad_dt =
-          weight * ((dh / 6.0) * q + 2.0 * (h / 6.0) * q_z(1)) + beta * l * l - c_h / (dt * dt);
+      out.grad_p(0) = o.grad_l;
+      out.grad_dt = o.grad_dt;
     }
   }
 
@@ -252,6 +430,91 @@ class TrackingFloorSweep {
   double wheel_weight_ = 0.0;
   detail::Message message_;
   Result result_;
+};
+
+/// TrackingFloorSweep for W robots at once, each in a lane of a vector of W doubles (SSE2 or
+/// AVX registers on x86-64, NEON on AArch64, plain loops elsewhere). One robot's sweep is a chain
+/// of dependent operations from stage to stage, which leaves most of a core idle; W independent
+/// chains side by side fill it. Each lane runs TrackingFloorSweep's arithmetic, operation for
+/// operation: a lane's cost and gradient are the ones TrackingFloorSweep(problem, steps) gives,
+/// to the bit where the compiler places fused multiply-adds alike in both (x86-64, measured also
+/// with -march=native); on AArch64 it places them differently, and the two differ by rounding
+/// (6.8e-13 relative at worst over 6000 values, measured once). The lanes share `steps`; each has
+/// its own problem, pose, t0, l and Δt. Nothing allocates; the problems are read during the call
+/// only.
+template <int W = 4>
+class TrackingFloorLanes {
+  static_assert(W >= 1, "at least one lane");
+
+ public:
+  static constexpr int kLanes = W;
+  using ProblemType = TrackingProblem<EllipseReference>;
+  using State = ProblemType::State;
+  using Param = ProblemType::Param;
+  using Result = SweepResult<1>;
+
+  /// steps: as TrackingFloorSweep's.
+  explicit TrackingFloorLanes(int steps) : steps_(steps) {
+    if (steps < 1 || steps > TrackingFloorSweep::kMaxSteps) {
+      detail::throw_invalid(
+          "steps", std::to_string(steps),
+          "an integer in [1, " + std::to_string(TrackingFloorSweep::kMaxSteps) + "]");
+    }
+  }
+
+  int steps() const { return steps_; }
+
+  /// Lanes i < count (1 <= count <= W): J and its gradient for *problems[i] at (*x0[i], t0[i],
+  /// l[i], dt[i]) into out[i], as TrackingFloorSweep::try_evaluate would give them. A lane's
+  /// status is kOk, kInvalidInput (nothing integrated) or kIntegrationFailed (a non-finite result;
+  /// flag IntegrationError::kNonFiniteFlag); the text of why is the robot's own sweep's to give.
+  void try_evaluate(int count, const ProblemType* const* problems, const State* const* x0,
+                    const double* t0, const double* l, const double* dt, Result* out) {
+    int lane_of[W];
+    int used = 0;
+    Param p;
+    for (int i = 0; i < count && i < W; ++i) {
+      p(0) = l[i];
+      out[i].flag = 0;
+      if (!detail::sweep_inputs_valid(message_, *problems[i], *x0[i], t0[i], p, dt[i])) {
+        out[i].status = SweepStatus::kInvalidInput;
+        continue;
+      }
+      put(i, used, problems, x0, t0, l, dt);
+      lane_of[used++] = i;
+    }
+    if (used == 0) return;
+    for (int lane = used; lane < W; ++lane) put(lane_of[0], lane, problems, x0, t0, l, dt);
+    detail::FloorOutput<Lanes> o;
+    detail::floor_lanes_sweep(in_, steps_, o);
+    for (int lane = 0; lane < used; ++lane) {
+      Result& r = out[lane_of[lane]];
+      r.cost = L::at(o.cost, lane);
+      r.grad_p(0) = L::at(o.grad_l, lane);
+      r.grad_dt = L::at(o.grad_dt, lane);
+      if (std::isfinite(r.cost) && std::isfinite(r.grad_p(0)) && std::isfinite(r.grad_dt)) {
+        r.status = SweepStatus::kOk;
+      } else {
+        r.status = SweepStatus::kIntegrationFailed;
+        r.flag = IntegrationError::kNonFiniteFlag;
+      }
+    }
+  }
+
+ private:
+  using Lanes = typename detail::LaneVector<W>::type;
+  using L = detail::FloorLanes<Lanes>;
+
+  void put(int i, int lane, const ProblemType* const* problems, const State* const* x0,
+           const double* t0, const double* l, const double* dt) {
+    const ProblemType& problem = *problems[i];
+    detail::floor_input(problem, detail::floor_wheel_weight(problem), *x0[i], t0[i], l[i], dt[i],
+                        in_, lane);
+  }
+
+  int steps_;
+  detail::FloorInput<Lanes> in_;
+  detail::Message message_;
 };
 
 }  // namespace nidmpc

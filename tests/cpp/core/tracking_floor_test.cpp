@@ -5,6 +5,8 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <random>
 #include <stdexcept>
 #include <vector>
 
@@ -133,6 +135,125 @@ TEST(TrackingFloorSweep, RejectsBadInputByName) {
   }
   EXPECT_THROW(sweep.evaluate(kPoseA, 0.0, param(0.1), 0.0), std::invalid_argument);
   EXPECT_THROW(sweep.evaluate_cost(State(NAN, 0.0, 0.0), 0.0, param(0.1), 1.0),
+               std::invalid_argument);
+}
+
+// The lanes give each robot what its own TrackingFloorSweep gives: to the bit where the compiler
+// fuses no multiply and add (x86-64 without FMA: the default target, and the AVX2 copy the lanes
+// dispatch to), else within the rounding of fused multiply-adds that the compiler places
+// differently in the two (AArch64, measured once: 6.8e-13 relative at worst over 6000 values,
+// against 0 on x86-64, also with -march=native).
+#if defined(__x86_64__) && !defined(__FMA__)
+constexpr bool kExactLanes = true;
+#else
+constexpr bool kExactLanes = false;
+#endif
+
+bool same(double a, double b) {
+  if (kExactLanes) return std::memcmp(&a, &b, sizeof a) == 0;
+  return std::abs(a - b) <= 5e-12 * std::max(1.0, std::abs(b));
+}
+
+// Random problems (reference, settings, robot) and inputs, a few of them bad, in batches of every
+// size from 1 to 4.
+TEST(TrackingFloorLanes, EachLaneIsItsRobotsOwnSweep) {
+  std::mt19937 gen(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  constexpr int kW = 4;
+  nidmpc::TrackingFloorLanes<kW> lanes(50);
+  int compared = 0, invalid = 0;
+  for (int batch = 0; batch < 400; ++batch) {
+    const int count = 1 + batch % kW;
+    std::vector<Paper> problems;
+    for (int i = 0; i < count; ++i) {
+      nidmpc::EllipseReference e{0.4 + 0.3 * u(gen),  0.2 + 0.1 * u(gen),
+                                 0.1 + 0.05 * u(gen), u(gen),
+                                 0.2 * u(gen),        0.2 * u(gen)};
+      problems.emplace_back(
+          i % 2 ? nidmpc::RobotProfile::gritsbot() : nidmpc::RobotProfile::gritsbot_x(),
+          nidmpc::TrackingSettings{0.01 + 0.005 * u(gen), 1.0 + 0.2 * u(gen), 1.0 + 0.3 * u(gen)},
+          e);
+    }
+    State x[kW];
+    const Paper* p[kW];
+    const State* xp[kW];
+    double t0[kW], l[kW], dt[kW];
+    for (int i = 0; i < count; ++i) {
+      x[i] = State(u(gen), u(gen), 3.0 * u(gen));
+      t0[i] = 5.0 * u(gen);
+      l[i] = 0.26 + 0.24 * u(gen);
+      dt[i] = 2.5 + 2.4 * u(gen);
+      if (batch % 37 == 5 && i == count - 1) x[i](2) = NAN;  // bad input in some lane
+      if (batch % 41 == 9 && i == 0) dt[i] = -1.0;
+      p[i] = &problems[static_cast<std::size_t>(i)];
+      xp[i] = &x[i];
+    }
+    nidmpc::SweepResult<1> out[kW];
+    lanes.try_evaluate(count, p, xp, t0, l, dt, out);
+    for (int i = 0; i < count; ++i) {
+      TrackingFloorSweep own(*p[i], 50);
+      const auto& r = own.try_evaluate(x[i], t0[i], param(l[i]), dt[i]);
+      ASSERT_EQ(out[i].status, r.status) << "batch " << batch << " lane " << i;
+      if (r.status != nidmpc::SweepStatus::kOk) {
+        ++invalid;
+        continue;
+      }
+      EXPECT_TRUE(same(out[i].cost, r.cost)) << out[i].cost << " vs " << r.cost;
+      EXPECT_TRUE(same(out[i].grad_p(0), r.grad_p(0))) << out[i].grad_p(0) << " vs " << r.grad_p(0);
+      EXPECT_TRUE(same(out[i].grad_dt, r.grad_dt)) << out[i].grad_dt << " vs " << r.grad_dt;
+      ++compared;
+    }
+  }
+  EXPECT_GT(compared, 900);
+  EXPECT_GE(invalid, 15);
+}
+
+// Steps that turn the heading by more than π/4 take the full sin and cos lane by lane; the
+// lanes still match their robots (one lane with a long, fast horizon beside ordinary ones).
+TEST(TrackingFloorLanes, LargeTurnsInOneLaneOnly) {
+  const Paper problem = other_problem();
+  nidmpc::TrackingFloorLanes<4> lanes(3);
+  State x[4] = {kPoseA, kPoseB, State(0.1, 0.2, 0.3), State(-2.0, 1.5, -3.0)};
+  const Paper* p[4] = {&problem, &problem, &problem, &problem};
+  const State* xp[4] = {&x[0], &x[1], &x[2], &x[3]};
+  double t0[4] = {0.0, 1.0, 2.0, 3.0}, l[4] = {0.1, 0.2, 0.3, 0.011}, dt[4] = {0.1, 0.2, 0.3, 5.0};
+  nidmpc::SweepResult<1> out[4];
+  lanes.try_evaluate(4, p, xp, t0, l, dt, out);
+  for (int i = 0; i < 4; ++i) {
+    TrackingFloorSweep own(problem, 3);
+    const auto& r = own.evaluate(x[i], t0[i], param(l[i]), dt[i]);
+    ASSERT_EQ(out[i].status, nidmpc::SweepStatus::kOk);
+    EXPECT_TRUE(same(out[i].cost, r.cost)) << i;
+    EXPECT_TRUE(same(out[i].grad_p(0), r.grad_p(0))) << i;
+    EXPECT_TRUE(same(out[i].grad_dt, r.grad_dt)) << i;
+  }
+}
+
+// The copy the lanes dispatch to (AVX2 on x86-64 processors that have it) and the one compiled
+// for the build's own target give the same bits: neither fuses a multiply and an add.
+TEST(TrackingFloorLanes, DispatchedCopyMatchesTheBaseline) {
+  using V = nidmpc::detail::LaneVector<4>::type;
+  using L = nidmpc::detail::FloorLanes<V>;
+  const Paper problem = other_problem();
+  nidmpc::detail::FloorInput<V> in;
+  const double weight = nidmpc::detail::floor_wheel_weight(problem);
+  const State x[4] = {kPoseA, kPoseB, State(0.1, 0.2, 0.3), State(-2.0, 1.5, -3.0)};
+  for (int i = 0; i < 4; ++i) {
+    nidmpc::detail::floor_input(problem, weight, x[i], 0.5 * i, 0.05 + 0.1 * i, 0.5 + i, in, i);
+  }
+  nidmpc::detail::FloorOutput<V> dispatched, baseline;
+  nidmpc::detail::floor_lanes_sweep(in, 50, dispatched);
+  nidmpc::detail::tracking_floor_sweep<V, true>(in, 50, baseline);
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_EQ(L::at(dispatched.cost, i), L::at(baseline.cost, i)) << i;
+    EXPECT_EQ(L::at(dispatched.grad_l, i), L::at(baseline.grad_l, i)) << i;
+    EXPECT_EQ(L::at(dispatched.grad_dt, i), L::at(baseline.grad_dt, i)) << i;
+  }
+}
+
+TEST(TrackingFloorLanes, RejectsBadSteps) {
+  EXPECT_THROW(nidmpc::TrackingFloorLanes<4>(0), std::invalid_argument);
+  EXPECT_THROW(nidmpc::TrackingFloorLanes<2>(TrackingFloorSweep::kMaxSteps + 1),
                std::invalid_argument);
 }
 

@@ -22,20 +22,22 @@ namespace nidmpc::detail {
 // These bounds are for IEEE double arithmetic: -ffast-math lets the compiler reassociate the
 // reduction and the kernels' compensated sums. The branch on n (usually |n| ≤ 2 for a heading) is
 // predicted, so the reduced argument does not wait for the computation of n.
-NIDMPC_ALWAYS_INLINE void sin_cos_kernel(double x, double& s, double& c) {
+// A template over the number type: double, or an Eigen array (each coefficient as the double).
+template <class T>
+NIDMPC_ALWAYS_INLINE void sin_cos_kernel(const T& x, T& s, T& c) {
   constexpr double S1 = -1.66666666666666324348e-01, S2 = 8.33333333332248946124e-03,
                    S3 = -1.98412698298579493134e-04, S4 = 2.75573137070700676789e-06,
                    S5 = -2.50507602534068634195e-08, S6 = 1.58969099521155010221e-10;
   constexpr double C1 = 4.16666666666666019037e-02, C2 = -1.38888888888741095749e-03,
                    C3 = 2.48015872894767294178e-05, C4 = -2.75573143513906633035e-07,
                    C5 = 2.08757232129817482790e-09, C6 = -1.13596475577881948265e-11;
-  const double z = x * x, w = z * z;
+  const T z = x * x, w = z * z;
   // FreeBSD's polynomials, evaluated by Estrin's scheme (pairs, then powers of z) rather than
   // nested: the same terms with a shorter chain of dependent operations.
-  const double ps = (S1 + z * S2) + w * ((S3 + z * S4) + w * (S5 + z * S6));
+  const T ps = (S1 + z * S2) + w * ((S3 + z * S4) + w * (S5 + z * S6));
   s = x + (z * x) * ps;
-  const double pc = (C1 + z * C2) + w * ((C3 + z * C4) + w * (C5 + z * C6));
-  const double hz = 0.5 * z, one_minus_hz = 1.0 - hz;
+  const T pc = (C1 + z * C2) + w * ((C3 + z * C4) + w * (C5 + z * C6));
+  const T hz = 0.5 * z, one_minus_hz = 1.0 - hz;
   c = one_minus_hz + (((1.0 - one_minus_hz) - hz) + w * pc);
 }
 
