@@ -150,6 +150,13 @@ int main(int argc, char** argv) {
     if (!std::strcmp(argv[i], "--ticks")) ticks = std::atoi(argv[i + 1]);
     if (!std::strcmp(argv[i], "--threads")) thread_counts.push_back(std::atoi(argv[i + 1]));
   }
+  for (int v : robots) {
+    if (v < 1) return std::fprintf(stderr, "--robots: expected an integer >= 1\n"), 2;
+  }
+  for (int v : thread_counts) {
+    if (v < 1) return std::fprintf(stderr, "--threads: expected an integer >= 1\n"), 2;
+  }
+  if (ticks < 0) return std::fprintf(stderr, "--ticks: expected an integer >= 1\n"), 2;
   if (robots.empty()) robots = {1000, 10000};
   if (thread_counts.empty()) thread_counts = {1, 2};
   const Problem problem(nidmpc::RobotProfile::gritsbot(), {});
