@@ -10,6 +10,7 @@
 #include <utility>
 #include <vector>
 
+#include "nidmpc/detail/lane_replay.hpp"
 #include "nidmpc/detail/replay_sweep.hpp"
 #include "nidmpc/detail/thread_pool.hpp"
 #include "nidmpc/detail/validate.hpp"
@@ -34,20 +35,6 @@ struct FleetLanesOf<TrackingFloorSweep> {
   }
 };
 
-/// One thread's lanes and the state of the robots it is filling them from (one per lane).
-template <class SolverType, class Lanes, class Cache>
-struct FleetLaneBlock {
-  static constexpr int kLanes = Lanes::kLanes;
-  std::unique_ptr<Lanes> lanes;
-  int robot[kLanes];  // the robot of each slot
-  int order[kLanes];  // the active slots first
-  typename SolverType::Checkpoint checkpoint[kLanes];
-  Cache cache[kLanes];
-  const typename Lanes::ProblemType* problems[kLanes];
-  const typename Lanes::State* x0[kLanes];
-  double t0[kLanes], l[kLanes], dt[kLanes];
-  typename Lanes::Result out[kLanes];
-};
 struct FleetNoLanes {};
 
 }  // namespace detail
@@ -132,22 +119,21 @@ class FleetSolver {
 
  private:
   using Cache = detail::ReplayCache<Sweep, kCacheCapacity>;
-  using Block = std::conditional_t<kLanes, detail::FleetLaneBlock<SolverType, Lanes, Cache>,
+  using Block = std::conditional_t<kLanes, detail::LaneReplay<SolverType, Lanes, Cache>,
                                    detail::FleetNoLanes>;
 
   void make_lanes() {
     if constexpr (kLanes) {
       for (int part = 0; part < threads(); ++part) {
-        blocks_.push_back(std::make_unique<Block>());
-        blocks_.back()->lanes = detail::FleetLanesOf<Sweep>::make(solvers_[0]->sweep().scalar());
+        blocks_.push_back(std::make_unique<Block>(
+            detail::FleetLanesOf<Sweep>::make(solvers_[0]->sweep().scalar())));
       }
     }
   }
 
-  // Whether cold solves go through the lanes too: a solve replays its ~14 sweeps' solver logic
-  // about 14²/2 times. Measured (bench_fleet_lanes, 1000 robots, 1 thread) with the stand-in
-  // kernel, whose lanes are scalar sweeps: 59.6 ms replayed against 55.4 ms scalar, so replay
-  // pays once the kernel saves more than about 8 % of a sweep.
+  // Whether cold solves go through the lanes too: a solve replays its 10-16 sweeps' solver
+  // logic about 10²/2 times. Measured (bench_fleet_lanes, 1000 robots, 1 thread, critical path):
+  // 14.5 ms through the lanes against 39.6 ms on the per-robot path, so it pays.
   static constexpr bool kReplaySolve = true;
 
   template <bool kThroughLanes, class Call>
@@ -162,18 +148,13 @@ class FleetSolver {
     pool_.run(task);
   }
 
-  // The block's robots through the lanes (see the class comment): each lane slot holds one
-  // robot's call until it ends; a slot whose call ended takes the next robot of the block.
+  // The block's robots through the lanes (detail::LaneReplay).
   template <class Call>
   void lanes_block(int part, const Call& call) {
-    Block& b = *blocks_[static_cast<std::size_t>(part)];
-    constexpr int kW = Block::kLanes;
     const long n = robots(), t = threads();
-    const int end = static_cast<int>((part + 1) * n / t);
-    int next = static_cast<int>(part * n / t);
-    std::exception_ptr first;  // the lowest-numbered robot's failure
+    const int begin = static_cast<int>(part * n / t), end = static_cast<int>((part + 1) * n / t);
+    std::exception_ptr first;  // the lowest-numbered robot's failure; a throwing call has ended
     int first_robot = end;
-    // Runs robot i's call (again); whether it was deferred. A throwing call has ended.
     auto run = [&](int i) {
       try {
         call(i);
@@ -182,61 +163,11 @@ class FleetSolver {
           first = std::current_exception();
           first_robot = i;
         }
-        return false;
       }
-      return solvers_[i]->deferred();
     };
-    // Starts the block's next robots in `slot` until one defers; false when none is left.
-    auto start = [&](int slot) {
-      while (next < end) {
-        const int i = next++;
-        SolverType& s = *solvers_[i];
-        s.save(b.checkpoint[slot]);
-        b.cache[slot].clear();
-        s.sweep().attach(&b.cache[slot]);
-        if (run(i)) {
-          b.robot[slot] = i;
-          return true;
-        }
-        s.sweep().attach(nullptr);
-      }
-      return false;
-    };
-    int active = 0;
-    for (int slot = 0; slot < kW && start(slot); ++slot) b.order[active++] = slot;
-    while (active > 0) {
-      for (int k = 0; k < active; ++k) {
-        const int slot = b.order[k];
-        const auto& request = b.cache[slot].request;
-        b.problems[k] = &solvers_[b.robot[slot]]->sweep().problem();
-        b.x0[k] = &request.x0;
-        b.t0[k] = request.t0;
-        b.l[k] = request.p(0);
-        b.dt[k] = request.dt;
-      }
-      b.lanes->try_evaluate(active, b.problems, b.x0, b.t0, b.l, b.dt, b.out);
-      for (int k = 0; k < active; ++k) {
-        b.cache[b.order[k]].supply(b.out[k], b.out[k].status != SweepStatus::kOk);
-      }
-      for (int k = 0; k < active;) {
-        const int slot = b.order[k];
-        SolverType& s = *solvers_[b.robot[slot]];
-        s.restore(b.checkpoint[slot]);
-        b.cache[slot].rewind();
-        if (run(b.robot[slot])) {
-          ++k;
-          continue;
-        }
-        s.sweep().attach(nullptr);
-        if (start(slot)) {
-          ++k;
-          continue;
-        }
-        // No robot left for this slot: the last active one takes its place in the order.
-        b.order[k] = b.order[--active];
-        b.order[active] = slot;
-      }
-    }
+    blocks_[static_cast<std::size_t>(part)]->run(
+        end - begin, [&](int j) { return begin + j; },
+        [&](int i) -> SolverType& { return *solvers_[static_cast<std::size_t>(i)]; }, run);
     if (first) std::rethrow_exception(first);
   }
 
