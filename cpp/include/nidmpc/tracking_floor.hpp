@@ -117,8 +117,29 @@ NIDMPC_ALWAYS_INLINE void floor_exp(const V& x, V& out) {
 }
 
 // The sweep of TrackingFloorSweep (its comment gives the method), in lanes V: `steps` RK4 steps.
+// Where GCC fuses multiplies and adds (-ffp-contract=fast, its default, on a target with fast FMA
+// such as AArch64), it fuses them differently in the scalar sweep and in the lanes, whose
+// results then differ by rounding. There the kernel is one function compiled without
+// contraction, so that every instance does the operations as written and a lane equals the
+// scalar sweep to the bit. x86-64 builds contract nothing unless FMA is enabled, and then (with
+// -march=native, measured) the two still agree, so the kernel stays inline there.
+// NIDMPC_FLOOR_LANES_EXACT is 1 where a lane equals the scalar sweep to the bit by construction:
+// GCC on a target without fast FMA (nothing to contract), or with contraction off as here; 0
+// elsewhere (other compilers, x86-64 with FMA enabled), where the tests allow a rounding.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__FP_FAST_FMA) && !defined(__x86_64__)
+#define NIDMPC_FLOOR_KERNEL_ __attribute__((noinline, optimize("fp-contract=off")))
+#define NIDMPC_FLOOR_LANES_EXACT 1
+#else
+#define NIDMPC_FLOOR_KERNEL_ NIDMPC_ALWAYS_INLINE
+#if defined(__GNUC__) && !defined(__clang__) && !defined(__FP_FAST_FMA)
+#define NIDMPC_FLOOR_LANES_EXACT 1
+#else
+#define NIDMPC_FLOOR_LANES_EXACT 0
+#endif
+#endif
+
 template <class V, bool kGradient>
-NIDMPC_ALWAYS_INLINE void tracking_floor_sweep(const FloorInput<V>& in, int steps,
+NIDMPC_FLOOR_KERNEL_ void tracking_floor_sweep(const FloorInput<V>& in, int steps,
                                                FloorOutput<V>& out) {
   using L = FloorLanes<V>;
   const V& k = in.gain;
@@ -437,9 +458,9 @@ class TrackingFloorSweep {
 /// of dependent operations from stage to stage, which leaves most of a core idle; W independent
 /// chains side by side fill it. Each lane runs TrackingFloorSweep's arithmetic, operation for
 /// operation: a lane's cost and gradient are the ones TrackingFloorSweep(problem, steps) gives,
-/// to the bit where the compiler places fused multiply-adds alike in both (x86-64, measured also
-/// with -march=native); on AArch64 it places them differently, and the two differ by rounding
-/// (6.8e-13 relative at worst over 6000 values, measured once). The lanes share `steps`; each has
+/// to the bit where NIDMPC_FLOOR_LANES_EXACT (GCC on x86-64 without FMA, AArch64 and armhf;
+/// measured also on x86-64 with -march=native), else within a rounding. The lanes share `steps`;
+/// each has
 /// its own problem, pose, t0, l and Δt. Nothing allocates; the problems are read during the call
 /// only.
 template <int W = 4>

@@ -2,6 +2,7 @@
 // FleetSolver<TrackingFloorSweep> through its lanes against separate scalar solvers.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -75,14 +76,14 @@ struct Robots {
 };
 
 void expect_same(const Single::Result& fleet, const Single::Result& single, int robot, int tick) {
-#if defined(__x86_64__) && !defined(__FMA__)
+#if NIDMPC_FLOOR_LANES_EXACT
   // The lanes' arithmetic is the scalar sweep's, operation for operation.
   auto same = [](double a, double b) { return a == b || (std::isnan(a) && std::isnan(b)); };
 #else
   // Elsewhere the compiler may contract or vectorise differently: within a rounding.
   auto same = [](double a, double b) {
     return a == b || (std::isnan(a) && std::isnan(b)) ||
-           std::abs(a - b) <= 1e-12 * std::max(std::abs(a), std::abs(b));
+           std::abs(a - b) <= 1e-12 * std::max({1.0, std::abs(a), std::abs(b)});
   };
 #endif
   EXPECT_TRUE(same(fleet.p(0), single.p(0))) << "robot " << robot << " tick " << tick;

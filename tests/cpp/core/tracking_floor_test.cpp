@@ -138,12 +138,12 @@ TEST(TrackingFloorSweep, RejectsBadInputByName) {
                std::invalid_argument);
 }
 
-// The lanes give each robot what its own TrackingFloorSweep gives: to the bit where the compiler
-// fuses no multiply and add (x86-64 without FMA: the default target, and the AVX2 copy the lanes
-// dispatch to), else within the rounding of fused multiply-adds that the compiler places
-// differently in the two (AArch64, measured once: 6.8e-13 relative at worst over 6000 values,
-// against 0 on x86-64, also with -march=native).
-#if defined(__x86_64__) && !defined(__FMA__)
+// The lanes give each robot what its own TrackingFloorSweep gives: to the bit where
+// NIDMPC_FLOOR_LANES_EXACT (GCC: x86-64 without FMA, the default target and the AVX2 copy the
+// lanes dispatch to; AArch64 and armhf, whose kernel is compiled without contraction), else
+// within a rounding (before contraction was turned off, AArch64 differed by 6.8e-13 relative at
+// worst over 6000 values; x86-64 with -march=native by nothing).
+#if NIDMPC_FLOOR_LANES_EXACT
 constexpr bool kExactLanes = true;
 #else
 constexpr bool kExactLanes = false;
