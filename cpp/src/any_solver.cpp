@@ -97,12 +97,22 @@ class SolverImpl final : public AnySolver {
                   TickOutput& out) override {
     x_tick_ = Eigen::Map<const Eigen::VectorXd>(x, x_tick_.size());
     p_tick_ = Eigen::Map<const Eigen::VectorXd>(p0, p_tick_.size());
-    tick(t0, solver_.solve(x_tick_, t0, p_tick_, dt0), out);
+    const auto& r = solver_.solve(x_tick_, t0, p_tick_, dt0);
+    if (!solver_.deferred()) tick(t0, r, out);
   }
 
   void step_tick(const double* x, double t0, int max_iterations, TickOutput& out) override {
     x_tick_ = Eigen::Map<const Eigen::VectorXd>(x, x_tick_.size());
-    tick(t0, solver_.step(x_tick_, t0, max_iterations), out);
+    const auto& r = solver_.step(x_tick_, t0, max_iterations);
+    if (!solver_.deferred()) tick(t0, r, out);
+  }
+
+  FloorSolver* floor_solver() override {
+    if constexpr (std::is_same_v<Sweep, FloorSweep>) {
+      return &solver_;
+    } else {
+      return nullptr;
+    }
   }
 
  private:
@@ -176,6 +186,17 @@ class SolverImpl final : public AnySolver {
 };
 
 template <class Problem>
+std::string problem_kind() {
+  if constexpr (std::is_same_v<Problem, TrackingProblem<FunctionReference>>) {
+    return "a TrackingProblem with a callable reference";
+  } else if constexpr (std::is_same_v<Problem, CallbackProblem>) {
+    return "a Problem defined in Python";
+  } else {
+    return "a CompiledProblem";
+  }
+}
+
+template <class Problem>
 std::unique_ptr<AnySolver> make_solver(Problem problem, const SolverSettings& settings,
                                        const BackendOptions& options) {
   if (options.backend == "cvodes") {
@@ -186,7 +207,19 @@ std::unique_ptr<AnySolver> make_solver(Problem problem, const SolverSettings& se
     return std::make_unique<SolverImpl<Problem, Rk4Sweep<Problem>>>(std::move(problem), settings,
                                                                     options.rk4_steps);
   }
-  throw std::invalid_argument("backend = '" + options.backend + "': expected 'cvodes' or 'rk4'");
+  if (options.backend == "floor") {
+    if constexpr (std::is_same_v<Problem, TrackingProblem<EllipseReference>>) {
+      return std::make_unique<SolverImpl<Problem, FloorSweep>>(std::move(problem), settings,
+                                                               options.rk4_steps);
+    } else {
+      throw std::invalid_argument(
+          "backend = 'floor': only for a TrackingProblem with the built-in ellipse or an "
+          "EllipseReference (the floor sweep is built on that reference's closed form), not for " +
+          problem_kind<Problem>() + "; expected 'rk4' or 'cvodes' for it");
+    }
+  }
+  throw std::invalid_argument("backend = '" + options.backend +
+                              "': expected 'rk4', 'cvodes' or 'floor'");
 }
 
 }  // namespace

@@ -10,7 +10,9 @@
 #include "callback_problem.hpp"
 #include "nidmpc/compiled_problem.hpp"
 #include "nidmpc/cvodes_sweep.hpp"
+#include "nidmpc/detail/replay_sweep.hpp"
 #include "nidmpc/solver.hpp"
+#include "nidmpc/tracking_floor.hpp"
 
 namespace nidmpc::python {
 
@@ -30,6 +32,12 @@ struct SweepOutput {
   Eigen::VectorXd grad_p;
   double grad_dt = 0.0;
 };
+
+/// The 'floor' backend's sweep: TrackingFloorSweep, able to replay the results a fleet's lanes
+/// (TrackingFloorLanes) give it; without a cache attached it is TrackingFloorSweep.
+constexpr int kFloorReplayCapacity = 32;
+using FloorSweep = detail::ReplaySweep<TrackingFloorSweep, kFloorReplayCapacity>;
+using FloorSolver = Solver<FloorSweep>;
 
 /// One solver over any problem and backend, behind a virtual interface for the bindings.
 class AnySolver {
@@ -75,12 +83,17 @@ class AnySolver {
   virtual void solve_tick(const double* x, double t0, const double* p0, double dt0,
                           TickOutput& out) = 0;
   virtual void step_tick(const double* x, double t0, int max_iterations, TickOutput& out) = 0;
+  // A tick whose call stopped at a deferred sweep (the fleet's lanes replay it) leaves `out` as
+  // it was.
+
+  /// The 'floor' backend's solver, for the fleet's lanes; null for every other backend.
+  virtual FloorSolver* floor_solver() { return nullptr; }
 };
 
 /// Backend choice and settings.
 struct BackendOptions {
-  std::string backend = "rk4";  ///< "rk4" or "cvodes"
-  int rk4_steps = 50;
+  std::string backend = "rk4";  ///< "rk4", "cvodes" or "floor"
+  int rk4_steps = 50;           ///< the steps of "rk4" and "floor"
   CvodesSettings cvodes;
 };
 

@@ -8,6 +8,7 @@
 
 #include "any_solver.hpp"
 #include "bindings.hpp"
+#include "nidmpc/detail/lane_replay.hpp"
 #include "nidmpc/detail/thread_pool.hpp"
 #include "nidmpc/detail/validate.hpp"
 
@@ -209,6 +210,13 @@ class FleetSolver {
     stale_.assign(solvers_.size(), 0);
     lines_.resize(solvers_.size());
     pool_ = std::make_unique<detail::ThreadPool>(pool);
+    if (backend_ == "floor") {
+      // Every robot's solver is a FloorSolver (make_solver refuses any other problem).
+      for (int part = 0; part < pool; ++part) {
+        replays_.push_back(
+            std::make_unique<FloorReplay>(std::make_unique<FloorLanes>(options.rk4_steps)));
+      }
+    }
   }
 
   std::size_t size() const { return solvers_.size(); }
@@ -474,26 +482,44 @@ class FleetSolver {
     bool* updated = out.updated.mutable_data();
     const std::size_t n = chosen.count, m = static_cast<std::size_t>(m_),
                       parts = static_cast<std::size_t>(threads());
+    // Robot i's tick, when on; an exception is caught here.
+    auto advance = [&](std::size_t i) {
+      if (on != nullptr && !on[i]) return;
+      try {
+        tick(i);
+      } catch (...) {
+        // The tick left t as it was (p and dt of the last result); the robot stops.
+        AnySolver::TickOutput& t = last_[i];
+        errors_[i] = std::current_exception();
+        const double nan = std::numeric_limits<double>::quiet_NaN();
+        std::fill(t.grad_p, t.grad_p + m, nan);
+        t.cost = t.grad_dt = nan;
+        t.v = t.w = 0.0;
+        t.iterations = t.sweeps = 0;
+        t.status = static_cast<int>(SolverStatus::kIntegrationFailed);
+      }
+    };
     auto task = [&](int part) {
       const std::size_t k = static_cast<std::size_t>(part);
-      for (std::size_t row = k * n / parts, end = (k + 1) * n / parts; row < end; ++row) {
+      const std::size_t begin = k * n / parts, end = (k + 1) * n / parts;
+      if (replays_.empty()) {
+        for (std::size_t row = begin; row < end; ++row) advance(chosen.robot(row));
+      } else {
+        // The block's robots through the lanes, by replay (nidmpc::detail::LaneReplay).
+        replays_[k]->run(
+            static_cast<int>(end - begin),
+            [&](int j) {
+              return static_cast<int>(chosen.robot(begin + static_cast<std::size_t>(j)));
+            },
+            [&](int i) -> FloorSolver& {
+              return *solvers_[static_cast<std::size_t>(i)]->floor_solver();
+            },
+            [&](int i) { advance(static_cast<std::size_t>(i)); });
+      }
+      for (std::size_t row = begin; row < end; ++row) {
         const std::size_t i = chosen.robot(row);
-        AnySolver::TickOutput& t = last_[i];
+        const AnySolver::TickOutput& t = last_[i];
         const bool advance = on == nullptr || on[i];
-        if (advance) {
-          try {
-            tick(i);
-          } catch (...) {
-            // The tick left t as it was (p and dt of the last result); the robot stops.
-            errors_[i] = std::current_exception();
-            const double nan = std::numeric_limits<double>::quiet_NaN();
-            std::fill(t.grad_p, t.grad_p + m, nan);
-            t.cost = t.grad_dt = nan;
-            t.v = t.w = 0.0;
-            t.iterations = t.sweeps = 0;
-            t.status = static_cast<int>(SolverStatus::kIntegrationFailed);
-          }
-        }
         std::copy(t.p, t.p + m, p + row * m);
         std::copy(t.grad_p, t.grad_p + m, grad_p + row * m);
         l[row] = t.p[0];
@@ -650,9 +676,14 @@ class FleetSolver {
   std::vector<AnySolver::TickOutput> last_;   // robot i's last values (into p_, grad_p_)
   std::vector<std::exception_ptr> errors_;    // robot i's exception in this call, if any
   std::unique_ptr<detail::ThreadPool> pool_;  // created once, in the constructor
-  std::vector<char> seen_;                    // scratch of selection(): all 0 between calls
-  std::vector<char> stale_;                   // robot i's reference was replaced since problem(i)
-  std::vector<EllipseReference> lines_;       // scratch of set_line_references (under mutex_)
+  using FloorLanes = TrackingFloorLanes<4>;
+  using FloorReplay =
+      detail::LaneReplay<FloorSolver, FloorLanes,
+                         detail::ReplayCache<TrackingFloorSweep, kFloorReplayCapacity>>;
+  std::vector<std::unique_ptr<FloorReplay>> replays_;  // one per pool thread, backend 'floor' only
+  std::vector<char> seen_;               // scratch of selection(): all 0 between calls
+  std::vector<char> stale_;              // robot i's reference was replaced since problem(i)
+  std::vector<EllipseReference> lines_;  // scratch of set_line_references (under mutex_)
   std::string backend_;
   bool solved_ = false;
   std::mutex mutex_;
@@ -791,7 +822,11 @@ void bind_solvers(py::module_& m) {
            "backend 'rk4' (the default: rk4_steps fixed steps, the exact gradient of the discrete "
            "cost, so any solver tolerance can be met; allocation-free) or 'cvodes' (adaptive, "
            "tolerances rtol/atol; its gradient is accurate to about 1e-5 at rtol = 1e-6, so a "
-           "solver tolerance below that needs a tighter rtol).")
+           "solver tolerance below that needs a tighter rtol) or 'floor' (only for a "
+           "TrackingProblem with the built-in ellipse or an EllipseReference: the sweep built on "
+           "that problem's closed form, rk4_steps RK4 steps on the heading alone, the exact "
+           "gradient of its discrete cost; about 4x faster than 'rk4', and a FleetSolver "
+           "evaluates four robots' sweeps at once in SIMD lanes).")
       .def(
           "evaluate",
           [](PySolver& s, const py::handle& x0, double t0, const py::handle& p, double dt) {

@@ -484,7 +484,7 @@ class Solver:
     """
     def __init__(self, problem: typing.Any, settings: SolverSettings = ..., *, backend: str = 'rk4', rk4_steps: typing.SupportsInt | typing.SupportsIndex = 50, rtol: typing.SupportsFloat | typing.SupportsIndex = 1e-06, atol: typing.SupportsFloat | typing.SupportsIndex = 1e-09, cvodes_method: CvodesMethod = CvodesMethod.adams, max_steps: typing.SupportsInt | typing.SupportsIndex = 20000) -> None:
         """
-        backend 'rk4' (the default: rk4_steps fixed steps, the exact gradient of the discrete cost, so any solver tolerance can be met; allocation-free) or 'cvodes' (adaptive, tolerances rtol/atol; its gradient is accurate to about 1e-5 at rtol = 1e-6, so a solver tolerance below that needs a tighter rtol).
+        backend 'rk4' (the default: rk4_steps fixed steps, the exact gradient of the discrete cost, so any solver tolerance can be met; allocation-free) or 'cvodes' (adaptive, tolerances rtol/atol; its gradient is accurate to about 1e-5 at rtol = 1e-6, so a solver tolerance below that needs a tighter rtol) or 'floor' (only for a TrackingProblem with the built-in ellipse or an EllipseReference: the sweep built on that problem's closed form, rk4_steps RK4 steps on the heading alone, the exact gradient of its discrete cost; about 4x faster than 'rk4', and a FleetSolver evaluates four robots' sweeps at once in SIMD lanes).
         """
     def __repr__(self) -> str:
         ...

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import platform
 import re
 import threading
 import time
@@ -419,6 +420,96 @@ def test_fleet_on_threads_gives_the_results_of_one_thread(
         for other in results[1:]:
             assert_same_fleet_result(results[0], other)
             np.testing.assert_array_equal(other.updated, active)
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("threads", [1, 2])
+def test_fleet_floor_backend_is_each_robots_own_floor_solver(threads: int) -> None:
+    # The floor backend's fleet evaluates four robots' sweeps at once in SIMD lanes, replaying
+    # each robot's solver logic; every robot still gets what a Solver of its own gives, through
+    # cold solves, warm ticks, skipped robots, a lost pose and an overflowing one.
+    rng = np.random.default_rng(31)
+    n = 23
+    problems = [
+        nidmpc.TrackingProblem(reference=nidmpc.EllipseReference(phase=float(rng.uniform(0, 6))))
+        for _ in range(n)
+    ]
+    settings = paper_settings()
+    fleet = nidmpc.FleetSolver(problems, settings, threads=threads, backend="floor")
+    own = [nidmpc.Solver(p, settings, backend="floor") for p in problems]
+    # Exact on x86-64 (the lanes do the scalar sweep's operations); elsewhere within a rounding.
+    exact = platform.machine() in ("x86_64", "AMD64")
+
+    def own_call(call: Callable[[], nidmpc.SolveResult]) -> nidmpc.SolveResult | Exception:
+        try:
+            return call()
+        except (ValueError, RuntimeError) as error:  # nidmpc.IntegrationError is a RuntimeError
+            return error
+
+    def check(
+        result: nidmpc.FleetResult,
+        expected: list[nidmpc.SolveResult | Exception | None],
+        poses: np.ndarray,
+        t: float,
+    ) -> None:
+        for i, e in enumerate(expected):
+            if e is None:  # skipped this tick
+                assert not result.updated[i] and i not in result.failures, i
+            elif isinstance(e, Exception):
+                assert result.status[i] >= int(nidmpc.SolverStatus.no_solution), i
+                assert result.v[i] == 0.0 and result.w[i] == 0.0, i
+                assert str(e) in result.failures[i], (i, result.failures[i], str(e))
+            else:
+                assert i not in result.failures, i
+                got = (result.l[i], result.dt[i], result.cost[i], result.grad_l[i])
+                want = (e.p[0], e.dt, e.cost, e.grad_p[0])
+                if exact:
+                    assert got == want and result.grad_dt[i] == e.grad_dt, i
+                else:
+                    np.testing.assert_allclose(got, want, rtol=1e-11, err_msg=str(i))
+                assert (result.sweeps[i], result.status[i]) == (e.sweeps, int(e.status)), i
+                v, w = problems[i].control(poses[i], e.p[0], t)
+                assert result.v[i] == pytest.approx(v, rel=1e-12, abs=1e-15), i
+                assert result.w[i] == pytest.approx(w, rel=1e-12, abs=1e-15), i
+
+    poses = random_poses(n, 12)
+    result = fleet.solve(poses, 0.0, l0=0.078, dt0=1.0)
+    check(result, [own[i].solve(poses[i], 0.0, 0.078, 1.0) for i in range(n)], poses, 0.0)
+    assert np.mean(result.status == int(nidmpc.SolverStatus.converged)) > 0.8
+    failed_ticks = 0
+    for k in range(1, 6):
+        t = 0.033 * k
+        v, w = np.nan_to_num(result.v), np.nan_to_num(result.w)
+        poses = poses + 0.033 * np.column_stack(
+            (v * np.cos(poses[:, 2]), v * np.sin(poses[:, 2]), w)
+        )
+        given = poses.copy()
+        if k == 2:
+            given[1] = [np.nan, 0.0, 0.0]  # the tracker lost robot 1
+            given[3] = [1e300, 0.0, 0.0]  # finite, but J overflows
+        active = np.arange(n) % 4 != k % 4  # a different quarter skipped each tick
+        result = fleet.step(given, t, max_iterations=50, active=active)
+        expected = [
+            own_call(lambda i=i, x=given, t=t: own[i].step(x[i], t, 50)) if active[i] else None
+            for i in range(n)
+        ]
+        failed_ticks += sum(isinstance(e, Exception) for e in expected)
+        check(result, expected, given, t)
+    assert failed_ticks >= 2  # the bad poses were seen
+
+
+def test_fleet_floor_backend_is_for_the_ellipse_only() -> None:
+    def ellipse(t: float) -> tuple[np.ndarray, np.ndarray]:
+        return np.array([np.cos(t), np.sin(t)]), np.array([-np.sin(t), np.cos(t)])
+
+    callable_problem = nidmpc.TrackingProblem(reference=ellipse)
+    for make in (nidmpc.Solver, lambda p, **k: nidmpc.FleetSolver(p, count=2, **k)):
+        with pytest.raises(ValueError, match=r"backend = 'floor': only for a TrackingProblem"):
+            make(callable_problem, backend="floor")
+    with pytest.raises(ValueError, match=r"expected 'rk4', 'cvodes' or 'floor'"):
+        nidmpc.Solver(nidmpc.TrackingProblem(), backend="rk5")
+    with pytest.raises(ValueError, match=r"steps = 0"):
+        nidmpc.FleetSolver(nidmpc.TrackingProblem(), count=2, backend="floor", rk4_steps=0)
 
 
 def test_fleet_threads_are_checked(problem: nidmpc.TrackingProblem) -> None:

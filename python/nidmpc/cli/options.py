@@ -98,7 +98,10 @@ def add_tracker(parser: argparse.ArgumentParser) -> None:
         help="Alg. 1 steps per tick of pmpc_paper (default 1, the paper)",
     )
     group.add_argument(
-        "--backend", choices=("rk4", "cvodes"), default="rk4", help="forward/adjoint sweeps"
+        "--backend",
+        choices=("rk4", "cvodes", "floor"),
+        default="rk4",
+        help="forward/adjoint sweeps (floor: the paper's ellipse only)",
     )
 
 

@@ -313,8 +313,8 @@ class PmpcSettings:
         if not (math.isfinite(self.min_speed) and self.min_speed >= 0.0):
             raise ValueError(f"min_speed = {self.min_speed!r}: expected a finite value >= 0")
         _limit("angular_velocity_limit", self.angular_velocity_limit)
-        if self.backend not in ("rk4", "cvodes"):
-            raise ValueError(f"backend = {self.backend!r}: expected 'rk4' or 'cvodes'")
+        if self.backend not in ("rk4", "cvodes", "floor"):
+            raise ValueError(f"backend = {self.backend!r}: expected 'rk4', 'cvodes' or 'floor'")
         if self.rk4_steps < 1:
             raise ValueError(f"rk4_steps = {self.rk4_steps!r}: expected >= 1")
         if isinstance(self.threads, bool) or not isinstance(self.threads, int) or self.threads < 0:
