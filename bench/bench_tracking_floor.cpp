@@ -3,7 +3,8 @@
 // scalar heading) timed beside the general Rk4Sweep and the hand-written three-state floor
 // (floor_rk4.hpp), RK4-50 value and gradient at l = 0.1, Δt = 1, in one process with interleaved
 // repetitions. Independent calls and chained ones (each call's l depends on the previous
-// gradient, as in a solver).
+// gradient, as in a solver); and the structural sweep of 2, 4 and 8 robots at once in SIMD
+// lanes (TrackingFloorLanes), per robot.
 //
 // `bench_tracking_floor --count N {structural|general|floor}` instead runs N value-and-gradient
 // calls of one sweep and nothing else, for instruction counts that do not depend on the
@@ -85,6 +86,39 @@ void args(benchmark::internal::Benchmark* b) {
 BENCHMARK(BM_StructuralSweep)->Apply(args);
 BENCHMARK(BM_Rk4Sweep)->Apply(args);
 BENCHMARK(BM_FloorRk4Tangent)->Apply(args);
+
+// The structural sweep of W robots at once in SIMD lanes (TrackingFloorLanes<W>), chained as
+// above (each call's l depends on the last call's gradients); the time per robot is the
+// figure's per_robot counter (time / W).
+template <int W>
+void BM_StructuralLanes(benchmark::State& st) {
+  nidmpc::TrackingFloorLanes<W> lanes(kSteps);
+  const Problem* problems[W];
+  State x[W];
+  const State* x0[W];
+  double t0[W], l[W], dt[W];
+  nidmpc::SweepResult<1> out[W];
+  for (int i = 0; i < W; ++i) {
+    problems[i] = &problem();
+    x[i] = start(i % 2);
+    x[i](2) += 0.01 * i;  // distinct robots
+    x0[i] = &x[i];
+    t0[i] = 0.0;
+    l[i] = kL;
+    dt[i] = kDt;
+  }
+  for (auto _ : st) {
+    lanes.try_evaluate(W, problems, x0, t0, l, dt, out);
+    for (int i = 0; i < W; ++i) l[i] = kL + 0.0 * out[i].grad_dt;
+  }
+  benchmark::DoNotOptimize(l[0]);
+  st.counters["per_robot"] =
+      benchmark::Counter(static_cast<double>(st.iterations()) * W,
+                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_StructuralLanes<2>);
+BENCHMARK(BM_StructuralLanes<4>);
+BENCHMARK(BM_StructuralLanes<8>);
 
 // One online tick (Solver::step, up to 3 iterations) of 100 robots in nidmpc::FleetSolver on 1 or
 // 2 threads of its fixed pool (time per tick of the whole fleet). The machine is shared, so read

@@ -70,6 +70,7 @@ def fleet_tick_ns(
     ticks: int,
     extrapolate: bool = False,
     threads: int = 1,
+    backend: str = "rk4",
 ) -> dict[str, float]:
     """Median time of one FleetSolver.step over a closed loop of `ticks` ticks."""
     problem = nidmpc.TrackingProblem(nidmpc.RobotProfile.gritsbot(), beta=0.01)
@@ -78,7 +79,7 @@ def fleet_tick_ns(
         settings(nidmpc, extrapolate),
         count=n,
         threads=threads,
-        backend="rk4",
+        backend=backend,
         rk4_steps=50,
     )
     poses = fleet_poses(n)
@@ -119,23 +120,34 @@ def fleet_threads(nidmpc: Any, ticks: int) -> dict[str, dict[str, float]]:
     machine shared with other work wall time also counts waits for a core; so the figure judged
     against the target is the critical path, the larger of the calling thread's CPU time and the
     other threads' (the process's CPU time less the calling thread's): the wall time of the call
-    on a machine with a core free for each thread, less the pool's wake-up. Wall is printed too."""
+    on a machine with a core free for each thread, less the pool's wake-up. Wall is printed too.
+    Both with backend 'rk4' (RK4-50 on the three states) and 'floor' (the structural sweep,
+    RK4-50 on the heading, four robots per call in SIMD lanes; keys ending in _floor)."""
     out: dict[str, dict[str, float]] = {}
-    for n, target_ms in THREAD_TARGETS_MS.items():
-        for threads in (1, 2):
-            r = fleet_tick_ns(nidmpc, n, 50, max(5, ticks // (n // 1000)), threads=threads)
-            out[f"{n}_threads_{threads}"] = r
-            ms = r["median_critical_ns"] / 1e6
-            verdict = "met" if ms <= target_ms else f"missed by {ms / target_ms:.1f}x"
-            print(
-                f"fleet of {n}, one converged tick, threads={threads}: {ms:.2f} ms on the"
-                f" critical path (CPU: calling thread {r['median_ns'] / 1e6:.2f} ms, whole process"
-                f" {r['median_process_ns'] / 1e6:.2f} ms; wall {r['median_wall_ns'] / 1e6:.2f} ms)"
-                f" ({r['mean_iterations']:.2f} iterations per robot,"
-                f" {100 * r['converged_fraction']:.1f} % converged); target <= {target_ms:g} ms:"
-                f" {verdict}"
-            )
+    for backend, suffix in (("rk4", ""), ("floor", "_floor")):
+        for n, target_ms in THREAD_TARGETS_MS.items():
+            for threads in (1, 2):
+                k = max(5, ticks // (n // 1000))
+                r = fleet_tick_ns(nidmpc, n, 50, k, threads=threads, backend=backend)
+                out[f"{n}_threads_{threads}{suffix}"] = r
+                print_fleet_tick(n, threads, backend, target_ms, r)
     return out
+
+
+def print_fleet_tick(
+    n: int, threads: int, backend: str, target_ms: float, r: dict[str, float]
+) -> None:
+    """One line of fleet_threads."""
+    ms = r["median_critical_ns"] / 1e6
+    verdict = "met" if ms <= target_ms else f"missed by {ms / target_ms:.1f}x"
+    print(
+        f"fleet of {n}, backend {backend}, one converged tick, threads={threads}: {ms:.2f} ms"
+        f" on the critical path (CPU: calling thread {r['median_ns'] / 1e6:.2f} ms, whole process"
+        f" {r['median_process_ns'] / 1e6:.2f} ms; wall {r['median_wall_ns'] / 1e6:.2f} ms)"
+        f" ({r['mean_iterations']:.2f} iterations per robot,"
+        f" {100 * r['converged_fraction']:.1f} % converged); target <= {target_ms:g} ms:"
+        f" {verdict}"
+    )
 
 
 def overhead_rounds(nidmpc: Any, rounds: int, reps: int, robots: int = 100) -> dict[str, Any]:

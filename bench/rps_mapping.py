@@ -13,9 +13,11 @@ one-core cost with ``--threads 1``), the median split of the wall time into the 
 the target (p99 <= 1 ms): met, or missed by how much. ``--ab`` also runs, interleaved call by
 call on the same commands, a copy that builds its problems and its ``FleetSolver`` anew every
 call (the mapping's original path, on one thread) and checks that both give the same commands
-and ``l`` bit for bit. ``--threads`` sets the mapping's threads (default: its settings'). Run::
+and ``l`` bit for bit. ``--threads`` sets the mapping's threads and ``--backend`` its sweeps
+(default: its settings'). Run::
 
     PYTHONPATH=python .venv/bin/python bench/rps_mapping.py [--calls 400] [--ab] [--threads 1]
+        [--backend floor]
 """
 
 from __future__ import annotations
@@ -70,9 +72,13 @@ class Rebuilt:
         self.last_result = result
 
 
-def make(kind: str, count: int, rebuilt: bool, threads: int | None) -> Any:
+def make(
+    kind: str, count: int, rebuilt: bool, threads: int | None, backend: str | None = None
+) -> Any:
     """``si_to_uni_dyn`` of mapping ``kind`` (``rps2.1`` or ``classic``) for ``count`` robots."""
     options: dict[str, Any] = {} if threads is None else {"threads": threads}
+    if backend is not None:
+        options["backend"] = backend
     if kind == "rps2.1":
         dyn, _ = rps21.create_pmpc_si_to_uni_mapping(number_of_robots=count, **options)
     else:
@@ -122,7 +128,13 @@ class Run:
 
 
 def measure(
-    kind: str, count: int, calls: int, warmup: int, ab: bool, threads: int | None
+    kind: str,
+    count: int,
+    calls: int,
+    warmup: int,
+    ab: bool,
+    threads: int | None,
+    backend: str | None = None,
 ) -> tuple[Run, Run | None, bool]:
     """Runs ``warmup + calls`` calls; returns the figures (and the rebuilt copy's) and whether
     both gave the same commands and ``l`` bit for bit."""
@@ -131,8 +143,8 @@ def measure(
         (rng.uniform(-1.5, 1.5, count), rng.uniform(-1.0, 1.0, count), rng.uniform(-3, 3, count))
     )
     sequence = commands(count, warmup + calls, seed=count + 1)
-    dyn = make(kind, count, rebuilt=False, threads=threads)
-    other = make(kind, count, rebuilt=True, threads=threads) if ab else None
+    dyn = make(kind, count, rebuilt=False, threads=threads, backend=backend)
+    other = make(kind, count, rebuilt=True, threads=threads, backend=backend) if ab else None
     new, old = Run(), Run() if ab else None
     same = True
     for k, dxi in enumerate(sequence):
@@ -180,6 +192,9 @@ def main() -> None:
     parser.add_argument("--warmup", type=int, default=30)
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--ab", action="store_true")
+    parser.add_argument(
+        "--backend", choices=("rk4", "cvodes", "floor"), default=None, help="default: the settings'"
+    )
     args = parser.parse_args()
     print(
         f"si_to_uni_dyn per call (ms) over {args.calls} calls after {args.warmup}; "
@@ -192,7 +207,9 @@ def main() -> None:
     )
     for kind in args.kinds.split(","):
         for count in (int(n) for n in args.robots.split(",")):
-            new, old, same = measure(kind, count, args.calls, args.warmup, args.ab, args.threads)
+            new, old, same = measure(
+                kind, count, args.calls, args.warmup, args.ab, args.threads, args.backend
+            )
             print(line(kind, count, "fleet", new), flush=True)
             if old is not None:
                 print(line(kind, count, "rebuilt", old))
