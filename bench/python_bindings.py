@@ -121,16 +121,20 @@ def fleet_threads(nidmpc: Any, ticks: int) -> dict[str, dict[str, float]]:
     against the target is the critical path, the larger of the calling thread's CPU time and the
     other threads' (the process's CPU time less the calling thread's): the wall time of the call
     on a machine with a core free for each thread, less the pool's wake-up. Wall is printed too.
-    Both with backend 'rk4' (RK4-50 on the three states) and 'floor' (the structural sweep,
-    RK4-50 on the heading, four robots per call in SIMD lanes; keys ending in _floor)."""
+    With backend 'rk4' (RK4-50 on the three states), and 'floor' (the structural sweep, RK4-50
+    on the heading, four robots per call in SIMD lanes; keys ending in _floor) from the last
+    solution and from extrapolated warm starts (SolverSettings.extrapolate_warm_start; keys
+    ending in _floor_extrapolated)."""
     out: dict[str, dict[str, float]] = {}
-    for backend, suffix in (("rk4", ""), ("floor", "_floor")):
+    runs = (("rk4", False, ""), ("floor", False, "_floor"), ("floor", True, "_floor_extrapolated"))
+    for backend, extrapolate, suffix in runs:
         for n, target_ms in THREAD_TARGETS_MS.items():
             for threads in (1, 2):
                 k = max(5, ticks // (n // 1000))
-                r = fleet_tick_ns(nidmpc, n, 50, k, threads=threads, backend=backend)
+                r = fleet_tick_ns(nidmpc, n, 50, k, extrapolate, threads, backend)
                 out[f"{n}_threads_{threads}{suffix}"] = r
-                print_fleet_tick(n, threads, backend, target_ms, r)
+                name = backend + (", extrapolated warm starts" if extrapolate else "")
+                print_fleet_tick(n, threads, name, target_ms, r)
     return out
 
 

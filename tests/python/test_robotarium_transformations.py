@@ -163,10 +163,14 @@ def test_pmpc_command_is_the_nid_with_the_exposed_l() -> None:
     np.testing.assert_allclose(uni_to_si_states(poses), points, atol=1e-14)
 
 
-def test_pmpc_l_equals_a_solve_against_the_exact_line_reference() -> None:
-    """The circle that stands in for the moving reference gives the optimum of the exact line."""
+@pytest.mark.parametrize("backend", ["rk4", "floor"])
+def test_pmpc_l_equals_a_solve_against_the_exact_line_reference(backend: str) -> None:
+    """The circle that stands in for the moving reference gives the optimum of the exact line,
+    with either sweep (the floor's, on the circle, against RK4 on the line)."""
     poses, dxi = random_case(4, seed=8)
-    si_to_uni_dyn, _ = create_pmpc_si_to_uni_mapping(max_l_rate=None, compensate=False)
+    si_to_uni_dyn, _ = create_pmpc_si_to_uni_mapping(
+        max_l_rate=None, compensate=False, backend=backend
+    )
     si_to_uni_dyn(dxi, poses)
     settings = tr.PmpcSettings()
     anchors = nidmpc.nid_point(poses.T, settings.initial_l)
