@@ -36,14 +36,9 @@ constexpr double kTick = 0.033;
 constexpr int kSteps = 50;
 
 nidmpc::SolverSettings settings(bool extrapolate) {
-  nidmpc::SolverSettings s;
-  s.method = nidmpc::SolverMethod::kProjectedBfgs;
+  nidmpc::SolverSettings s = nidmpc::testing::paper_bounds(nidmpc::SolverMethod::kProjectedBfgs);
   s.tolerance = 1e-6;
   s.max_iterations = 500;
-  s.p_lower = Eigen::VectorXd::Constant(1, 0.01);
-  s.p_upper = Eigen::VectorXd::Constant(1, 0.5);
-  s.dt_lower = 0.05;
-  s.dt_upper = 5.0;
   s.extrapolate_warm_start = extrapolate;
   return s;
 }
