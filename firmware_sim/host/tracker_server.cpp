@@ -4,6 +4,7 @@
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <netinet/in.h>
+#include <netinet/tcp.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -54,6 +55,11 @@ void TrackerServer::accept_clients() {
   while (true) {
     const int fd = ::accept4(listen_fd_, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
     if (fd < 0) return;
+    // A frame is one small write every tracker period: with Nagle's algorithm it waits for the
+    // acknowledgement of the previous one, which the reader's delayed ACK may hold for tens of
+    // milliseconds (measured with 20 robots: frames 35 ms late at p99). Frames go out at once.
+    const int one = 1;
+    ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
     if (clients_.size() >= kMaxClients) {  // the longest-connected client makes room
       ::close(clients_.front().fd);
       clients_.erase(clients_.begin());
