@@ -21,9 +21,12 @@ namespace detail {
 // robots, each lane an independent problem, computed by the same operations in the same order, so
 // that a lane's result is the one robot's to the bit wherever the compiler contracts neither into
 // fused multiply-adds).
-#if defined(__GNUC__) || defined(__clang__)
-// W doubles in one GCC/Clang vector: SSE2, AVX or NEON registers as the target has them, plain
-// loops where it has none. Arithmetic on it is IEEE arithmetic on each lane.
+// GCC only: Clang's vectors of the same attribute do not bind a lane to a double& (which at()
+// below needs), so Clang and other compilers take Eigen arrays; NIDMPC_NO_LANE_VECTORS forces
+// those (the tests build both).
+#if defined(__GNUC__) && !defined(__clang__) && !defined(NIDMPC_NO_LANE_VECTORS)
+// W doubles in one GCC vector: SSE2, AVX or NEON registers as the target has them, plain loops
+// where it has none. Arithmetic on it is IEEE arithmetic on each lane.
 template <int W>
 struct LaneVector {
   typedef double type __attribute__((vector_size(8 * W)));

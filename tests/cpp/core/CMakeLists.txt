@@ -89,6 +89,14 @@ if(NIDMPC_TEST_NO_EXCEPTIONS AND NOT CMAKE_CROSSCOMPILING)
                        DISCOVERY_TIMEOUT 60)
 endif()
 
+# The SIMD lanes of the structural sweep on their portable fallback (Eigen arrays, which
+# compilers other than GCC take), against the same scalar sweep and separate solvers.
+nidmpc_core_tests(core_lanes_fallback nidmpc::rk4 "core.lanes_fallback." tracking_floor_test.cpp
+                  fleet_lanes_test.cpp)
+foreach(_target ${core_lanes_fallback_TARGETS})
+  target_compile_definitions(${_target} PRIVATE NIDMPC_NO_LANE_VECTORS)
+endforeach()
+
 # The kernels again, compiled with FMA available, where GCC and Clang would contract a x + b y
 # into a fused multiply-add unless the header switches contraction off. Registered only when the
 # compiler takes -mfma and this machine's processor has FMA (so the binary can run).
@@ -99,7 +107,7 @@ if(NIDMPC_COMPILER_HAS_MFMA AND NOT CMAKE_CROSSCOMPILING)
           ${CMAKE_CURRENT_SOURCE_DIR}/fma_probe.cpp RUN_OUTPUT_VARIABLE _fma_out)
   if(_fma_compile AND _fma_run EQUAL 0)
     # The inline sin and cos too: contraction changes their roundings, not their error bound.
-    set(_fma_tests sin_cos_test.cpp)
+    set(_fma_tests sin_cos_test.cpp tracking_floor_test.cpp fleet_lanes_test.cpp)
     if(TARGET nidmpc::cvodes)
       list(APPEND _fma_tests cvodes_kernels_test.cpp)
     endif()
