@@ -519,7 +519,7 @@ class FleetSolver {
       for (std::size_t row = begin; row < end; ++row) {
         const std::size_t i = chosen.robot(row);
         const AnySolver::TickOutput& t = last_[i];
-        const bool advance = on == nullptr || on[i];
+        const bool advanced = on == nullptr || on[i];
         std::copy(t.p, t.p + m, p + row * m);
         std::copy(t.grad_p, t.grad_p + m, grad_p + row * m);
         l[row] = t.p[0];
@@ -532,7 +532,7 @@ class FleetSolver {
         iterations[row] = t.iterations;
         sweeps[row] = t.sweeps;
         status[row] = t.status;
-        updated[row] = advance;
+        updated[row] = advanced;
       }
     };
     pool_->run(task);
@@ -825,8 +825,9 @@ void bind_solvers(py::module_& m) {
            "solver tolerance below that needs a tighter rtol) or 'floor' (only for a "
            "TrackingProblem with the built-in ellipse or an EllipseReference: the sweep built on "
            "that problem's closed form, rk4_steps RK4 steps on the heading alone, the exact "
-           "gradient of its discrete cost; about 4x faster than 'rk4', and a FleetSolver "
-           "evaluates four robots' sweeps at once in SIMD lanes).")
+           "gradient of its discrete cost; a value and gradient take about 0.8 of 'rk4''s on one "
+           "robot, and a FleetSolver evaluates four robots' sweeps at once in SIMD lanes, about "
+           "a quarter of that per robot).")
       .def(
           "evaluate",
           [](PySolver& s, const py::handle& x0, double t0, const py::handle& p, double dt) {

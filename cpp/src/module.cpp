@@ -7,6 +7,7 @@
 #include "bindings.hpp"
 #include "nidmpc/detail/validate.hpp"
 #include "nidmpc/errors.hpp"
+#include "nidmpc/tracking_floor.hpp"
 
 namespace nidmpc::python {
 
@@ -139,6 +140,8 @@ PYBIND11_MODULE(_core, m) {
   namespace py = pybind11;
   m.doc() = "nidmpc._core: compiled core of nidmpc (PMPC for the near-identity diffeomorphism)";
   m.attr("__version__") = NIDMPC_VERSION_INFO;
+  // Whether the floor backend's SIMD lanes equal its scalar sweep to the bit in this build.
+  m.attr("FLOOR_LANES_EXACT") = py::bool_(NIDMPC_FLOOR_LANES_EXACT != 0);
   auto& error =
       py::register_exception<nidmpc::IntegrationError>(m, "IntegrationError", PyExc_RuntimeError);
   error.attr("__doc__") =

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['CompiledProblem', 'CvodesMethod', 'EllipseReference', 'FleetResult', 'FleetSolver', 'IntegrationError', 'Problem', 'RobotProfile', 'SolveResult', 'Solver', 'SolverMethod', 'SolverSettings', 'SolverStatus', 'SweepResult', 'TrackingProblem', 'abstraction_cost', 'maneuverability_cost', 'nid_point', 'optimal_static_l', 'precision_cost', 'rotation_l', 'rotation_l_inverse', 'saturate_clipped', 'saturate_scaled', 'si_to_unicycle', 'unicycle_to_si', 'unicycle_to_wheels', 'wheels_to_unicycle']
+__all__: list[str] = ['CompiledProblem', 'CvodesMethod', 'EllipseReference', 'FLOOR_LANES_EXACT', 'FleetResult', 'FleetSolver', 'IntegrationError', 'Problem', 'RobotProfile', 'SolveResult', 'Solver', 'SolverMethod', 'SolverSettings', 'SolverStatus', 'SweepResult', 'TrackingProblem', 'abstraction_cost', 'maneuverability_cost', 'nid_point', 'optimal_static_l', 'precision_cost', 'rotation_l', 'rotation_l_inverse', 'saturate_clipped', 'saturate_scaled', 'si_to_unicycle', 'unicycle_to_si', 'unicycle_to_wheels', 'wheels_to_unicycle']
 class IntegrationError(RuntimeError):
     """
     An integration failed: CVODES returned an error flag (named in the message), or a sweep produced a non-finite value.
@@ -484,7 +484,7 @@ class Solver:
     """
     def __init__(self, problem: typing.Any, settings: SolverSettings = ..., *, backend: str = 'rk4', rk4_steps: typing.SupportsInt | typing.SupportsIndex = 50, rtol: typing.SupportsFloat | typing.SupportsIndex = 1e-06, atol: typing.SupportsFloat | typing.SupportsIndex = 1e-09, cvodes_method: CvodesMethod = CvodesMethod.adams, max_steps: typing.SupportsInt | typing.SupportsIndex = 20000) -> None:
         """
-        backend 'rk4' (the default: rk4_steps fixed steps, the exact gradient of the discrete cost, so any solver tolerance can be met; allocation-free) or 'cvodes' (adaptive, tolerances rtol/atol; its gradient is accurate to about 1e-5 at rtol = 1e-6, so a solver tolerance below that needs a tighter rtol) or 'floor' (only for a TrackingProblem with the built-in ellipse or an EllipseReference: the sweep built on that problem's closed form, rk4_steps RK4 steps on the heading alone, the exact gradient of its discrete cost; about 4x faster than 'rk4', and a FleetSolver evaluates four robots' sweeps at once in SIMD lanes).
+        backend 'rk4' (the default: rk4_steps fixed steps, the exact gradient of the discrete cost, so any solver tolerance can be met; allocation-free) or 'cvodes' (adaptive, tolerances rtol/atol; its gradient is accurate to about 1e-5 at rtol = 1e-6, so a solver tolerance below that needs a tighter rtol) or 'floor' (only for a TrackingProblem with the built-in ellipse or an EllipseReference: the sweep built on that problem's closed form, rk4_steps RK4 steps on the heading alone, the exact gradient of its discrete cost; a value and gradient take about 0.8 of 'rk4''s on one robot, and a FleetSolver evaluates four robots' sweeps at once in SIMD lanes, about a quarter of that per robot).
         """
     def __repr__(self) -> str:
         ...
@@ -699,4 +699,5 @@ def wheels_to_unicycle(wheels: typing.Any, robot: RobotProfile) -> numpy.typing.
     """
     [v, w] (m/s, rad/s) from wheel speeds [left, right] (N, 2) (paper Eq. (10)).
     """
+FLOOR_LANES_EXACT: bool = True
 __version__: str = '0.1.0'

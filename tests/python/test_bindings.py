@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import platform
 import re
 import threading
 import time
@@ -437,8 +436,8 @@ def test_fleet_floor_backend_is_each_robots_own_floor_solver(threads: int) -> No
     settings = paper_settings()
     fleet = nidmpc.FleetSolver(problems, settings, threads=threads, backend="floor")
     own = [nidmpc.Solver(p, settings, backend="floor") for p in problems]
-    # Exact on x86-64 (the lanes do the scalar sweep's operations); elsewhere within a rounding.
-    exact = platform.machine() in ("x86_64", "AMD64")
+    # Exact where the build's lanes do the scalar sweep's operations; elsewhere within a rounding.
+    exact = nidmpc._core.FLOOR_LANES_EXACT
 
     def own_call(call: Callable[[], nidmpc.SolveResult]) -> nidmpc.SolveResult | Exception:
         try:

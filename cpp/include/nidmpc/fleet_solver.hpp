@@ -42,7 +42,8 @@ struct FleetNoLanes {};
 /// One Solver<Sweep> per robot, ticked together on a fixed pool of threads created once in the
 /// constructor: robot i belongs to thread i * threads / robots (contiguous blocks), so a tick
 /// creates no thread and allocates nothing. Each robot's solver runs exactly as a Solver of its
-/// own would, so results are bit-identical to N separate solvers, whatever the thread count.
+/// own would, so results are those of N separate solvers (bit-identical but for the lanes'
+/// rounding below), whatever the thread count.
 /// A robot whose input is bad or whose integration fails reports it in its result's status, as
 /// its Solver does; the others are not affected. Should a sweep throw all the same, solve() and
 /// step() rethrow the lowest-numbered robot's exception after every robot has run. The problems
@@ -57,7 +58,10 @@ struct FleetNoLanes {};
 /// and runs each call again from a checkpoint taken before it (Solver::save, restore), until it
 /// ends without a deferral. Replay repeats the solver's own logic, not its sweeps, and since
 /// the kernel's arithmetic per lane is that of the scalar sweep, results stay those of separate
-/// solvers. kUseLanes = false keeps the per-robot path (one sweep at a time).
+/// solvers: bit for bit where NIDMPC_FLOOR_LANES_EXACT is 1 (GCC on x86-64 without FMA, on
+/// AArch64, on armhf), within a rounding elsewhere. The robots' solvers are then
+/// Solver<detail::ReplaySweep<Sweep, 32>>: solver(i).sweep().scalar() is the robot's own Sweep.
+/// kUseLanes = false keeps the per-robot path (one sweep at a time).
 template <class Sweep,
           bool kUseLanes = !std::is_void<typename detail::FleetLanesOf<Sweep>::type>::value>
 class FleetSolver {

@@ -388,8 +388,9 @@ class Solver {
     c.sweep_flag = sweep_flag_;
   }
 
-  /// Puts the solver back to the state saved in `c`, as if the calls after that save had not
-  /// happened.
+  /// Puts the solver back to the state saved in `c`: what the next call reads is then as if the
+  /// calls after that save had not happened (not message() nor the sweep's own state, which a
+  /// call sets before it reads them). For running a call again, as FleetSolver's replay does.
   void restore(const Checkpoint& c) {
     has_solution_ = c.has_solution;
     curvature_scaled_ = c.curvature_scaled;

@@ -28,7 +28,9 @@ class LaneReplay {
  public:
   static constexpr int kLanes = Lanes::kLanes;
 
-  explicit LaneReplay(std::unique_ptr<Lanes> lanes) : lanes_(std::move(lanes)) {}
+  explicit LaneReplay(std::unique_ptr<Lanes> lanes) : lanes_(std::move(lanes)) {
+    for (auto& o : out_) o.grad_p.setZero();  // a failed lane's are copied, never read
+  }
 
   /// Runs call(robot(j)) to its end for j in [0, count), kLanes robots at a time. solver(i) is
   /// robot i's SolverType; call(i) makes robot i's call (solve or step) and must not throw (it
@@ -54,6 +56,27 @@ class LaneReplay {
       return false;
     };
     int active = 0;
+#if defined(__cpp_exceptions)
+    try {
+#endif
+      fill(active, start, solver, call);
+#if defined(__cpp_exceptions)
+    } catch (...) {
+      // Should anything here throw all the same, no robot is left mid-call: each active one
+      // goes back to its checkpoint, detached, as if this call had not reached it.
+      for (int k = 0; k < active; ++k) {
+        SolverType& s = solver(robot_[order_[k]]);
+        s.restore(checkpoint_[order_[k]]);
+        s.sweep().attach(nullptr);
+      }
+      throw;
+    }
+#endif
+  }
+
+ private:
+  template <class Start, class SolverOf, class Call>
+  void fill(int& active, const Start& start, const SolverOf& solver, const Call& call) {
     for (int slot = 0; slot < kLanes && start(slot); ++slot) order_[active++] = slot;
     while (active > 0) {
       for (int k = 0; k < active; ++k) {
@@ -91,7 +114,6 @@ class LaneReplay {
     }
   }
 
- private:
   std::unique_ptr<Lanes> lanes_;
   int robot_[kLanes];  // the robot of each slot
   int order_[kLanes];  // the active slots first

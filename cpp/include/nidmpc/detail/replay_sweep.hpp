@@ -76,6 +76,7 @@ class ReplaySweep {
   template <class... Args>
   explicit ReplaySweep(Args&&... args) : sweep_(std::forward<Args>(args)...) {
     deferred_.status = SweepStatus::kDeferred;
+    deferred_.grad_p.setZero();
   }
 
   ReplaySweep(const ReplaySweep&) = delete;
