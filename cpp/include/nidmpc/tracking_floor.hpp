@@ -127,11 +127,17 @@ NIDMPC_ALWAYS_INLINE void floor_exp(const V& x, V& out) {
 // scalar sweep to the bit. x86-64 builds contract nothing unless FMA is enabled, and then (with
 // -march=native, measured) the two still agree, so the kernel stays inline there.
 // NIDMPC_FLOOR_LANES_EXACT is 1 where a lane equals the scalar sweep to the bit by construction:
-// GCC on a target without fast FMA (nothing to contract), or with contraction off as here; 0
-// elsewhere (other compilers, x86-64 with FMA enabled), where the tests allow a rounding.
+// GCC on a target without fast FMA (nothing to contract), or with contraction off as here and
+// GCC's vector lanes; 0 elsewhere (other compilers, x86-64 with FMA enabled, and the Eigen-array
+// lanes on AArch64, whose NEON packets fuse on their own: measured, 1.7e-14 relative), where the
+// tests allow a rounding.
 #if defined(__GNUC__) && !defined(__clang__) && defined(__FP_FAST_FMA) && !defined(__x86_64__)
 #define NIDMPC_FLOOR_KERNEL_ __attribute__((noinline, optimize("fp-contract=off")))
+#if defined(NIDMPC_LANE_VECTORS_)
 #define NIDMPC_FLOOR_LANES_EXACT 1
+#else
+#define NIDMPC_FLOOR_LANES_EXACT 0
+#endif
 #else
 #define NIDMPC_FLOOR_KERNEL_ NIDMPC_ALWAYS_INLINE
 #if defined(__GNUC__) && !defined(__clang__) && !defined(__FP_FAST_FMA)

@@ -90,12 +90,15 @@ if(NIDMPC_TEST_NO_EXCEPTIONS AND NOT CMAKE_CROSSCOMPILING)
 endif()
 
 # The SIMD lanes of the structural sweep on their portable fallback (Eigen arrays, which
-# compilers other than GCC take), against the same scalar sweep and separate solvers.
-nidmpc_core_tests(core_lanes_fallback nidmpc::rk4 "core.lanes_fallback." tracking_floor_test.cpp
-                  fleet_lanes_test.cpp)
-foreach(_target ${core_lanes_fallback_TARGETS})
-  target_compile_definitions(${_target} PRIVATE NIDMPC_NO_LANE_VECTORS)
-endforeach()
+# compilers other than GCC take), against the same scalar sweep and separate solvers: natively
+# only (GCC, which the cross builds use too, takes its vector lanes).
+if(NOT CMAKE_CROSSCOMPILING)
+  nidmpc_core_tests(core_lanes_fallback nidmpc::rk4 "core.lanes_fallback."
+                    tracking_floor_test.cpp fleet_lanes_test.cpp)
+  foreach(_target ${core_lanes_fallback_TARGETS})
+    target_compile_definitions(${_target} PRIVATE NIDMPC_NO_LANE_VECTORS)
+  endforeach()
+endif()
 
 # The kernels again, compiled with FMA available, where GCC and Clang would contract a x + b y
 # into a fused multiply-add unless the header switches contraction off. Registered only when the
