@@ -6,7 +6,9 @@
 // are timed in the same run. Prints one JSON object: for each batch size the median over rounds
 // of the batch's thread CPU time and wall time, and sums of J and of the gradient to compare;
 // also the CPU time of the same batch by the structural sweep (TrackingFloorSweep: another
-// discretisation of the same J, so its sums differ at the discretisation error).
+// discretisation of the same J, so its sums differ at the discretisation error), one robot at a
+// time and four at a time in SIMD lanes (TrackingFloorLanes<4>, whose sums equal the scalar
+// structural sweep's where the lanes are exact).
 //
 //   fleet_evaluate [--robots N]... [--steps S] [--rounds R]
 
@@ -81,6 +83,44 @@ Timing time_batch(const Problem& problem, int n, int steps, int rounds) {
   return t;
 }
 
+// The same batch by the structural sweep in lanes, four robots per call.
+Timing time_lanes(const Problem& problem, int n, int steps, int rounds) {
+  constexpr int kW = 4;
+  nidmpc::TrackingFloorLanes<kW> lanes(steps);
+  std::vector<State> poses;
+  for (int i = 0; i < n; ++i) poses.push_back(pose(i));
+  const Problem* problems[kW] = {&problem, &problem, &problem, &problem};
+  const State* x0[kW];
+  double t0[kW] = {0.0, 0.0, 0.0, 0.0}, l[kW] = {0.1, 0.1, 0.1, 0.1}, dt[kW] = {1.0, 1.0, 1.0, 1.0};
+  nidmpc::SweepResult<1> out[kW];
+  const int calls = std::max(1, 4000 / n);
+  std::vector<double> cpu, wall;
+  Timing t{};
+  for (int r = 0; r < rounds; ++r) {
+    const auto w0 = std::chrono::steady_clock::now();
+    const double c0 = thread_seconds();
+    for (int c = 0; c < calls; ++c) {
+      t.sum_j = t.sum_gl = t.sum_gdt = 0.0;
+      for (int i = 0; i < n; i += kW) {
+        const int count = std::min(kW, n - i);
+        for (int k = 0; k < count; ++k) x0[k] = &poses[static_cast<std::size_t>(i + k)];
+        lanes.try_evaluate(count, problems, x0, t0, l, dt, out);
+        for (int k = 0; k < count; ++k) {
+          t.sum_j += out[k].cost;
+          t.sum_gl += out[k].grad_p(0);
+          t.sum_gdt += out[k].grad_dt;
+        }
+      }
+    }
+    cpu.push_back((thread_seconds() - c0) / calls);
+    wall.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - w0).count() /
+                   calls);
+  }
+  t.cpu = median(cpu);
+  t.wall = median(wall);
+  return t;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -105,12 +145,13 @@ int main(int argc, char** argv) {
     const int n = batches[b];
     const Timing rk4 = time_batch<Rk4>(problem, n, steps, rounds);
     const Timing structural = time_batch<nidmpc::TrackingFloorSweep>(problem, n, steps, rounds);
+    const Timing lanes = time_lanes(problem, n, steps, rounds);
     std::printf(
         "%s{\"robots\": %d, \"cpu_s\": %.6g, \"wall_s\": %.6g, \"sum_J\": %.15g, "
         "\"sum_dJ_dl\": %.15g, \"sum_dJ_ddt\": %.15g, \"structural_cpu_s\": %.6g, "
-        "\"structural_sum_J\": %.15g}",
+        "\"structural_sum_J\": %.15g, \"lanes_cpu_s\": %.6g, \"lanes_sum_J\": %.15g}",
         b ? ", " : "", n, rk4.cpu, rk4.wall, rk4.sum_j, rk4.sum_gl, rk4.sum_gdt, structural.cpu,
-        structural.sum_j);
+        structural.sum_j, lanes.cpu, lanes.sum_j);
   }
   std::printf("]}\n");
   return 0;

@@ -163,6 +163,7 @@ def main() -> int:
         nid_cpu: list[float] = []
         nid_wall: list[float] = []
         nid_structural: list[float] = []
+        nid_lanes: list[float] = []
         sums: dict[str, Any] = {}
         for _ in range(rounds):
             for kind, fn in fns.items():
@@ -179,11 +180,13 @@ def main() -> int:
             nid_cpu.append(b["cpu_s"])
             nid_wall.append(b["wall_s"])
             nid_structural.append(b["structural_cpu_s"])
+            nid_lanes.append(b["lanes_cpu_s"])
             sums["nidmpc"] = (b["sum_J"], b["sum_dJ_dl"], b["sum_dJ_ddt"])
         row = {k: median(v) for k, v in per.items()}
         row["nidmpc_cpu"] = median(nid_cpu)
         row["nidmpc_wall"] = median(nid_wall)
         row["nidmpc_structural_cpu"] = median(nid_structural)
+        row["nidmpc_lanes_cpu"] = median(nid_lanes)
         ref = sums["nidmpc"]
         row["max_rel_diff"] = max(
             abs(a - r) / max(abs(r), 1e-300)
@@ -196,7 +199,8 @@ def main() -> int:
             f"{row['diffrax'] * 1e3:9.3f} ms (wall; CPU {row['scan_cpu'] * 1e3:.3f}, "
             f"{row['diffrax_cpu'] * 1e3:.3f} ms) | nidmpc one thread "
             f"{row['nidmpc_cpu'] * 1e3:9.3f} ms CPU, {row['nidmpc_wall'] * 1e3:.3f} ms wall, "
-            f"structural {row['nidmpc_structural_cpu'] * 1e3:.3f} ms | "
+            f"structural {row['nidmpc_structural_cpu'] * 1e3:.3f} ms, in lanes"
+            f" {row['nidmpc_lanes_cpu'] * 1e3:.3f} ms | "
             f"sums agree to {row['max_rel_diff']:.1e}",
             flush=True,
         )

@@ -375,6 +375,18 @@ def jax_rows(j: dict[str, Any]) -> Rows:
                 "n/a",
                 "(another discretisation)",
             )
+        if "nidmpc_lanes_cpu" in row:
+            s = row["nidmpc_lanes_cpu"]
+            r.add(
+                f"  same, TrackingFloorSweep in SIMD lanes (4 robots per call), {n}"
+                f" robot{'' if n == '1' else 's'}",
+                f"{_t(s)} CPU (one thread)",
+                f"{_t(row[kind + '_cpu'])} CPU ({kind})",
+                f"{row[kind + '_cpu'] / s:.1f}x CPU",
+                "(for information)",
+                "n/a",
+                "(another discretisation)",
+            )
     return r
 
 
