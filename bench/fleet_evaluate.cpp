@@ -48,7 +48,36 @@ struct Timing {
   double cpu, wall, sum_j, sum_gl, sum_gdt;
 };
 
-// Medians over rounds of one batch's value and gradient, every robot by its own sweep.
+// Medians over rounds of the time of batch(t), which evaluates the n robots once and sums J and
+// the gradient into t; about 20 ms of work per round, at least one batch.
+template <class Batch>
+Timing time_rounds(int n, int rounds, const Batch& batch) {
+  const int calls = std::max(1, 4000 / n);
+  std::vector<double> cpu, wall;
+  Timing t{};
+  for (int r = 0; r < rounds; ++r) {
+    const auto w0 = std::chrono::steady_clock::now();
+    const double c0 = thread_seconds();
+    for (int c = 0; c < calls; ++c) {
+      t.sum_j = t.sum_gl = t.sum_gdt = 0.0;
+      batch(t);
+    }
+    cpu.push_back((thread_seconds() - c0) / calls);
+    wall.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - w0).count() /
+                   calls);
+  }
+  t.cpu = median(cpu);
+  t.wall = median(wall);
+  return t;
+}
+
+void add(Timing& t, const nidmpc::SweepResult<1>& r) {
+  t.sum_j += r.cost;
+  t.sum_gl += r.grad_p(0);
+  t.sum_gdt += r.grad_dt;
+}
+
+// One batch's value and gradient, every robot by its own sweep.
 template <class Sweep>
 Timing time_batch(const Problem& problem, int n, int steps, int rounds) {
   std::vector<std::unique_ptr<Sweep>> sweeps;
@@ -58,29 +87,9 @@ Timing time_batch(const Problem& problem, int n, int steps, int rounds) {
     poses.push_back(pose(i));
   }
   const Param p = Param::Constant(0.1);
-  // Calls per round: about 20 ms of work, at least one batch.
-  const int calls = std::max(1, 4000 / n);
-  std::vector<double> cpu, wall;
-  Timing t{};
-  for (int r = 0; r < rounds; ++r) {
-    const auto w0 = std::chrono::steady_clock::now();
-    const double c0 = thread_seconds();
-    for (int c = 0; c < calls; ++c) {
-      t.sum_j = t.sum_gl = t.sum_gdt = 0.0;
-      for (int i = 0; i < n; ++i) {
-        const auto& res = sweeps[i]->evaluate(poses[i], 0.0, p, 1.0);
-        t.sum_j += res.cost;
-        t.sum_gl += res.grad_p(0);
-        t.sum_gdt += res.grad_dt;
-      }
-    }
-    cpu.push_back((thread_seconds() - c0) / calls);
-    wall.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - w0).count() /
-                   calls);
-  }
-  t.cpu = median(cpu);
-  t.wall = median(wall);
-  return t;
+  return time_rounds(n, rounds, [&](Timing& t) {
+    for (int i = 0; i < n; ++i) add(t, sweeps[i]->evaluate(poses[i], 0.0, p, 1.0));
+  });
 }
 
 // The same batch by the structural sweep in lanes, four robots per call.
@@ -93,32 +102,14 @@ Timing time_lanes(const Problem& problem, int n, int steps, int rounds) {
   const State* x0[kW];
   double t0[kW] = {0.0, 0.0, 0.0, 0.0}, l[kW] = {0.1, 0.1, 0.1, 0.1}, dt[kW] = {1.0, 1.0, 1.0, 1.0};
   nidmpc::SweepResult<1> out[kW];
-  const int calls = std::max(1, 4000 / n);
-  std::vector<double> cpu, wall;
-  Timing t{};
-  for (int r = 0; r < rounds; ++r) {
-    const auto w0 = std::chrono::steady_clock::now();
-    const double c0 = thread_seconds();
-    for (int c = 0; c < calls; ++c) {
-      t.sum_j = t.sum_gl = t.sum_gdt = 0.0;
-      for (int i = 0; i < n; i += kW) {
-        const int count = std::min(kW, n - i);
-        for (int k = 0; k < count; ++k) x0[k] = &poses[static_cast<std::size_t>(i + k)];
-        lanes.try_evaluate(count, problems, x0, t0, l, dt, out);
-        for (int k = 0; k < count; ++k) {
-          t.sum_j += out[k].cost;
-          t.sum_gl += out[k].grad_p(0);
-          t.sum_gdt += out[k].grad_dt;
-        }
-      }
+  return time_rounds(n, rounds, [&](Timing& t) {
+    for (int i = 0; i < n; i += kW) {
+      const int count = std::min(kW, n - i);
+      for (int k = 0; k < count; ++k) x0[k] = &poses[static_cast<std::size_t>(i + k)];
+      lanes.try_evaluate(count, problems, x0, t0, l, dt, out);
+      for (int k = 0; k < count; ++k) add(t, out[k]);
     }
-    cpu.push_back((thread_seconds() - c0) / calls);
-    wall.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - w0).count() /
-                   calls);
-  }
-  t.cpu = median(cpu);
-  t.wall = median(wall);
-  return t;
+  });
 }
 
 }  // namespace
