@@ -10,7 +10,7 @@
 #include "callback_problem.hpp"
 #include "nidmpc/compiled_problem.hpp"
 #include "nidmpc/cvodes_sweep.hpp"
-#include "nidmpc/detail/replay_sweep.hpp"
+#include "nidmpc/fleet_solver.hpp"
 #include "nidmpc/solver.hpp"
 #include "nidmpc/tracking_floor.hpp"
 
@@ -33,10 +33,9 @@ struct SweepOutput {
   double grad_dt = 0.0;
 };
 
-/// The 'floor' backend's sweep: TrackingFloorSweep, able to replay the results a fleet's lanes
-/// (TrackingFloorLanes) give it; without a cache attached it is TrackingFloorSweep.
-constexpr int kFloorReplayCapacity = 32;
-using FloorSweep = detail::ReplaySweep<TrackingFloorSweep, kFloorReplayCapacity>;
+/// The 'floor' backend's sweep: TrackingFloorSweep as nidmpc::FleetSolver's lanes run it, able to
+/// replay the results they give it; without a cache attached it is TrackingFloorSweep.
+using FloorSweep = detail::FleetReplaySweep<TrackingFloorSweep>;
 using FloorSolver = Solver<FloorSweep>;
 
 /// One solver over any problem and backend, behind a virtual interface for the bindings.

@@ -8,7 +8,6 @@
 
 #include "any_solver.hpp"
 #include "bindings.hpp"
-#include "nidmpc/detail/lane_replay.hpp"
 #include "nidmpc/detail/thread_pool.hpp"
 #include "nidmpc/detail/validate.hpp"
 
@@ -214,7 +213,8 @@ class FleetSolver {
       // Every robot's solver is a FloorSolver (make_solver refuses any other problem).
       for (int part = 0; part < pool; ++part) {
         replays_.push_back(
-            std::make_unique<FloorReplay>(std::make_unique<FloorLanes>(options.rk4_steps)));
+            std::make_unique<FloorReplay>(detail::FleetLanesOf<TrackingFloorSweep>::make(
+                solvers_[0]->floor_solver()->sweep().scalar())));
       }
     }
   }
@@ -676,10 +676,7 @@ class FleetSolver {
   std::vector<AnySolver::TickOutput> last_;   // robot i's last values (into p_, grad_p_)
   std::vector<std::exception_ptr> errors_;    // robot i's exception in this call, if any
   std::unique_ptr<detail::ThreadPool> pool_;  // created once, in the constructor
-  using FloorLanes = TrackingFloorLanes<4>;
-  using FloorReplay =
-      detail::LaneReplay<FloorSolver, FloorLanes,
-                         detail::ReplayCache<TrackingFloorSweep, kFloorReplayCapacity>>;
+  using FloorReplay = detail::FleetLaneReplay<TrackingFloorSweep>;  // the C++ fleet's loop
   std::vector<std::unique_ptr<FloorReplay>> replays_;  // one per pool thread, backend 'floor' only
   std::vector<char> seen_;               // scratch of selection(): all 0 between calls
   std::vector<char> stale_;              // robot i's reference was replaced since problem(i)

@@ -37,6 +37,18 @@ struct FleetLanesOf<TrackingFloorSweep> {
 
 struct FleetNoLanes {};
 
+/// Results a robot's replayed call keeps: a call with more sweeps finishes its last ones on the
+/// robot's own sweep.
+constexpr int kFleetReplayCapacity = 32;
+/// A robot's sweep under the fleet's lanes, and one thread's replay loop over them (also what
+/// the Python FleetSolver's floor backend runs).
+template <class Sweep>
+using FleetReplaySweep = ReplaySweep<Sweep, kFleetReplayCapacity>;
+template <class Sweep>
+using FleetLaneReplay =
+    LaneReplay<Solver<FleetReplaySweep<Sweep>>, typename FleetLanesOf<Sweep>::type,
+               ReplayCache<Sweep, kFleetReplayCapacity>>;
+
 }  // namespace detail
 
 /// One Solver<Sweep> per robot, ticked together on a fixed pool of threads created once in the
@@ -65,11 +77,9 @@ struct FleetNoLanes {};
 template <class Sweep,
           bool kUseLanes = !std::is_void<typename detail::FleetLanesOf<Sweep>::type>::value>
 class FleetSolver {
-  using Lanes = typename detail::FleetLanesOf<Sweep>::type;
-  static constexpr bool kLanes = kUseLanes && !std::is_void<Lanes>::value;
-  // Results kept per call: a call with more sweeps finishes its last ones on the scalar sweep.
-  static constexpr int kCacheCapacity = 32;
-  using RobotSweep = std::conditional_t<kLanes, detail::ReplaySweep<Sweep, kCacheCapacity>, Sweep>;
+  static constexpr bool kLanes =
+      kUseLanes && !std::is_void<typename detail::FleetLanesOf<Sweep>::type>::value;
+  using RobotSweep = std::conditional_t<kLanes, detail::FleetReplaySweep<Sweep>, Sweep>;
 
  public:
   using SolverType = Solver<RobotSweep>;
@@ -112,19 +122,20 @@ class FleetSolver {
   const Result& result(int i) const { return solvers_.at(static_cast<std::size_t>(i))->result(); }
 
   /// Cold solve of every robot from (p0, Δt0): x0 points at robots() states, all at time t0.
+  /// Through the lanes too: a solve replays its 10-16 sweeps' solver logic about 10²/2 times,
+  /// and still pays (bench_fleet_lanes, 1000 robots, 1 thread, critical path: 14.5 ms through
+  /// the lanes against 39.6 ms on the per-robot path).
   void solve(const State* x0, double t0, const Param& p0, double dt0) {
-    tick<kReplaySolve>([&](int i) { solvers_[i]->solve(x0[i], t0, p0, dt0); });
+    tick([&](int i) { solvers_[i]->solve(x0[i], t0, p0, dt0); });
   }
 
   /// One online tick of every robot (Solver::step), warm-started from its previous solution.
   void step(const State* x0, double t0, int max_iterations = 1) {
-    tick<true>([&](int i) { solvers_[i]->step(x0[i], t0, max_iterations); });
+    tick([&](int i) { solvers_[i]->step(x0[i], t0, max_iterations); });
   }
 
  private:
-  using Cache = detail::ReplayCache<Sweep, kCacheCapacity>;
-  using Block = std::conditional_t<kLanes, detail::LaneReplay<SolverType, Lanes, Cache>,
-                                   detail::FleetNoLanes>;
+  using Block = std::conditional_t<kLanes, detail::FleetLaneReplay<Sweep>, detail::FleetNoLanes>;
 
   void make_lanes() {
     if constexpr (kLanes) {
@@ -135,15 +146,10 @@ class FleetSolver {
     }
   }
 
-  // Whether cold solves go through the lanes too: a solve replays its 10-16 sweeps' solver
-  // logic about 10²/2 times. Measured (bench_fleet_lanes, 1000 robots, 1 thread, critical path):
-  // 14.5 ms through the lanes against 39.6 ms on the per-robot path, so it pays.
-  static constexpr bool kReplaySolve = true;
-
-  template <bool kThroughLanes, class Call>
+  template <class Call>
   void tick(const Call& call) {
     auto task = [&](int part) {
-      if constexpr (kLanes && kThroughLanes) {
+      if constexpr (kLanes) {
         lanes_block(part, call);
       } else {
         for_block(part, call);

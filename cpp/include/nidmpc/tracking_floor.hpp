@@ -275,10 +275,10 @@ NIDMPC_FLOOR_KERNEL_ void tracking_floor_sweep(const FloorInput<V>& in, int step
   }
 }
 
-// The lanes' sweep with the gradient. On x86-64 with GCC or Clang, where the build's target has no
-// AVX2 (the default x86-64 target has SSE2 only), a copy compiled for AVX2 runs on processors that
-// have it: W = 4 lanes fill one 256-bit register where SSE2 needs two. It is compiled without FMA,
-// so its arithmetic is the same IEEE arithmetic, lane for lane.
+// The lanes' sweep with the gradient. On x86-64 with GCC's vector lanes, where the build's target
+// has no AVX2 (the default x86-64 target has SSE2 only), a copy compiled for AVX2 runs on
+// processors that have it: W = 4 lanes fill one 256-bit register where SSE2 needs two. It is
+// compiled without FMA, so its arithmetic is the same IEEE arithmetic, lane for lane.
 #if defined(NIDMPC_LANE_VECTORS_) && defined(__x86_64__) && !defined(__AVX2__) && \
     !defined(NIDMPC_NO_AVX2_DISPATCH)
 template <class V>
@@ -469,9 +469,8 @@ class TrackingFloorSweep {
 /// operation: a lane's cost and gradient are the ones TrackingFloorSweep(problem, steps) gives,
 /// to the bit where NIDMPC_FLOOR_LANES_EXACT (GCC on x86-64 without FMA, AArch64 and armhf;
 /// measured also on x86-64 with -march=native), else within a rounding. The lanes share `steps`;
-/// each has
-/// its own problem, pose, t0, l and Δt. Nothing allocates; the problems are read during the call
-/// only.
+/// each has its own problem, pose, t0, l and Δt. Nothing allocates; the problems are read during
+/// the call only.
 template <int W = 4>
 class TrackingFloorLanes {
   static_assert(W >= 1, "at least one lane");
