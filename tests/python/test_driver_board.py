@@ -525,3 +525,93 @@ def test_loop_url_is_accepted_and_an_echo_is_not_a_reply() -> None:
     with pytest.raises(ProtocolError, match=r"missing \['status'\]"):
         board.read_battery()
     board.close()
+
+
+def held(respond: Responder, gate: threading.Event) -> Responder:
+    """``respond``, but a ``wheels`` write is answered only once ``gate`` is set."""
+
+    def answer(message: bytes) -> Reply:
+        if b'"wheels"' in message:
+            gate.wait(5.0)
+        return respond(message)
+
+    return answer
+
+
+@pytest.mark.timeout(10)
+def test_start_wheels_writes_at_once_and_the_reply_is_read_later(
+    peers: Callable[..., PtyPeer],
+) -> None:
+    gate = threading.Event()
+    peer = peers(held(firmware(), gate))
+    board = Board(peer.path, timeout=1.0)
+    assert board.supports_extensions() is True
+    began = time.monotonic()
+    pending = board.start_wheels(4.0, -2.0)
+    assert pending is not None
+    assert time.monotonic() - began < 0.05  # written, not waited for
+    while len(peer.requests) < 2:
+        time.sleep(0.002)
+    assert json.loads(peer.requests[1])["body"] == [{"left": 4.0, "right": -2.0}]
+    # A second command while the reply is owed is not written at once.
+    assert board.start_wheels(1.0, 1.0) is None
+    # Another caller waits for the owed reply, so it never takes that reply for its own.
+    battery: list[object] = []
+    reader = threading.Thread(target=lambda: battery.append(board.read_battery()))
+    reader.start()
+    time.sleep(0.1)
+    assert len(peer.requests) == 2 and battery == []
+    gate.set()
+    pending.wait()
+    reader.join(5.0)
+    assert battery == [4.1]
+    assert len(peer.requests) == 3
+    board.close()
+
+
+@pytest.mark.timeout(10)
+def test_start_wheels_leaves_to_set_wheels_what_cannot_be_written_at_once(
+    peers: Callable[..., PtyPeer],
+) -> None:
+    peer = peers(firmware(extensions=False))
+    board = Board(peer.path, timeout=0.5)
+    assert board.start_wheels(4.0, 2.0) is None  # the extensions are not probed yet
+    assert peer.requests == []
+    assert board.supports_extensions() is False
+    pending = board.start_wheels(5.0, 3.0)  # as motor on this board, like set_wheels
+    assert pending is not None
+    pending.wait()
+    assert json.loads(peer.requests[-1])["iface"] == ["motor"]
+    peer.close_link()
+    assert board.start_wheels(1.0, 1.0) is None  # a failed port: set_wheels reports it
+    with pytest.raises(LinkClosed):
+        board.set_wheels(1.0, 1.0)
+    assert board.start_wheels(1.0, 1.0) is None  # reopening
+    board.close()
+    assert board.start_wheels(1.0, 1.0) is None
+
+
+@pytest.mark.timeout(10)
+def test_an_owed_reply_that_never_comes_times_out_and_frees_the_board(
+    peers: Callable[..., PtyPeer],
+) -> None:
+    silent = threading.Event()
+    answer = firmware()
+    peer = peers(lambda m: None if silent.is_set() and b'"wheels"' in m else answer(m))
+    board = Board(peer.path, timeout=0.1)
+    assert board.supports_extensions() is True
+    silent.set()
+    pending = board.start_wheels(4.0, 2.0)
+    assert pending is not None
+    with pytest.raises(LinkTimeout, match="no complete reply"):
+        pending.wait()
+    assert board.read_battery() == 4.1
+    # Never collected: the board is free again one timeout after the reply was due.
+    pending = board.start_wheels(4.0, 2.0)
+    assert pending is not None
+    began = time.monotonic()
+    assert board.read_battery() == 4.1
+    assert 0.1 <= time.monotonic() - began < 0.5
+    with pytest.raises(LinkClosed, match="lost before the reply"):
+        pending.wait()
+    board.close()

@@ -38,3 +38,37 @@ def test_stop_all_still_stops_every_robot_once_the_worker_pool_is_gone(
             assert np.all(np.abs(np.asarray(later.wheels)) < 0.3), later.wheels
     finally:
         fleet.close()
+
+
+@pytest.mark.timeout(20)
+def test_commands_are_written_before_any_reply_and_a_stop_waits_for_owed_replies(
+    emulator: EmulatorFactory,
+) -> None:
+    # Every board answers 50 ms late: a tick writes all its commands at once and returns with
+    # their replies pending; a stop right after must still reach and stop every robot.
+    count = 4
+    emu = emulator(count, 1.0, ["--profile", GRITSBOT_X.name, "--reply-delay", "0.05"])
+    fleet = BoardFleet.from_emulator(emu, profile=GRITSBOT_X)
+    try:
+        fleet.prepare()
+        with emu.tracker() as tracker:
+            wheels = np.tile([6.0, 8.0], (count, 1))
+            mask = np.ones(count, dtype=bool)
+            for _ in range(6):
+                began = time.monotonic()
+                states = fleet.send(wheels, mask, began + 0.12)
+                first, last = fleet.writes
+                assert states == ["ok"] * count
+                assert began <= first <= last < began + 0.02  # before the first reply came
+            states = fleet.send(wheels, mask, time.monotonic() + 0.005)
+            assert states == ["pending"] * count
+            assert fleet.send(wheels, mask, time.monotonic() + 0.005) == ["busy"] * count
+            frame, _ = tracker.wait_for_frame(1.0)
+            assert frame.wheels is not None
+            assert np.all(np.abs(np.asarray(frame.wheels)) > 2.0), frame.wheels  # moving
+            assert fleet.stop_all(1.5) == [""] * count
+            later, _ = tracker.wait_for_frame(5.0, min_t=frame.t + 0.3)
+            assert later.wheels is not None
+            assert np.all(np.abs(np.asarray(later.wheels)) < 0.3), later.wheels
+    finally:
+        fleet.close()

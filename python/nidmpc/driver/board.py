@@ -44,6 +44,7 @@ __all__ = [
     "GTERNAL",
     "PROFILES",
     "Board",
+    "PendingReply",
     "PortProvider",
     "Profile",
     "Transaction",
@@ -60,6 +61,14 @@ try:
 except ImportError:  # pragma: no cover - not POSIX
     _PORT_ERRORS = (serial.SerialException, OSError)
 _OPEN_ERRORS: tuple[type[Exception], ...] = (*_PORT_ERRORS, ValueError)
+# What keeps Board.start_wheels from writing at once: a port that cannot say what it has queued
+# (not a tty), a failing one, or an extension not acknowledged (set_wheels raises it).
+_NOT_AT_ONCE: tuple[type[Exception], ...] = (
+    DriverError,
+    AttributeError,
+    NotImplementedError,
+    *_PORT_ERRORS,
+)
 
 #: A callable returning the port to (re)open, e.g. the emulator's current device for a robot.
 PortProvider = Callable[[], str]
@@ -206,6 +215,35 @@ class Transaction:
         return self._board.transact(self._entries, timeout=timeout)
 
 
+class PendingReply:
+    """A wheel command :meth:`Board.start_wheels` has written whose reply is still owed."""
+
+    def __init__(
+        self,
+        board: Board,
+        request: bytes,
+        entries: Sequence[Entry],
+        deadline: float,
+        timeout: float,
+    ) -> None:
+        """The ``request`` for ``entries`` written to ``board``; its reply is due by
+        ``deadline`` (monotonic) after the board's per-transaction ``timeout`` (s)."""
+        self.board = board
+        self.request = request
+        self.entries = list(entries)
+        self.deadline = deadline
+        self.timeout = timeout
+
+    def wait(self) -> None:
+        """Read the reply (blocking at most until the deadline); raise what the board's
+        transaction would: :class:`LinkTimeout`, :class:`ProtocolError`, :class:`LinkClosed`."""
+        self.board._collect(self)
+
+    def __repr__(self) -> str:
+        """Show the request."""
+        return f"{self.request[:120]!r}"
+
+
 class Board:
     """One GRITSbot X-family board on a serial port (or any pyserial URL such as ``loop://``).
 
@@ -288,6 +326,8 @@ class Board:
         self._closing = threading.Event()
         self._reopener: threading.Thread | None = None
         self._link_error: LinkClosed | None = None
+        # The request of start_wheels whose reply is not read yet: others wait for it.
+        self._owed: PendingReply | None = None
         self.reopen_count = 0
         self._serial: Any = self._open(port)
 
@@ -449,19 +489,47 @@ class Board:
         timeout: float,
         decode: Callable[[bytes, Sequence[Entry]], Any] = decode_reply,
     ) -> Any:
+        """Write ``request`` and read its reply (lock held), after any reply still owed to a
+        request of :meth:`start_wheels`."""
+        self._await_owed()
         port = self._serial
         if port is None:
             raise LinkClosed(f"{self._port} is not open")
-        framer = self._framer
-        received = bytearray()
+        deadline = self._write_request(port, request, timeout)
+        return self._read_reply(port, request, entries, deadline, timeout, decode)
+
+    def _write_request(self, port: Any, request: bytes, timeout: float) -> float:
+        """Drop stale input and write ``request`` (lock held); return the reply's deadline."""
         try:
             # Stale bytes (a late reply to an earlier request) must not be taken for this reply.
             port.reset_input_buffer()
-            framer.reset()
-            overflows = framer.overflows
+            self._framer.reset()
             deadline = time.monotonic() + timeout
-            port.write_timeout = timeout
+            if port.write_timeout != timeout:
+                port.write_timeout = timeout
             port.write(request)
+            return deadline
+        except serial.SerialTimeoutException as exc:
+            raise LinkTimeout(
+                f"write to {self._port} did not complete within {timeout:g} s"
+            ) from exc
+        except _PORT_ERRORS as exc:
+            raise LinkClosed(f"link {self._port} failed: {exc}") from exc
+
+    def _read_reply(
+        self,
+        port: Any,
+        request: bytes,
+        entries: Sequence[Entry],
+        deadline: float,
+        timeout: float,
+        decode: Callable[[bytes, Sequence[Entry]], Any],
+    ) -> Any:
+        """Read and decode the reply to ``request`` until ``deadline`` (lock held)."""
+        framer = self._framer
+        received = bytearray()
+        overflows = framer.overflows
+        try:
             while True:
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
@@ -488,12 +556,90 @@ class Board:
                     raise ProtocolError(
                         f"reply on {self._port} exceeded {framer.max_bytes} bytes without ending"
                     )
-        except serial.SerialTimeoutException as exc:
-            raise LinkTimeout(
-                f"write to {self._port} did not complete within {timeout:g} s"
-            ) from exc
         except _PORT_ERRORS as exc:
             raise LinkClosed(f"link {self._port} failed: {exc}") from exc
+
+    def _await_owed(self) -> None:
+        """Wait (lock held) until the reply owed to a :meth:`start_wheels` request has been read
+        or its deadline, plus one timeout of grace, has passed."""
+        while self._owed is not None and not self._closed:
+            remaining = self._owed.deadline + self._owed.timeout - time.monotonic()
+            if remaining <= 0:
+                self._owed = None  # never collected: the next request flushes its reply
+                break
+            self._cond.wait(remaining)
+
+    def start_wheels(self, left: float, right: float) -> PendingReply | None:
+        """Write a wheel command at once, without waiting for its reply: :meth:`PendingReply.wait`
+        (on any thread) reads the reply. Until then every other transaction on this board waits.
+
+        Returns None, having written nothing, where the write could not be made at once without
+        blocking: another transaction holds the board, a reply is still owed, the link is down
+        or reopening, the extensions are not probed on this connection yet, or earlier bytes
+        are still queued on the port. :meth:`set_wheels` then does it all (and raises what
+        stands in its way). Raises :class:`LinkClosed` if the port fails on the write and
+        :class:`LinkTimeout` if the write does not complete within the timeout.
+        """
+        entries = [wheels_entry(left, right)]
+        if not self._lock.acquire(blocking=False):
+            return None
+        try:
+            port = self._serial
+            if self._closed or port is None or self._owed is not None:
+                return None
+            if self._extensions is None and self._want_extensions is not False:
+                return None  # the probe is an exchange of its own: not on the caller's thread
+            try:
+                resolved = self._resolve(entries, self._timeout)
+                if port.out_waiting:
+                    return None
+            except _NOT_AT_ONCE:
+                return None
+            request = encode_request(resolved)
+            limit = self._timeout
+            try:
+                deadline = self._write_request(port, request, limit)
+            except LinkClosed as exc:
+                self._link_lost(exc)
+                raise
+            pending = PendingReply(self, request, resolved, deadline, limit)
+            self._owed = pending
+            return pending
+        finally:
+            self._lock.release()
+
+    def _collect(self, pending: PendingReply) -> list[object]:
+        """Read the reply owed to ``pending`` (see :meth:`PendingReply.wait`)."""
+        with self._cond:
+            try:
+                if self._closed:
+                    raise LinkClosed(f"board on {self._port} is closed")
+                port = self._serial
+                if self._owed is not pending or port is None:
+                    raise LinkClosed(f"link {self._port} was lost before the reply to {pending}")
+                try:
+                    values: list[object] = self._read_reply(
+                        port,
+                        pending.request,
+                        pending.entries,
+                        pending.deadline,
+                        pending.timeout,
+                        decode_reply,
+                    )
+                    return values
+                except LinkClosed as exc:
+                    if not self._closed and self._serial is not None:
+                        self._link_lost(exc)
+                    raise
+                except (LinkTimeout, ProtocolError):
+                    if self.retries == 0:
+                        raise
+                    self._owed = None
+                    return self._run(pending.entries, pending.timeout, self.retries - 1)
+            finally:
+                if self._owed is pending:
+                    self._owed = None
+                    self._cond.notify_all()
 
     def _run(
         self, entries: Sequence[Entry], timeout: float | None, retries: int | None = None

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import functools
+import math
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -13,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from nidmpc._types import BoolArray, FloatArray
-from nidmpc.driver import Board, DriverError, Emulator, StillDriving, Tracker
+from nidmpc.driver import Board, DriverError, Emulator, PendingReply, StillDriving, Tracker
 from nidmpc.plant.base import PoseSample
 
 __all__ = ["BoardFleet", "TrackerPoses"]
@@ -60,8 +61,9 @@ class TrackerPoses:
 class BoardFleet:
     """The boards of N robots, driven in one pass per tick.
 
-    Each board's request runs on a worker thread (one per board), so the round trips overlap and a
-    board that stops answering holds up only itself: while its previous command is unanswered, its
+    Each tick writes every board's command on the calling thread, one after the other, and then
+    awaits the replies on worker threads (one per board), so the round trips overlap and a board
+    that stops answering holds up only itself: while its previous command is unanswered, its
     new commands are not queued behind it (the link state is ``busy``) and the others go on. A
     ``wheels`` write becomes ``motor`` on a board without the extensions (:class:`Board` does it).
     """
@@ -79,6 +81,9 @@ class BoardFleet:
         self._errors: list[str] = [""] * len(self.boards)
         self._unreported: list[str] = [""] * len(self.boards)
         self.error_counts = [0] * len(self.boards)
+        self.writes = (math.nan, math.nan)
+        """Monotonic times of the first and the last write of the last :meth:`send` made at once
+        on the calling thread (NaN if there was none)."""
 
     @classmethod
     def open(
@@ -140,17 +145,29 @@ class BoardFleet:
     def _record(self, index: int, future: concurrent.futures.Future[None]) -> None:
         error = future.exception()
         if error is not None:
-            with self._lock:
-                self._errors[index] = f"{type(error).__name__}: {error}"
-                self._unreported[index] = type(error).__name__
-                self.error_counts[index] += 1
+            self._failed(index, error)
+
+    def _failed(self, index: int, error: BaseException) -> None:
+        with self._lock:
+            self._errors[index] = f"{type(error).__name__}: {error}"
+            self._unreported[index] = type(error).__name__
+            self.error_counts[index] += 1
 
     def send(self, wheels: FloatArray, mask: BoolArray, deadline: float) -> list[str]:
-        """See :meth:`CommandSink.send`."""
+        """See :meth:`CommandSink.send`.
+
+        The commands are written in one pass on the calling thread (:meth:`Board.start_wheels`),
+        and only then are their replies awaited on the workers, so the last board's write
+        follows the first by the writes alone. A board that cannot be written at once (its link
+        reopening, its extensions not probed yet) gets its whole transaction on its worker.
+        :attr:`writes` keeps the monotonic times of the first and the last write made at once.
+        """
         count = len(self.boards)
         states = ["stale"] * count
         table = np.asarray(wheels, dtype=np.float64).reshape(count, 2).tolist()
-        submitted: dict[int, concurrent.futures.Future[None]] = {}
+        started: list[tuple[int, PendingReply]] = []
+        later: list[int] = []
+        first = last = math.nan
         for index in range(count):
             if not mask[index]:
                 continue
@@ -159,10 +176,30 @@ class BoardFleet:
                 states[index] = "busy"
                 continue
             left, right = table[index]
-            future = self._pool.submit(self.boards[index].set_wheels, left, right)
+            try:
+                pending = self.boards[index].start_wheels(left, right)
+            except (DriverError, ValueError) as failure:
+                self._failed(index, failure)
+                states[index] = type(failure).__name__
+                self._inflight[index] = None
+                continue
+            if pending is None:
+                later.append(index)
+                continue
+            last = time.monotonic()
+            if not started:
+                first = last
+            started.append((index, pending))
+        self.writes = (first, last)
+        submitted: dict[int, concurrent.futures.Future[None]] = {}
+        for index in later:
+            left, right = table[index]
+            submitted[index] = self._pool.submit(self.boards[index].set_wheels, left, right)
+        for index, pending in started:
+            submitted[index] = self._pool.submit(pending.wait)
+        for index, future in submitted.items():
             future.add_done_callback(functools.partial(self._record, index))
             self._inflight[index] = future
-            submitted[index] = future
         if submitted:
             remaining = max(0.0, deadline - time.monotonic())
             concurrent.futures.wait(list(submitted.values()), timeout=remaining)
