@@ -6,12 +6,12 @@ each (default 60) and prints, per fleet size: the period jitter (how late each t
 absolute deadline) p50/p99/max, the latency from a pose's arrival to every board's
 acknowledgement of the command computed from it p50/p99/max, the controller's solve time, the
 tick's whole work, and the overruns and missed deadlines; then the same latency split into its
-stages, tick by tick: the pose's age when the controller starts (pose read), the controller
-(control), from its end to the first board write (wheel map, saturation), from there to the
-last board's write (send), from the last write to the last acknowledgement (acknowledgement),
-and the sum of the first four (pose to the last write). The stages are timed here by wrapping
-the controller's ``compute``, the fleet's ``send`` and each board's serial ``write`` (the
-loop itself is unchanged). Run::
+stages, tick by tick, from the loop's own log (its stage columns): the pose's age when the
+controller starts (pose read), the controller (control), from its end to the first board write
+(wheel map, saturation), from there to the last board's write (send), from the last write to the
+last acknowledgement (acknowledgement), the sum of the first four (pose to the last write), and
+that sum without the pose read (the tick's own part: controller start to the last write).
+Run::
 
     PYTHONPATH=python NIDMPC_GRITSBOT_SIM=build/loop/firmware_sim/gritsbot-sim \\
         .venv/bin/python bench/loop_jitter.py --duration 60
@@ -20,10 +20,11 @@ loop itself is unchanged). Run::
 from __future__ import annotations
 
 import argparse
+import collections
+import contextlib
+import itertools
 import math
 import tempfile
-import threading
-import time
 from pathlib import Path
 from typing import Any
 
@@ -33,107 +34,91 @@ import nidmpc
 from nidmpc.control import ReferenceTracker
 from nidmpc.driver import GRITSBOT, Emulator
 from nidmpc.loop import ControlLoop, LoopSettings, describe, read_log
+from nidmpc.plant.base import PoseSample
 from nidmpc.plant.boards import BoardFleet, TrackerPoses
 
+#: Robots per emulator process (its limit); a larger fleet runs on several.
+PER_EMULATOR = 64
 
-class Stages:
-    """The latency's stages, one row per tick (see the module text), in ms."""
 
-    def __init__(self) -> None:
-        self.rows: list[tuple[float, float, float, float, float]] = []
-        self._lock = threading.Lock()
-        self._writes: list[float] = []
-        self._began = self._ended = self._age = 0.0
+class JoinedPoses:
+    """The poses of several tracker feeds, robot after robot: the newest sample of each, dated
+    by the oldest of them (so a pose's age is never understated)."""
 
-    def wrap(self, controller: Any, poses: Any, fleet: Any) -> None:
-        """Time ``controller.compute``, ``fleet.send`` and every board's serial writes."""
-        compute, send = controller.compute, fleet.send
+    def __init__(self, sources: list[TrackerPoses]) -> None:
+        self.sources = sources
 
-        def timed_compute(*args: Any) -> Any:
-            sample = poses.newest()
-            self._began = time.monotonic()
-            self._age = self._began - sample.received if sample is not None else math.nan
-            out = compute(*args)
-            self._ended = time.monotonic()
-            return out
-
-        def timed_send(*args: Any) -> Any:
-            with self._lock:
-                self._writes = []
-            states = send(*args)
-            returned = time.monotonic()
-            with self._lock:
-                writes = sorted(self._writes)
-            if writes:
-                self.rows.append(
-                    (
-                        1e3 * self._age,
-                        1e3 * (self._ended - self._began),
-                        1e3 * (writes[0] - self._ended),
-                        1e3 * (writes[-1] - writes[0]),
-                        1e3 * (returned - writes[-1]),
-                    )
-                )
-            return states
-
-        controller.compute, fleet.send = timed_compute, timed_send
-        for board in fleet.boards:
-            port = board._serial  # a benchmark's probe on the real port (not kept on reopen)
-            write = port.write
-
-            def timed_write(data: bytes, write: Any = write) -> Any:
-                result = write(data)
-                with self._lock:
-                    self._writes.append(time.monotonic())
-                return result
-
-            port.write = timed_write
-
-    def describe(self) -> dict[str, dict[str, float]]:
-        """p50/p99/max of each stage and of pose to the last write, in ms."""
-        a = np.asarray(self.rows)
-        names = ("pose read", "control", "wheel map", "send", "acknowledgement")
-        out = {name: describe(a[:, k]) for k, name in enumerate(names)}
-        out["pose to last write"] = describe(a[:, :4].sum(axis=1))
-        return out
+    def newest(self) -> PoseSample | None:
+        samples = [source.newest() for source in self.sources]
+        if any(sample is None for sample in samples):
+            return None
+        got = [sample for sample in samples if sample is not None]
+        if len(got) == 1:
+            return got[0]
+        wheels = [sample.wheels for sample in got if sample.wheels is not None]
+        return PoseSample(
+            np.concatenate([sample.poses for sample in got]),
+            min(sample.received for sample in got),
+            max(sample.age_offset for sample in got),
+            np.concatenate(wheels) if len(wheels) == len(got) else None,
+            got[0].seq,
+        )
 
 
 def run_fleet(count: int, duration: float, mode: str, folder: Path) -> dict[str, Any]:
-    """One real-time run of ``count`` robots; returns the loop summary plus work statistics."""
+    """One real-time run of ``count`` robots (on as many emulators as it takes); returns the
+    loop summary plus work statistics."""
     robot = nidmpc.RobotProfile.gritsbot()
     refs = [nidmpc.EllipseReference(phase=2 * math.pi * i / count) for i in range(count)]
-    flags = ["--profile", "gritsbot"]
+    flags = []
     for ref in refs:
         r, rdot = ref(0.0)
         heading = math.atan2(float(rdot[1]), float(rdot[0]))
-        flags += ["--pose", f"{float(r[0])!r},{float(r[1])!r},{heading!r}"]
-    with Emulator(count, 1.0, flags) as emulator:
-        fleet = BoardFleet.from_emulator(emulator, profile=GRITSBOT)
+        flags.append(["--pose", f"{float(r[0])!r},{float(r[1])!r},{heading!r}"])
+    with contextlib.ExitStack() as stack:
+        emulators = []
+        for first in range(0, count, PER_EMULATOR):
+            part = flags[first : first + PER_EMULATOR]
+            args = ["--profile", "gritsbot", *itertools.chain.from_iterable(part)]
+            emulators.append(stack.enter_context(Emulator(len(part), 1.0, args)))
+        fleets = [BoardFleet.from_emulator(e, profile=GRITSBOT) for e in emulators]
+        fleet = BoardFleet([board for part in fleets for board in part.boards])
         try:
             fleet.prepare()
-            with emulator.tracker() as tracker:
-                controller = ReferenceTracker(robot, refs, mode=mode)
-                poses = TrackerPoses(tracker, count)
-                stages = Stages()
-                stages.wrap(controller, poses, fleet)
-                loop = ControlLoop(
-                    controller,
-                    robot,
-                    poses,
-                    fleet,
-                    LoopSettings(time_scale=1.0, duration=duration),
-                    folder,
-                    warn=lambda text: None,
-                )
-                result = loop.run()
+            trackers = [stack.enter_context(e.tracker()) for e in emulators]
+            poses = JoinedPoses([TrackerPoses(t, e.robots) for t, e in zip(trackers, emulators)])
+            controller = ReferenceTracker(robot, refs, mode=mode)
+            loop = ControlLoop(
+                controller,
+                robot,
+                poses,
+                fleet,
+                LoopSettings(time_scale=1.0, duration=duration),
+                folder,
+                warn=lambda text: None,
+            )
+            result = loop.run()
         finally:
             fleet.close()
+            for part in fleets:
+                part._pool.shutdown(wait=False)
     summary = result.summary
     log = read_log(folder)
     links = [state for state in log.link if state not in ("ok",)]
     summary["link_not_ok"] = len(links)
+    summary["link_states"] = dict(collections.Counter(links))
     summary["pose_age_ms"] = describe(log.columns["pose_age"], 1e3)
-    summary["stages_ms"] = stages.describe()
+    stages = summary["stages_ms"]
+    summary["stages_ms"] = {
+        "pose read": stages["pose_read"],
+        "control": summary["solve_ms"],
+        "wheel map": stages["wheel_map"],
+        "send": stages["send"],
+        "acknowledgement": stages["ack"],
+        "pose to last write": stages["pose_to_last_write"],
+    }
+    start_to_write = log.per_tick("solve_time") + log.per_tick("wheel_map") + log.per_tick("send")
+    summary["stages_ms"]["controller start to last write"] = describe(start_to_write, 1e3)
     return summary
 
 
@@ -175,6 +160,9 @@ def main() -> None:
             f"{triple(s['solve_ms'])} | {triple(s['pose_age_ms'])} | {s['overruns']} | "
             f"{s['missed']} | {s['link_not_ok']} |"
         )
+    for count, s in rows:
+        if s["link_states"]:
+            print(f"{count} robots, link states not ok: {s['link_states']}")
     print()
     print("the latency by stage, per tick (ms, p50 / p99 / max):")
     print()

@@ -10,10 +10,10 @@ from pathlib import Path
 import pytest
 
 from nidmpc.cli import COMMANDS, Command, build_parser, main
-from nidmpc.loop.log import LOG_COLUMNS, read_log
+from nidmpc.loop.log import LOG_COLUMNS, REAL_TIME_COLUMNS, read_log
 
 # The columns of ticks.csv that do not depend on the wall clock.
-TIMELESS = [c for c in LOG_COLUMNS if c not in ("wall", "solve_time", "lateness", "latency")]
+TIMELESS = [c for c in LOG_COLUMNS if c not in REAL_TIME_COLUMNS]
 
 
 def _rows(folder: Path) -> list[list[str]]:

@@ -15,14 +15,14 @@ import pytest
 
 from nidmpc.experiments.executor import SequentialExecutor, make_executor
 from nidmpc.experiments.paper import ExperimentSettings, run_sweep
-from nidmpc.loop.log import read_log
+from nidmpc.loop.log import REAL_TIME_COLUMNS, read_log
 
 BASE = ExperimentSettings(duration=2.0)
 BETAS = [0.01, 0.95]
 L_UPPERS = [0.5, 0.2]
 FOLDERS = [f"beta={b:g}_l_upper={u:g}" for u in L_UPPERS for b in BETAS]
 NO_DASK = "dask.distributed is not installed (pip install '.[cluster]')"
-REAL_TIME = {"solve_time", "lateness", "latency", "wall"}
+REAL_TIME = set(REAL_TIME_COLUMNS)
 
 
 def _table(rows: list[dict[str, float]]) -> np.ndarray:

@@ -83,3 +83,32 @@ def test_a_long_log_is_read_thinned_to_at_most_max_ticks_whole_ticks(tmp_path: P
     assert thin.link == [s for s, k in zip(whole.link, keep, strict=True) if k]
     with pytest.raises(ValueError, match="max_ticks must be a positive integer"):
         read_log(tmp_path, max_ticks=0)
+
+
+@pytest.mark.timeout(10)
+def test_a_log_of_an_earlier_version_reads_with_its_stage_columns_nan(tmp_path: Path) -> None:
+    tracker = ReferenceTracker(ROBOT, [nidmpc.EllipseReference()] * 2, mode="static")
+    simulate(tracker, ROBOT, [[0.4, 0.0, 1.5]] * 2, LoopSettings(duration=0.33), tmp_path)
+    path = tmp_path / "ticks.csv"
+    stages = ("pose_read", "wheel_map", "send", "ack")
+    assert LOG_COLUMNS[-len(stages) :] == stages
+    simulated = read_log(tmp_path)
+    for name in stages:  # no latency on a simulated plant
+        assert np.all(np.isnan(simulated.columns[name])), name
+    header, *rows = path.read_text().splitlines()
+    # Stage values as a real-time run writes them, then the same log as an earlier version's.
+    timed = [",".join([*row.split(",")[: -len(stages)], "0.001,0.002,0.003,0.004"]) for row in rows]
+    path.write_text("\n".join([header, *timed]) + "\n")
+    now = read_log(tmp_path)
+    assert now.per_tick("send").tolist() == [0.003] * now.ticks
+    earlier = [",".join(line.split(",")[: -len(stages)]) for line in [header, *timed]]
+    path.write_text("\n".join(earlier) + "\n")
+    log = read_log(tmp_path)
+    assert log.ticks == now.ticks == 10 and log.dropped == 0
+    for name in stages:
+        assert np.all(np.isnan(log.columns[name])), name
+    for name in ("x", "theta_true", "latency", "overrun"):
+        assert np.array_equal(log.columns[name], now.columns[name]), name
+    path.write_text("tick,t,oops\n")
+    with pytest.raises(ValueError, match="is not the loop log's"):
+        read_log(tmp_path)

@@ -115,6 +115,20 @@ def test_five_robots_each_with_its_own_reference_are_all_tracked(
             r, _ = refs[i](float(run["t"][k]))
             assert [run["r_x"][k], run["r_y"][k]] == pytest.approx(list(r), abs=1e-9)
         assert np.hypot(run["x"][-1] - 1.0 * i, run["y"][-1]) < 0.5  # near its own ellipse
+    # The latency by stage, every tick: each stage measured, and together they are the latency
+    # from the pose to the last acknowledgement (less the log row's own making).
+    stages = {name: log.per_tick(name) for name in ("pose_read", "wheel_map", "send", "ack")}
+    for name, values in stages.items():
+        assert np.all(np.isfinite(values)) and np.all(values >= 0.0), name
+    to_ack = stages["pose_read"] + log.per_tick("solve_time") + stages["wheel_map"]
+    to_ack += stages["send"] + stages["ack"]
+    latency = log.per_tick("latency")
+    assert np.all(to_ack <= latency) and np.all(latency - to_ack < 5e-3)
+    assert np.median(stages["send"]) < 2e-3  # five writes, one after the other, no round trip
+    described = result.summary["stages_ms"]["pose_to_last_write"]
+    assert described["count"] == len(latency)
+    expected = 1e3 * (to_ack - stages["ack"]).max()
+    assert described["max"] == pytest.approx(expected)
 
 
 @pytest.mark.timeout(60)

@@ -28,7 +28,15 @@ a simulated plant (NaN for real robots), and per tick: ``solve_time`` (s, real) 
 controller, ``lateness`` (s, real) after the deadline, ``latency`` (s, real) from the pose's
 arrival to the commands' acknowledgement, ``overrun`` 1 if the tick's work up to its log write
 (pose, controller, send, link report, progress line) ended after the next deadline: the deadlines
-it covered are skipped, so every gap in ``tick`` follows a row with ``overrun`` 1.
+it covered are skipped, so every gap in ``tick`` follows a row with ``overrun`` 1; then that
+latency by stage (s, real; :class:`nidmpc.loop.tick.Stages`): ``pose_read`` from the pose's
+arrival to the controller's start, (``solve_time``,) ``wheel_map`` from the controller's end to
+the first write, ``send`` from the first write to the last, ``ack`` from the last write to the
+last acknowledgement (or the send's budget); ``pose_read + solve_time + wheel_map + send`` is
+the pose's way to the last board. NaN where a stage has no meaning: all four on a simulated
+plant, ``send`` and ``ack`` where the plant does not report its writes (then ``wheel_map`` ends
+at the send's start). :data:`REAL_TIME_COLUMNS` are the columns measured on the wall clock. A
+log of an earlier version, without the stage columns, reads with them NaN.
 """
 
 from __future__ import annotations
@@ -57,11 +65,13 @@ from nidmpc.control.tracking import ReferenceTracker
 from nidmpc.driver.lifetime import Closing
 from nidmpc.loop.settings import LoopSettings
 from nidmpc.loop.summary import SummaryAccumulator
+from nidmpc.loop.tick import NO_STAGES, STAGE_COLUMNS, Stages
 
 __all__ = [
     "LOG_COLUMNS",
     "LOG_NAME",
     "META_NAME",
+    "REAL_TIME_COLUMNS",
     "SUMMARY_NAME",
     "LogChunks",
     "LoopLog",
@@ -119,11 +129,17 @@ LOG_COLUMNS = (
     "lateness",
     "latency",
     "overrun",
+    *STAGE_COLUMNS,
 )
 """Columns of ``ticks.csv``, in file order (see the module docstring)."""
+REAL_TIME_COLUMNS = ("wall", "solve_time", "lateness", "latency", *STAGE_COLUMNS)
+"""The columns measured on the wall clock: the rest of a simulated run's log is the same on
+every run of the same settings."""
+_EARLIER_COLUMNS = LOG_COLUMNS[: -len(STAGE_COLUMNS)]
+"""The columns of a log written before the stage columns existed."""
 
 _TEXT_COLUMNS = ("controller", "link")
-_ROBOT_COLUMNS = LOG_COLUMNS[5:-4]
+_ROBOT_COLUMNS = LOG_COLUMNS[5 : LOG_COLUMNS.index("solve_time")]
 _NUMERIC_ROBOT = tuple(c for c in _ROBOT_COLUMNS if c != "link")
 _LINK_AT = _ROBOT_COLUMNS.index("link")
 _SUMMARY_ROBOT = [
@@ -180,15 +196,21 @@ class TickLog(Closing):
         lateness: float,
         latency: float,
         overrun: bool,
+        stages: Stages = NO_STAGES,
     ) -> None:
         """Append one tick: ``values[column]`` an array with one entry per robot for every
-        per-robot numeric column, ``link`` one state per robot, then the per-tick timings."""
+        per-robot numeric column, ``link`` one state per robot, then the per-tick timings and
+        the latency's ``stages``."""
         count = len(self.names)
         table = np.empty((count, len(_NUMERIC_ROBOT)))
         for j, c in enumerate(_NUMERIC_ROBOT):
             table[:, j] = np.asarray(values[c], dtype=np.float64).reshape(count)
         head = f"{tick},{_number(t)},{_number(wall)},"
-        tail = f",{_number(solve_time)},{_number(lateness)},{_number(latency)},{int(overrun)}\n"
+        tail = (
+            f",{_number(solve_time)},{_number(lateness)},{_number(latency)},{int(overrun)},"
+            + ",".join(map(_number, stages))
+            + "\n"
+        )
         lines: list[str] = []
         # repr of the Python floats of tolist() is _number's text, one map per row.
         for robot, row in enumerate(table.tolist()):
@@ -211,6 +233,7 @@ class TickLog(Closing):
             latency=float(latency),
             overrun=float(overrun),
         )
+        columns.update(zip(STAGE_COLUMNS, map(float, stages)))
         self.accumulator.add_rows(columns, self.names, link)
 
     def close(self) -> None:
@@ -330,13 +353,16 @@ class LogChunks:
         self.dropped = 0
         self.robots = int(self.meta.get("robots", 0) or 0)
         self._highest = -1
+        self._width = len(LOG_COLUMNS)
 
     def __iter__(self) -> Iterator[LoopLog]:
         """The chunks, in file order."""
         with self.path.open(encoding="utf-8") as file:
             lines = self._complete_lines(file)
             header = next(csv.reader(itertools.islice(lines, 1)), None)
-            if header is None or tuple(header) != LOG_COLUMNS:
+            if header is not None and tuple(header) == _EARLIER_COLUMNS:
+                self._width = len(_EARLIER_COLUMNS)  # without the stages: read as NaN
+            elif header is None or tuple(header) != LOG_COLUMNS:
                 raise ValueError(
                     f"{self.path}: header {header!r} is not the loop log's {list(LOG_COLUMNS)}"
                 )
@@ -382,7 +408,8 @@ class LogChunks:
 
     def _parse(self, batch: list[str]) -> tuple[FloatArray, list[str], list[str]]:
         """The rows of ``batch`` (complete lines) that parse: numbers, controllers, links."""
-        width = len(LOG_COLUMNS)
+        width = self._width
+        numeric = [i for i in _NUMERIC_AT if i < width]
         table: FloatArray | None = None
         if any('"' in line for line in batch):  # quoted names: the csv module's reader
             parsed = list(csv.reader(batch))
@@ -393,9 +420,9 @@ class LogChunks:
             self.dropped += len(batch) - len(lines)
             try:  # NumPy's C parser, every row at once; the text columns by splitting
                 table = (
-                    np.loadtxt(lines, delimiter=",", usecols=_NUMERIC_AT, ndmin=2, comments=None)
+                    np.loadtxt(lines, delimiter=",", usecols=numeric, ndmin=2, comments=None)
                     if lines
-                    else np.zeros((0, len(_NUMERIC_AT)))
+                    else np.zeros((0, len(numeric)))
                 )
                 heads = [line.split(",", _LINK_AT_ROW + 1) for line in lines]
                 controller = [head[_CONTROLLER_AT] for head in heads]
@@ -407,14 +434,17 @@ class LogChunks:
             numbers: list[list[float]] = []
             for row in rows:
                 try:
-                    numbers.append([float(row[i]) for i in _NUMERIC_AT])
+                    numbers.append([float(row[i]) for i in numeric])
                 except ValueError:
                     self.dropped += 1
                     continue
                 kept.append(row)
-            table = np.asarray(numbers, dtype=np.float64).reshape(len(kept), len(_NUMERIC_AT))
+            table = np.asarray(numbers, dtype=np.float64).reshape(len(kept), len(numeric))
             controller = [row[_CONTROLLER_AT] for row in kept]
             link = [row[_LINK_AT_ROW] for row in kept]
+        absent = len(_NUMERIC_AT) - len(numeric)  # the stage columns of an earlier log
+        if absent:
+            table = np.hstack((table, np.full((len(table), absent), np.nan)))
         if table.size:
             self._highest = max(self._highest, int(np.max(table[:, _ROBOT_AT])))
         return table, controller, link
@@ -517,8 +547,19 @@ def format_summary(summary: Mapping[str, Any]) -> str:
         f"solve p50/p99/max {solve['p50']:.3f}/{solve['p99']:.3f}/{solve['max']:.3f} ms, "
         f"pose-to-command p50/p99/max {latency['p50']:.3f}/{latency['p99']:.3f}/"
         f"{latency['max']:.3f} ms, overruns {summary['overruns']}, missed {summary['missed']}",
-        "",
     ]
+    stages = summary.get("stages_ms", {})
+    to_write = stages.get("pose_to_last_write", {})
+    if to_write.get("count", 0) > 0:
+        parts = [("pose read", stages["pose_read"]), ("control", solve)]
+        parts += [(name.replace("_", " "), stages[name]) for name in STAGE_COLUMNS[1:]]
+        lines.append(
+            f"pose to last write p50/p99/max {to_write['p50']:.3f}/{to_write['p99']:.3f}/"
+            f"{to_write['max']:.3f} ms; by stage p50/p99 "
+            + ", ".join(f"{name} {q['p50']:.3f}/{q['p99']:.3f}" for name, q in parts)
+            + " ms"
+        )
+    lines.append("")
     keys = (
         ("robot", "robot"),
         ("controller", "controller"),

@@ -50,6 +50,7 @@ from nidmpc.loop.progress import Progress
 from nidmpc.loop.settings import LoopResult, LoopSettings
 from nidmpc.loop.tick import LinkMonitor, Observation, Sent, first_sample, observe, tick
 from nidmpc.plant import base as plant_base
+from nidmpc.plant.base import writes_of
 from nidmpc.plant.sim import PlantProfile, Saturation, SimPlant, SimSettings
 
 __all__ = ["ControlLoop", "run_simulated"]
@@ -248,7 +249,7 @@ class ControlLoop:
             def send(
                 wheels: FloatArray, mask: BoolArray, until: float = max(now, deadline) + budget
             ) -> Sent:
-                return Sent(self.sink.send(wheels, mask, until))
+                return Sent(self.sink.send(wheels, mask, until), writes=writes_of(self.sink))
 
             record = tick(t, seen, controller.compute, self.robot, settings.saturation, send)
             latency = time.monotonic() - sample.received if sample is not None else math.nan
@@ -279,6 +280,7 @@ class ControlLoop:
                 lateness,
                 latency,
                 overrun,
+                record.stages,
             )
             # Python's garbage collection in the slack before the next deadline (collector.py).
             self._collector.idle(clock.deadline(following) - time.monotonic())
@@ -323,7 +325,18 @@ def run_simulated(
             poses = plant.measure()
             seen = Observation(poses, poses, no_age, fresh, no_wheels, true)
             record = tick(t, seen, controller.compute, robot, settings.saturation, send)
-            log.write_tick(k, t, 0.0, record.values, record.states, record.solve_time, 0, 0, False)
+            log.write_tick(
+                k,
+                t,
+                0.0,
+                record.values,
+                record.states,
+                record.solve_time,
+                0,
+                0,
+                False,
+                record.stages,
+            )
             if progress is not None:
                 progress.update(k + 1, f"t={t:6.2f} s", force=k + 1 >= total)
     if progress is not None:

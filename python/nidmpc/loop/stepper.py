@@ -36,7 +36,7 @@ from nidmpc.loop.log import (
 )
 from nidmpc.loop.settings import LoopSettings
 from nidmpc.loop.tick import LinkMonitor, Observation, Sent, TickRecord, first_sample, observe, tick
-from nidmpc.plant.base import Plant, SteppedPlant
+from nidmpc.plant.base import Plant, SteppedPlant, writes_of
 
 __all__ = ["Stepper"]
 
@@ -217,7 +217,8 @@ class Stepper(Closing):
             sink = self._real()
 
             def send(wheels: FloatArray, mask: BoolArray) -> Sent:
-                return Sent(sink.send(wheels, mask, time.monotonic() + budget))
+                states = sink.send(wheels, mask, time.monotonic() + budget)
+                return Sent(states, writes=writes_of(sink))
 
         t = self.t
         began = time.monotonic()
@@ -244,6 +245,7 @@ class Stepper(Closing):
                 0.0,
                 math.nan,
                 overrun,
+                record.stages,
             )
         if self._clock is not None:
             self._clock.wait(following)

@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from nidmpc._types import BoolArray, FloatArray
+from nidmpc.loop.tick import STAGE_COLUMNS
 
 IntArray = NDArray[np.intp]
 
@@ -162,6 +163,7 @@ _INPUTS = (
     "lateness",
     "latency",
     "overrun",
+    *STAGE_COLUMNS,
 )
 _MEANS = ("body_error", "body_error_after_10s", "nid_error", "l", "dt", "w2")
 
@@ -197,7 +199,10 @@ _FIRST = _AT["first_error_t"]
 _ONE_HOT = np.eye(_ERROR + 1)
 _LINK_TERMS = slice(4, 4 + _ERROR + 1)
 """The columns of :data:`_ADDITIVE` counting each link state, in code order."""
-_PER_TICK = ("tick", "t", "wall", "solve_time", "lateness", "latency", "overrun")
+_PER_TICK = ("tick", "t", "wall", "solve_time", "lateness", "latency", "overrun", *STAGE_COLUMNS)
+_STAGE_NAMES = (*STAGE_COLUMNS, "pose_to_last_write")
+"""The summary's ``stages_ms`` entries: the log's stage columns and their sum up to the last
+write (with the controller's ``solve_time``)."""
 
 
 def _column(values: FloatArray | float, count: int) -> FloatArray:
@@ -243,9 +248,10 @@ class SummaryAccumulator:
 
     ``meta`` is the run's ``run.json`` (robots, controller names, period, time scale); without
     ``robots`` in it the fleet is as large as the highest robot index seen. State: 26 numbers
-    per robot and three :class:`Quantiles` (lateness, solve time, latency), whatever the number
-    of rows. A block of one row per robot in robot order (one tick, as :class:`TickLog` writes
-    it) takes a short path: a few dozen NumPy operations whatever the fleet size.
+    per robot and eight :class:`Quantiles` (lateness, solve time, latency, the stages), whatever
+    the number of rows. A block of one row per robot in robot order (one tick, as
+    :class:`TickLog` writes it) takes a short path: a few dozen NumPy operations whatever the
+    fleet size.
     """
 
     def __init__(self, meta: Mapping[str, Any] | None = None) -> None:
@@ -267,6 +273,7 @@ class SummaryAccumulator:
         self.jitter = Quantiles()
         self.solve = Quantiles()
         self.latency = Quantiles()
+        self.stages = {name: Quantiles() for name in _STAGE_NAMES}
 
     def _grow(self, robots: int) -> None:
         if robots <= self._robots:
@@ -339,7 +346,11 @@ class SummaryAccumulator:
         self._names_from(self._order, controller)
         scalars = [columns[name] for name in _PER_TICK]
         if all(isinstance(value, float) for value in scalars):
-            tick, t, wall, solve, late, latency, overrun = (float(v) for v in scalars)
+            tick, t, wall, solve, late, latency, overrun = (float(v) for v in scalars[:7])
+            stages = [float(v) for v in scalars[7:]]
+            stages.append(stages[0] + solve + stages[1] + stages[2])
+            for name, value in zip(_STAGE_NAMES, stages):
+                self.stages[name].add_value(value * 1e3)
             if tick - self._last_tick > 1:
                 self.missed += int(tick - self._last_tick - 1)
             self.ticks += 1
@@ -403,6 +414,10 @@ class SummaryAccumulator:
         self.jitter.add(cols["lateness"][first] * 1e3)
         self.solve.add(cols["solve_time"][first] * 1e3)
         self.latency.add(cols["latency"][first] * 1e3)
+        for name in STAGE_COLUMNS:
+            self.stages[name].add(cols[name][first] * 1e3)
+        to_write = cols["pose_read"] + cols["solve_time"] + cols["wheel_map"] + cols["send"]
+        self.stages["pose_to_last_write"].add(to_write[first] * 1e3)
 
     def _controller(self, robot: int) -> str:
         names = self.meta.get("controllers")
@@ -468,6 +483,7 @@ class SummaryAccumulator:
             "jitter_ms": self.jitter.describe(),
             "solve_ms": self.solve.describe(),
             "latency_ms": self.latency.describe(),
+            "stages_ms": {name: q.describe() for name, q in self.stages.items()},
             "dropped_rows": dropped,
             "per_robot": [self._robot(i) for i in range(self._robots)],
         }

@@ -16,6 +16,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -30,9 +31,12 @@ __all__ = [
     "MAX_POSE_COORDINATE",
     "MAX_POSE_HEADING",
     "NO_INPUT",
+    "NO_STAGES",
+    "STAGE_COLUMNS",
     "LinkMonitor",
     "Observation",
     "Sent",
+    "Stages",
     "TickRecord",
     "first_sample",
     "observe",
@@ -108,6 +112,8 @@ class Observation:
     """(N, 2) measured wheel speeds (rad/s; NaN where the plant does not report them)."""
     true_poses: FloatArray | None = None
     """(N, 3) true poses of a simulated plant (None for real robots)."""
+    received: float = math.nan
+    """When the poses arrived (``time.monotonic()``; NaN for a simulated plant)."""
 
 
 @dataclass(frozen=True)
@@ -118,6 +124,38 @@ class Sent:
 
     states: list[str]
     applied: FloatArray | None = None
+    writes: tuple[float, float] = (math.nan, math.nan)
+    """When the first and the last command were written (``time.monotonic()``; NaN where the
+    sink does not say)."""
+
+
+#: The per-tick stage columns of the loop's log, in order (see :class:`Stages`).
+STAGE_COLUMNS = ("pose_read", "wheel_map", "send", "ack")
+
+
+class Stages(NamedTuple):
+    """A tick's latency from the newest pose to the last acknowledgement, by stage (s, real);
+    the controller's own stage is :attr:`TickRecord.solve_time`. NaN where the stage has no
+    meaning: all of them on a simulated plant, ``pose_read`` before the first pose, ``send`` and
+    ``ack`` where the sink does not report its writes."""
+
+    pose_read: float
+    """From the pose's arrival to the controller's start."""
+    wheel_map: float
+    """From the controller's end to the first write (wheel speeds, saturation); to the send's
+    start where the sink does not report its writes."""
+    send: float
+    """From the first write to the last."""
+    ack: float
+    """From the last write to the send's return: the wait for the acknowledgements."""
+
+    def to_last_write(self, control: float) -> float:
+        """Pose to the last write: the stages before the acknowledgement, ``control`` (s) the
+        controller's time."""
+        return self.pose_read + control + self.wheel_map + self.send
+
+
+NO_STAGES = Stages(math.nan, math.nan, math.nan, math.nan)
 
 
 @dataclass(frozen=True)
@@ -129,6 +167,7 @@ class TickRecord:
     values: dict[str, FloatArray]
     states: list[str]
     solve_time: float
+    stages: Stages = NO_STAGES
 
 
 def tick(
@@ -141,12 +180,24 @@ def tick(
 ) -> TickRecord:
     """Run one tick at controller time ``t`` (s): ``decide(poses, t, fresh)`` (a controller's
     :meth:`~nidmpc.control.base.Controller.compute`), wheel speeds and saturation, ``send(sent,
-    fresh)``, and the log row (:data:`nidmpc.loop.log.LOG_COLUMNS`)."""
+    fresh)``, and the log row (:data:`nidmpc.loop.log.LOG_COLUMNS`) with the latency's
+    :class:`Stages`."""
+    started = time.monotonic()
     began = time.perf_counter()
     out = decide(seen.controlled.copy(), t, seen.fresh)
     solve_time = time.perf_counter() - began
+    decided = time.monotonic()
     commanded, sent, saturated, finite = wheel_commands(out, robot, saturation)
+    sending = time.monotonic()
     result = send(sent, seen.fresh)
+    returned = time.monotonic()
+    first, last = result.writes
+    if result.applied is not None:  # a simulated plant: no latency to measure
+        stages = NO_STAGES
+    elif math.isnan(first):  # the sink does not say when it wrote
+        stages = Stages(started - seen.received, sending - decided, math.nan, math.nan)
+    else:
+        stages = Stages(started - seen.received, first - decided, last - first, returned - last)
     count = len(result.states)
     for index in np.flatnonzero(seen.fresh & ~finite).tolist():
         if result.states[index] in ("ok", "pending"):
@@ -194,7 +245,7 @@ def tick(
         "y_true": true[:, 1],
         "theta_true": true[:, 2],
     }
-    return TickRecord(out, values, result.states, solve_time)
+    return TickRecord(out, values, result.states, solve_time, stages)
 
 
 def first_sample(
@@ -243,7 +294,8 @@ def observe(
         wheels = sample.wheels if sample.wheels is not None else np.full((count, 2), np.nan)
     fresh = plausible(poses) & (age <= settings.max_pose_age)
     last_good[fresh] = poses[fresh]
-    return Observation(poses, last_good.copy(), age, fresh, wheels)
+    received = math.nan if sample is None else sample.received
+    return Observation(poses, last_good.copy(), age, fresh, wheels, received=received)
 
 
 class LinkMonitor:

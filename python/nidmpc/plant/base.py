@@ -8,12 +8,21 @@ stepped by the loop instead of running on its own clock is a :class:`SteppedPlan
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
 from nidmpc._types import BoolArray, FloatArray
 
-__all__ = ["CommandSink", "Plant", "PlantPair", "PoseSample", "PoseSource", "SteppedPlant"]
+__all__ = [
+    "CommandSink",
+    "Plant",
+    "PlantPair",
+    "PoseSample",
+    "PoseSource",
+    "SteppedPlant",
+    "writes_of",
+]
 
 
 @dataclass(frozen=True)
@@ -56,6 +65,16 @@ class CommandSink(Protocol):
         ...
 
 
+def writes_of(sink: CommandSink) -> tuple[float, float]:
+    """When ``sink``'s last :meth:`~CommandSink.send` wrote its first and its last command
+    (``time.monotonic()``): a sink that knows says so in a ``writes`` attribute; NaN otherwise."""
+    writes = getattr(sink, "writes", None)
+    if writes is None:
+        return (math.nan, math.nan)
+    first, last = writes
+    return (float(first), float(last))
+
+
 class Plant(PoseSource, CommandSink, Protocol):
     """A real-time plant: poses from :meth:`newest`, commands to :meth:`send`."""
 
@@ -76,6 +95,11 @@ class PlantPair:
     def send(self, wheels: FloatArray, mask: BoolArray, deadline: float) -> list[str]:
         """See :meth:`CommandSink.send`."""
         return self.sink.send(wheels, mask, deadline)
+
+    @property
+    def writes(self) -> tuple[float, float]:
+        """The sink's :func:`writes_of`."""
+        return writes_of(self.sink)
 
     def stop_all(self, timeout: float) -> list[str]:
         """See :meth:`CommandSink.stop_all`."""

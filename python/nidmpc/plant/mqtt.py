@@ -135,7 +135,8 @@ class MqttCommands:
     for measuring latency (the real robots ignore the key). ``poller`` (a running
     :class:`StatusPoller`) gives the agents' freshness; without it the link state only follows
     the broker connection. :attr:`send_times` and :attr:`send_cpu` hold each :meth:`send`'s
-    wall and CPU time (s; the first million; one entry per call, link up or not).
+    wall and CPU time (s; the first million; one entry per call, link up or not); :attr:`writes`
+    the monotonic times of the last :meth:`send`'s first and last publication (NaN if none).
     """
 
     def __init__(
@@ -160,6 +161,7 @@ class MqttCommands:
         self.failed = 0
         self.send_times: list[float] = []
         self.send_cpu: list[float] = []
+        self.writes = (math.nan, math.nan)
         self._errors = [""] * len(self.robot_ids)
         self._started = time.monotonic()
 
@@ -189,6 +191,8 @@ class MqttCommands:
         connected = self.connection.connected
         now = time.monotonic()
         publish = self.connection.publish
+        first = last = math.nan
+        self.writes = (first, last)
         if not connected:
             # Reported for every robot, masked or not: the link, not the pose, is the problem.
             self._errors = [self.connection.last_reason] * count
@@ -202,6 +206,9 @@ class MqttCommands:
                 v = w = 0.0
             payload = encode_command(v, w, stamp=time.monotonic() if self.stamp else None)
             if publish(self.topics[index], payload):
+                last = time.monotonic()
+                if math.isnan(first):
+                    first = last
                 self.published += 1
                 if self._agent_silent(index, now):
                     states[index] = "LinkTimeout"
@@ -215,6 +222,7 @@ class MqttCommands:
                 self.failed += 1
                 states[index] = "LinkClosed"
                 self._errors[index] = self.connection.last_reason
+        self.writes = (first, last)
         self._timed(began, began_cpu)
         return states
 
