@@ -615,3 +615,42 @@ def test_an_owed_reply_that_never_comes_times_out_and_frees_the_board(
     with pytest.raises(LinkClosed, match="lost before the reply"):
         pending.wait()
     board.close()
+
+
+@pytest.mark.timeout(10)
+def test_poll_reads_a_reply_piece_by_piece_without_blocking(
+    peers: Callable[..., PtyPeer],
+) -> None:
+    answer = firmware()
+
+    def in_pieces(message: bytes) -> Reply:
+        reply = answer(message)
+        return [reply[:5], reply[5:]] if b'"wheels"' in message else reply
+
+    peer = peers(in_pieces, chunk_gap=0.2)
+    board = Board(peer.path, timeout=1.0)
+    assert board.supports_extensions() is True
+    pending = board.start_wheels(4.0, 2.0)
+    assert pending is not None and pending.fileno is not None
+    while pending.received == 0:
+        began = time.monotonic()
+        assert pending.poll() is False
+        assert time.monotonic() - began < 0.05  # never waits for the rest
+        time.sleep(0.01)
+    assert pending.received == 5 and not pending.done
+    while not pending.poll():
+        time.sleep(0.01)
+    assert pending.done and pending.error is None
+    pending.wait()  # done: returns at once
+    assert board.read_battery() == 4.1  # the board is free again
+    # A reply that does not come is a LinkTimeout once it is due, not before.
+    silent = board.start_wheels(1.0, 1.0)
+    assert silent is not None
+    peer.responder = lambda m: None
+    silent.deadline = time.monotonic() + 0.1
+    assert silent.poll() is False
+    time.sleep(0.15)
+    assert silent.poll() is True and isinstance(silent.error, LinkTimeout)
+    with pytest.raises(LinkTimeout):
+        silent.wait()
+    board.close()

@@ -72,3 +72,26 @@ def test_commands_are_written_before_any_reply_and_a_stop_waits_for_owed_replies
             assert np.all(np.abs(np.asarray(later.wheels)) < 0.3), later.wheels
     finally:
         fleet.close()
+
+
+@pytest.mark.timeout(20)
+def test_a_reply_due_within_the_tick_fails_within_the_tick(emulator: EmulatorFactory) -> None:
+    # The boards answer 50 ms late and their timeout is 20 ms: every command fails as a
+    # LinkTimeout in the tick that sent it (not as a late "pending"), and a stop still works.
+    count = 3
+    emu = emulator(count, 1.0, ["--profile", GRITSBOT_X.name, "--reply-delay", "0.05"])
+    fleet = BoardFleet.from_emulator(emu, profile=GRITSBOT_X)
+    try:
+        fleet.prepare()
+        for board in fleet.boards:
+            board.timeout = 0.02
+        began = time.monotonic()
+        states = fleet.send(np.tile([3.0, 3.0], (count, 1)), np.ones(count, bool), began + 0.1)
+        assert states == ["LinkTimeout"] * count
+        assert time.monotonic() - began < 0.06  # at the replies' own deadline, not the tick's
+        assert all("no complete reply within 0.02 s" in fleet.last_error(i) for i in range(count))
+        for board in fleet.boards:
+            board.timeout = 0.2
+        assert fleet.stop_all(1.5) == [""] * count
+    finally:
+        fleet.close()

@@ -216,7 +216,12 @@ class Transaction:
 
 
 class PendingReply:
-    """A wheel command :meth:`Board.start_wheels` has written whose reply is still owed."""
+    """A wheel command :meth:`Board.start_wheels` has written whose reply is still owed.
+
+    :meth:`poll` reads what has arrived without blocking (many boards' replies can so be read
+    by one thread that waits on their :attr:`fileno`); :meth:`wait` blocks until the reply is
+    complete or its deadline has passed.
+    """
 
     def __init__(
         self,
@@ -225,18 +230,38 @@ class PendingReply:
         entries: Sequence[Entry],
         deadline: float,
         timeout: float,
+        fileno: int | None = None,
     ) -> None:
         """The ``request`` for ``entries`` written to ``board``; its reply is due by
-        ``deadline`` (monotonic) after the board's per-transaction ``timeout`` (s)."""
+        ``deadline`` (monotonic) after the board's per-transaction ``timeout`` (s); ``fileno``
+        the port's descriptor (None if it has none)."""
         self.board = board
         self.request = request
         self.entries = list(entries)
         self.deadline = deadline
         self.timeout = timeout
+        self.fileno = fileno
+        self.done = False
+        """True once the reply is read or has failed (:attr:`error`)."""
+        self.error: DriverError | None = None
+        """Why the reply failed once :attr:`done` (None: acknowledged)."""
+        self.received = 0
+        """Bytes read so far."""
+
+    def poll(self) -> bool:
+        """Read what has arrived of the reply, without blocking; True once :attr:`done`: the
+        reply is complete (acknowledged, or :attr:`error` says what was wrong with it), its
+        deadline has passed (:class:`LinkTimeout`) or the link failed (:class:`LinkClosed`).
+        A board that retries (``retries`` > 0) leaves a failed reply to :meth:`wait`."""
+        return self.board._poll(self)
 
     def wait(self) -> None:
         """Read the reply (blocking at most until the deadline); raise what the board's
         transaction would: :class:`LinkTimeout`, :class:`ProtocolError`, :class:`LinkClosed`."""
+        if self.done:
+            if self.error is not None:
+                raise self.error
+            return
         self.board._collect(self)
 
     def __repr__(self) -> str:
@@ -602,7 +627,11 @@ class Board:
             except LinkClosed as exc:
                 self._link_lost(exc)
                 raise
-            pending = PendingReply(self, request, resolved, deadline, limit)
+            try:
+                fileno: int | None = port.fileno()
+            except (AttributeError, ValueError, OSError, NotImplementedError):
+                fileno = None  # not a file (loop://, socket://): PendingReply.wait reads it
+            pending = PendingReply(self, request, resolved, deadline, limit, fileno)
             self._owed = pending
             return pending
         finally:
@@ -637,9 +666,57 @@ class Board:
                     self._owed = None
                     return self._run(pending.entries, pending.timeout, self.retries - 1)
             finally:
+                pending.done = True
                 if self._owed is pending:
                     self._owed = None
                     self._cond.notify_all()
+
+    def _poll(self, pending: PendingReply) -> bool:
+        """See :meth:`PendingReply.poll`."""
+        with self._cond:
+            if pending.done:
+                return True
+            try:
+                if self._closed:
+                    raise LinkClosed(f"board on {self._port} is closed")
+                port = self._serial
+                if self._owed is not pending or port is None:
+                    raise LinkClosed(f"link {self._port} was lost before the reply to {pending}")
+                try:
+                    waiting = port.in_waiting
+                    chunk = port.read(waiting) if waiting > 0 else b""
+                except _PORT_ERRORS as exc:
+                    lost = LinkClosed(f"link {self._port} failed: {exc}")
+                    self._link_lost(lost)
+                    raise lost from exc
+                framer = self._framer
+                overflows = framer.overflows
+                messages = framer.feed(chunk) if chunk else []
+                pending.received += len(chunk)
+                if messages:
+                    decode_reply(messages[0], pending.entries)
+                elif framer.overflows != overflows:
+                    raise ProtocolError(
+                        f"reply on {self._port} exceeded {framer.max_bytes} bytes without ending"
+                    )
+                elif time.monotonic() > pending.deadline:
+                    raise LinkTimeout(
+                        f"no complete reply within {pending.timeout:g} s on {self._port} to "
+                        f"{pending.request[:120]!r} (received {pending.received} bytes)"
+                    )
+                else:
+                    return False
+            except (LinkTimeout, ProtocolError) as exc:
+                if self.retries > 0:
+                    return False  # wait() retries it
+                pending.error = exc
+            except DriverError as exc:
+                pending.error = exc
+            pending.done = True
+            if self._owed is pending:
+                self._owed = None
+                self._cond.notify_all()
+            return True
 
     def _run(
         self, entries: Sequence[Entry], timeout: float | None, retries: int | None = None

@@ -6,6 +6,7 @@ from __future__ import annotations
 import concurrent.futures
 import functools
 import math
+import select
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -61,8 +62,9 @@ class TrackerPoses:
 class BoardFleet:
     """The boards of N robots, driven in one pass per tick.
 
-    Each tick writes every board's command on the calling thread, one after the other, and then
-    awaits the replies on worker threads (one per board), so the round trips overlap and a board
+    Each tick writes every board's command on the calling thread, one after the other, then
+    reads the replies there as they come until the tick's deadline; a reply still owed then is
+    read by the board's worker thread (one per board). The round trips overlap and a board
     that stops answering holds up only itself: while its previous command is unanswered, its
     new commands are not queued behind it (the link state is ``busy``) and the others go on. A
     ``wheels`` write becomes ``motor`` on a board without the extensions (:class:`Board` does it).
@@ -157,10 +159,12 @@ class BoardFleet:
         """See :meth:`CommandSink.send`.
 
         The commands are written in one pass on the calling thread (:meth:`Board.start_wheels`),
-        and only then are their replies awaited on the workers, so the last board's write
-        follows the first by the writes alone. A board that cannot be written at once (its link
-        reopening, its extensions not probed yet) gets its whole transaction on its worker.
-        :attr:`writes` keeps the monotonic times of the first and the last write made at once.
+        so the last board's write follows the first by the writes alone; then the same thread
+        reads the replies as they arrive, all boards at once, until ``deadline``, and leaves a
+        reply still incomplete then to the board's worker. A board that cannot be written at once
+        (its link reopening, its extensions not probed yet) gets its whole transaction on its
+        worker. :attr:`writes` keeps the monotonic times of the first and the last write made at
+        once.
         """
         count = len(self.boards)
         states = ["stale"] * count
@@ -195,8 +199,18 @@ class BoardFleet:
         for index in later:
             left, right = table[index]
             submitted[index] = self._pool.submit(self.boards[index].set_wheels, left, right)
-        for index, pending in started:
+        # The replies are read here, all boards at once, until the deadline; a reply still
+        # incomplete then is left to the board's worker (the link state says "pending").
+        for index, pending in self._read_replies(started, deadline):
             submitted[index] = self._pool.submit(pending.wait)
+        for index, pending in started:
+            if pending.done:
+                self._inflight[index] = None
+                if pending.error is not None:
+                    self._failed(index, pending.error)
+                    states[index] = type(pending.error).__name__
+                else:
+                    states[index] = "ok"
         for index, future in submitted.items():
             future.add_done_callback(functools.partial(self._record, index))
             self._inflight[index] = future
@@ -216,6 +230,43 @@ class BoardFleet:
                     states[index] = self._unreported[index]
                     self._unreported[index] = ""
         return states
+
+    @staticmethod
+    def _read_replies(
+        started: list[tuple[int, PendingReply]], deadline: float
+    ) -> list[tuple[int, PendingReply]]:
+        """Read the replies of ``started`` as they arrive, on this thread, until all are
+        :attr:`~PendingReply.done` or ``deadline`` (monotonic) has passed; return the others
+        (and those whose port has no descriptor to wait on)."""
+        left: list[tuple[int, PendingReply]] = []
+        waiting: dict[int, tuple[int, PendingReply]] = {}
+        poller = select.poll()
+        for item in started:
+            fileno = item[1].fileno
+            if fileno is None or fileno in waiting:
+                left.append(item)
+                continue
+            waiting[fileno] = item
+            poller.register(fileno, select.POLLIN)
+        while waiting:
+            now = time.monotonic()
+            # Wake for the fleet's deadline, or for the first reply due before it (a board
+            # whose own timeout is shorter), whichever comes first.
+            wake = min(deadline, min(item[1].deadline for item in waiting.values()))
+            if now >= deadline:
+                break
+            events = poller.poll(max(0.0, wake - now) * 1e3)
+            now = time.monotonic()
+            due = [fd for fd, item in waiting.items() if item[1].deadline < now]
+            for fileno in dict.fromkeys([*(fd for fd, _ in events), *due]):
+                item = waiting[fileno]
+                done = item[1].poll()
+                if done or item[1].deadline < now:  # past due and not done: the worker's
+                    del waiting[fileno]
+                    poller.unregister(fileno)
+                    if not done:
+                        left.append(item)
+        return left + list(waiting.values())
 
     def last_error(self, index: int) -> str:
         """The last error text of robot ``index``."""
