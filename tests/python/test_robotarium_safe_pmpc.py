@@ -170,3 +170,25 @@ def test_backwards_heading_map_drop_in_keeps_reversing_for_commands_behind() -> 
     out = drop_in(dxi, poses)
     np.testing.assert_array_equal(out[:, 0], expected[:, 0])
     assert drop_in.last_heading.tolist() == [True, False]
+
+
+def test_nearest_distance_is_the_least_hypot_over_all_others_to_the_last_bit() -> None:
+    def every_pair(poses: np.ndarray) -> np.ndarray:
+        distance = np.hypot(poses[0][:, None] - poses[0], poses[1][:, None] - poses[1])
+        np.fill_diagonal(distance, np.inf)
+        least: np.ndarray = distance.min(axis=1)
+        return least
+
+    rng = np.random.default_rng(11)
+    fleets = [
+        np.vstack((rng.uniform(-1.5, 1.5, n), rng.uniform(-1, 1, n), rng.uniform(-3, 3, n)))
+        for n in (2, 3, 20, 100)
+        for _ in range(50)
+    ]
+    grid = np.stack(np.meshgrid(np.arange(6) * 0.3, np.arange(4) * 0.3), 0).reshape(2, -1)
+    fleets.append(np.vstack((grid, np.zeros(grid.shape[1]))))  # ties everywhere
+    fleets.append(np.array([[0.1, 0.1, 0.5], [0.2, 0.2, -0.4], [0.0, 1.0, 2.0]]))  # coincident
+    fleets.append(np.array([[0.0, 1e-170, 3e-170], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]))  # tiny
+    for poses in fleets:
+        assert np.array_equal(nearest_distance(poses), every_pair(poses)), poses
+    assert nearest_distance(np.zeros((3, 1))).tolist() == [np.inf]

@@ -92,14 +92,23 @@ class SafePmpcSettings(PmpcSettings):
 
 
 def nearest_distance(poses: FloatArray) -> FloatArray:
-    """Each robot's distance (m) to the nearest other robot's centre, ``(N,)`` (inf alone)."""
+    """Each robot's distance (m) to the nearest other robot's centre, ``(N,)`` (inf alone):
+    the least ``hypot`` over the others, to the last bit.
+
+    The squared distances find the candidates; ``hypot`` is taken only of the pairs within
+    rounding of each robot's least square (a relative ``1e-9``, far above the few ulps that
+    the squares and ``hypot`` may each be off), not of all ``N^2``.
+    """
     n = poses.shape[1]
     if n < 2:
         return np.full(n, np.inf)
-    delta = poses[:2, :, None] - poses[:2, None, :]
-    distance = np.hypot(delta[0], delta[1])
-    np.fill_diagonal(distance, np.inf)
-    out: FloatArray = distance.min(axis=1)
+    dx = poses[0][:, None] - poses[0][None, :]
+    dy = poses[1][:, None] - poses[1][None, :]
+    squared = dx * dx + dy * dy
+    np.fill_diagonal(squared, np.inf)
+    rows, cols = np.nonzero(squared <= squared.min(axis=1, keepdims=True) * (1.0 + 1e-9))
+    out = np.full(n, np.inf)
+    np.minimum.at(out, rows, np.hypot(dx[rows, cols], dy[rows, cols]))
     return out
 
 
