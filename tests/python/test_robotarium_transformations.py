@@ -324,13 +324,9 @@ class PerCallRebuild:
             backend=self.settings.backend,
             rk4_steps=self.settings.rk4_steps,
         )
-        result = fleet.solve(np.ascontiguousarray(x[:, rows].T), 0.0, self._l[rows], self._dt[rows])
-        ok = np.asarray(result.status) < int(nidmpc.SolverStatus.no_solution)
-        self._target[rows[ok]] = np.asarray(result.l, dtype=np.float64)[ok]
-        self._dt[rows[ok]] = np.asarray(result.dt, dtype=np.float64)[ok]
-        self._solved[rows[ok]] = True
-        self.failed_solves += int(np.count_nonzero(~ok))
-        self.last_result = result
+        start = self.initial_l(cold)[rows]
+        result = fleet.solve(np.ascontiguousarray(x[:, rows].T), 0.0, start, self._dt[rows])
+        self.record(rows, result)
 
 
 def poses_points(x: np.ndarray, l: np.ndarray) -> np.ndarray:

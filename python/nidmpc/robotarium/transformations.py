@@ -362,6 +362,7 @@ class PmpcMapping:
         self._dt = np.zeros(0)
         self._solved = np.zeros(0, dtype=bool)
         self._target = np.zeros(0)
+        self._warm = np.zeros(0)
         self.calls = 0
         """Number of ``si_to_uni_dyn`` calls."""
         self.failures = 0
@@ -407,6 +408,7 @@ class PmpcMapping:
             self._dt = np.full(count, self.settings.initial_dt)
             self._solved = np.zeros(count, dtype=bool)
             self._target = self._l.copy()
+            self._warm = self._l.copy()
             self.last_active = np.zeros(count, dtype=bool)
             self._fleets = self._make_fleets(count)
         elif self._l.size != count:
@@ -458,10 +460,22 @@ class PmpcMapping:
         index = rows
         fleet = self._fleets[cold]
         fleet.set_line_references(_nid_points(x, self._l).T, u.T, LINE_OMEGA, robots=index)
-        result = fleet.solve(x.T, 0.0, self._l, self._dt, robots=index)
-        # A robot whose solve failed (its status says why) keeps its l and dt.
+        result = fleet.solve(x.T, 0.0, self.initial_l(cold), self._dt, robots=index)
+        self.record(index, result)
+
+    def initial_l(self, cold: bool) -> FloatArray:
+        """Where each robot's solve starts, ``(N,)`` (m): a robot solved before starts from its
+        last optimum (the ``l`` it was mapped with may be held back from it by the rate, the
+        wheel headroom or a guard band); a cold one from its ``l``."""
+        return self._l if cold else self._warm
+
+    def record(self, index: IndexArray, result: core.FleetResult) -> None:
+        """Keep the result of robots ``index``' solve: the optimum ``l`` (the target and the
+        next start) and ``dt``; a robot whose solve failed (its status says why) keeps both."""
         ok = np.asarray(result.status) < int(core.SolverStatus.no_solution)
-        self._target[index[ok]] = np.asarray(result.l, dtype=np.float64)[ok]
+        solved = np.asarray(result.l, dtype=np.float64)[ok]
+        self._target[index[ok]] = solved
+        self._warm[index[ok]] = solved
         self._dt[index[ok]] = np.asarray(result.dt, dtype=np.float64)[ok]
         self._solved[index[ok]] = True
         self.failed_solves += int(np.count_nonzero(~ok))
