@@ -3,13 +3,26 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import numpy as np
 import pytest
 
 from conftest import EmulatorFactory
-from nidmpc.driver import GRITSBOT_X
+from nidmpc.driver import GRITSBOT_X, Tracker
 from nidmpc.plant.boards import BoardFleet
+
+
+def assert_moving_then_stopped(tracker: Tracker, stop: Callable[[], list[str]]) -> None:
+    """Every robot's wheels turn (the emulator's ground truth), ``stop()`` confirms every stop,
+    and 0.3 s later every wheel is at rest: before a board's 0.5 s watchdog would stop it."""
+    frame, _ = tracker.wait_for_frame(1.0)
+    assert frame.wheels is not None
+    assert np.all(np.abs(np.asarray(frame.wheels)) > 2.0), frame.wheels
+    assert stop() == [""] * len(frame.wheels)
+    later, _ = tracker.wait_for_frame(5.0, min_t=frame.t + 0.3)
+    assert later.wheels is not None
+    assert np.all(np.abs(np.asarray(later.wheels)) < 0.3), later.wheels
 
 
 @pytest.mark.timeout(20)
@@ -27,15 +40,8 @@ def test_stop_all_still_stops_every_robot_once_the_worker_pool_is_gone(
             for _ in range(20):
                 fleet.send(wheels, np.ones(2, dtype=bool), time.monotonic() + 0.02)
                 time.sleep(0.01)
-            frame, _ = tracker.wait_for_frame(1.0)
-            assert frame.wheels is not None
-            assert np.all(np.abs(np.asarray(frame.wheels)) > 2.0), frame.wheels  # moving
             fleet._pool.shutdown(wait=True)  # what interpreter exit does to the pool
-            assert fleet.stop_all(0.5) == ["", ""]
-            later, _ = tracker.wait_for_frame(5.0, min_t=frame.t + 0.3)
-            assert later.wheels is not None
-            # Stopped before the board's 0.5 s watchdog would have done it.
-            assert np.all(np.abs(np.asarray(later.wheels)) < 0.3), later.wheels
+            assert_moving_then_stopped(tracker, lambda: fleet.stop_all(0.5))
     finally:
         fleet.close()
 
@@ -63,13 +69,7 @@ def test_commands_are_written_before_any_reply_and_a_stop_waits_for_owed_replies
             states = fleet.send(wheels, mask, time.monotonic() + 0.005)
             assert states == ["pending"] * count
             assert fleet.send(wheels, mask, time.monotonic() + 0.005) == ["busy"] * count
-            frame, _ = tracker.wait_for_frame(1.0)
-            assert frame.wheels is not None
-            assert np.all(np.abs(np.asarray(frame.wheels)) > 2.0), frame.wheels  # moving
-            assert fleet.stop_all(1.5) == [""] * count
-            later, _ = tracker.wait_for_frame(5.0, min_t=frame.t + 0.3)
-            assert later.wheels is not None
-            assert np.all(np.abs(np.asarray(later.wheels)) < 0.3), later.wheels
+            assert_moving_then_stopped(tracker, lambda: fleet.stop_all(1.5))
     finally:
         fleet.close()
 

@@ -637,15 +637,21 @@ class Board:
         finally:
             self._lock.release()
 
+    def _owed_port(self, pending: PendingReply) -> Any:
+        """The port on which ``pending``'s reply is still owed (lock held); LinkClosed if the
+        board was closed or the link lost since the request was written."""
+        if self._closed:
+            raise LinkClosed(f"board on {self._port} is closed")
+        port = self._serial
+        if self._owed is not pending or port is None:
+            raise LinkClosed(f"link {self._port} was lost before the reply to {pending}")
+        return port
+
     def _collect(self, pending: PendingReply) -> list[object]:
         """Read the reply owed to ``pending`` (see :meth:`PendingReply.wait`)."""
         with self._cond:
             try:
-                if self._closed:
-                    raise LinkClosed(f"board on {self._port} is closed")
-                port = self._serial
-                if self._owed is not pending or port is None:
-                    raise LinkClosed(f"link {self._port} was lost before the reply to {pending}")
+                port = self._owed_port(pending)
                 try:
                     values: list[object] = self._read_reply(
                         port,
@@ -677,11 +683,7 @@ class Board:
             if pending.done:
                 return True
             try:
-                if self._closed:
-                    raise LinkClosed(f"board on {self._port} is closed")
-                port = self._serial
-                if self._owed is not pending or port is None:
-                    raise LinkClosed(f"link {self._port} was lost before the reply to {pending}")
+                port = self._owed_port(pending)
                 try:
                     waiting = port.in_waiting
                     chunk = port.read(waiting) if waiting > 0 else b""
