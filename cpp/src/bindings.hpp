@@ -17,6 +17,7 @@ void bind_models(py::module_& m);
 void bind_problems(py::module_& m);
 void bind_solvers(py::module_& m);
 void bind_compiled(py::module_& m);
+void bind_text(py::module_& m);
 
 using RealArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
 

@@ -151,4 +151,5 @@ PYBIND11_MODULE(_core, m) {
   nidmpc::python::bind_problems(m);
   nidmpc::python::bind_compiled(m);
   nidmpc::python::bind_solvers(m);
+  nidmpc::python::bind_text(m);
 }

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['CompiledProblem', 'CvodesMethod', 'EllipseReference', 'FLOOR_LANES_EXACT', 'FleetResult', 'FleetSolver', 'IntegrationError', 'Problem', 'RobotProfile', 'SolveResult', 'Solver', 'SolverMethod', 'SolverSettings', 'SolverStatus', 'SweepResult', 'TrackingProblem', 'abstraction_cost', 'maneuverability_cost', 'nid_point', 'optimal_static_l', 'precision_cost', 'rotation_l', 'rotation_l_inverse', 'saturate_clipped', 'saturate_scaled', 'si_to_unicycle', 'unicycle_to_si', 'unicycle_to_wheels', 'wheels_to_unicycle']
+__all__: list[str] = ['CompiledProblem', 'CvodesMethod', 'EllipseReference', 'FLOOR_LANES_EXACT', 'FleetResult', 'FleetSolver', 'IntegrationError', 'Problem', 'RobotProfile', 'SolveResult', 'Solver', 'SolverMethod', 'SolverSettings', 'SolverStatus', 'SweepResult', 'TrackingProblem', 'abstraction_cost', 'float_rows_text', 'maneuverability_cost', 'nid_point', 'optimal_static_l', 'precision_cost', 'rotation_l', 'rotation_l_inverse', 'saturate_clipped', 'saturate_scaled', 'si_to_unicycle', 'unicycle_to_si', 'unicycle_to_wheels', 'wheels_to_unicycle']
 class IntegrationError(RuntimeError):
     """
     An integration failed: CVODES returned an error flag (named in the message), or a sweep produced a non-finite value.
@@ -650,6 +650,10 @@ class FleetSolver:
 def abstraction_cost(l: typing.SupportsFloat | typing.SupportsIndex, alpha: typing.SupportsFloat | typing.SupportsIndex, robot: RobotProfile) -> float:
     """
     D(l) = α D1(l) + (1 - α) D2(l) (paper Eq. (28)).
+    """
+def float_rows_text(values: typing.Any) -> list:
+    """
+    Each row of the 2-D array `values` as text: its numbers as Python's repr writes them, joined by commas (the loop's log line without a Python call per number).
     """
 def maneuverability_cost(l: typing.SupportsFloat | typing.SupportsIndex, robot: RobotProfile) -> float:
     """

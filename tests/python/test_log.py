@@ -112,3 +112,32 @@ def test_a_log_of_an_earlier_version_reads_with_its_stage_columns_nan(tmp_path: 
     path.write_text("tick,t,oops\n")
     with pytest.raises(ValueError, match="is not the loop log's"):
         read_log(tmp_path)
+
+
+def test_the_logs_numbers_are_pythons_repr_to_the_character() -> None:
+    from nidmpc._core import float_rows_text
+
+    rng = np.random.default_rng(3)
+    special = [0.0, -0.0, 1.0, -1.0, 0.1, 1e-4, 1e-5, 9.9999e-5, 1e15, 1e16, 9999999999999998.0]
+    special += [1e16 - 2.0, 123456789012345678.0, 5e-324, 2.2250738585072014e-308]
+    special += [1.7976931348623157e308, -1.5e-300, 0.5, 2.5, 1234.5e-10]
+    special += [np.inf, -np.inf, np.nan, -np.nan, 0.033, 1 / 3, 2 / 3, 100.0, 1e22, 1e-7, 123.456]
+    bits = rng.integers(0, 2**64, 200_000, dtype=np.uint64, endpoint=False).view(np.float64)
+    values = np.concatenate(
+        (
+            np.array(special),
+            bits,
+            rng.uniform(-10, 10, 100_000),
+            rng.standard_normal(50_000) * 10.0 ** rng.integers(-12, 18, 50_000),
+            np.round(rng.uniform(-1e6, 1e6, 50_000), rng.integers(0, 6)),
+        )
+    )
+    table = values[: values.size // 8 * 8].reshape(-1, 8)
+    expected = [",".join(map(repr, row)) for row in table.tolist()]
+    assert float_rows_text(table) == expected
+    assert float_rows_text(np.zeros((2, 0))) == ["", ""]
+    assert float_rows_text(np.array([[1, 2]])) == ["1.0,2.0"]
+    with pytest.raises(ValueError, match=r"expected a 2-D array .* got shape \(3,\)"):
+        float_rows_text(np.zeros(3))
+    with pytest.raises(ValueError, match="values: expected real numbers"):
+        float_rows_text([["a"]])

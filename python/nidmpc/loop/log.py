@@ -58,6 +58,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 import nidmpc
+from nidmpc._core import float_rows_text
 from nidmpc._types import FloatArray
 from nidmpc.control.base import Controller, ControllerGroups
 from nidmpc.control.goto import GoToPose
@@ -184,6 +185,7 @@ class TickLog(Closing):
         self.accumulator = SummaryAccumulator(info)
         """The run's summary so far, fed every tick as it is written (no re-read of the log)."""
         self._robot = np.arange(len(self.names), dtype=np.float64)
+        self._prefixes = [f"{i},{_csv_text(name)}," for i, name in enumerate(self.names)]
 
     def write_tick(
         self,
@@ -211,12 +213,13 @@ class TickLog(Closing):
             + ",".join(map(_number, stages))
             + "\n"
         )
-        lines: list[str] = []
-        # repr of the Python floats of tolist() is _number's text, one map per row.
-        for robot, row in enumerate(table.tolist()):
-            cells = list(map(repr, row))
-            cells.insert(_LINK_AT, link[robot])
-            lines.append(f"{head}{robot},{_csv_text(self.names[robot])},{','.join(cells)}{tail}")
+        # The numbers' text is repr's (_number's), made in C++: no Python call per number.
+        before = float_rows_text(table[:, :_LINK_AT])
+        after = float_rows_text(table[:, _LINK_AT:])
+        lines = [
+            f"{head}{prefix}{left},{state},{right}{tail}"
+            for prefix, left, state, right in zip(self._prefixes, before, link, after)
+        ]
         self._file.write("".join(lines))
         self._file.flush()
         if self.fsync:
