@@ -149,6 +149,13 @@ def test_a_fleet_tracks_its_references_over_mqtt(stack: Stack, tmp_path: Path) -
     status = stack.plant.status(0)
     assert status is not None and set(status) == {"batt_volt", "charge_status"}
     assert np.all(stack.plant.poses.battery > 3.0)  # the bridge merged the agents' status in
+    # The log has the latency by stage: the publications' spread and the pose's way to them.
+    log = read_log(tmp_path)
+    published = log.columns["sent"].reshape(log.ticks, log.robots).any(axis=1)
+    send, ack = log.per_tick("send")[published], log.per_tick("ack")[published]
+    assert published.sum() >= 0.9 * log.ticks
+    assert np.all(np.isfinite(send)) and np.all(send >= 0.0) and np.all(ack >= 0.0)
+    assert result.summary["stages_ms"]["pose_to_last_write"]["count"] >= published.sum()
 
 
 def test_bad_tracker_frames_are_counted_and_ignored(stack: Stack, tmp_path: Path) -> None:
