@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any, Union
 
 import pytest
+import serial
 
 from nidmpc.driver import Board, LinkClosed, LinkTimeout, ProtocolError, UnsupportedIface
 from nidmpc.driver.protocol import Framer
@@ -612,8 +613,8 @@ def test_an_owed_reply_that_never_comes_times_out_and_frees_the_board(
     began = time.monotonic()
     assert board.read_battery() == 4.1
     assert 0.1 <= time.monotonic() - began < 0.5
-    with pytest.raises(LinkClosed, match="lost before the reply"):
-        pending.wait()
+    with pytest.raises(LinkTimeout, match=r"was not read within 0\.1 s after it was due"):
+        pending.wait()  # the link is fine: the reply was never read
     board.close()
 
 
@@ -653,4 +654,52 @@ def test_poll_reads_a_reply_piece_by_piece_without_blocking(
     assert silent.poll() is True and isinstance(silent.error, LinkTimeout)
     with pytest.raises(LinkTimeout):
         silent.wait()
+    board.close()
+
+
+@pytest.mark.timeout(10)
+def test_a_command_waiting_on_an_owed_reply_is_resolved_again_after_a_reopen(
+    peers: Callable[..., PtyPeer],
+) -> None:
+    # The first board has the extensions and never answers wheels; when its link closes the
+    # board reopens onto another without them (a real board): the command that waited for the
+    # owed reply must go out as motor there, after the probe, never as wheels.
+    answer = firmware()
+    first = peers(lambda m: None if b'"wheels"' in m else answer(m))
+    second = peers(firmware(extensions=False))
+    board = Board(first.path, timeout=0.1, retries=1, port_provider=lambda: second.path)
+    assert board.supports_extensions() is True
+    pending = board.start_wheels(1.0, 1.0)
+    assert pending is not None
+    outcome: list[object] = []
+    waiting = threading.Thread(target=lambda: outcome.append(board.set_wheels(3.0, 3.0)))
+    waiting.start()
+    collector = threading.Thread(target=lambda: outcome.append(pending.wait()))
+    time.sleep(0.02)
+    collector.start()
+    time.sleep(0.1)
+    first.close_link()
+    waiting.join(5.0)
+    collector.join(5.0)
+    sent = [json.loads(m)["iface"] for m in second.requests]
+    assert ["wheels"] not in sent and sent[0] == ["nidmpc_ext"], sent
+    assert ["motor"] in sent and None in outcome
+    board.close()
+
+
+@pytest.mark.timeout(10)
+def test_start_wheels_never_writes_into_a_full_port(peers: Callable[..., PtyPeer]) -> None:
+    peer = peers()
+    board = Board(peer.path, timeout=0.1)
+    assert board.supports_extensions() is True
+    peer._stop.set()  # the board stops reading (a stopped process, a blocked reader)
+    peer._thread.join()
+    port = board._serial
+    port.write_timeout = 0.05
+    with pytest.raises(serial.SerialTimeoutException):
+        while True:
+            port.write(b" " * 64)
+    began = time.monotonic()
+    assert board.start_wheels(1.0, 1.0) is None  # the write would block: left to set_wheels
+    assert time.monotonic() - began < 0.02
     board.close()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import math
+import select
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -67,8 +68,16 @@ _NOT_AT_ONCE: tuple[type[Exception], ...] = (
     DriverError,
     AttributeError,
     NotImplementedError,
-    *_PORT_ERRORS,
+    *_OPEN_ERRORS,
 )
+
+
+def _writable(fileno: int) -> bool:
+    """Whether a write to the descriptor ``fileno`` would not block now."""
+    poller = select.poll()
+    poller.register(fileno, select.POLLOUT)
+    return any(event & select.POLLOUT for _, event in poller.poll(0))
+
 
 #: A callable returning the port to (re)open, e.g. the emulator's current device for a robot.
 PortProvider = Callable[[], str]
@@ -588,9 +597,17 @@ class Board:
         """Wait (lock held) until the reply owed to a :meth:`start_wheels` request has been read
         or its deadline, plus one timeout of grace, has passed."""
         while self._owed is not None and not self._closed:
-            remaining = self._owed.deadline + self._owed.timeout - time.monotonic()
+            owed = self._owed
+            remaining = owed.deadline + owed.timeout - time.monotonic()
             if remaining <= 0:
-                self._owed = None  # never collected: the next request flushes its reply
+                # Never collected: the next request flushes whatever of it came.
+                owed.error = LinkTimeout(
+                    f"the reply on {self._port} to {owed} was not read within "
+                    f"{owed.timeout:g} s after it was due"
+                )
+                owed.done = True
+                self._owed = None
+                self._cond.notify_all()
                 break
             self._cond.wait(remaining)
 
@@ -616,10 +633,13 @@ class Board:
                 return None  # the probe is an exchange of its own: not on the caller's thread
             try:
                 resolved = self._resolve(entries, self._timeout)
-                if port.out_waiting:
+                fileno: int = port.fileno()
+                # Bytes still queued (a USB serial port says so; a pty always says 0), or a
+                # full buffer (a reader that stopped reading): the write could block.
+                if port.out_waiting or not _writable(fileno):
                     return None
             except _NOT_AT_ONCE:
-                return None
+                return None  # and a port without a descriptor (loop://, socket://)
             request = encode_request(resolved)
             limit = self._timeout
             try:
@@ -627,10 +647,6 @@ class Board:
             except LinkClosed as exc:
                 self._link_lost(exc)
                 raise
-            try:
-                fileno: int | None = port.fileno()
-            except (AttributeError, ValueError, OSError, NotImplementedError):
-                fileno = None  # not a file (loop://, socket://): PendingReply.wait reads it
             pending = PendingReply(self, request, resolved, deadline, limit, fileno)
             self._owed = pending
             return pending
@@ -650,6 +666,10 @@ class Board:
     def _collect(self, pending: PendingReply) -> list[object]:
         """Read the reply owed to ``pending`` (see :meth:`PendingReply.wait`)."""
         with self._cond:
+            if pending.done:
+                if pending.error is not None:
+                    raise pending.error
+                return [None]
             try:
                 port = self._owed_port(pending)
                 try:
@@ -670,7 +690,11 @@ class Board:
                     if self.retries == 0:
                         raise
                     self._owed = None
+                    self._cond.notify_all()
                     return self._run(pending.entries, pending.timeout, self.retries - 1)
+            except DriverError as exc:
+                pending.error = exc
+                raise
             finally:
                 pending.done = True
                 if self._owed is pending:
@@ -736,7 +760,12 @@ class Board:
             link_retried = False
             while True:
                 try:
+                    # An owed reply first: its collector may lose the link and a reopen bring
+                    # another board, so the resolution below must come after it.
+                    self._await_owed()
                     self._await_link(limit)
+                    if self._owed is not None:
+                        continue  # a reply became owed while the link was awaited
                     resolved = self._resolve(entries, limit)
                     values: list[object] = self._exchange(encode_request(resolved), resolved, limit)
                     return values

@@ -204,7 +204,7 @@ class BoardFleet:
         for index, pending in self._read_replies(started, deadline):
             submitted[index] = self._pool.submit(pending.wait)
         for index, pending in started:
-            if pending.done:
+            if index not in submitted:  # read here (one handed on is its worker's to report)
                 self._inflight[index] = None
                 if pending.error is not None:
                     self._failed(index, pending.error)
