@@ -584,10 +584,9 @@ def test_start_wheels_leaves_to_set_wheels_what_cannot_be_written_at_once(
     pending.wait()
     assert json.loads(peer.requests[-1])["iface"] == ["motor"]
     peer.close_link()
-    assert board.start_wheels(1.0, 1.0) is None  # a failed port: set_wheels reports it
     with pytest.raises(LinkClosed):
-        board.set_wheels(1.0, 1.0)
-    assert board.start_wheels(1.0, 1.0) is None  # reopening
+        board.start_wheels(1.0, 1.0)  # the port fails on the write
+    assert board.start_wheels(1.0, 1.0) is None  # reopening: set_wheels waits for it
     board.close()
     assert board.start_wheels(1.0, 1.0) is None
 

@@ -62,8 +62,8 @@ try:
 except ImportError:  # pragma: no cover - not POSIX
     _PORT_ERRORS = (serial.SerialException, OSError)
 _OPEN_ERRORS: tuple[type[Exception], ...] = (*_PORT_ERRORS, ValueError)
-# What keeps Board.start_wheels from writing at once: a port that cannot say what it has queued
-# (not a tty), a failing one, or an extension not acknowledged (set_wheels raises it).
+# What keeps Board.start_wheels from writing at once: a port without a descriptor (loop://,
+# socket://), a failing one, or an extension not acknowledged (set_wheels raises it).
 _NOT_AT_ONCE: tuple[type[Exception], ...] = (
     DriverError,
     AttributeError,
@@ -617,10 +617,11 @@ class Board:
 
         Returns None, having written nothing, where the write could not be made at once without
         blocking: another transaction holds the board, a reply is still owed, the link is down
-        or reopening, the extensions are not probed on this connection yet, or earlier bytes
-        are still queued on the port. :meth:`set_wheels` then does it all (and raises what
-        stands in its way). Raises :class:`LinkClosed` if the port fails on the write and
-        :class:`LinkTimeout` if the write does not complete within the timeout.
+        or reopening, the extensions are not probed on this connection yet, the port has no
+        descriptor, or its buffer is full (its reader stopped reading). :meth:`set_wheels` then
+        does it all (and raises what stands in its way). Raises :class:`LinkClosed` if the port
+        fails on the write and :class:`LinkTimeout` if the write does not complete within the
+        timeout.
         """
         entries = [wheels_entry(left, right)]
         if not self._lock.acquire(blocking=False):
@@ -634,9 +635,8 @@ class Board:
             try:
                 resolved = self._resolve(entries, self._timeout)
                 fileno: int = port.fileno()
-                # Bytes still queued (a USB serial port says so; a pty always says 0), or a
-                # full buffer (a reader that stopped reading): the write could block.
-                if port.out_waiting or not _writable(fileno):
+                # A full buffer (a reader that stopped reading): the write could block.
+                if not _writable(fileno):
                     return None
             except _NOT_AT_ONCE:
                 return None  # and a port without a descriptor (loop://, socket://)
