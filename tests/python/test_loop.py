@@ -24,7 +24,7 @@ import nidmpc
 from conftest import EmulatorFactory, simulate
 from nidmpc.control import ReferenceTracker
 from nidmpc.driver import GRITSBOT, Emulator, Tracker
-from nidmpc.loop import ControlLoop, LoopResult, LoopSettings, read_log
+from nidmpc.loop import ControlLoop, LoopResult, LoopSettings, format_summary, read_log
 from nidmpc.plant.boards import BoardFleet, TrackerPoses
 
 ROBOT = nidmpc.RobotProfile.gritsbot()
@@ -129,6 +129,7 @@ def test_five_robots_each_with_its_own_reference_are_all_tracked(
     assert described["count"] == len(latency)
     expected = 1e3 * (to_ack - stages["ack"]).max()
     assert described["max"] == pytest.approx(expected)
+    assert "pose to last write p50/p99/max" in format_summary(result.summary)
 
 
 @pytest.mark.timeout(60)

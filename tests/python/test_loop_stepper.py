@@ -43,6 +43,8 @@ def test_a_script_steps_a_simulated_plant_through_the_one_tick(tmp_path: Path) -
     # 2 to 3 % is left.
     assert np.all(np.hypot(*final.T) < 0.05 * np.hypot(*nid_points(starts, 0.05).T))
     np.testing.assert_array_equal(log.robot(0)["x"], log.robot(0)["x_true"])
+    for stage in ("pose_read", "wheel_map", "send", "ack"):  # no latency on a simulated plant
+        assert np.all(np.isnan(log.per_tick(stage))), stage
     with pytest.raises(RuntimeError, match="closed"):
         stepper.poses()
 
@@ -70,6 +72,10 @@ def test_a_script_drives_the_emulator_and_close_stops_every_robot(
             # Most commands were acknowledged (late ones, "pending", on a loaded machine).
             states = [s for i in range(2) for s in log.robot_links(i)]
             assert states.count("ok") + states.count("pending") > 0.5 * len(states)
+            # The latency's stages reach the log through the plant pair from the boards.
+            send = log.per_tick("send")
+            assert np.count_nonzero(np.isfinite(send)) >= 0.9 * log.ticks
+            assert np.all(np.isfinite(log.per_tick("pose_read")))
             # The emulator's ground truth: the robots stand still after close.
             frame, _ = tracker.wait_for_frame(1.0)
             assert frame.wheels is not None
