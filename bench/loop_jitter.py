@@ -81,8 +81,11 @@ def run_fleet(count: int, duration: float, mode: str, folder: Path) -> dict[str,
             part = flags[first : first + PER_EMULATOR]
             args = ["--profile", "gritsbot", *itertools.chain.from_iterable(part)]
             emulators.append(stack.enter_context(Emulator(len(part), 1.0, args)))
-        fleets = [BoardFleet.from_emulator(e, profile=GRITSBOT) for e in emulators]
-        fleet = BoardFleet([board for part in fleets for board in part.boards])
+        fleet = BoardFleet.open(
+            [device for e in emulators for device in e.devices],
+            profile=GRITSBOT,
+            providers=[e.device_provider(i) for e in emulators for i in range(e.robots)],
+        )
         try:
             fleet.prepare()
             trackers = [stack.enter_context(e.tracker()) for e in emulators]
@@ -100,8 +103,6 @@ def run_fleet(count: int, duration: float, mode: str, folder: Path) -> dict[str,
             result = loop.run()
         finally:
             fleet.close()
-            for part in fleets:
-                part._pool.shutdown(wait=False)
     summary = result.summary
     log = read_log(folder)
     links = [state for state in log.link if state not in ("ok",)]

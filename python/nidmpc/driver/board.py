@@ -560,38 +560,61 @@ class Board:
         decode: Callable[[bytes, Sequence[Entry]], Any],
     ) -> Any:
         """Read and decode the reply to ``request`` until ``deadline`` (lock held)."""
-        framer = self._framer
         received = bytearray()
-        overflows = framer.overflows
+        overflows = self._framer.overflows
         try:
             while True:
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
                     # Bytes that arrived while this process was not scheduled still count.
                     late = port.in_waiting
-                    messages = framer.feed(port.read(late)) if late > 0 else []
-                    if messages:
-                        return decode(messages[0], entries)
-                    raise LinkTimeout(
-                        f"no complete reply within {timeout:g} s on {self._port} to "
-                        f"{request[:120]!r} (received {len(received)} bytes: "
-                        f"{bytes(received[:120])!r})"
+                    got = self._feed_reply(
+                        port.read(late) if late > 0 else b"", entries, decode, overflows
                     )
+                    if got is not None:
+                        return got[0]
+                    raise self._no_reply(timeout, request, bytes(received))
                 port.timeout = remaining
                 waiting = port.in_waiting
                 chunk = port.read(waiting if waiting > 0 else 1)
-                if not chunk:
-                    continue
                 received += chunk
-                messages = framer.feed(chunk)
-                if messages:
-                    return decode(messages[0], entries)
-                if framer.overflows != overflows:
-                    raise ProtocolError(
-                        f"reply on {self._port} exceeded {framer.max_bytes} bytes without ending"
-                    )
+                got = self._feed_reply(chunk, entries, decode, overflows)
+                if got is not None:
+                    return got[0]
         except _PORT_ERRORS as exc:
             raise LinkClosed(f"link {self._port} failed: {exc}") from exc
+
+    def _feed_reply(
+        self,
+        chunk: bytes,
+        entries: Sequence[Entry],
+        decode: Callable[[bytes, Sequence[Entry]], Any],
+        overflows: int,
+    ) -> list[Any] | None:
+        """Feed ``chunk`` of a reply to the framer (lock held): ``[value]`` once a message is
+        complete (decoded), None while it is not; ProtocolError once the framer has dropped more
+        than ``overflows`` over-long messages."""
+        messages = self._framer.feed(chunk) if chunk else []
+        if messages:
+            return [decode(messages[0], entries)]
+        if self._framer.overflows != overflows:
+            raise ProtocolError(
+                f"reply on {self._port} exceeded {self._framer.max_bytes} bytes without ending"
+            )
+        return None
+
+    def _no_reply(self, timeout: float, request: bytes, received: bytes | int) -> LinkTimeout:
+        """The LinkTimeout of a reply to ``request`` not complete within ``timeout`` (s) after
+        ``received`` (the bytes, or how many)."""
+        got = (
+            f"{received} bytes"
+            if isinstance(received, int)
+            else f"{len(received)} bytes: {received[:120]!r}"
+        )
+        return LinkTimeout(
+            f"no complete reply within {timeout:g} s on {self._port} to {request[:120]!r} "
+            f"(received {got})"
+        )
 
     def _await_owed(self) -> None:
         """Wait (lock held) until the reply owed to a :meth:`start_wheels` request has been read
@@ -715,23 +738,12 @@ class Board:
                     lost = LinkClosed(f"link {self._port} failed: {exc}")
                     self._link_lost(lost)
                     raise lost from exc
-                framer = self._framer
-                overflows = framer.overflows
-                messages = framer.feed(chunk) if chunk else []
                 pending.received += len(chunk)
-                if messages:
-                    decode_reply(messages[0], pending.entries)
-                elif framer.overflows != overflows:
-                    raise ProtocolError(
-                        f"reply on {self._port} exceeded {framer.max_bytes} bytes without ending"
-                    )
-                elif time.monotonic() > pending.deadline:
-                    raise LinkTimeout(
-                        f"no complete reply within {pending.timeout:g} s on {self._port} to "
-                        f"{pending.request[:120]!r} (received {pending.received} bytes)"
-                    )
-                else:
-                    return False
+                got = self._feed_reply(chunk, pending.entries, decode_reply, self._framer.overflows)
+                if got is None:
+                    if time.monotonic() <= pending.deadline:
+                        return False
+                    raise self._no_reply(pending.timeout, pending.request, pending.received)
             except (LinkTimeout, ProtocolError) as exc:
                 if self.retries > 0:
                     return False  # wait() retries it

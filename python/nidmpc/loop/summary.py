@@ -346,9 +346,8 @@ class SummaryAccumulator:
         self._names_from(self._order, controller)
         scalars = [columns[name] for name in _PER_TICK]
         if all(isinstance(value, float) for value in scalars):
-            tick, t, wall, solve, late, latency, overrun = (float(v) for v in scalars[:7])
-            stages = [float(v) for v in scalars[7:]]
-            stages.append(stages[0] + solve + stages[1] + stages[2])
+            tick, t, wall, solve, late, latency, overrun, *stages = (float(v) for v in scalars)
+            stages.append(stages[0] + solve + stages[1] + stages[2])  # pose to the last write
             for name, value in zip(_STAGE_NAMES, stages):
                 self.stages[name].add_value(value * 1e3)
             if tick - self._last_tick > 1:
